@@ -1,0 +1,177 @@
+"""Phase dynamics: mass matrix, bias, foot contact kinematics, KKT stance system, impact, energy.
+
+Conventions (DESIGN.md): ``M(q) qdd + h(q, v) = tau(q) + J(q)^T lambda`` where ``tau`` are the
+spring forces, ``J`` (2 x 5) the Jacobian of the contact point in the x-z plane and ``lambda``
+the ground reaction force on the foot (N, ``lambda[1] > 0`` pushes up). ``gamma = Jdot v``.
+
+The foot is exactly massless, so ``M`` is singular along ``l``. Pinocchio's own constrained
+solvers return NaN for that; the KKT systems here are solved directly and are regular:
+
+* stance: ``[[M, J^T], [J, 0]] [qdd; -lambda] = [tau - h; -gamma]``;
+* flight: the leg is held at ``l = l0`` (``ldot = 0``), so the ``l`` row and column drop out;
+* touchdown impact (``e = 0``): ``[[M, J^T], [J, 0]] [v+; -Lambda] = [M v-; 0]``.
+
+The contact point is the body-fixed point on the leg axis at ``l + r`` from the hip (``r`` the
+foot radius; ``r = 0`` gives the point foot). Lengths in m, angles in rad, forces in N.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import pinocchio as pin
+
+from .model import Hopper, HopperParameters
+from .springs import Spring
+from .state import L, NQ, PHI
+
+_FREE = slice(0, L)  # the coordinates that move in flight (all but l)
+
+
+class Dynamics(Protocol):
+    """What the hybrid integrator needs from a model; :class:`PinocchioDynamics` is the main one."""
+
+    params: HopperParameters
+    hip: Spring
+    leg: Spring
+
+    def flight_terms(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(M, h)``."""
+
+    def stance_terms(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(M, h, J, gamma)``."""
+
+    def contact_point(self, q: np.ndarray) -> np.ndarray:
+        """Contact point (x, z), m."""
+
+    def foot_position(self, q: np.ndarray) -> np.ndarray:
+        """Foot (sphere centre) position (x, z), m."""
+
+    def hip_position(self, q: np.ndarray) -> np.ndarray:
+        """Hip position (x, z), m."""
+
+    def kinetic_energy(self, q: np.ndarray, v: np.ndarray) -> float:
+        """J."""
+
+    def gravity_energy(self, q: np.ndarray) -> float:
+        """J, zero at z = 0."""
+
+
+class PinocchioDynamics:
+    """Dynamics terms from Pinocchio for a loaded :class:`~hopper_pin.model.Hopper`."""
+
+    def __init__(self, hopper: Hopper) -> None:
+        self.hopper = hopper
+        self.params = hopper.params
+        self.hip = hopper.hip
+        self.leg = hopper.leg
+        self._model = hopper.model
+        self._data = hopper.model.createData()
+        self._contact = hopper.contact_frame
+        self._foot = hopper.foot_frame
+        self._zero = np.zeros(hopper.model.nv)
+        self._lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        m = pin.crba(self._model, self._data, q)
+        return np.triu(m) + np.triu(m, 1).T
+
+    def bias(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return pin.nonLinearEffects(self._model, self._data, q, v).copy()
+
+    def contact_jacobian(self, q: np.ndarray) -> np.ndarray:
+        pin.computeJointJacobians(self._model, self._data, q)
+        return pin.getFrameJacobian(self._model, self._data, self._contact, self._lwa)[[0, 2]]
+
+    def contact_drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        pin.forwardKinematics(self._model, self._data, q, v, self._zero)
+        return pin.getFrameClassicalAcceleration(self._model, self._data, self._contact, self._lwa).linear[[0, 2]]
+
+    def flight_terms(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.mass_matrix(q), self.bias(q, v)
+
+    def stance_terms(self, q, v):
+        return self.mass_matrix(q), self.bias(q, v), self.contact_jacobian(q), self.contact_drift(q, v)
+
+    def _frame(self, q: np.ndarray, frame: int) -> np.ndarray:
+        pin.forwardKinematics(self._model, self._data, q)
+        return pin.updateFramePlacement(self._model, self._data, frame).translation[[0, 2]]
+
+    def contact_point(self, q: np.ndarray) -> np.ndarray:
+        return self._frame(q, self._contact)
+
+    def foot_position(self, q: np.ndarray) -> np.ndarray:
+        return self._frame(q, self._foot)
+
+    def hip_position(self, q: np.ndarray) -> np.ndarray:
+        pin.forwardKinematics(self._model, self._data, q)
+        return self._data.oMi[4].translation[[0, 2]]
+
+    def kinetic_energy(self, q: np.ndarray, v: np.ndarray) -> float:
+        return float(pin.computeKineticEnergy(self._model, self._data, q, v))
+
+    def gravity_energy(self, q: np.ndarray) -> float:
+        return float(pin.computePotentialEnergy(self._model, self._data, q))
+
+
+def spring_forces(dyn: Dynamics, q: np.ndarray) -> np.ndarray:
+    """Generalized spring forces (5,): hip torque on ``phi`` (Nm), leg force on ``l`` (N)."""
+    tau = np.zeros(NQ)
+    tau[PHI] = dyn.hip.force(q[PHI])
+    tau[L] = dyn.leg.force(q[L])
+    return tau
+
+
+def stance_accelerations(M, h, tau, J, gamma) -> tuple[np.ndarray, np.ndarray]:
+    """Solve the stance KKT system; returns ``(qdd (5,), lambda (2,))``."""
+    n, m = M.shape[0], J.shape[0]
+    K = np.zeros((n + m, n + m))
+    K[:n, :n] = M
+    K[:n, n:] = J.T
+    K[n:, :n] = J
+    sol = np.linalg.solve(K, np.concatenate((tau - h, -gamma)))
+    return sol[:n], -sol[n:]
+
+
+def flight_accelerations(M, h, tau) -> np.ndarray:
+    """Accelerations in flight with the leg held at its rest length (``ldot = lddot = 0``)."""
+    qdd = np.zeros(M.shape[0])
+    qdd[_FREE] = np.linalg.solve(M[_FREE, _FREE], (tau - h)[_FREE])
+    return qdd
+
+
+def impact(M, J, v_minus) -> tuple[np.ndarray, np.ndarray]:
+    """Inelastic (e = 0) impact: returns ``(v+ (5,), Lambda (2,))`` with ``M (v+ - v-) = J^T Lambda``."""
+    n, m = M.shape[0], J.shape[0]
+    K = np.zeros((n + m, n + m))
+    K[:n, :n] = M
+    K[:n, n:] = J.T
+    K[n:, :n] = J
+    sol = np.linalg.solve(K, np.concatenate((M @ v_minus, np.zeros(m))))
+    return sol[:n], -sol[n:]
+
+
+@dataclass(frozen=True)
+class Energy:
+    """Energy split (J): kinetic, gravity (zero at z = 0), hip spring, leg spring, and total."""
+
+    kinetic: float
+    gravity: float
+    hip_spring: float
+    leg_spring: float
+
+    @property
+    def total(self) -> float:
+        return self.kinetic + self.gravity + self.hip_spring + self.leg_spring
+
+
+def energy(dyn: Dynamics, q: np.ndarray, v: np.ndarray) -> Energy:
+    """Total mechanical energy of state ``(q, v)`` split by source."""
+    return Energy(
+        dyn.kinetic_energy(q, v),
+        dyn.gravity_energy(q),
+        dyn.hip.energy(q[PHI]),
+        dyn.leg.energy(q[L]),
+    )

@@ -1,0 +1,392 @@
+"""Hybrid simulation: flight -> touchdown (impact) -> stance -> liftoff (reset) -> flight -> apex.
+
+Each phase is integrated with :func:`scipy.integrate.solve_ivp`; events are located on its dense
+output to the solver's accuracy. Guards (DESIGN.md):
+
+* touchdown: foot height crosses 0 going down (the sphere's centre crosses ``r``);
+* liftoff: the vertical ground reaction force ``f_z`` crosses 0 going down;
+* apex: ``zdot`` crosses 0 going down, in flight;
+* falls: trunk CoM or hip reaching the ground, the leg collapsing below ``min_leg_length``,
+  no touchdown / liftoff / apex within ``max_phase_time``, a state that is not finite.
+
+A fall ends the simulation and is reported in the result; it is never raised.
+Times in s, energies in J, forces in N, impulses in N s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .dynamics import Dynamics, energy, flight_accelerations, impact, spring_forces, stance_accelerations
+from .state import LDOT, NQ, L, Z, ZDOT, apex_from_full, full_from_apex
+
+FLIGHT, STANCE = 0, 1
+PHASE_NAMES = ("flight", "stance")
+FALL_REASONS = (
+    "trunk_on_ground",
+    "hip_on_ground",
+    "leg_collapsed",
+    "no_touchdown",
+    "no_liftoff",
+    "no_apex",
+    "not_finite",
+    "integration_failed",
+)
+DEFAULT_RTOL = 1e-8
+DEFAULT_ATOL = 1e-10
+
+
+@dataclass(frozen=True)
+class Guard:
+    """An event surface ``fn(y) = 0`` crossed in ``direction`` (solve_ivp's event protocol)."""
+
+    name: str
+    fn: Callable[[np.ndarray], float]
+    direction: float = 0.0
+    terminal: bool = True
+
+    def __call__(self, t: float, y: np.ndarray) -> float:
+        return self.fn(y)
+
+
+@dataclass(frozen=True)
+class Event:
+    """A discrete event with the full state (10,) just before and just after its reset."""
+
+    kind: str
+    t: float
+    before: np.ndarray
+    after: np.ndarray
+    energy_before: float
+    energy_after: float
+    impulse: np.ndarray | None = None
+    """Touchdown only: contact impulse ``Lambda`` (N s) in x and z."""
+
+    @property
+    def energy_change(self) -> float:
+        """``energy_after - energy_before`` (J); never positive for touchdown and liftoff."""
+        return self.energy_after - self.energy_before
+
+
+@dataclass(frozen=True)
+class Fall:
+    """Why and when a simulation ended early."""
+
+    reason: str
+    t: float
+    phase: str
+    message: str
+    state: np.ndarray
+
+
+@dataclass(frozen=True)
+class Step:
+    """One apex-to-apex step."""
+
+    apex_before: np.ndarray
+    apex_after: np.ndarray
+    touchdown: Event
+    liftoff: Event
+    apex: Event
+    flight_time: float
+    """Total time in flight (descent and ascent), s."""
+    stance_time: float
+    min_leg_length: float
+    """Minimum of ``l`` over the solver's points in stance, m."""
+    min_grf_z: float | None = None
+    """Minimum vertical ground reaction force in stance (N); only with ``record=True``."""
+    negative_grf_time: float | None = None
+    """Time in stance with ``f_z < 0`` (s); only with ``record=True``."""
+
+    @property
+    def impact_loss(self) -> float:
+        return self.touchdown.energy_change
+
+    @property
+    def liftoff_loss(self) -> float:
+        return self.liftoff.energy_change
+
+    @property
+    def period(self) -> float:
+        return self.flight_time + self.stance_time
+
+
+@dataclass
+class Trajectory:
+    """Samples of the hybrid trajectory; states at events appear twice (before and after).
+
+    ``t`` (N,), ``y`` (N, 10) full states, ``phase`` (N,) 0 flight / 1 stance, ``grf`` (N, 2)
+    ground reaction force (zero in flight), ``energy`` (N,) total energy. ``segments`` keeps each
+    phase's dense output ``(phase, t0, t1, OdeSolution)`` for resampling.
+    """
+
+    t: np.ndarray
+    y: np.ndarray
+    phase: np.ndarray
+    grf: np.ndarray
+    energy: np.ndarray
+    segments: list[tuple[int, float, float, object]] = field(repr=False)
+
+    def sample(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """States (len(times), 10) and phases at ``times`` from the dense output."""
+        times = np.asarray(times, dtype=float)
+        ys = np.empty((len(times), 2 * NQ))
+        phases = np.empty(len(times), dtype=int)
+        for i, t in enumerate(times):
+            for phase, t0, t1, sol in self.segments:
+                if t <= t1 or (phase, t0, t1, sol) == self.segments[-1]:
+                    ys[i] = sol(min(max(t, t0), t1))
+                    phases[i] = phase
+                    break
+        return ys, phases
+
+
+@dataclass
+class Simulation:
+    """Result of :func:`simulate`: apex states reached, steps, events, and the fall if any."""
+
+    apexes: list[np.ndarray]
+    steps: list[Step]
+    events: list[Event]
+    fall: Fall | None
+    trajectory: Trajectory | None
+    nfev: int
+    steps_requested: int
+
+    @property
+    def success(self) -> bool:
+        return self.fall is None and len(self.steps) == self.steps_requested
+
+    @property
+    def message(self) -> str:
+        if self.fall is not None:
+            return f"fell after {len(self.steps)} step(s): {self.fall.reason} ({self.fall.message})"
+        return f"completed {len(self.steps)} step(s)"
+
+
+class _Flows:
+    """Right-hand sides and guards of both phases for one model (a one-entry KKT cache)."""
+
+    def __init__(self, dyn: Dynamics, min_leg_length: float) -> None:
+        self.dyn = dyn
+        self._key: bytes | None = None
+        self._value: tuple[np.ndarray, np.ndarray] | None = None
+        r = dyn.params.foot_radius
+        self.touchdown = Guard("touchdown", lambda y: dyn.foot_position(y[:NQ])[1] - r, -1.0)
+        self.liftoff = Guard("liftoff", lambda y: self.stance(y)[1][1], -1.0)
+        self.apex = Guard("apex", lambda y: y[ZDOT], -1.0)
+        self.trunk_on_ground = Guard("trunk_on_ground", lambda y: y[Z], -1.0)
+        self.hip_on_ground = Guard("hip_on_ground", lambda y: dyn.hip_position(y[:NQ])[1], -1.0)
+        self.leg_collapsed = Guard("leg_collapsed", lambda y: y[L] - min_leg_length, -1.0)
+
+    def stance(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(qdd, lambda)`` in stance at ``y``."""
+        key = y.tobytes()
+        if key != self._key:
+            q, v = y[:NQ], y[NQ:]
+            M, h, J, gamma = self.dyn.stance_terms(q, v)
+            self._value = stance_accelerations(M, h, spring_forces(self.dyn, q), J, gamma)
+            self._key = key
+        return self._value  # type: ignore[return-value]
+
+    def stance_rhs(self, t: float, y: np.ndarray) -> np.ndarray:
+        return np.concatenate((y[NQ:], self.stance(y)[0]))
+
+    def flight_rhs(self, t: float, y: np.ndarray) -> np.ndarray:
+        q, v = y[:NQ], y[NQ:]
+        M, h = self.dyn.flight_terms(q, v)
+        qdd = flight_accelerations(M, h, spring_forces(self.dyn, q))
+        v = v.copy()
+        v[L] = 0.0
+        return np.concatenate((v, qdd))
+
+
+def _energy(dyn: Dynamics, y: np.ndarray) -> float:
+    return energy(dyn, y[:NQ], y[NQ:]).total
+
+
+def simulate(
+    dyn: Dynamics,
+    apex: np.ndarray,
+    steps: int = 1,
+    *,
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
+    method: str = "DOP853",
+    record: bool = False,
+    max_phase_time: float = 5.0,
+    min_leg_length: float | None = None,
+    x0: float = 0.0,
+) -> Simulation:
+    """Simulate ``steps`` apex-to-apex steps from the reduced apex state ``apex`` (6,).
+
+    ``apex`` is ``[z, theta, phi, xdot, thetadot, phidot]``; the full initial state has ``x = x0``,
+    ``zdot = 0``, ``l = l0``, ``ldot = 0``. ``rtol``/``atol`` go to solve_ivp (defaults are the
+    paper's). With ``record=True`` the result carries a :class:`Trajectory` and GRF statistics.
+    The leg counts as collapsed below ``min_leg_length`` (default ``0.2 l0``).
+    """
+    if steps < 1:
+        raise ValueError(f"steps must be >= 1, got {steps}")
+    if not (rtol > 0 and atol > 0):
+        raise ValueError(f"rtol and atol must be positive, got rtol={rtol}, atol={atol}")
+    l0 = dyn.params.leg_rest
+    flows = _Flows(dyn, 0.2 * l0 if min_leg_length is None else min_leg_length)
+    y = full_from_apex(apex, l0, x0)
+    t = 0.0
+    apexes = [apex_from_full(y)]
+    done: list[Step] = []
+    events: list[Event] = []
+    rec = _Recorder(dyn, flows) if record else None
+    nfev = 0
+
+    def run(phase, rhs, y0, t0, guards):
+        nonlocal nfev
+        sol = solve_ivp(
+            rhs, (t0, t0 + max_phase_time), y0, method=method, rtol=rtol, atol=atol,
+            events=guards, dense_output=record,
+        )
+        nfev += sol.nfev
+        if rec is not None:
+            rec.add(phase, sol)
+        if sol.status == -1:
+            return None, None, sol.message
+        for guard, te, ye in zip(guards, sol.t_events, sol.y_events):
+            if guard.terminal and len(te):
+                return guard.name, (float(te[0]), ye[0].copy()), sol
+        return "timeout", (float(sol.t[-1]), sol.y[:, -1].copy()), sol
+
+    def fall(reason, t_fall, phase, message, state) -> Simulation:
+        f = Fall(reason, t_fall, PHASE_NAMES[phase], message, np.asarray(state))
+        return Simulation(apexes, done, events, f, rec.finish() if rec else None, nfev, steps)
+
+    falls = (flows.trunk_on_ground, flows.hip_on_ground)
+    for _ in range(steps):
+        start = t
+        if not np.all(np.isfinite(y)):
+            return fall("not_finite", t, FLIGHT, "apex state is not finite", y)
+        if flows.touchdown.fn(y) <= 0.0:
+            return fall("no_touchdown", t, FLIGHT, "foot at or below the ground at apex", y)
+        # descent to touchdown
+        name, hit, info = run(FLIGHT, flows.flight_rhs, y, t, (flows.touchdown, *falls))
+        if name is None:
+            return fall("integration_failed", t, FLIGHT, str(info), y)
+        if name == "timeout":
+            return fall("no_touchdown", hit[0], FLIGHT, f"no touchdown within {max_phase_time} s", hit[1])
+        if name != "touchdown":
+            return fall(name, *hit[:1], FLIGHT, f"{name.replace('_', ' ')} in flight", hit[1])
+        t_td, y_minus = hit
+        q = y_minus[:NQ]
+        M, _, J, _ = dyn.stance_terms(q, y_minus[NQ:])
+        v_plus, impulse = impact(M, J, y_minus[NQ:])
+        y_plus = np.concatenate((q, v_plus))
+        td = Event("touchdown", t_td, y_minus, y_plus, _energy(dyn, y_minus), _energy(dyn, y_plus), impulse)
+        events.append(td)
+        if rec is not None:
+            rec.jump(t_td, y_plus, STANCE)
+        # stance to liftoff
+        name, hit, info = run(STANCE, flows.stance_rhs, y_plus, t_td, (flows.liftoff, flows.leg_collapsed, *falls))
+        if name is None:
+            return fall("integration_failed", t_td, STANCE, str(info), y_plus)
+        if name == "timeout":
+            return fall("no_liftoff", hit[0], STANCE, f"no liftoff within {max_phase_time} s", hit[1])
+        if name != "liftoff":
+            return fall(name, hit[0], STANCE, f"{name.replace('_', ' ')} in stance", hit[1])
+        stance_sol = info
+        t_lo, y_lo = hit
+        y_reset = y_lo.copy()
+        y_reset[L], y_reset[LDOT] = l0, 0.0
+        lo = Event("liftoff", t_lo, y_lo, y_reset, _energy(dyn, y_lo), _energy(dyn, y_reset))
+        events.append(lo)
+        if rec is not None:
+            rec.jump(t_lo, y_reset, FLIGHT)
+        # ascent to apex
+        name, hit, info = run(FLIGHT, flows.flight_rhs, y_reset, t_lo, (flows.apex, flows.touchdown, *falls))
+        if name is None:
+            return fall("integration_failed", t_lo, FLIGHT, str(info), y_reset)
+        if name == "timeout":
+            return fall("no_apex", hit[0], FLIGHT, f"no apex within {max_phase_time} s", hit[1])
+        if name == "touchdown":
+            return fall("no_apex", hit[0], FLIGHT, "touchdown again before the apex", hit[1])
+        if name != "apex":
+            return fall(name, hit[0], FLIGHT, f"{name.replace('_', ' ')} in flight", hit[1])
+        t, y = hit
+        e_apex = _energy(dyn, y)
+        ap = Event("apex", t, y, y, e_apex, e_apex)
+        events.append(ap)
+        stats = rec.stance_stats(t_td, t_lo) if rec is not None else (None, None)
+        done.append(
+            Step(
+                apex_before=apexes[-1],
+                apex_after=apex_from_full(y),
+                touchdown=td,
+                liftoff=lo,
+                apex=ap,
+                flight_time=(t_td - start) + (t - t_lo),
+                stance_time=t_lo - t_td,
+                min_leg_length=float(min(stance_sol.y[L].min(), y_lo[L])),
+                min_grf_z=stats[0],
+                negative_grf_time=stats[1],
+            )
+        )
+        apexes.append(apex_from_full(y))
+        if rec is not None:
+            rec.jump(t, y, FLIGHT)
+    return Simulation(apexes, done, events, None, rec.finish() if rec else None, nfev, steps)
+
+
+class _Recorder:
+    """Collects the trajectory of a recorded simulation."""
+
+    SAMPLES_PER_STEP = 8
+
+    def __init__(self, dyn: Dynamics, flows: _Flows) -> None:
+        self.dyn, self.flows = dyn, flows
+        self.t: list[float] = []
+        self.y: list[np.ndarray] = []
+        self.phase: list[int] = []
+        self.segments: list[tuple[int, float, float, object]] = []
+
+    def add(self, phase: int, sol) -> None:
+        ts = sol.t
+        if sol.sol is not None and len(ts) > 1:
+            fine = np.linspace(0.0, 1.0, self.SAMPLES_PER_STEP, endpoint=False)
+            ts = np.concatenate([a + (b - a) * fine for a, b in zip(ts[:-1], ts[1:])])
+            t_end = sol.t_events and max((te[0] for te in sol.t_events if len(te)), default=None)
+            t_last = sol.t[-1] if t_end is None else min(sol.t[-1], t_end)
+            ts = np.append(ts[ts < t_last], t_last)
+            ys = sol.sol(ts).T
+            self.segments.append((phase, float(sol.t[0]), float(t_last), sol.sol))
+        else:
+            ys = sol.y.T
+        self.t.extend(ts)
+        self.y.extend(ys)
+        self.phase.extend([phase] * len(ts))
+
+    def jump(self, t: float, y: np.ndarray, phase: int) -> None:
+        self.t.append(t)
+        self.y.append(y.copy())
+        self.phase.append(phase)
+
+    def _grf(self, y: np.ndarray, phase: int) -> np.ndarray:
+        return self.flows.stance(np.ascontiguousarray(y))[1] if phase == STANCE else np.zeros(2)
+
+    def stance_stats(self, t0: float, t1: float) -> tuple[float, float]:
+        ts = np.array(self.t)
+        idx = [i for i in range(len(ts)) if self.phase[i] == STANCE and t0 <= ts[i] <= t1]
+        fz = np.array([self._grf(self.y[i], STANCE)[1] for i in idx])
+        tt = ts[idx]
+        neg = fz < 0
+        dt = np.diff(tt)
+        negative_time = float(np.sum(dt * 0.5 * (neg[1:].astype(float) + neg[:-1])))
+        return float(fz.min()), negative_time
+
+    def finish(self) -> Trajectory:
+        y = np.array(self.y)
+        phase = np.array(self.phase, dtype=int)
+        grf = np.array([self._grf(yi, p) for yi, p in zip(y, phase)]) if len(y) else np.zeros((0, 2))
+        e = np.array([_energy(self.dyn, yi) for yi in y])
+        return Trajectory(np.array(self.t), y, phase, grf, e, self.segments)

@@ -1,0 +1,198 @@
+"""Newton's method on the apex Poincare map and the monodromy matrix (paper, "Gait search").
+
+Unknowns are the free apex coordinates plus any free model parameters; equations are
+``P_i(x) - x_i`` for the free coordinates plus, for each free parameter, one fixed coordinate's
+equation put back (by default ``xdot``: a free hip stiffness makes the cycle lose no energy).
+Newton: ``[I - DP] dx = P(x) - x``, ``x += rho dx``, with the step halved while a trial point
+falls or does not lower the residual.
+
+The Jacobians are central differences of ``P`` integrated at ``fd_rtol``/``fd_atol`` (default
+1e-10/1e-12, tighter than the map itself), so that the differences over ``2 eps`` are not
+integration noise: at the CHLS cycle, ``DP`` from rtol 1e-8, 1e-10 and 1e-13 agree to ~1e-8
+relative (``scripts/check_monodromy.py`` prints this check).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+
+from .dynamics import PinocchioDynamics
+from .hybrid import DEFAULT_ATOL, DEFAULT_RTOL
+from .model import PARAMETER_NAMES, Hopper
+from .poincare import return_map
+from .state import REDUCED_NAMES, reduced_index
+
+DEFAULT_FD_RTOL = 1e-10
+DEFAULT_FD_ATOL = 1e-12
+DEFAULT_EPS = 1e-6
+
+
+@dataclass(frozen=True)
+class GaitProblem:
+    """A fixed-point problem: which apex coordinates are fixed, which parameters are free.
+
+    ``fixed`` maps apex coordinate names to their values (default: ``xdot`` at the speed);
+    ``free_parameters`` are parameter names (:data:`~hopper_pin.model.PARAMETER_NAMES`).
+    """
+
+    hopper: Hopper
+    fixed: tuple[tuple[str, float], ...]
+    free_parameters: tuple[str, ...] = ()
+    rtol: float = DEFAULT_RTOL
+    atol: float = DEFAULT_ATOL
+    fd_rtol: float = DEFAULT_FD_RTOL
+    fd_atol: float = DEFAULT_FD_ATOL
+    _cache: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        for name, _ in self.fixed:
+            reduced_index(name)
+        for p in self.free_parameters:
+            if p not in PARAMETER_NAMES or p == "hip.law":
+                raise ValueError(f"--free {p}: expected a numeric parameter, one of {', '.join(k for k in PARAMETER_NAMES if k != 'hip.law')}")
+        if len(self.free_parameters) > len(self.fixed):
+            raise ValueError(f"{len(self.free_parameters)} free parameter(s) need as many fixed apex coordinates, got {len(self.fixed)}")
+
+    @property
+    def free_coordinates(self) -> tuple[str, ...]:
+        fixed = {n for n, _ in self.fixed}
+        return tuple(n for n in REDUCED_NAMES if n not in fixed)
+
+    @property
+    def unknown_names(self) -> tuple[str, ...]:
+        return self.free_coordinates + self.free_parameters
+
+    @property
+    def equation_names(self) -> tuple[str, ...]:
+        return self.free_coordinates + tuple(n for n, _ in self.fixed[: len(self.free_parameters)])
+
+    def apex(self, u: np.ndarray) -> np.ndarray:
+        """Full reduced apex state (6,) from the unknowns."""
+        x = np.empty(len(REDUCED_NAMES))
+        for name, value in self.fixed:
+            x[reduced_index(name)] = value
+        for name, value in zip(self.free_coordinates, u):
+            x[reduced_index(name)] = value
+        return x
+
+    def unknowns(self, apex: np.ndarray, params: Sequence[float] | None = None) -> np.ndarray:
+        """Unknown vector from a reduced apex state and free parameter values."""
+        coords = [apex[reduced_index(n)] for n in self.free_coordinates]
+        if params is None:
+            current = self.hopper.params.as_dict()
+            params = [float(current[p]) for p in self.free_parameters]
+        return np.array(coords + list(params), dtype=float)
+
+    def dynamics(self, u: np.ndarray) -> PinocchioDynamics:
+        values = tuple(float(v) for v in u[len(self.free_coordinates) :])
+        if values not in self._cache:
+            hopper = self.hopper.with_parameters(dict(zip(self.free_parameters, values))) if values else self.hopper
+            if len(self._cache) > 64:
+                self._cache.clear()
+            self._cache[values] = PinocchioDynamics(hopper)
+        return self._cache[values]
+
+    def residual(self, u: np.ndarray, fd: bool = False) -> np.ndarray | None:
+        """``P(x) - x`` on the equations, or None when the hopper falls."""
+        x = self.apex(u)
+        rtol, atol = (self.fd_rtol, self.fd_atol) if fd else (self.rtol, self.atol)
+        value = return_map(self.dynamics(u), x, rtol, atol).apex
+        if value is None:
+            return None
+        return np.array([value[reduced_index(n)] - x[reduced_index(n)] for n in self.equation_names])
+
+
+def central_jacobian(f: Callable[[np.ndarray], np.ndarray | None], u: np.ndarray, eps: float) -> np.ndarray | None:
+    """Central differences ``(f(u + eps e_j) - f(u - eps e_j)) / (2 eps)``; None if f fails."""
+    cols = []
+    for j in range(len(u)):
+        e = np.zeros(len(u))
+        e[j] = eps
+        plus, minus = f(u + e), f(u - e)
+        if plus is None or minus is None:
+            return None
+        cols.append((plus - minus) / (2.0 * eps))
+    return np.column_stack(cols)
+
+
+def monodromy(hopper_or_dyn, apex: np.ndarray, eps: float = DEFAULT_EPS, rtol: float = DEFAULT_FD_RTOL, atol: float = DEFAULT_FD_ATOL) -> np.ndarray | None:
+    """Monodromy matrix ``DP`` (6 x 6) at ``apex`` by central differences; None if a point falls."""
+    dyn = hopper_or_dyn if not isinstance(hopper_or_dyn, Hopper) else PinocchioDynamics(hopper_or_dyn)
+    return central_jacobian(lambda x: return_map(dyn, x, rtol, atol).apex, np.asarray(apex, float), eps)
+
+
+@dataclass(frozen=True)
+class NewtonResult:
+    """Outcome of :func:`newton`. ``residuals`` holds ``max|P(x) - x|`` per iterate."""
+
+    u: np.ndarray
+    success: bool
+    status: str
+    message: str
+    nit: int
+    nfev: int
+    residuals: tuple[float, ...]
+    steps: tuple[float, ...]
+    """The relaxation ``rho`` actually taken at each iteration."""
+
+
+def newton(
+    problem: GaitProblem,
+    u0: np.ndarray,
+    *,
+    rho: float = 1.0,
+    tol: float = 1e-10,
+    max_iter: int = 30,
+    eps: float = DEFAULT_EPS,
+    max_halvings: int = 12,
+) -> NewtonResult:
+    """Find ``u`` with ``max|P(x(u)) - x(u)| < tol`` on the problem's equations.
+
+    ``status``: ``"converged"``, ``"max_iter"``, ``"falls"`` (the guess itself falls),
+    ``"line_search"`` (no step length lowered the residual) or ``"singular"``.
+    """
+    if not 0 < rho <= 1:
+        raise ValueError(f"rho must be in (0, 1], got {rho}")
+    if not tol > 0 or max_iter < 0 or not eps > 0:
+        raise ValueError(f"tol and eps must be positive and max_iter >= 0, got tol={tol}, eps={eps}, max_iter={max_iter}")
+    nfev = 0
+
+    def F(u, fd=False):
+        nonlocal nfev
+        nfev += 1
+        return problem.residual(u, fd)
+
+    u = np.asarray(u0, dtype=float).copy()
+    r = F(u)
+    if r is None:
+        return NewtonResult(u, False, "falls", "the initial guess falls before the next apex", 0, nfev, (), ())
+    norms = [float(np.abs(r).max())]
+    taken: list[float] = []
+    for it in range(max_iter + 1):
+        if norms[-1] < tol:
+            return NewtonResult(u, True, "converged", f"residual {norms[-1]:.2e} < tol {tol:.0e} after {it} iteration(s)", it, nfev, tuple(norms), tuple(taken))
+        if it == max_iter:
+            break
+        D = central_jacobian(lambda w: F(w, fd=True), u, eps)
+        if D is None:
+            return NewtonResult(u, False, "falls", "a finite-difference point falls (eps too large or at the edge of the basin)", it, nfev, tuple(norms), tuple(taken))
+        try:
+            du = np.linalg.solve(D, -r)
+        except np.linalg.LinAlgError:
+            return NewtonResult(u, False, "singular", "I - DP is singular", it, nfev, tuple(norms), tuple(taken))
+        step = rho
+        for _ in range(max_halvings + 1):
+            trial = u + step * du
+            rt = F(trial)
+            if rt is not None and np.abs(rt).max() < norms[-1]:
+                break
+            step *= 0.5
+        else:
+            return NewtonResult(u, False, "line_search", f"no step down to rho = {step * 2:.1e} lowered the residual {norms[-1]:.2e}", it, nfev, tuple(norms), tuple(taken))
+        u, r = trial, rt
+        norms.append(float(np.abs(r).max()))
+        taken.append(step)
+    return NewtonResult(u, False, "max_iter", f"residual {norms[-1]:.2e} >= tol {tol:.0e} after {max_iter} iterations", max_iter, nfev, tuple(norms), tuple(taken))

@@ -1,0 +1,68 @@
+"""Spring laws and springs.
+
+A law maps the deflection ``delta = rest - q`` and a stiffness ``k`` to the generalized force
+``u = dU/d(delta)`` (so that ``u = -dU/dq``) and to the potential ``U``. Units follow the joint:
+N and J for the prismatic leg (k in N/m), Nm and J for the revolute hip (k in Nm/rad for the
+linear law, Nm/rad^3 for the cubic law, Nm for the exponential law).
+
+Adding a law is one function pair and one entry in :data:`LAWS`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Callable
+
+
+@dataclass(frozen=True)
+class SpringLaw:
+    """A spring characteristic: generalized force and potential as functions of (delta, k)."""
+
+    name: str
+    force: Callable[[float, float], float]
+    potential: Callable[[float, float], float]
+    formula: str
+
+
+LAWS = MappingProxyType(
+    {
+        "linear": SpringLaw(
+            "linear", lambda d, k: k * d, lambda d, k: 0.5 * k * d * d, "u = k (q0 - q)"
+        ),
+        "cubic": SpringLaw(
+            "cubic", lambda d, k: k * d**3, lambda d, k: 0.25 * k * d**4, "u = k (q0 - q)^3"
+        ),
+        "exponential": SpringLaw(
+            "exponential",
+            lambda d, k: 2.0 * k * math.sinh(d),
+            lambda d, k: 2.0 * k * (math.cosh(d) - 1.0),
+            "u = k (exp(q0 - q) - exp(-(q0 - q)))",
+        ),
+    }
+)
+
+
+def law(name: str) -> SpringLaw:
+    """The registered law called ``name``; ValueError naming the known laws otherwise."""
+    try:
+        return LAWS[name]
+    except KeyError:
+        raise ValueError(f"unknown spring law {name!r}; expected one of {', '.join(LAWS)}") from None
+
+
+@dataclass(frozen=True)
+class Spring:
+    """A spring on one joint: ``force(q)`` is the generalized force, ``energy(q)`` its potential."""
+
+    joint: str
+    law: SpringLaw
+    stiffness: float
+    rest: float
+
+    def force(self, q: float) -> float:
+        return self.law.force(self.rest - q, self.stiffness)
+
+    def energy(self, q: float) -> float:
+        return self.law.potential(self.rest - q, self.stiffness)
