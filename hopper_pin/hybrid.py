@@ -355,9 +355,8 @@ class _Recorder:
         if sol.sol is not None and len(ts) > 1:
             fine = np.linspace(0.0, 1.0, self.SAMPLES_PER_STEP, endpoint=False)
             ts = np.concatenate([a + (b - a) * fine for a, b in zip(ts[:-1], ts[1:])])
-            t_end = sol.t_events and max((te[0] for te in sol.t_events if len(te)), default=None)
-            t_last = sol.t[-1] if t_end is None else min(sol.t[-1], t_end)
-            ts = np.append(ts[ts < t_last], t_last)
+            t_last = sol.t[-1]  # the terminal event's time, where solve_ivp stops
+            ts = np.append(ts, t_last)
             ys = sol.sol(ts).T
             self.segments.append((phase, float(sol.t[0]), float(t_last), sol.sol))
         else:
@@ -375,14 +374,18 @@ class _Recorder:
         return self.flows.stance(np.ascontiguousarray(y))[1] if phase == STANCE else np.zeros(2)
 
     def stance_stats(self, t0: float, t1: float) -> tuple[float, float]:
+        """Minimum ``f_z`` before liftoff (where it is 0 by the guard) and time with ``f_z < 0``."""
         ts = np.array(self.t)
-        idx = [i for i in range(len(ts)) if self.phase[i] == STANCE and t0 <= ts[i] <= t1]
-        fz = np.array([self._grf(self.y[i], STANCE)[1] for i in idx])
-        tt = ts[idx]
-        neg = fz < 0
-        dt = np.diff(tt)
-        negative_time = float(np.sum(dt * 0.5 * (neg[1:].astype(float) + neg[:-1])))
-        return float(fz.min()), negative_time
+        idx = [i for i in range(len(ts)) if self.phase[i] == STANCE and t0 <= ts[i] < t1]
+        fz = np.array([self._grf(self.y[i], STANCE)[1] for i in idx] + [0.0])
+        tt = np.append(ts[idx], t1)
+        a, b, dt = fz[:-1], fz[1:], np.diff(tt)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            frac = np.where(
+                (a < 0) & (b < 0), 1.0,
+                np.where(a < 0, a / (a - b), np.where(b < 0, b / (b - a), 0.0)),
+            )
+        return float(fz[:-1].min()), float(np.sum(dt * frac))
 
     def finish(self) -> Trajectory:
         y = np.array(self.y)

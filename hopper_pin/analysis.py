@@ -1,0 +1,105 @@
+"""Stability of a cycle (monodromy eigenvalues) and the measures of a gait report."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from .dynamics import Dynamics, energy
+from .hybrid import Simulation
+from .state import NQ, PHI, THETA, full_from_apex
+
+
+@dataclass(frozen=True)
+class Eigenvalues:
+    """Eigenvalues of ``DP``, largest magnitude first, with error estimates and the energy one.
+
+    ``errors[i]`` is the distance of ``values[i]`` to the nearest eigenvalue of ``DP`` computed
+    with a second step size. ``energy_index`` is the eigenvalue whose left eigenvector is most
+    parallel to the gradient of the energy on the apex section (exactly 1 for a conservative
+    map, since ``grad E . DP = grad E``); ``energy_alignment`` is that cosine. ``stable`` is
+    True when every other eigenvalue lies strictly inside the unit circle.
+    """
+
+    values: np.ndarray
+    errors: np.ndarray
+    energy_index: int
+    energy_alignment: float
+
+    @property
+    def stable(self) -> bool:
+        others = np.delete(np.abs(self.values), self.energy_index)
+        return bool(np.all(others < 1.0))
+
+
+def energy_gradient(dyn: Dynamics, apex: np.ndarray, h: float = 1e-6) -> np.ndarray:
+    """Gradient (6,) of the total energy with respect to the reduced apex state (J per unit)."""
+    g = np.empty(len(apex))
+    for j in range(len(apex)):
+        d = np.zeros(len(apex))
+        d[j] = h
+        g[j] = (apex_energy(dyn, apex + d) - apex_energy(dyn, apex - d)) / (2 * h)
+    return g
+
+
+def eigen_analysis(dp: np.ndarray, dp_check: np.ndarray, grad_energy: np.ndarray) -> Eigenvalues:
+    """Eigenvalues of ``dp`` (sorted by magnitude), errors against ``dp_check``, energy one."""
+    values, left = scipy.linalg.eig(dp, left=True, right=False)
+    order = np.argsort(-np.abs(values), kind="stable")
+    values, left = values[order], left[:, order]
+    check = np.linalg.eigvals(dp_check)
+    errors = np.array([np.min(np.abs(check - v)) for v in values])
+    g = grad_energy / np.linalg.norm(grad_energy)
+    align = np.abs(left.conj().T @ g) / np.linalg.norm(left, axis=0)
+    k = int(np.argmax(align))
+    return Eigenvalues(values, errors, k, float(align[k]))
+
+
+def values_for_json(values: np.ndarray) -> list:
+    """Real eigenvalues as floats, complex ones as [re, im]."""
+    return [float(v.real) if abs(v.imag) < 1e-14 else [float(v.real), float(v.imag)] for v in values]
+
+
+@dataclass(frozen=True)
+class CycleMeasures:
+    """Measures of one cycle simulated from the fixed point (units: s, rad, m, N, J)."""
+
+    period: float
+    stance_time: float
+    flight_time: float
+    touchdown_leg_angle: float
+    liftoff_leg_angle: float
+    min_leg_length: float
+    min_grf_z: float
+    negative_grf_time: float
+    energy_change: float
+    impact_loss: float
+    liftoff_loss: float
+
+
+def cycle_measures(dyn: Dynamics, sim: Simulation) -> CycleMeasures:
+    """Measures of the first step of a recorded simulation (``record=True``)."""
+    step = sim.steps[0]
+    e0 = apex_energy(dyn, step.apex_before)
+    e1 = step.apex.energy_after
+    return CycleMeasures(
+        period=step.period,
+        stance_time=step.stance_time,
+        flight_time=step.flight_time,
+        touchdown_leg_angle=float(step.touchdown.before[THETA] + step.touchdown.before[PHI]),
+        liftoff_leg_angle=float(step.liftoff.before[THETA] + step.liftoff.before[PHI]),
+        min_leg_length=step.min_leg_length,
+        min_grf_z=float(step.min_grf_z),
+        negative_grf_time=float(step.negative_grf_time),
+        energy_change=float(e1 - e0),
+        impact_loss=step.impact_loss,
+        liftoff_loss=step.liftoff_loss,
+    )
+
+
+def apex_energy(dyn: Dynamics, apex: np.ndarray) -> float:
+    """Total energy (J) of the full state at the reduced apex state ``apex``."""
+    y = full_from_apex(apex, dyn.params.leg_rest)
+    return energy(dyn, y[:NQ], y[NQ:]).total

@@ -1,0 +1,194 @@
+"""Command-line tools: ``hopper-simulate`` and ``hopper-find-gait``.
+
+Exit status: 0 success, 1 no result (a fall, no fixed point), 2 bad arguments or robot file.
+Every error is one line on stderr, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+
+from . import __version__
+from .model import MODEL_NAMES, PARAMETER_NAMES, Hopper, HopperModelError, load
+from .state import REDUCED_NAMES, parse_apex
+
+
+class UsageError(Exception):
+    """Bad command-line input; printed as one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line instead of usage + message
+        raise UsageError(message)
+
+
+def _parser(prog: str, description: str) -> _Parser:
+    p = _Parser(prog=prog, description=description)
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--model", choices=MODEL_NAMES, help="bundled model (default chls for hopper-simulate, utcs for hopper-find-gait)")
+    src.add_argument("--urdf", nargs="+", metavar="ARG", help="PATH to a .urdf or .urdf.xacro, then xacro arguments key:=value")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="override a parameter: " + ", ".join(PARAMETER_NAMES))
+    p.add_argument("--rtol", type=float, default=1e-8, help="integrator relative tolerance (default 1e-8)")
+    p.add_argument("--atol", type=float, default=1e-10, help="integrator absolute tolerance (default 1e-10)")
+    p.add_argument("--json", metavar="FILE", help="write the result as JSON to FILE")
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    return p
+
+
+def _overrides(items: Sequence[str]) -> dict[str, str]:
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip():
+            raise UsageError(f"--set {item!r}: expected NAME=VALUE, NAME one of {', '.join(PARAMETER_NAMES)}")
+        out[name.strip()] = value.strip()
+    return out
+
+
+def _load(args: argparse.Namespace, default_model: str) -> Hopper:
+    overrides = _overrides(args.set)
+    if args.urdf:
+        return load(args.urdf[0], overrides=overrides, xacro_args=args.urdf[1:])
+    return load(args.model or default_model, overrides=overrides)
+
+
+def _positive(name: str, value: float) -> None:
+    if not (value > 0 and np.isfinite(value)):
+        raise UsageError(f"{name}: expected a positive number, got {value}")
+
+
+def _run(main: Callable[[list[str]], int], argv: Sequence[str] | None, prog: str) -> int:
+    try:
+        return main(list(sys.argv[1:] if argv is None else argv))
+    except (UsageError, HopperModelError, ValueError) as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"{prog}: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        return 130
+
+
+def _write_json(path: str, payload: dict) -> None:
+    Path(path).write_text(json.dumps(payload, indent=2, allow_nan=True) + "\n")
+
+
+def _fmt(values: Sequence[float], width: int = 11, prec: int = 5) -> str:
+    return " ".join(f"{v:>{width}.{prec}g}" for v in values)
+
+
+# ---------------------------------------------------------------- hopper-simulate
+
+
+def _simulate(argv: list[str]) -> int:
+    from .analysis import apex_energy
+    from .dynamics import PinocchioDynamics
+    from .hybrid import simulate
+
+    p = _parser("hopper-simulate", "Simulate the hybrid dynamics from an apex state and print each apex reached.")
+    p.add_argument("--apex", help="apex state z,theta,phi,xdot,thetadot,phidot (default: the model's stored guess)")
+    p.add_argument("--steps", type=int, default=5, help="number of apex-to-apex steps (default 5)")
+    args = p.parse_args(argv)
+    if args.steps < 1:
+        raise UsageError(f"--steps: expected a whole number >= 1, got {args.steps}")
+    _positive("--rtol", args.rtol)
+    _positive("--atol", args.atol)
+    hopper = _load(args, "chls")
+    if args.apex is not None:
+        apex = parse_apex(args.apex)
+    elif hopper.guess is not None:
+        apex = hopper.guess
+    else:
+        raise UsageError(f"--apex: required, {hopper.source} stores no guess")
+    dyn = PinocchioDynamics(hopper)
+    sim = simulate(dyn, apex, args.steps, rtol=args.rtol, atol=args.atol)
+    print(f"model {hopper.name} ({hopper.source}); rtol {args.rtol:g}, atol {args.atol:g}")
+    print(f"{'apex':>5} " + " ".join(f"{n:>11}" for n in REDUCED_NAMES) + f" {'energy J':>12}")
+
+    for i, a in enumerate(sim.apexes):
+        print(f"{i:>5} " + _fmt(a) + f" {apex_energy(dyn, a):>12.6f}")
+    print(f"{'step':>5} {'impact J':>12} {'liftoff J':>12} {'apex dE J':>12} {'stance s':>10} {'flight s':>10}")
+    for i, s in enumerate(sim.steps, 1):
+        d_e = s.apex.energy_after - apex_energy(dyn, s.apex_before)
+        print(f"{i:>5} {s.impact_loss:>12.4e} {s.liftoff_loss:>12.4e} {d_e:>12.4e} {s.stance_time:>10.5f} {s.flight_time:>10.5f}")
+    print(sim.message)
+    if args.json:
+        _write_json(args.json, {
+            "version": __version__,
+            "model": hopper.name,
+            "source": hopper.source,
+            "parameters": hopper.params.as_dict(),
+            "settings": {"rtol": args.rtol, "atol": args.atol, "steps": args.steps},
+            "apex_names": list(REDUCED_NAMES),
+            "apexes": [a.tolist() for a in sim.apexes],
+            "steps": [
+                {"impact_loss": s.impact_loss, "liftoff_loss": s.liftoff_loss, "stance_time": s.stance_time,
+                 "flight_time": s.flight_time, "min_leg_length": s.min_leg_length}
+                for s in sim.steps
+            ],
+            "events": [
+                {"kind": e.kind, "t": e.t, "before": e.before.tolist(), "after": e.after.tolist(),
+                 "energy_before": e.energy_before, "energy_after": e.energy_after,
+                 "impulse": None if e.impulse is None else e.impulse.tolist()}
+                for e in sim.events
+            ],
+            "fall": None if sim.fall is None else {"reason": sim.fall.reason, "t": sim.fall.t, "phase": sim.fall.phase, "message": sim.fall.message},
+        })
+    return 0 if sim.success else 1
+
+
+def simulate_main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``hopper-simulate``."""
+    return _run(_simulate, argv, "hopper-simulate")
+
+
+# ---------------------------------------------------------------- hopper-find-gait
+
+
+def _find_gait(argv: list[str]) -> int:
+    from .gait import find_gait
+    from .report import gait_table
+
+    p = _parser("hopper-find-gait", "Find a passive limit cycle by Newton's method on the apex Poincare map.")
+    p.add_argument("--speed", type=float, default=5.0, help="forward speed xdot at apex, m/s (default 5)")
+    p.add_argument("--guess", help="initial apex state z,theta,phi,xdot,thetadot,phidot (xdot is set to --speed)")
+    p.add_argument("--free", action="append", default=[], metavar="PARAM", help="add a parameter to the unknowns (e.g. hip.stiffness)")
+    p.add_argument("--rho", type=float, default=1.0, help="Newton relaxation 0 < rho <= 1 (default 1)")
+    p.add_argument("--tol", type=float, default=1e-10, help="residual tolerance on the free coordinates (default 1e-10)")
+    p.add_argument("--max-iter", type=int, default=30, help="Newton iteration limit (default 30)")
+    p.add_argument("--eps", type=float, default=1e-6, help="finite-difference step for DP (default 1e-6)")
+    p.add_argument("--workers", type=int, default=None, help="processes for the scan (default: up to 2)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = p.parse_args(argv)
+    for name in ("rtol", "atol", "tol", "eps"):
+        _positive(f"--{name.replace('_', '-')}", getattr(args, name))
+    if not 0 < args.rho <= 1:
+        raise UsageError(f"--rho: expected 0 < rho <= 1, got {args.rho}")
+    if args.max_iter < 0:
+        raise UsageError(f"--max-iter: expected a whole number >= 0, got {args.max_iter}")
+    if not np.isfinite(args.speed):
+        raise UsageError(f"--speed: expected a finite number, got {args.speed}")
+    guess = parse_apex(args.guess, "--guess") if args.guess else None
+    hopper = _load(args, "utcs")
+    result = find_gait(
+        hopper, args.speed, guess=guess, free=tuple(args.free), rho=args.rho, tol=args.tol,
+        max_iter=args.max_iter, eps=args.eps, rtol=args.rtol, atol=args.atol,
+        workers=args.workers, progress=not args.quiet,
+    )
+    print(gait_table(result))
+    if args.json:
+        _write_json(args.json, result.to_json())
+    return 0 if result.success else 1
+
+
+def find_gait_main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``hopper-find-gait``."""
+    return _run(_find_gait, argv, "hopper-find-gait")
