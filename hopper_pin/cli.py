@@ -192,3 +192,11 @@ def _find_gait(argv: list[str]) -> int:
 def find_gait_main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``hopper-find-gait``."""
     return _run(_find_gait, argv, "hopper-find-gait")
+
+
+if __name__ == "__main__":  # python -m hopper_pin.cli {simulate,find-gait} ...
+    _commands = {"simulate": simulate_main, "find-gait": find_gait_main}
+    if len(sys.argv) < 2 or sys.argv[1] not in _commands:
+        print("usage: python -m hopper_pin.cli {simulate,find-gait} [options]", file=sys.stderr)
+        sys.exit(2)
+    sys.exit(_commands[sys.argv[1]](sys.argv[2:]))

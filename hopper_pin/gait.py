@@ -12,7 +12,7 @@ from .dynamics import PinocchioDynamics
 from .guesses import ScanGrid, scan
 from .hybrid import DEFAULT_ATOL, DEFAULT_RTOL, simulate
 from .model import Hopper
-from .search import DEFAULT_EPS, DEFAULT_FD_ATOL, DEFAULT_FD_RTOL, GaitProblem, NewtonResult, monodromy, newton
+from .search import DEFAULT_EPS, DEFAULT_FD_ATOL, DEFAULT_FD_RTOL, GaitProblem, NewtonResult, monodromy, newton, newton_free_parameter
 from .state import REDUCED_NAMES, STATE_NAMES, full_from_apex, reduced_index
 
 SURVIVAL_CAP = 50
@@ -144,7 +144,8 @@ def find_gait(
     found: list[FixedPoint] = []
 
     def attempt(origin: str, x0: np.ndarray) -> None:
-        res = newton(problem, problem.unknowns(x0), rho=rho, tol=tol, max_iter=max_iter, eps=eps)
+        solve = newton_free_parameter if problem.free_parameters else newton
+        res = solve(problem, problem.unknowns(x0), rho=rho, tol=tol, max_iter=max_iter, eps=eps)
         tried.append({"origin": origin, "start": x0.tolist(), "status": res.status, "message": res.message})
         if res.success and not any(np.abs(fp.newton.u - res.u).max() < 1e-6 for fp in found):
             found.append(_analyse(problem, res, eps))

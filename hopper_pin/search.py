@@ -196,3 +196,90 @@ def newton(
         norms.append(float(np.abs(r).max()))
         taken.append(step)
     return NewtonResult(u, False, "max_iter", f"residual {norms[-1]:.2e} >= tol {tol:.0e} after {max_iter} iterations", max_iter, nfev, tuple(norms), tuple(taken))
+
+
+def newton_free_parameter(
+    problem: GaitProblem,
+    u0: np.ndarray,
+    *,
+    rho: float = 1.0,
+    tol: float = 1e-10,
+    max_iter: int = 30,
+    eps: float = DEFAULT_EPS,
+    step: float = 0.01,
+    inner_max_iter: int = 30,
+) -> NewtonResult:
+    """Solve a problem with one free parameter ``p`` by continuation along the fixed-point branch.
+
+    The augmented Newton system is degenerate here: a fixed coordinate's equation put back (the
+    ``xdot`` equation, i.e. the energy balance) is ``g(p) = -c (p - p*)^2`` near an energy
+    conserving cycle, because both losses (impact, liftoff reset) are squares, so the cycle is a
+    tangency and the Jacobian is singular there. Instead: for each ``p`` the regular problem with
+    ``p`` fixed is solved by :func:`newton` (the corrector), ``g`` is sampled at ``p`` and
+    ``p +- step |p|``, and ``p`` moves to the nearest root of the interpolating parabola, or to
+    its vertex when it has none (the tangency). ``residuals`` are the full augmented residuals.
+    """
+    if len(problem.free_parameters) != 1:
+        raise ValueError("newton_free_parameter needs exactly one free parameter")
+    n = len(problem.free_coordinates)
+    nfev = 0
+    state = {"coords": np.asarray(u0[:n], float)}
+
+    def branch(p: float) -> tuple[float | None, np.ndarray | None]:
+        """``g(p)`` on the fixed-point branch, and the branch point."""
+        nonlocal nfev
+        fixed_problem = GaitProblem(problem.hopper.with_parameters({problem.free_parameters[0]: p}), problem.fixed, (), problem.rtol, problem.atol, problem.fd_rtol, problem.fd_atol)
+        res = newton(fixed_problem, state["coords"], rho=rho, tol=tol, max_iter=inner_max_iter, eps=eps)
+        nfev += res.nfev
+        if not res.success:
+            return None, None
+        full = problem.residual(np.append(res.u, p))
+        nfev += 1
+        if full is None:
+            return None, None
+        state["coords"] = res.u
+        return float(full[n]), np.append(res.u, p)
+
+    p = float(u0[n])
+    g, u = branch(p)
+    if g is None:
+        return NewtonResult(np.asarray(u0, float), False, "falls", f"no fixed point with {problem.free_parameters[0]} = {p:g} to start from", 0, nfev, (), ())
+    norms = [abs(g)]
+    taken: list[float] = []
+    h = step * max(abs(p), 1.0)
+    for it in range(max_iter + 1):
+        if norms[-1] < tol:
+            return NewtonResult(u, True, "converged", f"residual {norms[-1]:.2e} < tol {tol:.0e} after {it} iteration(s)", it, nfev, tuple(norms), tuple(taken))
+        if it == max_iter:
+            break
+        g_minus, _ = branch(p - h)
+        g_plus, _ = branch(p + h)
+        g, u = branch(p)
+        if g_minus is None or g_plus is None or g is None:
+            h *= 0.5
+            continue
+        a = (g_plus - 2 * g + g_minus) / (2 * h * h)
+        b = (g_plus - g_minus) / (2 * h)
+        disc = b * b - 4 * a * g
+        if a == 0.0:
+            dp = -g / b
+        elif disc >= 0:
+            roots = ((-b + np.sqrt(disc)) / (2 * a), (-b - np.sqrt(disc)) / (2 * a))
+            dp = min(roots, key=abs)
+        else:
+            dp = -b / (2 * a)  # the vertex: the tangency
+        dp = float(np.clip(dp, -25 * h, 25 * h))
+        g_new, u_new = branch(p + dp)
+        if g_new is None:
+            h *= 0.5
+            continue
+        p, g, u = p + dp, g_new, u_new
+        norms.append(abs(g))
+        taken.append(dp)
+        h = max(min(h, 4 * abs(dp)), 1e-6 * max(abs(p), 1.0))
+    kind = "tangent" if len(norms) > 2 and norms[-1] > tol else "max_iter"
+    msg = (
+        f"residual {norms[-1]:.2e} >= tol {tol:.0e} after {max_iter} iterations"
+        + ("; the put-back equation only touches 0 (a tangency): tighten --rtol/--atol" if kind == "tangent" else "")
+    )
+    return NewtonResult(u, False, "max_iter", msg, max_iter, nfev, tuple(norms), tuple(taken))

@@ -1,0 +1,97 @@
+#!/usr/bin/env python3
+"""Reproduce the paper's Tables II and III for every model, point foot and 5 cm foot.
+
+Writes ``out/reproduction.json`` and ``out/reproduction.md`` (a Markdown table with the paper's
+numbers beside ours). ``--models chls`` limits the run; ``--radii 0.05`` likewise.
+Starts: the paper's Table II state for the 5 cm foot (UTES's theta, phi read as 3.34e-06,
+3.32e-06), the model's stored guess for the point foot, else the scan.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+import hopper_pin as hp  # noqa: E402
+from hopper_pin.paper import ENERGY_CHANGE, STEPS_BEFORE_FAILURE, TABLE_I, TABLE_II, TABLE_III  # noqa: E402
+from hopper_pin.state import apex_from_full  # noqa: E402
+
+
+def start_for(name: str, radius: float) -> np.ndarray | None:
+    if radius > 0 and name in TABLE_II:
+        full = np.array(TABLE_II[name], dtype=float)
+        if name == "utes":
+            full[2], full[3] = 3.34e-06, 3.32e-06
+        return apex_from_full(full)
+    return None
+
+
+def run(name: str, radius: float, progress: bool) -> dict:
+    hopper = hp.load(name, overrides={"foot.radius": radius})
+    result = hp.find_gait(hopper, 5.0, guess=start_for(name, radius), progress=progress)
+    row = {"model": name, "foot_radius": radius, "success": result.success, "message": result.message}
+    if result.success:
+        fp = result.best
+        row.update(
+            z=fp.apex[0], thetadot=fp.apex[4], phidot=fp.apex[5], theta=fp.apex[1], phi=fp.apex[2],
+            eigenvalues=[complex(v) for v in fp.eigen.values], energy_index=fp.eigen.energy_index,
+            energy_change=fp.measures.energy_change, impact_loss=fp.measures.impact_loss,
+            liftoff_loss=fp.measures.liftoff_loss, min_grf_z=fp.measures.min_grf_z,
+            steps=fp.steps_survived, fall=fp.fall_reason, n_fixed_points=len(result.fixed_points),
+        )
+    return row
+
+
+def _eig(v: complex) -> str:
+    return f"{v.real:.4g}" if abs(v.imag) < 1e-12 else f"{v.real:.3g}{v.imag:+.2g}j"
+
+
+def markdown(rows: list[dict]) -> str:
+    head = "| model | foot r (m) | z | thetadot | phidot | leading eigenvalues | energy eigenvalue | dE per cycle (J) | min f_z (N) | steps, fall |"
+    lines = [head, "|" + "---|" * 10]
+    for r in rows:
+        name = r["model"]
+        if name in TABLE_II and r["foot_radius"] > 0:
+            t2, t3 = TABLE_II[name], TABLE_III[name]
+            lines.append(
+                f"| {name} paper | (0.05) | {t2[1]:.3g} | {t2[7]:.3g} | {t2[8]:.3g} | {t3[0]:.4g}, {t3[1]:.4g} | {t3[2]:.3g} "
+                f"| {ENERGY_CHANGE[name]} | - | {STEPS_BEFORE_FAILURE[name]} |"
+            )
+        if not r["success"]:
+            lines.append(f"| {name} | {r['foot_radius']:g} | no fixed point: {r['message']} |||||||| ")
+            continue
+        ev = r["eigenvalues"]
+        lines.append(
+            f"| {name} | {r['foot_radius']:g} | {r['z']:.4g} | {r['thetadot']:.4g} | {r['phidot']:.4g} "
+            f"| {_eig(ev[0])}, {_eig(ev[1])} | {_eig(ev[r['energy_index']])} | {r['energy_change']:.2e} "
+            f"| {r['min_grf_z']:.3g} | {r['steps']}, {r['fall']} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--models", nargs="+", default=list(TABLE_I), choices=list(TABLE_I))
+    p.add_argument("--radii", nargs="+", type=float, default=[0.0, 0.05])
+    p.add_argument("--out", default=str(ROOT / "out"))
+    p.add_argument("--quiet", action="store_true")
+    args = p.parse_args(argv)
+    rows = [run(m, r, not args.quiet) for m in args.models for r in args.radii]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    serial = [{k: ([[v.real, v.imag] for v in val] if k == "eigenvalues" else val) for k, val in r.items()} for r in rows]
+    (out / "reproduction.json").write_text(json.dumps(serial, indent=2) + "\n")
+    table = markdown(rows)
+    (out / "reproduction.md").write_text(table)
+    print(table)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,94 @@
+"""Pinocchio's terms against the hand-derived expressions, KKT, impact and springs."""
+
+import numpy as np
+import pytest
+from conftest import random_state
+
+import hopper_pin as hp
+from hopper_pin.dynamics import PinocchioDynamics, energy, impact, spring_forces, stance_accelerations
+from hopper_pin.reference import ClosedFormDynamics
+from hopper_pin.springs import LAWS, Spring
+
+
+@pytest.mark.parametrize("d", [0.0, 0.2])
+@pytest.mark.parametrize("radius", [0.0, 0.05])
+def test_pinocchio_matches_closed_form(d, radius, rng):
+    hopper = hp.load("chls", overrides={"d": d, "foot.radius": radius})
+    pin_dyn, ref = PinocchioDynamics(hopper), ClosedFormDynamics(hopper)
+    for _ in range(25):
+        q, v = random_state(rng)
+        np.testing.assert_allclose(pin_dyn.mass_matrix(q), ref.mass_matrix(q), atol=1e-10, rtol=0)
+        np.testing.assert_allclose(pin_dyn.bias(q, v), ref.bias(q, v), atol=1e-10, rtol=0)
+        np.testing.assert_allclose(pin_dyn.contact_jacobian(q), ref.contact_jacobian(q), atol=1e-10, rtol=0)
+        np.testing.assert_allclose(pin_dyn.contact_drift(q, v), ref.contact_drift(q, v), atol=1e-10, rtol=0)
+        np.testing.assert_allclose(pin_dyn.contact_point(q), ref.contact_point(q), atol=1e-12, rtol=0)
+        assert pin_dyn.kinetic_energy(q, v) == pytest.approx(ref.kinetic_energy(q, v), abs=1e-10)
+        assert pin_dyn.gravity_energy(q) == pytest.approx(ref.gravity_energy(q), abs=1e-10)
+
+
+def test_jacobian_and_drift_are_derivatives_of_the_contact_point(rng):
+    """J = dc/dq and gamma = Jdot v, checked by finite differences of Pinocchio's own c(q)."""
+    dyn = PinocchioDynamics(hp.load("utcs", overrides={"foot.radius": 0.05}))
+    q, v = random_state(rng)
+    h = 1e-6
+    J_fd = np.column_stack([(dyn.contact_point(q + h * e) - dyn.contact_point(q - h * e)) / (2 * h) for e in np.eye(5)])
+    np.testing.assert_allclose(dyn.contact_jacobian(q), J_fd, atol=1e-8)
+    Jdot_v = (dyn.contact_jacobian(q + h * v) - dyn.contact_jacobian(q - h * v)) @ v / (2 * h)
+    np.testing.assert_allclose(dyn.contact_drift(q, v), Jdot_v, atol=1e-6)
+
+
+def test_stance_kkt_satisfies_dynamics_and_constraint(models, rng):
+    dyn = PinocchioDynamics(models["utcs"])
+    for _ in range(10):
+        q, v = random_state(rng)
+        M, h, J, gamma = dyn.stance_terms(q, v)
+        tau = spring_forces(dyn, q)
+        qdd, lam = stance_accelerations(M, h, tau, J, gamma)
+        np.testing.assert_allclose(M @ qdd + h, tau + J.T @ lam, atol=1e-9)
+        np.testing.assert_allclose(J @ qdd + gamma, 0.0, atol=1e-9)
+        # massless foot: the leg spring force is carried by the ground force along the leg
+        psi = q[2] + q[3]
+        along = lam @ np.array([np.sin(psi), -np.cos(psi)])
+        assert tau[4] + along == pytest.approx(0.0, abs=1e-9)
+
+
+def test_impact_momentum_zero_foot_velocity_and_energy(models, rng):
+    for name in ("chls", "utes"):
+        dyn = PinocchioDynamics(models[name])
+        for _ in range(20):
+            q, v = random_state(rng)
+            v[4] = 0.0  # flight: the leg does not slide
+            M, _, J, _ = dyn.stance_terms(q, v)
+            v_plus, impulse = impact(M, J, v)
+            np.testing.assert_allclose(J @ v_plus, 0.0, atol=1e-10)
+            np.testing.assert_allclose(M @ (v_plus - v), J.T @ impulse, atol=1e-10)
+            psi = q[2] + q[3]
+            assert impulse @ np.array([np.sin(psi), -np.cos(psi)]) == pytest.approx(0.0, abs=1e-10)
+            assert dyn.kinetic_energy(q, v_plus) <= dyn.kinetic_energy(q, v) + 1e-12
+
+
+@pytest.mark.parametrize("law", list(LAWS))
+def test_spring_force_is_minus_gradient_of_potential(law):
+    s = Spring("hip", LAWS[law], 7.0, 0.1)
+    for q in np.linspace(-1.2, 1.2, 13):
+        h = 1e-6
+        assert s.force(q) == pytest.approx(-(s.energy(q + h) - s.energy(q - h)) / (2 * h), rel=1e-6, abs=1e-8)
+    assert s.energy(0.1) == 0.0 and s.force(0.1) == 0.0
+
+
+def test_spring_formulas_follow_design():
+    k, d = 3.0, 0.4  # d = rest - q
+    assert LAWS["linear"].force(d, k) == pytest.approx(k * d)
+    assert LAWS["cubic"].force(d, k) == pytest.approx(k * d**3)
+    assert LAWS["exponential"].force(d, k) == pytest.approx(k * (np.exp(d) - np.exp(-d)))
+
+
+def test_energy_split(models):
+    dyn = PinocchioDynamics(models["utcs"])
+    q = np.array([0.3, 0.9, 0.1, -0.3, 0.45])
+    v = np.array([5.0, 0.2, -0.5, 7.0, 0.1])
+    e = energy(dyn, q, v)
+    assert e.gravity == pytest.approx(12.0 * 9.81 * 0.9)
+    assert e.hip_spring == pytest.approx(0.25 * 10.0 * 0.3**4)
+    assert e.leg_spring == pytest.approx(0.5 * 3000.0 * 0.05**2)
+    assert e.total == pytest.approx(e.kinetic + e.gravity + e.hip_spring + e.leg_spring)

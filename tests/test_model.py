@@ -1,0 +1,140 @@
+"""Robot files: generated variants, overrides, and one clear error per kind of bad file."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import hopper_pin as hp
+from hopper_pin.model import HopperModelError, robots_dir
+from hopper_pin.paper import TABLE_I
+
+ROOT = Path(__file__).resolve().parent.parent
+CHLS = (ROOT / "robots" / "chls.urdf").read_text()
+
+
+def test_checked_in_robot_files_match_the_xacro():
+    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "build_robots.py"), "--check"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+
+
+@pytest.mark.parametrize("name", list(TABLE_I))
+def test_models_carry_table_one(models, name):
+    p = models[name].params
+    t = TABLE_I[name]
+    assert (p.trunk_mass, p.leg_rest, p.trunk_inertia, p.leg_inertia, p.leg_stiffness) == (12.0, 0.5, 0.5, 0.11, 3000.0)
+    assert p.d == float(t["d"]) and p.hip_law == t["hip_law"] and p.hip_stiffness == float(t["hip_stiffness"])
+    assert p.foot_radius == 0.0 and p.gravity == 9.81
+    assert models[name].model.nq == models[name].model.nv == 5
+
+
+def test_xacro_with_arguments_and_overrides():
+    h = hp.load(robots_dir() / "hopper.urdf.xacro", xacro_args=["d:=0.2", "hip_law:=exponential", "hip_stiffness:=2"])
+    assert (h.params.d, h.params.hip_law, h.params.hip_stiffness) == (0.2, "exponential", 2.0)
+    o = hp.load("utcs", overrides={"hip.stiffness": 12.5, "trunk.mass": 10, "d": 0.1, "foot.radius": 0.05, "leg.rest": 0.6, "gravity": 9.0})
+    p = o.params
+    assert (p.hip_stiffness, p.trunk_mass, p.d, p.foot_radius, p.leg_rest, p.gravity) == (12.5, 10.0, 0.1, 0.05, 0.6, 9.0)
+    assert o.model.gravity.linear[2] == -9.0
+    again = o.with_parameters({"hip.law": "linear"})
+    assert again.params.hip_law == "linear" and again.params.trunk_mass == 10.0
+
+
+def _write(tmp_path, text, name="bad.urdf"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+BAD_FILES = {
+    "not_xml": (lambda t: t[:200], "not valid XML"),
+    "missing_spring": (lambda t: t.replace('<hopper:spring joint="hip"', '<hopper:nothing joint="hip"'), 'no <hopper:spring joint="hip"'),
+    "unknown_law": (lambda t: t.replace('law="linear" rest="0.0"', 'law="quartic" rest="0.0"'), "unknown spring law 'quartic'"),
+    "nonnumeric_mass": (lambda t: t.replace('<mass value="12.0"/>', '<mass value="twelve"/>'), "link 'trunk': <mass value='twelve'"),
+    "negative_mass": (lambda t: t.replace('<mass value="12.0"/>', '<mass value="-3"/>'), "expected a number >= 0"),
+    "zero_mass": (lambda t: t.replace('<mass value="12.0"/>', '<mass value="0"/>'), "expected a positive mass"),
+    "wrong_chain": (lambda t: t.replace('<joint name="hip" type="revolute">', '<joint name="hip" type="prismatic">'), "expected five joints"),
+    "flipped_axis": (lambda t: t.replace('<origin rpy="0 0 3.141592653589793" xyz="0 0 0"/>', '<origin rpy="0 0 0" xyz="0 0 0"/>'), "kinematics do not follow DESIGN.md"),
+    "no_foot": (lambda t: t.replace("<hopper:foot", "<hopper:shoe"), "no <hopper:foot"),
+    "bad_stiffness": (lambda t: t.replace('stiffness="3000.0"', 'stiffness="stiff"'), 'joint="leg" stiffness=\'stiff\''),
+}
+
+
+@pytest.mark.parametrize("kind", list(BAD_FILES))
+def test_malformed_files_give_one_clear_error(tmp_path, kind):
+    edit, expected = BAD_FILES[kind]
+    text = edit(CHLS)
+    assert text != CHLS
+    path = _write(tmp_path, text)
+    with pytest.raises(HopperModelError) as err:
+        hp.load(path)
+    msg = str(err.value)
+    assert expected in msg and str(path) in msg and "\n" not in msg
+
+
+@pytest.mark.parametrize(
+    "overrides,expected",
+    [
+        ({"hip.stiffnes": 3}, "unknown parameter 'hip.stiffnes'"),
+        ({"hip.law": "quartic"}, "unknown spring law"),
+        ({"trunk.mass": "heavy"}, "parameter trunk.mass='heavy'"),
+        ({"leg.rest": -1}, "expected a positive number"),
+    ],
+)
+def test_bad_overrides(overrides, expected):
+    with pytest.raises(HopperModelError, match=expected):
+        hp.load("chls", overrides=overrides)
+
+
+def test_unknown_model_name():
+    with pytest.raises(HopperModelError, match="no such robot file or model name"):
+        hp.load("nope")
+
+
+def _cli(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "hopper_pin.cli", *args], capture_output=True, text=True, **kw)
+
+
+def test_cli_simulate_prints_apexes_and_writes_json(tmp_path):
+    out = _cli("simulate", "--model", "chls", "--apex", "0.56,0,0,5,-1.84,11.0", "--steps", "3", "--json", str(tmp_path / "s.json"))
+    assert out.returncode == 0, out.stderr
+    assert "completed 3 step(s)" in out.stdout
+    import json
+
+    data = json.loads((tmp_path / "s.json").read_text())
+    assert len(data["apexes"]) == 4 and len(data["apexes"][0]) == 6
+    assert data["fall"] is None and len(data["steps"]) == 3
+    assert {e["kind"] for e in data["events"]} == {"touchdown", "liftoff", "apex"}
+
+
+def test_cli_simulate_reports_a_fall_with_status_1():
+    out = _cli("simulate", "--model", "chls", "--apex", "0.56,0,1.4,5,0,0", "--steps", "5")
+    assert out.returncode == 1
+    assert "fell after" in out.stdout
+
+
+@pytest.mark.parametrize(
+    "args,expected",
+    [
+        (["--apex", "1,2,3"], "--apex: expected six finite numbers"),
+        (["--steps", "0", "--apex", "0.56,0,0,5,-1.84,11"], "--steps"),
+        (["--set", "hip.stiffness"], "expected NAME=VALUE"),
+        (["--set", "mass=3"], "unknown parameter 'mass'"),
+        (["--model", "xyz"], "invalid choice"),
+        (["--urdf", "/nonexistent.urdf"], "/nonexistent.urdf: no such robot file"),
+        (["--rtol", "-1", "--apex", "0.56,0,0,5,-1.84,11"], "--rtol: expected a positive number"),
+    ],
+)
+def test_cli_bad_arguments_exit_2_with_one_line(args, expected):
+    out = _cli("simulate", *args)
+    assert out.returncode == 2
+    assert out.stdout == ""
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and expected in lines[0] and "Traceback" not in out.stderr
+
+
+def test_cli_bad_robot_file_exit_2(tmp_path):
+    path = _write(tmp_path, CHLS.replace('<mass value="12.0"/>', '<mass value="abc"/>'))
+    out = _cli("simulate", "--urdf", str(path), "--apex", "0.56,0,0,5,-1.84,11")
+    assert out.returncode == 2
+    assert len(out.stderr.strip().splitlines()) == 1 and "abc" in out.stderr and "Traceback" not in out.stderr

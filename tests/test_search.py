@@ -1,0 +1,148 @@
+"""Newton search on the apex map, the monodromy matrix, and hopper-find-gait."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import hopper_pin as hp
+from hopper_pin.dynamics import PinocchioDynamics
+from hopper_pin.paper import CHLS_LEADING_EIGENVALUES_TEXT, TABLE_II
+from hopper_pin.poincare import return_map
+from hopper_pin.search import GaitProblem, monodromy, newton
+from hopper_pin.state import REDUCED_NAMES, apex_from_full
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="module")
+def gaits():
+    """CHLS and UTCS cycles found from their stored guesses (no scan)."""
+    return {name: hp.find_gait(hp.load(name), 5.0, progress=False) for name in ("chls", "utcs")}
+
+
+@pytest.mark.parametrize("name", ["chls", "utcs"])
+def test_fixed_point_is_a_fixed_point(gaits, name):
+    result = gaits[name]
+    assert result.success, result.message
+    fp = result.best
+    # re-evaluate independently: a fresh load, fresh Pinocchio data, the plain return map
+    fresh = PinocchioDynamics(hp.load(name))
+    nxt = return_map(fresh, fp.apex).apex
+    free = [i for i, n in enumerate(REDUCED_NAMES) if n != "xdot"]
+    assert np.abs(nxt[free] - fp.apex[free]).max() < 1e-9
+    k = fp.eigen.energy_index
+    assert abs(fp.eigen.values[k] - 1.0) < 1e-3
+    assert fp.eigen.energy_alignment > 0.999
+    # the split adds up to the apex-to-apex change within the phases' integration error (1e-7 relative)
+    total = hp.dynamics.energy(fresh, fp.full_state[:5], fp.full_state[5:]).total
+    assert fp.measures.energy_change == pytest.approx(fp.measures.impact_loss + fp.measures.liftoff_loss, abs=1e-7 * total)
+
+
+@pytest.mark.parametrize("name", ["chls", "utcs"])
+def test_newton_converges_quadratically(gaits, name):
+    r = np.array(gaits[name].best.newton.residuals)
+    assert r[-1] < 1e-10
+    # every step from below 1e-2 down to the noise floor squares the residual (up to a constant)
+    pairs = [(a, b) for a, b in zip(r[:-1], r[1:]) if a < 1e-2 and a > 1e-9]
+    assert pairs, r
+    for a, b in pairs:
+        assert b < 50.0 * a * a, r
+
+
+def test_monodromy_is_consistent(gaits):
+    fp = gaits["chls"].best
+    dyn = PinocchioDynamics(hp.load("chls"))
+    d6, d5 = monodromy(dyn, fp.apex, 1e-6), monodromy(dyn, fp.apex, 1e-5)
+    assert np.abs(d6 - d5).max() < 1e-5 * np.abs(d6).max()
+    delta = 1e-5 * np.array([1.0, -0.5, 0.3, 0.2, -0.7, 0.4])
+    linear = d6 @ delta
+    actual = return_map(dyn, fp.apex + delta).apex - return_map(dyn, fp.apex).apex
+    assert np.abs(actual - linear).max() < 1e-3 * np.abs(linear).max()
+
+
+def test_free_hip_stiffness_gives_an_energy_conserving_cycle(gaits):
+    """Both losses are squares, so the energy-neutral cycle is a tangency in K_h: its residual
+    sits below the integration drift only at tight tolerances (README, "Free parameters")."""
+    start = gaits["chls"].best.apex
+    result = hp.find_gait(hp.load("chls"), 5.0, guess=start, free=("hip.stiffness",), rtol=1e-11, atol=1e-12, progress=False)
+    assert result.success, result.message
+    fp = result.best
+    assert fp.parameters["hip.stiffness"] != 10.0
+    assert abs(fp.measures.energy_change) < 1e-8
+    assert abs(fp.measures.impact_loss + fp.measures.liftoff_loss) < 1e-8
+    assert fp.residual_check < 1e-9
+
+
+def test_free_parameter_at_loose_tolerance_reports_the_tangency(gaits):
+    problem = GaitProblem(hp.load("chls"), (("xdot", 5.0),), ("hip.stiffness",))
+    from hopper_pin.search import newton_free_parameter
+
+    res = newton_free_parameter(problem, problem.unknowns(gaits["chls"].best.apex), max_iter=3)
+    assert not res.success and "tangency" in res.message
+    assert res.residuals[-1] < 1e-2 * res.residuals[0]
+
+
+def test_chls_round_foot_reproduces_the_paper_from_table_two():
+    hopper = hp.load("chls", overrides={"foot.radius": 0.05})
+    start = apex_from_full(np.array(TABLE_II["chls"]))
+    problem = GaitProblem(hopper, (("xdot", 5.0),))
+    res = newton(problem, problem.unknowns(start))
+    assert res.success, res.message
+    result = hp.find_gait(hopper, 5.0, guess=problem.apex(res.u), progress=False)
+    lead = result.best.eigen.values[:2]
+    assert np.allclose(np.abs(lead.imag), 0.0)
+    assert tuple(np.round(lead.real, 3)) == CHLS_LEADING_EIGENVALUES_TEXT
+
+
+def test_problem_validation(models):
+    with pytest.raises(ValueError, match="hip.law"):
+        GaitProblem(models["chls"], (("xdot", 5.0),), ("hip.law",))
+    with pytest.raises(ValueError, match="unknown apex coordinate"):
+        GaitProblem(models["chls"], (("ydot", 5.0),))
+    with pytest.raises(ValueError, match="rho"):
+        newton(GaitProblem(models["chls"], (("xdot", 5.0),)), np.zeros(5), rho=1.5)
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "hopper_pin.cli", "find-gait", "--quiet", *args], capture_output=True, text=True)
+
+
+def test_cli_finds_utcs_and_json_validates(tmp_path):
+    jsonschema = pytest.importorskip("jsonschema")
+    out = _cli("--model", "utcs", "--json", str(tmp_path / "g.json"))
+    assert out.returncode == 0, out.stderr
+    assert "energy direction" in out.stdout and "fixed point at apex" in out.stdout
+    data = json.loads((tmp_path / "g.json").read_text())
+    schema = json.loads((ROOT / "hopper_pin" / "schemas" / "gait-result.schema.json").read_text())
+    jsonschema.validate(data, schema)
+    assert data["version"] == hp.__version__ and data["settings"]["speed"] == 5.0
+    readme = (ROOT / "README.md").read_text()
+    for key in schema["properties"]:
+        assert f"`{key}`" in readme, key
+
+
+def test_cli_exit_1_when_no_fixed_point_is_found():
+    out = _cli("--model", "chls", "--guess", "0.6,0,0,5,-1.0,9.0", "--max-iter", "1")
+    assert out.returncode == 1
+    assert "no fixed point" in out.stdout and "guess" in out.stdout
+
+
+@pytest.mark.parametrize(
+    "args,expected",
+    [
+        (["--rho", "0"], "--rho"),
+        (["--guess", "a,b"], "--guess"),
+        (["--free", "hip.law"], "--free hip.law"),
+        (["--eps", "-1"], "--eps"),
+        (["--max-iter", "-2"], "--max-iter"),
+    ],
+)
+def test_cli_bad_arguments_exit_2(args, expected):
+    out = _cli(*args)
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and expected in lines[0]
