@@ -9,8 +9,8 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Sequence
 
 import numpy as np
 
@@ -31,9 +31,24 @@ class _Parser(argparse.ArgumentParser):
 def _parser(prog: str, description: str) -> _Parser:
     p = _Parser(prog=prog, description=description)
     src = p.add_mutually_exclusive_group()
-    src.add_argument("--model", choices=MODEL_NAMES, help="bundled model (default chls for hopper-simulate, utcs for hopper-find-gait)")
-    src.add_argument("--urdf", nargs="+", metavar="ARG", help="PATH to a .urdf or .urdf.xacro, then xacro arguments key:=value")
-    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="override a parameter: " + ", ".join(PARAMETER_NAMES))
+    src.add_argument(
+        "--model",
+        choices=MODEL_NAMES,
+        help="bundled model (default chls for hopper-simulate, utcs for hopper-find-gait)",
+    )
+    src.add_argument(
+        "--urdf",
+        nargs="+",
+        metavar="ARG",
+        help="PATH to a .urdf or .urdf.xacro, then xacro arguments key:=value",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override a parameter: " + ", ".join(PARAMETER_NAMES),
+    )
     p.add_argument("--rtol", type=float, default=1e-8, help="integrator relative tolerance (default 1e-8)")
     p.add_argument("--atol", type=float, default=1e-10, help="integrator absolute tolerance (default 1e-10)")
     p.add_argument("--json", metavar="FILE", help="write the result as JSON to FILE")
@@ -93,8 +108,12 @@ def _simulate(argv: list[str]) -> int:
     from .dynamics import PinocchioDynamics
     from .hybrid import simulate
 
-    p = _parser("hopper-simulate", "Simulate the hybrid dynamics from an apex state and print each apex reached.")
-    p.add_argument("--apex", help="apex state z,theta,phi,xdot,thetadot,phidot (default: the model's stored guess)")
+    p = _parser(
+        "hopper-simulate", "Simulate the hybrid dynamics from an apex state and print each apex reached."
+    )
+    p.add_argument(
+        "--apex", help="apex state z,theta,phi,xdot,thetadot,phidot (default: the model's stored guess)"
+    )
     p.add_argument("--steps", type=int, default=5, help="number of apex-to-apex steps (default 5)")
     args = p.parse_args(argv)
     if args.steps < 1:
@@ -115,33 +134,58 @@ def _simulate(argv: list[str]) -> int:
 
     for i, a in enumerate(sim.apexes):
         print(f"{i:>5} " + _fmt(a) + f" {apex_energy(dyn, a):>12.6f}")
-    print(f"{'step':>5} {'impact J':>12} {'liftoff J':>12} {'apex dE J':>12} {'stance s':>10} {'flight s':>10}")
+    print(
+        f"{'step':>5} {'impact J':>12} {'liftoff J':>12} {'apex dE J':>12} {'stance s':>10} {'flight s':>10}"
+    )
     for i, s in enumerate(sim.steps, 1):
         d_e = s.apex.energy_after - apex_energy(dyn, s.apex_before)
-        print(f"{i:>5} {s.impact_loss:>12.4e} {s.liftoff_loss:>12.4e} {d_e:>12.4e} {s.stance_time:>10.5f} {s.flight_time:>10.5f}")
+        print(
+            f"{i:>5} {s.impact_loss:>12.4e} {s.liftoff_loss:>12.4e} {d_e:>12.4e} {s.stance_time:>10.5f} {s.flight_time:>10.5f}"
+        )
     print(sim.message)
     if args.json:
-        _write_json(args.json, {
-            "version": __version__,
-            "model": hopper.name,
-            "source": hopper.source,
-            "parameters": hopper.params.as_dict(),
-            "settings": {"rtol": args.rtol, "atol": args.atol, "steps": args.steps},
-            "apex_names": list(REDUCED_NAMES),
-            "apexes": [a.tolist() for a in sim.apexes],
-            "steps": [
-                {"impact_loss": s.impact_loss, "liftoff_loss": s.liftoff_loss, "stance_time": s.stance_time,
-                 "flight_time": s.flight_time, "min_leg_length": s.min_leg_length}
-                for s in sim.steps
-            ],
-            "events": [
-                {"kind": e.kind, "t": e.t, "before": e.before.tolist(), "after": e.after.tolist(),
-                 "energy_before": e.energy_before, "energy_after": e.energy_after,
-                 "impulse": None if e.impulse is None else e.impulse.tolist()}
-                for e in sim.events
-            ],
-            "fall": None if sim.fall is None else {"reason": sim.fall.reason, "t": sim.fall.t, "phase": sim.fall.phase, "message": sim.fall.message},
-        })
+        _write_json(
+            args.json,
+            {
+                "version": __version__,
+                "model": hopper.name,
+                "source": hopper.source,
+                "parameters": hopper.params.as_dict(),
+                "settings": {"rtol": args.rtol, "atol": args.atol, "steps": args.steps},
+                "apex_names": list(REDUCED_NAMES),
+                "apexes": [a.tolist() for a in sim.apexes],
+                "steps": [
+                    {
+                        "impact_loss": s.impact_loss,
+                        "liftoff_loss": s.liftoff_loss,
+                        "stance_time": s.stance_time,
+                        "flight_time": s.flight_time,
+                        "min_leg_length": s.min_leg_length,
+                    }
+                    for s in sim.steps
+                ],
+                "events": [
+                    {
+                        "kind": e.kind,
+                        "t": e.t,
+                        "before": e.before.tolist(),
+                        "after": e.after.tolist(),
+                        "energy_before": e.energy_before,
+                        "energy_after": e.energy_after,
+                        "impulse": None if e.impulse is None else e.impulse.tolist(),
+                    }
+                    for e in sim.events
+                ],
+                "fall": None
+                if sim.fall is None
+                else {
+                    "reason": sim.fall.reason,
+                    "t": sim.fall.t,
+                    "phase": sim.fall.phase,
+                    "message": sim.fall.message,
+                },
+            },
+        )
     return 0 if sim.success else 1
 
 
@@ -159,10 +203,20 @@ def _find_gait(argv: list[str]) -> int:
 
     p = _parser("hopper-find-gait", "Find a passive limit cycle by Newton's method on the apex Poincare map.")
     p.add_argument("--speed", type=float, default=5.0, help="forward speed xdot at apex, m/s (default 5)")
-    p.add_argument("--guess", help="initial apex state z,theta,phi,xdot,thetadot,phidot (xdot is set to --speed)")
-    p.add_argument("--free", action="append", default=[], metavar="PARAM", help="add a parameter to the unknowns (e.g. hip.stiffness)")
+    p.add_argument(
+        "--guess", help="initial apex state z,theta,phi,xdot,thetadot,phidot (xdot is set to --speed)"
+    )
+    p.add_argument(
+        "--free",
+        action="append",
+        default=[],
+        metavar="PARAM",
+        help="add a parameter to the unknowns (e.g. hip.stiffness)",
+    )
     p.add_argument("--rho", type=float, default=1.0, help="Newton relaxation 0 < rho <= 1 (default 1)")
-    p.add_argument("--tol", type=float, default=1e-10, help="residual tolerance on the free coordinates (default 1e-10)")
+    p.add_argument(
+        "--tol", type=float, default=1e-10, help="residual tolerance on the free coordinates (default 1e-10)"
+    )
     p.add_argument("--max-iter", type=int, default=30, help="Newton iteration limit (default 30)")
     p.add_argument("--eps", type=float, default=1e-6, help="finite-difference step for DP (default 1e-6)")
     p.add_argument("--workers", type=int, default=None, help="processes for the scan (default: up to 2)")
@@ -179,9 +233,18 @@ def _find_gait(argv: list[str]) -> int:
     guess = parse_apex(args.guess, "--guess") if args.guess else None
     hopper = _load(args, "utcs")
     result = find_gait(
-        hopper, args.speed, guess=guess, free=tuple(args.free), rho=args.rho, tol=args.tol,
-        max_iter=args.max_iter, eps=args.eps, rtol=args.rtol, atol=args.atol,
-        workers=args.workers, progress=not args.quiet,
+        hopper,
+        args.speed,
+        guess=guess,
+        free=tuple(args.free),
+        rho=args.rho,
+        tol=args.tol,
+        max_iter=args.max_iter,
+        eps=args.eps,
+        rtol=args.rtol,
+        atol=args.atol,
+        workers=args.workers,
+        progress=not args.quiet,
     )
     print(gait_table(result))
     if args.json:

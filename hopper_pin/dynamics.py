@@ -22,10 +22,11 @@ from typing import Protocol
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg.lapack import dgesv
 
 from .model import Hopper, HopperParameters
 from .springs import Spring
-from .state import L, NQ, PHI
+from .state import NQ, PHI, L
 
 _FREE = slice(0, L)  # the coordinates that move in flight (all but l)
 
@@ -40,7 +41,9 @@ class Dynamics(Protocol):
     def flight_terms(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(M, h)``."""
 
-    def stance_terms(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def stance_terms(
+        self, q: np.ndarray, v: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(M, h, J, gamma)``."""
 
     def contact_point(self, q: np.ndarray) -> np.ndarray:
@@ -73,10 +76,19 @@ class PinocchioDynamics:
         self._foot = hopper.foot_frame
         self._zero = np.zeros(hopper.model.nv)
         self._lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        self._lower = np.tril_indices(hopper.model.nv, -1)
+        probe = pin.crba(self._model, self._data, np.linspace(0.1, 0.5, hopper.model.nq))
+        self._crba_full = bool(np.allclose(probe, probe.T))
+
+    def _crba(self, q: np.ndarray) -> np.ndarray:
+        """``M(q)``, Pinocchio's buffer (valid until the next call)."""
+        m = pin.crba(self._model, self._data, q)
+        if not self._crba_full:  # older Pinocchio fills the upper triangle only
+            m[self._lower] = m.T[self._lower]
+        return m
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        m = pin.crba(self._model, self._data, q)
-        return np.triu(m) + np.triu(m, 1).T
+        return self._crba(q).copy()
 
     def bias(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         return pin.nonLinearEffects(self._model, self._data, q, v).copy()
@@ -87,13 +99,20 @@ class PinocchioDynamics:
 
     def contact_drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         pin.forwardKinematics(self._model, self._data, q, v, self._zero)
-        return pin.getFrameClassicalAcceleration(self._model, self._data, self._contact, self._lwa).linear[[0, 2]]
+        return pin.getFrameClassicalAcceleration(self._model, self._data, self._contact, self._lwa).linear[
+            [0, 2]
+        ]
 
     def flight_terms(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return self.mass_matrix(q), self.bias(q, v)
+        return self._crba(q), pin.nonLinearEffects(self._model, self._data, q, v)
 
     def stance_terms(self, q, v):
-        return self.mass_matrix(q), self.bias(q, v), self.contact_jacobian(q), self.contact_drift(q, v)
+        return (
+            self._crba(q),
+            pin.nonLinearEffects(self._model, self._data, q, v),
+            self.contact_jacobian(q),
+            self.contact_drift(q, v),
+        )
 
     def _frame(self, q: np.ndarray, frame: int) -> np.ndarray:
         pin.forwardKinematics(self._model, self._data, q)
@@ -116,6 +135,14 @@ class PinocchioDynamics:
         return float(pin.computePotentialEnergy(self._model, self._data, q))
 
 
+def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a^-1 b`` by LAPACK's dgesv (a quarter of numpy.linalg.solve's overhead at this size)."""
+    _, _, x, info = dgesv(a, b)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"singular system (dgesv info {info})")
+    return x
+
+
 def spring_forces(dyn: Dynamics, q: np.ndarray) -> np.ndarray:
     """Generalized spring forces (5,): hip torque on ``phi`` (Nm), leg force on ``l`` (N)."""
     tau = np.zeros(NQ)
@@ -131,14 +158,14 @@ def stance_accelerations(M, h, tau, J, gamma) -> tuple[np.ndarray, np.ndarray]:
     K[:n, :n] = M
     K[:n, n:] = J.T
     K[n:, :n] = J
-    sol = np.linalg.solve(K, np.concatenate((tau - h, -gamma)))
+    sol = _solve(K, np.concatenate((tau - h, -gamma)))
     return sol[:n], -sol[n:]
 
 
 def flight_accelerations(M, h, tau) -> np.ndarray:
     """Accelerations in flight with the leg held at its rest length (``ldot = lddot = 0``)."""
     qdd = np.zeros(M.shape[0])
-    qdd[_FREE] = np.linalg.solve(M[_FREE, _FREE], (tau - h)[_FREE])
+    qdd[_FREE] = _solve(M[_FREE, _FREE], (tau - h)[_FREE])
     return qdd
 
 
@@ -149,7 +176,7 @@ def impact(M, J, v_minus) -> tuple[np.ndarray, np.ndarray]:
     K[:n, :n] = M
     K[:n, n:] = J.T
     K[n:, :n] = J
-    sol = np.linalg.solve(K, np.concatenate((M @ v_minus, np.zeros(m))))
+    sol = _solve(K, np.concatenate((M @ v_minus, np.zeros(m))))
     return sol[:n], -sol[n:]
 
 

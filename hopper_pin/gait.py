@@ -7,12 +7,27 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from . import __version__
-from .analysis import CycleMeasures, Eigenvalues, cycle_measures, eigen_analysis, energy_gradient, values_for_json
-from .dynamics import PinocchioDynamics
+from .analysis import (
+    CycleMeasures,
+    Eigenvalues,
+    cycle_measures,
+    eigen_analysis,
+    energy_gradient,
+    values_for_json,
+)
 from .guesses import ScanGrid, scan
 from .hybrid import DEFAULT_ATOL, DEFAULT_RTOL, simulate
 from .model import Hopper
-from .search import DEFAULT_EPS, DEFAULT_FD_ATOL, DEFAULT_FD_RTOL, GaitProblem, NewtonResult, monodromy, newton, newton_free_parameter
+from .search import (
+    DEFAULT_EPS,
+    DEFAULT_FD_ATOL,
+    DEFAULT_FD_RTOL,
+    GaitProblem,
+    NewtonResult,
+    monodromy,
+    newton,
+    newton_free_parameter,
+)
 from .state import REDUCED_NAMES, STATE_NAMES, full_from_apex, reduced_index
 
 SURVIVAL_CAP = 50
@@ -132,8 +147,16 @@ def find_gait(
         raise ValueError(f"speed must be finite, got {speed}")
     problem = GaitProblem(hopper, (("xdot", float(speed)),), tuple(free), rtol, atol, fd_rtol, fd_atol)
     settings = {
-        "speed": speed, "free": list(free), "rho": rho, "tol": tol, "max_iter": max_iter, "eps": eps,
-        "rtol": rtol, "atol": atol, "fd_rtol": fd_rtol, "fd_atol": fd_atol,
+        "speed": speed,
+        "free": list(free),
+        "rho": rho,
+        "tol": tol,
+        "max_iter": max_iter,
+        "eps": eps,
+        "rtol": rtol,
+        "atol": atol,
+        "fd_rtol": fd_rtol,
+        "fd_atol": fd_atol,
     }
     starts: list[tuple[str, np.ndarray]] = []
     if guess is not None:
@@ -162,7 +185,9 @@ def find_gait(
     if found:
         msg = f"found {len(found)} fixed point(s); best residual {found[0].residual_check:.1e}"
         return GaitResult(True, "found", msg, hopper.name, hopper.source, params, settings, found, tried)
-    msg = f"no fixed point from {len(tried)} start(s): " + "; ".join(f"{t['origin']}: {t['status']}" for t in tried)
+    msg = f"no fixed point from {len(tried)} start(s): " + "; ".join(
+        f"{t['origin']}: {t['status']}" for t in tried
+    )
     return GaitResult(False, "not_found", msg, hopper.name, hopper.source, params, settings, [], tried)
 
 

@@ -32,7 +32,9 @@ class ScanGrid:
     def points(self, hopper: Hopper, speed: float) -> np.ndarray:
         p = hopper.params
         zs = p.d + p.leg_rest + p.foot_radius + np.linspace(*self.clearance)
-        grid = np.array(np.meshgrid(zs, np.linspace(*self.thetadot), np.linspace(*self.phidot), indexing="ij"))
+        grid = np.array(
+            np.meshgrid(zs, np.linspace(*self.thetadot), np.linspace(*self.phidot), indexing="ij")
+        )
         z, td, pd = (g.ravel() for g in grid)
         zero = np.zeros_like(z)
         return np.column_stack((z, zero, zero, np.full_like(z, speed), td, pd))
@@ -48,7 +50,9 @@ def _residual_norms(spec: tuple, problem_kwargs: dict, apexes: np.ndarray) -> li
     return out
 
 
-def scan(problem: GaitProblem, grid: ScanGrid, speed: float, workers: int | None = None, progress: bool = True) -> tuple[np.ndarray, np.ndarray]:
+def scan(
+    problem: GaitProblem, grid: ScanGrid, speed: float, workers: int | None = None, progress: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
     """Residual norms at every grid point: returns ``(points (N, 6), norms (N,))`` best first."""
     pts = grid.points(problem.hopper, speed)
     h = problem.hopper

@@ -15,14 +15,14 @@ Times in s, energies in J, forces in N, impulses in N s.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
 from .dynamics import Dynamics, energy, flight_accelerations, impact, spring_forces, stance_accelerations
-from .state import LDOT, NQ, L, Z, ZDOT, apex_from_full, full_from_apex
+from .state import LDOT, NQ, ZDOT, L, Z, apex_from_full, full_from_apex
 
 FLIGHT, STANCE = 0, 1
 PHASE_NAMES = ("flight", "stance")
@@ -246,8 +246,14 @@ def simulate(
     def run(phase, rhs, y0, t0, guards):
         nonlocal nfev
         sol = solve_ivp(
-            rhs, (t0, t0 + max_phase_time), y0, method=method, rtol=rtol, atol=atol,
-            events=guards, dense_output=record,
+            rhs,
+            (t0, t0 + max_phase_time),
+            y0,
+            method=method,
+            rtol=rtol,
+            atol=atol,
+            events=guards,
+            dense_output=record,
         )
         nfev += sol.nfev
         if rec is not None:
@@ -288,7 +294,9 @@ def simulate(
         if rec is not None:
             rec.jump(t_td, y_plus, STANCE)
         # stance to liftoff
-        name, hit, info = run(STANCE, flows.stance_rhs, y_plus, t_td, (flows.liftoff, flows.leg_collapsed, *falls))
+        name, hit, info = run(
+            STANCE, flows.stance_rhs, y_plus, t_td, (flows.liftoff, flows.leg_collapsed, *falls)
+        )
         if name is None:
             return fall("integration_failed", t_td, STANCE, str(info), y_plus)
         if name == "timeout":
@@ -382,7 +390,8 @@ class _Recorder:
         a, b, dt = fz[:-1], fz[1:], np.diff(tt)
         with np.errstate(divide="ignore", invalid="ignore"):
             frac = np.where(
-                (a < 0) & (b < 0), 1.0,
+                (a < 0) & (b < 0),
+                1.0,
                 np.where(a < 0, a / (a - b), np.where(b < 0, b / (b - a), 0.0)),
             )
         return float(fz[:-1].min()), float(np.sum(dt * frac))

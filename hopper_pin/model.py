@@ -17,9 +17,9 @@ from __future__ import annotations
 import math
 import os
 import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Mapping, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -108,7 +108,7 @@ class Hopper:
     guess: np.ndarray | None
     overrides: tuple[tuple[str, str], ...] = ()
 
-    def with_parameters(self, overrides: Mapping[str, object]) -> "Hopper":
+    def with_parameters(self, overrides: Mapping[str, object]) -> Hopper:
         """A new hopper from the same robot file with further parameter overrides."""
         merged = dict(self.overrides)
         merged.update({k: str(v) for k, v in overrides.items()})
@@ -160,7 +160,9 @@ def _read_source(name_or_path: str | os.PathLike, mappings: dict[str, str]) -> t
         path = Path(text_name)
     if not path.is_file():
         known = ", ".join(MODEL_NAMES)
-        raise HopperModelError(f"{text_name}: no such robot file or model name; expected one of {known} or a .urdf/.urdf.xacro path")
+        raise HopperModelError(
+            f"{text_name}: no such robot file or model name; expected one of {known} or a .urdf/.urdf.xacro path"
+        )
     name = path.name.removesuffix(".xacro").removesuffix(".urdf")
     if path.name.endswith(".xacro"):
         import xacro
@@ -263,11 +265,15 @@ def _pinocchio_model(text: str, source: str) -> pin.Model:
     return model
 
 
-def _apply_overrides(root: ET.Element, names: tuple[str, ...], overrides: Mapping[str, str], source: str) -> float:
+def _apply_overrides(
+    root: ET.Element, names: tuple[str, ...], overrides: Mapping[str, str], source: str
+) -> float:
     """Edit the XML tree in place; returns gravity (not part of URDF)."""
     gravity = DEFAULT_GRAVITY
     joints = dict(zip(JOINT_ROLES, names))
-    links = {j.get("name"): j.find("child").get("link") for j in root.iter("joint") if j.find("child") is not None}
+    links = {
+        j.get("name"): j.find("child").get("link") for j in root.iter("joint") if j.find("child") is not None
+    }
 
     def inertial(role: str) -> ET.Element:
         link = _find(root, "link", "name", links[joints[role]])
@@ -287,7 +293,12 @@ def _apply_overrides(root: ET.Element, names: tuple[str, ...], overrides: Mappin
                 raise HopperModelError(f"{where}: {exc}") from None
             _spring_element(root, joints["hip"], source).set("law", value)
             continue
-        x = _number(value, where, nonneg=key not in ("d", "hip.rest"), positive=key in ("trunk.mass", "trunk.inertia", "leg.inertia", "leg.rest", "gravity"))
+        x = _number(
+            value,
+            where,
+            nonneg=key not in ("d", "hip.rest"),
+            positive=key in ("trunk.mass", "trunk.inertia", "leg.inertia", "leg.rest", "gravity"),
+        )
         text = repr(x)
         if key == "trunk.mass":
             inertial("pitch").find("mass").set("value", text)
@@ -335,22 +346,36 @@ def _build(text: str, source: str, name: str, overrides: Mapping[str, str]) -> H
     hip = _parse_spring(_spring_element(root, names[3], source), source)
     leg = _parse_spring(_spring_element(root, names[4], source), source)
     if leg.law.name != "linear":
-        raise HopperModelError(f'{source}: <hopper:spring joint="{leg.joint}" law="{leg.law.name}">: expected law="linear" for the leg')
+        raise HopperModelError(
+            f'{source}: <hopper:spring joint="{leg.joint}" law="{leg.law.name}">: expected law="linear" for the leg'
+        )
     if leg.rest <= 0:
-        raise HopperModelError(f'{source}: <hopper:spring joint="{leg.joint}" rest="{leg.rest}">: expected a positive rest length l0')
+        raise HopperModelError(
+            f'{source}: <hopper:spring joint="{leg.joint}" rest="{leg.rest}">: expected a positive rest length l0'
+        )
 
     foot_el = root.find(f"{{{NS}}}foot")
     if foot_el is None:
-        raise HopperModelError(f'{source}: no <hopper:foot link="..." radius="..."/> element (namespace {NS})')
+        raise HopperModelError(
+            f'{source}: no <hopper:foot link="..." radius="..."/> element (namespace {NS})'
+        )
     foot_link = foot_el.get("link", "")
     radius = _number(foot_el.get("radius"), f'{source}: <hopper:foot link="{foot_link}" radius', nonneg=True)
     if not model.existFrame(foot_link):
         raise HopperModelError(f'{source}: <hopper:foot link="{foot_link}">: no such link')
     foot_frame = model.getFrameId(foot_link)
     if model.frames[foot_frame].parentJoint != 5:
-        raise HopperModelError(f'{source}: <hopper:foot link="{foot_link}">: expected the link moved by the leg joint {names[4]!r}')
+        raise HopperModelError(
+            f'{source}: <hopper:foot link="{foot_link}">: expected the link moved by the leg joint {names[4]!r}'
+        )
     foot = model.frames[foot_frame]
-    contact = pin.Frame("contact", foot.parentJoint, foot_frame, foot.placement * pin.SE3(np.eye(3), np.array([0.0, 0.0, radius])), pin.FrameType.OP_FRAME)
+    contact = pin.Frame(
+        "contact",
+        foot.parentJoint,
+        foot_frame,
+        foot.placement * pin.SE3(np.eye(3), np.array([0.0, 0.0, radius])),
+        pin.FrameType.OP_FRAME,
+    )
     contact_frame = model.addFrame(contact)
 
     guess = None
@@ -379,33 +404,57 @@ def _build(text: str, source: str, name: str, overrides: Mapping[str, str]) -> H
     )
 
 
-def _check_masses_and_kinematics(model: pin.Model, source: str, names: tuple[str, ...], hip: Spring, leg: Spring, radius: float, gravity: float) -> HopperParameters:
+def _check_masses_and_kinematics(
+    model: pin.Model,
+    source: str,
+    names: tuple[str, ...],
+    hip: Spring,
+    leg: Spring,
+    radius: float,
+    gravity: float,
+) -> HopperParameters:
     inertias = model.inertias
     for j in (1, 2):
         if inertias[j].mass != 0.0:
-            raise HopperModelError(f"{source}: link after joint {names[j - 1]!r} has mass {inertias[j].mass}; expected 0 (massless base links)")
+            raise HopperModelError(
+                f"{source}: link after joint {names[j - 1]!r} has mass {inertias[j].mass}; expected 0 (massless base links)"
+            )
     trunk = inertias[3]
     if trunk.mass <= 0:
-        raise HopperModelError(f"{source}: trunk link (child of {names[2]!r}) has mass {trunk.mass}; expected a positive mass")
+        raise HopperModelError(
+            f"{source}: trunk link (child of {names[2]!r}) has mass {trunk.mass}; expected a positive mass"
+        )
     if np.linalg.norm(trunk.lever) > 1e-12:
-        raise HopperModelError(f"{source}: trunk CoM is at {trunk.lever.tolist()}; expected it at the {names[2]!r} joint origin")
+        raise HopperModelError(
+            f"{source}: trunk CoM is at {trunk.lever.tolist()}; expected it at the {names[2]!r} joint origin"
+        )
     if trunk.inertia[1, 1] <= 0:
-        raise HopperModelError(f"{source}: trunk link has iyy = {trunk.inertia[1, 1]}; expected a positive inertia J_b")
+        raise HopperModelError(
+            f"{source}: trunk link has iyy = {trunk.inertia[1, 1]}; expected a positive inertia J_b"
+        )
     if inertias[4].mass != 0.0 or inertias[5].mass != 0.0:
-        raise HopperModelError(f"{source}: leg and foot links must have mass 0 (the leg's mass is lumped into the trunk; the foot is massless)")
+        raise HopperModelError(
+            f"{source}: leg and foot links must have mass 0 (the leg's mass is lumped into the trunk; the foot is massless)"
+        )
     if inertias[4].inertia[1, 1] <= 0:
-        raise HopperModelError(f"{source}: leg link has iyy = {inertias[4].inertia[1, 1]}; expected a positive inertia J_l")
+        raise HopperModelError(
+            f"{source}: leg link has iyy = {inertias[4].inertia[1, 1]}; expected a positive inertia J_l"
+        )
     data = model.createData()
     q0 = np.zeros(model.nq)
     pin.forwardKinematics(model, data, q0)
     hip_pos = data.oMi[4].translation
     d = 0.0 - float(hip_pos[2])
     if abs(hip_pos[0]) > 1e-12 or abs(hip_pos[1]) > 1e-12:
-        raise HopperModelError(f"{source}: hip joint {names[3]!r} at {hip_pos.tolist()} for q = 0; expected it on the trunk axis below the CoM")
+        raise HopperModelError(
+            f"{source}: hip joint {names[3]!r} at {hip_pos.tolist()} for q = 0; expected it on the trunk axis below the CoM"
+        )
     for q in (np.array([0.1, 0.7, 0.3, -0.4, 0.45]), np.array([-0.2, 1.1, -0.5, 0.9, 0.6])):
         pin.framesForwardKinematics(model, data, q)
         x, z, th, ph, ln = q
-        expected = np.array([x + d * math.sin(th) + ln * math.sin(th + ph), z - d * math.cos(th) - ln * math.cos(th + ph)])
+        expected = np.array(
+            [x + d * math.sin(th) + ln * math.sin(th + ph), z - d * math.cos(th) - ln * math.cos(th + ph)]
+        )
         got = data.oMi[5].translation[[0, 2]]
         com = pin.centerOfMass(model, data, q)[[0, 2]]
         if np.abs(got - expected).max() > 1e-9 or np.abs(com - q[:2]).max() > 1e-9:

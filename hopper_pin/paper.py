@@ -10,7 +10,13 @@ from types import MappingProxyType
 
 # Table I: xacro arguments of robots/hopper.urdf.xacro per model. UTLS has no stiffness in the
 # paper; 10 Nm/rad as CHLS (issue #3).
-_COMMON = {"mass": "12.0", "l0": "0.5", "trunk_inertia": "0.5", "leg_inertia": "0.11", "leg_stiffness": "3000.0"}
+_COMMON = {
+    "mass": "12.0",
+    "l0": "0.5",
+    "trunk_inertia": "0.5",
+    "leg_inertia": "0.11",
+    "leg_stiffness": "3000.0",
+}
 TABLE_I = MappingProxyType(
     {
         "chls": {**_COMMON, "d": "0.0", "hip_law": "linear", "hip_stiffness": "10.0"},

@@ -22,7 +22,9 @@ class MapValue:
     simulation: Simulation
 
 
-def return_map(dyn: Dynamics, apex: np.ndarray, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL) -> MapValue:
+def return_map(
+    dyn: Dynamics, apex: np.ndarray, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL
+) -> MapValue:
     """Evaluate the apex return map once at integrator tolerances ``rtol``/``atol``."""
     sim = simulate(dyn, apex, 1, rtol=rtol, atol=atol)
     return MapValue(sim.apexes[-1] if sim.success else None, sim)

@@ -74,7 +74,10 @@ class ClosedFormDynamics:
         th, psi = q[2], q[2] + q[3]
         d = self.params.d
         return np.array(
-            [q[0] + d * math.sin(th) + length * math.sin(psi), q[1] - d * math.cos(th) - length * math.cos(psi)]
+            [
+                q[0] + d * math.sin(th) + length * math.sin(psi),
+                q[1] - d * math.cos(th) - length * math.cos(psi),
+            ]
         )
 
     def contact_point(self, q: np.ndarray) -> np.ndarray:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-
 from .gait import SURVIVAL_CAP, FixedPoint, GaitResult
 from .state import STATE_NAMES
 
@@ -22,19 +21,33 @@ def fixed_point_table(fp: FixedPoint) -> str:
     lines += [f"  {n:>9} = {_num(v)}" for n, v in zip(STATE_NAMES, fp.full_state)]
     for name, value in fp.parameters.items():
         lines.append(f"  {name:>9} = {_num(value)}  (free parameter)")
-    lines.append(f"  residual max|P(x*) - x*| = {fp.residual_check:.2e} ({fp.newton.status}, {fp.newton.nit} Newton iterations)")
+    lines.append(
+        f"  residual max|P(x*) - x*| = {fp.residual_check:.2e} ({fp.newton.status}, {fp.newton.nit} Newton iterations)"
+    )
     lines.append("eigenvalues of the monodromy matrix DP (Table III layout, largest magnitude first)")
     for i, (v, e) in enumerate(zip(fp.eigen.values, fp.eigen.errors)):
-        tag = f"  <- energy direction (alignment {fp.eigen.energy_alignment:.6f})" if i == fp.eigen.energy_index else ""
+        tag = (
+            f"  <- energy direction (alignment {fp.eigen.energy_alignment:.6f})"
+            if i == fp.eigen.energy_index
+            else ""
+        )
         lines.append(f"  {_eig(v):>22}  +- {e:.1e}{tag}")
-    lines.append(f"  verdict: {'stable' if fp.eigen.stable else 'unstable'} (all but the energy eigenvalue inside the unit circle: {fp.eigen.stable})")
+    lines.append(
+        f"  verdict: {'stable' if fp.eigen.stable else 'unstable'} (all but the energy eigenvalue inside the unit circle: {fp.eigen.stable})"
+    )
     lines.append("cycle")
-    lines.append(f"  energy change {m.energy_change:.4e} J = impact {m.impact_loss:.4e} J + liftoff {m.liftoff_loss:.4e} J")
+    lines.append(
+        f"  energy change {m.energy_change:.4e} J = impact {m.impact_loss:.4e} J + liftoff {m.liftoff_loss:.4e} J"
+    )
     lines.append(f"  period {m.period:.5f} s: stance {m.stance_time:.5f} s, flight {m.flight_time:.5f} s")
-    lines.append(f"  leg angle theta+phi at touchdown {m.touchdown_leg_angle:.5f} rad, at liftoff {m.liftoff_leg_angle:.5f} rad")
+    lines.append(
+        f"  leg angle theta+phi at touchdown {m.touchdown_leg_angle:.5f} rad, at liftoff {m.liftoff_leg_angle:.5f} rad"
+    )
     lines.append(f"  minimum leg length {m.min_leg_length:.5f} m")
     flag = "  ** NEGATIVE: the ground would have to pull **" if m.min_grf_z < 0 else ""
-    lines.append(f"  minimum vertical GRF in stance {m.min_grf_z:.4g} N, negative for {m.negative_grf_time:.3g} s{flag}")
+    lines.append(
+        f"  minimum vertical GRF in stance {m.min_grf_z:.4g} N, negative for {m.negative_grf_time:.3g} s{flag}"
+    )
     fall = "no fall" if fp.fall_reason is None else f"then {fp.fall_reason}"
     lines.append(f"  forward simulation from x*: {fp.steps_survived} step(s) (cap {SURVIVAL_CAP}), {fall}")
     return "\n".join(lines)
@@ -51,7 +64,10 @@ def gait_table(result: GaitResult) -> str:
     ]
     if not result.success:
         head.append("tried:")
-        head += [f"  {t['origin']:>6} from [{', '.join(_num(v) for v in t['start'])}]: {t['status']} ({t['message']})" for t in result.tried]
+        head += [
+            f"  {t['origin']:>6} from [{', '.join(_num(v) for v in t['start'])}]: {t['status']} ({t['message']})"
+            for t in result.tried
+        ]
         return "\n".join(head)
     body = []
     for i, fp in enumerate(result.fixed_points, 1):
@@ -59,5 +75,3 @@ def gait_table(result: GaitResult) -> str:
             body.append(f"--- fixed point {i} of {len(result.fixed_points)} ---")
         body.append(fixed_point_table(fp))
     return "\n".join(head + body)
-
-

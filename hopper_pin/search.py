@@ -8,18 +8,18 @@ falls or does not lower the residual.
 
 The Jacobians are central differences of ``P`` integrated at ``fd_rtol``/``fd_atol`` (default
 1e-10/1e-12, tighter than the map itself), so that the differences over ``2 eps`` are not
-integration noise: at the CHLS cycle, ``DP`` from rtol 1e-8, 1e-10 and 1e-13 agree to ~1e-8
-relative (``scripts/check_monodromy.py`` prints this check).
+integration noise: at the CHLS cycle ``DP`` at rtol 1e-8 carries 2e-6 relative noise, at 1e-10 it
+agrees with 1e-12 and 1e-13 to 2e-8 (``scripts/check_monodromy.py``).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .dynamics import PinocchioDynamics
+from .dynamics import Dynamics, PinocchioDynamics
 from .hybrid import DEFAULT_ATOL, DEFAULT_RTOL
 from .model import PARAMETER_NAMES, Hopper
 from .poincare import return_map
@@ -45,6 +45,8 @@ class GaitProblem:
     atol: float = DEFAULT_ATOL
     fd_rtol: float = DEFAULT_FD_RTOL
     fd_atol: float = DEFAULT_FD_ATOL
+    backend: Callable[[Hopper], Dynamics] = PinocchioDynamics
+    """Builds the dynamics of a hopper; :class:`~hopper_pin.reference.ClosedFormDynamics` for comparisons."""
     _cache: dict = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -52,9 +54,13 @@ class GaitProblem:
             reduced_index(name)
         for p in self.free_parameters:
             if p not in PARAMETER_NAMES or p == "hip.law":
-                raise ValueError(f"--free {p}: expected a numeric parameter, one of {', '.join(k for k in PARAMETER_NAMES if k != 'hip.law')}")
+                raise ValueError(
+                    f"--free {p}: expected a numeric parameter, one of {', '.join(k for k in PARAMETER_NAMES if k != 'hip.law')}"
+                )
         if len(self.free_parameters) > len(self.fixed):
-            raise ValueError(f"{len(self.free_parameters)} free parameter(s) need as many fixed apex coordinates, got {len(self.fixed)}")
+            raise ValueError(
+                f"{len(self.free_parameters)} free parameter(s) need as many fixed apex coordinates, got {len(self.fixed)}"
+            )
 
     @property
     def free_coordinates(self) -> tuple[str, ...]:
@@ -86,13 +92,17 @@ class GaitProblem:
             params = [float(current[p]) for p in self.free_parameters]
         return np.array(coords + list(params), dtype=float)
 
-    def dynamics(self, u: np.ndarray) -> PinocchioDynamics:
+    def dynamics(self, u: np.ndarray) -> Dynamics:
         values = tuple(float(v) for v in u[len(self.free_coordinates) :])
         if values not in self._cache:
-            hopper = self.hopper.with_parameters(dict(zip(self.free_parameters, values))) if values else self.hopper
+            hopper = (
+                self.hopper.with_parameters(dict(zip(self.free_parameters, values)))
+                if values
+                else self.hopper
+            )
             if len(self._cache) > 64:
                 self._cache.clear()
-            self._cache[values] = PinocchioDynamics(hopper)
+            self._cache[values] = self.backend(hopper)
         return self._cache[values]
 
     def residual(self, u: np.ndarray, fd: bool = False) -> np.ndarray | None:
@@ -105,7 +115,9 @@ class GaitProblem:
         return np.array([value[reduced_index(n)] - x[reduced_index(n)] for n in self.equation_names])
 
 
-def central_jacobian(f: Callable[[np.ndarray], np.ndarray | None], u: np.ndarray, eps: float) -> np.ndarray | None:
+def central_jacobian(
+    f: Callable[[np.ndarray], np.ndarray | None], u: np.ndarray, eps: float
+) -> np.ndarray | None:
     """Central differences ``(f(u + eps e_j) - f(u - eps e_j)) / (2 eps)``; None if f fails."""
     cols = []
     for j in range(len(u)):
@@ -118,7 +130,13 @@ def central_jacobian(f: Callable[[np.ndarray], np.ndarray | None], u: np.ndarray
     return np.column_stack(cols)
 
 
-def monodromy(hopper_or_dyn, apex: np.ndarray, eps: float = DEFAULT_EPS, rtol: float = DEFAULT_FD_RTOL, atol: float = DEFAULT_FD_ATOL) -> np.ndarray | None:
+def monodromy(
+    hopper_or_dyn,
+    apex: np.ndarray,
+    eps: float = DEFAULT_EPS,
+    rtol: float = DEFAULT_FD_RTOL,
+    atol: float = DEFAULT_FD_ATOL,
+) -> np.ndarray | None:
     """Monodromy matrix ``DP`` (6 x 6) at ``apex`` by central differences; None if a point falls."""
     dyn = hopper_or_dyn if not isinstance(hopper_or_dyn, Hopper) else PinocchioDynamics(hopper_or_dyn)
     return central_jacobian(lambda x: return_map(dyn, x, rtol, atol).apex, np.asarray(apex, float), eps)
@@ -157,7 +175,9 @@ def newton(
     if not 0 < rho <= 1:
         raise ValueError(f"rho must be in (0, 1], got {rho}")
     if not tol > 0 or max_iter < 0 or not eps > 0:
-        raise ValueError(f"tol and eps must be positive and max_iter >= 0, got tol={tol}, eps={eps}, max_iter={max_iter}")
+        raise ValueError(
+            f"tol and eps must be positive and max_iter >= 0, got tol={tol}, eps={eps}, max_iter={max_iter}"
+        )
     nfev = 0
 
     def F(u, fd=False):
@@ -168,21 +188,43 @@ def newton(
     u = np.asarray(u0, dtype=float).copy()
     r = F(u)
     if r is None:
-        return NewtonResult(u, False, "falls", "the initial guess falls before the next apex", 0, nfev, (), ())
+        return NewtonResult(
+            u, False, "falls", "the initial guess falls before the next apex", 0, nfev, (), ()
+        )
     norms = [float(np.abs(r).max())]
     taken: list[float] = []
     for it in range(max_iter + 1):
         if norms[-1] < tol:
-            return NewtonResult(u, True, "converged", f"residual {norms[-1]:.2e} < tol {tol:.0e} after {it} iteration(s)", it, nfev, tuple(norms), tuple(taken))
+            return NewtonResult(
+                u,
+                True,
+                "converged",
+                f"residual {norms[-1]:.2e} < tol {tol:.0e} after {it} iteration(s)",
+                it,
+                nfev,
+                tuple(norms),
+                tuple(taken),
+            )
         if it == max_iter:
             break
         D = central_jacobian(lambda w: F(w, fd=True), u, eps)
         if D is None:
-            return NewtonResult(u, False, "falls", "a finite-difference point falls (eps too large or at the edge of the basin)", it, nfev, tuple(norms), tuple(taken))
+            return NewtonResult(
+                u,
+                False,
+                "falls",
+                "a finite-difference point falls (eps too large or at the edge of the basin)",
+                it,
+                nfev,
+                tuple(norms),
+                tuple(taken),
+            )
         try:
             du = np.linalg.solve(D, -r)
         except np.linalg.LinAlgError:
-            return NewtonResult(u, False, "singular", "I - DP is singular", it, nfev, tuple(norms), tuple(taken))
+            return NewtonResult(
+                u, False, "singular", "I - DP is singular", it, nfev, tuple(norms), tuple(taken)
+            )
         step = rho
         for _ in range(max_halvings + 1):
             trial = u + step * du
@@ -191,11 +233,29 @@ def newton(
                 break
             step *= 0.5
         else:
-            return NewtonResult(u, False, "line_search", f"no step down to rho = {step * 2:.1e} lowered the residual {norms[-1]:.2e}", it, nfev, tuple(norms), tuple(taken))
+            return NewtonResult(
+                u,
+                False,
+                "line_search",
+                f"no step down to rho = {step * 2:.1e} lowered the residual {norms[-1]:.2e}",
+                it,
+                nfev,
+                tuple(norms),
+                tuple(taken),
+            )
         u, r = trial, rt
         norms.append(float(np.abs(r).max()))
         taken.append(step)
-    return NewtonResult(u, False, "max_iter", f"residual {norms[-1]:.2e} >= tol {tol:.0e} after {max_iter} iterations", max_iter, nfev, tuple(norms), tuple(taken))
+    return NewtonResult(
+        u,
+        False,
+        "max_iter",
+        f"residual {norms[-1]:.2e} >= tol {tol:.0e} after {max_iter} iterations",
+        max_iter,
+        nfev,
+        tuple(norms),
+        tuple(taken),
+    )
 
 
 def newton_free_parameter(
@@ -228,7 +288,12 @@ def newton_free_parameter(
     def branch(p: float) -> tuple[float | None, np.ndarray | None]:
         """``g(p)`` on the fixed-point branch, and the branch point."""
         nonlocal nfev
-        fixed_problem = GaitProblem(problem.hopper.with_parameters({problem.free_parameters[0]: p}), problem.fixed, (), problem.rtol, problem.atol, problem.fd_rtol, problem.fd_atol)
+        fixed_problem = replace(
+            problem,
+            hopper=problem.hopper.with_parameters({problem.free_parameters[0]: p}),
+            free_parameters=(),
+            _cache={},
+        )
         res = newton(fixed_problem, state["coords"], rho=rho, tol=tol, max_iter=inner_max_iter, eps=eps)
         nfev += res.nfev
         if not res.success:
@@ -243,13 +308,31 @@ def newton_free_parameter(
     p = float(u0[n])
     g, u = branch(p)
     if g is None:
-        return NewtonResult(np.asarray(u0, float), False, "falls", f"no fixed point with {problem.free_parameters[0]} = {p:g} to start from", 0, nfev, (), ())
+        return NewtonResult(
+            np.asarray(u0, float),
+            False,
+            "falls",
+            f"no fixed point with {problem.free_parameters[0]} = {p:g} to start from",
+            0,
+            nfev,
+            (),
+            (),
+        )
     norms = [abs(g)]
     taken: list[float] = []
     h = step * max(abs(p), 1.0)
     for it in range(max_iter + 1):
         if norms[-1] < tol:
-            return NewtonResult(u, True, "converged", f"residual {norms[-1]:.2e} < tol {tol:.0e} after {it} iteration(s)", it, nfev, tuple(norms), tuple(taken))
+            return NewtonResult(
+                u,
+                True,
+                "converged",
+                f"residual {norms[-1]:.2e} < tol {tol:.0e} after {it} iteration(s)",
+                it,
+                nfev,
+                tuple(norms),
+                tuple(taken),
+            )
         if it == max_iter:
             break
         g_minus, _ = branch(p - h)
@@ -278,8 +361,9 @@ def newton_free_parameter(
         taken.append(dp)
         h = max(min(h, 4 * abs(dp)), 1e-6 * max(abs(p), 1.0))
     kind = "tangent" if len(norms) > 2 and norms[-1] > tol else "max_iter"
-    msg = (
-        f"residual {norms[-1]:.2e} >= tol {tol:.0e} after {max_iter} iterations"
-        + ("; the put-back equation only touches 0 (a tangency): tighten --rtol/--atol" if kind == "tangent" else "")
+    msg = f"residual {norms[-1]:.2e} >= tol {tol:.0e} after {max_iter} iterations" + (
+        "; the put-back equation only touches 0 (a tangency): tighten --rtol/--atol"
+        if kind == "tangent"
+        else ""
     )
     return NewtonResult(u, False, "max_iter", msg, max_iter, nfev, tuple(norms), tuple(taken))

@@ -11,9 +11,9 @@ Adding a law is one function pair and one entry in :data:`LAWS`.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Callable
 
 
 @dataclass(frozen=True)
@@ -28,12 +28,8 @@ class SpringLaw:
 
 LAWS = MappingProxyType(
     {
-        "linear": SpringLaw(
-            "linear", lambda d, k: k * d, lambda d, k: 0.5 * k * d * d, "u = k (q0 - q)"
-        ),
-        "cubic": SpringLaw(
-            "cubic", lambda d, k: k * d**3, lambda d, k: 0.25 * k * d**4, "u = k (q0 - q)^3"
-        ),
+        "linear": SpringLaw("linear", lambda d, k: k * d, lambda d, k: 0.5 * k * d * d, "u = k (q0 - q)"),
+        "cubic": SpringLaw("cubic", lambda d, k: k * d**3, lambda d, k: 0.25 * k * d**4, "u = k (q0 - q)^3"),
         "exponential": SpringLaw(
             "exponential",
             lambda d, k: 2.0 * k * math.sinh(d),

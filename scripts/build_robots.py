@@ -58,7 +58,10 @@ def main() -> int:
             path.write_text(text)
             print(f"wrote {path.relative_to(ROOT)}")
     if stale:
-        print(f"out of date with robots/hopper.urdf.xacro: {', '.join(stale)}; run scripts/build_robots.py", file=sys.stderr)
+        print(
+            f"out of date with robots/hopper.urdf.xacro: {', '.join(stale)}; run scripts/build_robots.py",
+            file=sys.stderr,
+        )
         return 1
     return 0
 

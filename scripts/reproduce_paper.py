@@ -39,11 +39,20 @@ def run(name: str, radius: float, progress: bool) -> dict:
     if result.success:
         fp = result.best
         row.update(
-            z=fp.apex[0], thetadot=fp.apex[4], phidot=fp.apex[5], theta=fp.apex[1], phi=fp.apex[2],
-            eigenvalues=[complex(v) for v in fp.eigen.values], energy_index=fp.eigen.energy_index,
-            energy_change=fp.measures.energy_change, impact_loss=fp.measures.impact_loss,
-            liftoff_loss=fp.measures.liftoff_loss, min_grf_z=fp.measures.min_grf_z,
-            steps=fp.steps_survived, fall=fp.fall_reason, n_fixed_points=len(result.fixed_points),
+            z=fp.apex[0],
+            thetadot=fp.apex[4],
+            phidot=fp.apex[5],
+            theta=fp.apex[1],
+            phi=fp.apex[2],
+            eigenvalues=[complex(v) for v in fp.eigen.values],
+            energy_index=fp.eigen.energy_index,
+            energy_change=fp.measures.energy_change,
+            impact_loss=fp.measures.impact_loss,
+            liftoff_loss=fp.measures.liftoff_loss,
+            min_grf_z=fp.measures.min_grf_z,
+            steps=fp.steps_survived,
+            fall=fp.fall_reason,
+            n_fixed_points=len(result.fixed_points),
         )
     return row
 
@@ -85,7 +94,10 @@ def main(argv: list[str] | None = None) -> int:
     rows = [run(m, r, not args.quiet) for m in args.models for r in args.radii]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    serial = [{k: ([[v.real, v.imag] for v in val] if k == "eigenvalues" else val) for k, val in r.items()} for r in rows]
+    serial = [
+        {k: ([[v.real, v.imag] for v in val] if k == "eigenvalues" else val) for k, val in r.items()}
+        for r in rows
+    ]
     (out / "reproduction.json").write_text(json.dumps(serial, indent=2) + "\n")
     table = markdown(rows)
     (out / "reproduction.md").write_text(table)

@@ -31,7 +31,9 @@ def test_jacobian_and_drift_are_derivatives_of_the_contact_point(rng):
     dyn = PinocchioDynamics(hp.load("utcs", overrides={"foot.radius": 0.05}))
     q, v = random_state(rng)
     h = 1e-6
-    J_fd = np.column_stack([(dyn.contact_point(q + h * e) - dyn.contact_point(q - h * e)) / (2 * h) for e in np.eye(5)])
+    J_fd = np.column_stack(
+        [(dyn.contact_point(q + h * e) - dyn.contact_point(q - h * e)) / (2 * h) for e in np.eye(5)]
+    )
     np.testing.assert_allclose(dyn.contact_jacobian(q), J_fd, atol=1e-8)
     Jdot_v = (dyn.contact_jacobian(q + h * v) - dyn.contact_jacobian(q - h * v)) @ v / (2 * h)
     np.testing.assert_allclose(dyn.contact_drift(q, v), Jdot_v, atol=1e-6)

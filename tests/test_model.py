@@ -15,7 +15,9 @@ CHLS = (ROOT / "robots" / "chls.urdf").read_text()
 
 
 def test_checked_in_robot_files_match_the_xacro():
-    out = subprocess.run([sys.executable, str(ROOT / "scripts" / "build_robots.py"), "--check"], capture_output=True, text=True)
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "build_robots.py"), "--check"], capture_output=True, text=True
+    )
     assert out.returncode == 0, out.stderr
 
 
@@ -23,18 +25,43 @@ def test_checked_in_robot_files_match_the_xacro():
 def test_models_carry_table_one(models, name):
     p = models[name].params
     t = TABLE_I[name]
-    assert (p.trunk_mass, p.leg_rest, p.trunk_inertia, p.leg_inertia, p.leg_stiffness) == (12.0, 0.5, 0.5, 0.11, 3000.0)
+    assert (p.trunk_mass, p.leg_rest, p.trunk_inertia, p.leg_inertia, p.leg_stiffness) == (
+        12.0,
+        0.5,
+        0.5,
+        0.11,
+        3000.0,
+    )
     assert p.d == float(t["d"]) and p.hip_law == t["hip_law"] and p.hip_stiffness == float(t["hip_stiffness"])
     assert p.foot_radius == 0.0 and p.gravity == 9.81
     assert models[name].model.nq == models[name].model.nv == 5
 
 
 def test_xacro_with_arguments_and_overrides():
-    h = hp.load(robots_dir() / "hopper.urdf.xacro", xacro_args=["d:=0.2", "hip_law:=exponential", "hip_stiffness:=2"])
+    h = hp.load(
+        robots_dir() / "hopper.urdf.xacro", xacro_args=["d:=0.2", "hip_law:=exponential", "hip_stiffness:=2"]
+    )
     assert (h.params.d, h.params.hip_law, h.params.hip_stiffness) == (0.2, "exponential", 2.0)
-    o = hp.load("utcs", overrides={"hip.stiffness": 12.5, "trunk.mass": 10, "d": 0.1, "foot.radius": 0.05, "leg.rest": 0.6, "gravity": 9.0})
+    o = hp.load(
+        "utcs",
+        overrides={
+            "hip.stiffness": 12.5,
+            "trunk.mass": 10,
+            "d": 0.1,
+            "foot.radius": 0.05,
+            "leg.rest": 0.6,
+            "gravity": 9.0,
+        },
+    )
     p = o.params
-    assert (p.hip_stiffness, p.trunk_mass, p.d, p.foot_radius, p.leg_rest, p.gravity) == (12.5, 10.0, 0.1, 0.05, 0.6, 9.0)
+    assert (p.hip_stiffness, p.trunk_mass, p.d, p.foot_radius, p.leg_rest, p.gravity) == (
+        12.5,
+        10.0,
+        0.1,
+        0.05,
+        0.6,
+        9.0,
+    )
     assert o.model.gravity.linear[2] == -9.0
     again = o.with_parameters({"hip.law": "linear"})
     assert again.params.hip_law == "linear" and again.params.trunk_mass == 10.0
@@ -48,15 +75,41 @@ def _write(tmp_path, text, name="bad.urdf"):
 
 BAD_FILES = {
     "not_xml": (lambda t: t[:200], "not valid XML"),
-    "missing_spring": (lambda t: t.replace('<hopper:spring joint="hip"', '<hopper:nothing joint="hip"'), 'no <hopper:spring joint="hip"'),
-    "unknown_law": (lambda t: t.replace('law="linear" rest="0.0"', 'law="quartic" rest="0.0"'), "unknown spring law 'quartic'"),
-    "nonnumeric_mass": (lambda t: t.replace('<mass value="12.0"/>', '<mass value="twelve"/>'), "link 'trunk': <mass value='twelve'"),
-    "negative_mass": (lambda t: t.replace('<mass value="12.0"/>', '<mass value="-3"/>'), "expected a number >= 0"),
-    "zero_mass": (lambda t: t.replace('<mass value="12.0"/>', '<mass value="0"/>'), "expected a positive mass"),
-    "wrong_chain": (lambda t: t.replace('<joint name="hip" type="revolute">', '<joint name="hip" type="prismatic">'), "expected five joints"),
-    "flipped_axis": (lambda t: t.replace('<origin rpy="0 0 3.141592653589793" xyz="0 0 0"/>', '<origin rpy="0 0 0" xyz="0 0 0"/>'), "kinematics do not follow DESIGN.md"),
+    "missing_spring": (
+        lambda t: t.replace('<hopper:spring joint="hip"', '<hopper:nothing joint="hip"'),
+        'no <hopper:spring joint="hip"',
+    ),
+    "unknown_law": (
+        lambda t: t.replace('law="linear" rest="0.0"', 'law="quartic" rest="0.0"'),
+        "unknown spring law 'quartic'",
+    ),
+    "nonnumeric_mass": (
+        lambda t: t.replace('<mass value="12.0"/>', '<mass value="twelve"/>'),
+        "link 'trunk': <mass value='twelve'",
+    ),
+    "negative_mass": (
+        lambda t: t.replace('<mass value="12.0"/>', '<mass value="-3"/>'),
+        "expected a number >= 0",
+    ),
+    "zero_mass": (
+        lambda t: t.replace('<mass value="12.0"/>', '<mass value="0"/>'),
+        "expected a positive mass",
+    ),
+    "wrong_chain": (
+        lambda t: t.replace('<joint name="hip" type="revolute">', '<joint name="hip" type="prismatic">'),
+        "expected five joints",
+    ),
+    "flipped_axis": (
+        lambda t: t.replace(
+            '<origin rpy="0 0 3.141592653589793" xyz="0 0 0"/>', '<origin rpy="0 0 0" xyz="0 0 0"/>'
+        ),
+        "kinematics do not follow DESIGN.md",
+    ),
     "no_foot": (lambda t: t.replace("<hopper:foot", "<hopper:shoe"), "no <hopper:foot"),
-    "bad_stiffness": (lambda t: t.replace('stiffness="3000.0"', 'stiffness="stiff"'), 'joint="leg" stiffness=\'stiff\''),
+    "bad_stiffness": (
+        lambda t: t.replace('stiffness="3000.0"', 'stiffness="stiff"'),
+        "joint=\"leg\" stiffness='stiff'",
+    ),
 }
 
 
@@ -92,11 +145,23 @@ def test_unknown_model_name():
 
 
 def _cli(*args, **kw):
-    return subprocess.run([sys.executable, "-m", "hopper_pin.cli", *args], capture_output=True, text=True, **kw)
+    return subprocess.run(
+        [sys.executable, "-m", "hopper_pin.cli", *args], capture_output=True, text=True, **kw
+    )
 
 
 def test_cli_simulate_prints_apexes_and_writes_json(tmp_path):
-    out = _cli("simulate", "--model", "chls", "--apex", "0.56,0,0,5,-1.84,11.0", "--steps", "3", "--json", str(tmp_path / "s.json"))
+    out = _cli(
+        "simulate",
+        "--model",
+        "chls",
+        "--apex",
+        "0.56,0,0,5,-1.84,11.0",
+        "--steps",
+        "3",
+        "--json",
+        str(tmp_path / "s.json"),
+    )
     assert out.returncode == 0, out.stderr
     assert "completed 3 step(s)" in out.stdout
     import json

@@ -39,7 +39,9 @@ def test_fixed_point_is_a_fixed_point(gaits, name):
     assert fp.eigen.energy_alignment > 0.999
     # the split adds up to the apex-to-apex change within the phases' integration error (1e-7 relative)
     total = hp.dynamics.energy(fresh, fp.full_state[:5], fp.full_state[5:]).total
-    assert fp.measures.energy_change == pytest.approx(fp.measures.impact_loss + fp.measures.liftoff_loss, abs=1e-7 * total)
+    assert fp.measures.energy_change == pytest.approx(
+        fp.measures.impact_loss + fp.measures.liftoff_loss, abs=1e-7 * total
+    )
 
 
 @pytest.mark.parametrize("name", ["chls", "utcs"])
@@ -68,7 +70,9 @@ def test_free_hip_stiffness_gives_an_energy_conserving_cycle(gaits):
     """Both losses are squares, so the energy-neutral cycle is a tangency in K_h: its residual
     sits below the integration drift only at tight tolerances (README, "Free parameters")."""
     start = gaits["chls"].best.apex
-    result = hp.find_gait(hp.load("chls"), 5.0, guess=start, free=("hip.stiffness",), rtol=1e-11, atol=1e-12, progress=False)
+    result = hp.find_gait(
+        hp.load("chls"), 5.0, guess=start, free=("hip.stiffness",), rtol=1e-11, atol=1e-12, progress=False
+    )
     assert result.success, result.message
     fp = result.best
     assert fp.parameters["hip.stiffness"] != 10.0
@@ -108,7 +112,11 @@ def test_problem_validation(models):
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "hopper_pin.cli", "find-gait", "--quiet", *args], capture_output=True, text=True)
+    return subprocess.run(
+        [sys.executable, "-m", "hopper_pin.cli", "find-gait", "--quiet", *args],
+        capture_output=True,
+        text=True,
+    )
 
 
 def test_cli_finds_utcs_and_json_validates(tmp_path):

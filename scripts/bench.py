@@ -1,0 +1,82 @@
+#!/usr/bin/env python3
+"""Benchmark: return map, monodromy matrix and a whole Newton search, Pinocchio vs hand-derived.
+
+For CHLS and UTCS at the paper's tolerances (rtol 1e-8, atol 1e-10; the monodromy at the
+search's finite-difference tolerances), each timed as the best of ``--repeat`` runs, for the
+Pinocchio dynamics and the closed-form numpy dynamics (hopper_pin.reference) side by side.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+import hopper_pin as hp  # noqa: E402
+from hopper_pin.dynamics import PinocchioDynamics  # noqa: E402
+from hopper_pin.poincare import return_map  # noqa: E402
+from hopper_pin.reference import ClosedFormDynamics  # noqa: E402
+from hopper_pin.search import DEFAULT_FD_ATOL, DEFAULT_FD_RTOL, GaitProblem, monodromy, newton  # noqa: E402
+
+
+def best_of(fn, repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}, pin {__import__('pinocchio').__version__}"
+
+
+def bench_one(hopper, backend, repeat: int) -> tuple[float, float, float, int]:
+    """Seconds for one return map, one monodromy matrix and one search; Newton iterations."""
+    dyn = backend(hopper)
+    problem = GaitProblem(hopper, (("xdot", 5.0),), backend=backend)
+    u0 = problem.unknowns(hopper.guess)
+    result = newton(problem, u0)
+    x = problem.apex(result.u)
+    t_map = best_of(lambda: return_map(dyn, x), repeat)
+    t_dp = best_of(lambda: monodromy(dyn, x, 1e-6, DEFAULT_FD_RTOL, DEFAULT_FD_ATOL), repeat)
+    t_search = best_of(
+        lambda: newton(GaitProblem(hopper, (("xdot", 5.0),), backend=backend), u0), max(1, repeat // 2)
+    )
+    return t_map, t_dp, t_search, result.nit
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--repeat", type=int, default=5)
+    args = p.parse_args()
+    print(f"machine: {machine()}")
+    print(f"{'model':<6} {'backend':<12} {'return map':>12} {'monodromy':>12} {'search':>10} {'iters':>6}")
+    for name in ("chls", "utcs"):
+        hopper = hp.load(name)
+        for label, backend in (("pinocchio", PinocchioDynamics), ("closed-form", ClosedFormDynamics)):
+            t_map, t_dp, t_search, nit = bench_one(hopper, backend, args.repeat)
+            print(
+                f"{name:<6} {label:<12} {t_map * 1e3:>9.1f} ms {t_dp * 1e3:>9.1f} ms {t_search:>8.2f} s {nit:>6}"
+            )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
