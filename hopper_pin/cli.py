@@ -16,7 +16,7 @@ import numpy as np
 
 from . import __version__
 from .model import MODEL_NAMES, PARAMETER_NAMES, Hopper, HopperModelError, load
-from .state import REDUCED_NAMES, parse_apex
+from .state import REDUCED_NAMES, parse_apex, reduced_index
 
 
 class UsageError(Exception):
@@ -207,6 +207,13 @@ def _find_gait(argv: list[str]) -> int:
         "--guess", help="initial apex state z,theta,phi,xdot,thetadot,phidot (xdot is set to --speed)"
     )
     p.add_argument(
+        "--fix",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="also hold an apex coordinate fixed (z, theta, phi, thetadot, phidot); xdot is --speed",
+    )
+    p.add_argument(
         "--free",
         action="append",
         default=[],
@@ -231,12 +238,25 @@ def _find_gait(argv: list[str]) -> int:
     if not np.isfinite(args.speed):
         raise UsageError(f"--speed: expected a finite number, got {args.speed}")
     guess = parse_apex(args.guess, "--guess") if args.guess else None
+    fix = {}
+    for item in args.fix:
+        name, sep, value = item.partition("=")
+        try:
+            reduced_index(name.strip())
+            fix[name.strip()] = float(value)
+        except ValueError:
+            raise UsageError(
+                f"--fix {item!r}: expected NAME=VALUE with NAME one of {', '.join(REDUCED_NAMES)}"
+            ) from None
+        if not sep or name.strip() == "xdot":
+            raise UsageError(f"--fix {item!r}: expected NAME=VALUE; fix xdot with --speed")
     hopper = _load(args, "utcs")
     result = find_gait(
         hopper,
         args.speed,
         guess=guess,
         free=tuple(args.free),
+        fix=fix,
         rho=args.rho,
         tol=args.tol,
         max_iter=args.max_iter,

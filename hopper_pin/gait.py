@@ -123,6 +123,7 @@ def find_gait(
     *,
     guess: np.ndarray | None = None,
     free: tuple[str, ...] = (),
+    fix: dict[str, float] | None = None,
     rho: float = 1.0,
     tol: float = 1e-10,
     max_iter: int = 30,
@@ -141,13 +142,16 @@ def find_gait(
     Starts: ``guess`` if given; else the model's stored guess (with ``xdot`` set to ``speed``);
     if that does not converge, the best ``scan_candidates`` points of a scan of symmetric apex
     states. ``free`` lists parameters added to the unknowns (each puts the ``xdot`` equation
-    back). Distinct fixed points are all reported, best residual first.
+    back). ``fix`` holds apex coordinates fixed besides ``xdot`` (name -> value); the starts are
+    set to those values. Distinct fixed points are all reported, best residual first.
     """
     if not np.isfinite(speed):
         raise ValueError(f"speed must be finite, got {speed}")
-    problem = GaitProblem(hopper, (("xdot", float(speed)),), tuple(free), rtol, atol, fd_rtol, fd_atol)
+    fixed = {"xdot": float(speed), **{k: float(v) for k, v in (fix or {}).items() if k != "xdot"}}
+    problem = GaitProblem(hopper, tuple(fixed.items()), tuple(free), rtol, atol, fd_rtol, fd_atol)
     settings = {
         "speed": speed,
+        "fixed": fixed,
         "free": list(free),
         "rho": rho,
         "tol": tol,
@@ -160,9 +164,9 @@ def find_gait(
     }
     starts: list[tuple[str, np.ndarray]] = []
     if guess is not None:
-        starts.append(("guess", _at_speed(guess, speed)))
+        starts.append(("guess", _with_fixed(guess, fixed)))
     elif hopper.guess is not None:
-        starts.append(("stored", _at_speed(hopper.guess, speed)))
+        starts.append(("stored", _with_fixed(hopper.guess, fixed)))
     tried: list[dict] = []
     found: list[FixedPoint] = []
 
@@ -176,7 +180,7 @@ def find_gait(
     for origin, x0 in starts:
         attempt(origin, x0)
     if not found and guess is None:
-        points, norms = scan(problem, scan_grid or ScanGrid(), speed, workers, progress)
+        points, norms = scan(problem, scan_grid or ScanGrid(), workers, progress)
         for x0, n in zip(points[:scan_candidates], norms[:scan_candidates]):
             if np.isfinite(n):
                 attempt("scan", x0)
@@ -191,9 +195,10 @@ def find_gait(
     return GaitResult(False, "not_found", msg, hopper.name, hopper.source, params, settings, [], tried)
 
 
-def _at_speed(apex: np.ndarray, speed: float) -> np.ndarray:
+def _with_fixed(apex: np.ndarray, fixed: dict[str, float]) -> np.ndarray:
     x = np.array(apex, dtype=float)
-    x[reduced_index("xdot")] = speed
+    for name, value in fixed.items():
+        x[reduced_index(name)] = value
     return x
 
 

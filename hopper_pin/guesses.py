@@ -18,6 +18,7 @@ from tqdm import tqdm
 
 from .model import Hopper, _build
 from .search import GaitProblem
+from .state import reduced_index
 
 
 @dataclass(frozen=True)
@@ -29,7 +30,8 @@ class ScanGrid:
     thetadot: tuple[float, float, int] = (-3.0, 0.0, 7)
     phidot: tuple[float, float, int] = (2.0, 14.0, 7)
 
-    def points(self, hopper: Hopper, speed: float) -> np.ndarray:
+    def points(self, hopper: Hopper) -> np.ndarray:
+        """Grid points (N, 6) with ``theta = phi = xdot = 0`` (the scan sets the fixed ones)."""
         p = hopper.params
         zs = p.d + p.leg_rest + p.foot_radius + np.linspace(*self.clearance)
         grid = np.array(
@@ -37,7 +39,7 @@ class ScanGrid:
         )
         z, td, pd = (g.ravel() for g in grid)
         zero = np.zeros_like(z)
-        return np.column_stack((z, zero, zero, np.full_like(z, speed), td, pd))
+        return np.column_stack((z, zero, zero, zero, td, pd))
 
 
 def _residual_norms(spec: tuple, problem_kwargs: dict, apexes: np.ndarray) -> list[float]:
@@ -51,10 +53,12 @@ def _residual_norms(spec: tuple, problem_kwargs: dict, apexes: np.ndarray) -> li
 
 
 def scan(
-    problem: GaitProblem, grid: ScanGrid, speed: float, workers: int | None = None, progress: bool = True
+    problem: GaitProblem, grid: ScanGrid, workers: int | None = None, progress: bool = True
 ) -> tuple[np.ndarray, np.ndarray]:
     """Residual norms at every grid point: returns ``(points (N, 6), norms (N,))`` best first."""
-    pts = grid.points(problem.hopper, speed)
+    pts = grid.points(problem.hopper)
+    for name, value in problem.fixed:
+        pts[:, reduced_index(name)] = value
     h = problem.hopper
     spec = (h.urdf, h.source, h.name, dict(h.overrides))
     kwargs = {"fixed": problem.fixed, "free_parameters": (), "rtol": problem.rtol, "atol": problem.atol}

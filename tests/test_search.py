@@ -154,3 +154,31 @@ def test_cli_bad_arguments_exit_2(args, expected):
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and expected in lines[0]
+
+
+def test_scan_on_two_processes_equals_one(models):
+    from hopper_pin.guesses import ScanGrid, scan
+
+    problem = GaitProblem(models["chls"], (("xdot", 5.0),))
+    grid = ScanGrid(clearance=(0.03, 0.1, 2), thetadot=(-2.0, -1.5, 2), phidot=(10.0, 11.0, 2))
+    p1, n1 = scan(problem, grid, workers=1, progress=False)
+    p2, n2 = scan(problem, grid, workers=2, progress=False)
+    np.testing.assert_array_equal(p1, p2)
+    np.testing.assert_array_equal(n1, n2)
+    assert np.all(p1[:, 3] == 5.0) and np.all(np.diff(n1[np.isfinite(n1)]) >= 0)
+
+
+def test_fixing_another_coordinate(gaits):
+    """Holding theta at its fixed-point value leaves the same cycle as the solution."""
+    fp = gaits["chls"].best
+    result = hp.find_gait(
+        hp.load("chls"), 5.0, guess=fp.apex, fix={"theta": float(fp.apex[1])}, progress=False
+    )
+    assert result.success
+    np.testing.assert_allclose(result.best.apex, fp.apex, atol=1e-8)
+    assert result.settings["fixed"] == {"xdot": 5.0, "theta": float(fp.apex[1])}
+
+
+def test_cli_fix_option_errors():
+    out = _cli("--fix", "zz=1")
+    assert out.returncode == 2 and "--fix" in out.stderr
