@@ -277,9 +277,110 @@ def find_gait_main(argv: Sequence[str] | None = None) -> int:
     return _run(_find_gait, argv, "hopper-find-gait")
 
 
-if __name__ == "__main__":  # python -m hopper_pin.cli {simulate,find-gait} ...
-    _commands = {"simulate": simulate_main, "find-gait": find_gait_main}
+# ---------------------------------------------------------------- hopper-view
+
+
+def _gait_source(args: argparse.Namespace, default_model: str) -> tuple[Hopper, np.ndarray]:
+    """The hopper and apex state to show: ``--result FILE``, ``--apex STATE`` or a new search."""
+    if args.result:
+        try:
+            data = json.loads(Path(args.result).read_text())
+            fp = data["fixed_points"][0]
+            apex = np.array([fp["apex"][n] for n in REDUCED_NAMES], dtype=float)
+            params = dict(data["parameters"])
+        except (OSError, ValueError, KeyError, IndexError, TypeError) as exc:
+            raise UsageError(
+                f"--result {args.result}: not a hopper-find-gait --json result with a fixed point ({exc})"
+            ) from None
+        params.update(fp.get("free_parameters", {}))
+        if args.urdf or args.model:
+            hopper = _load(args, default_model)
+        else:
+            source = data.get("source", "")
+            hopper = load(
+                source if Path(source).is_file() else data.get("model", default_model), overrides=params
+            )
+        return hopper, apex
+    hopper = _load(args, default_model)
+    if args.apex:
+        return hopper, parse_apex(args.apex)
+    from .gait import find_gait
+
+    result = find_gait(hopper, args.forward_speed, rtol=args.rtol, atol=args.atol, progress=not args.quiet)
+    if not result.success:
+        raise UsageError(f"no gait found for {hopper.name} ({result.message}); give --apex or --result")
+    return hopper, result.best.apex
+
+
+def _view(argv: list[str]) -> int:
+    import signal
+    import time
+
+    from .dynamics import PinocchioDynamics
+    from .hybrid import simulate
+    from .viz import HopperScene, MeshcatServer, frames_from, write_html
+
+    p = _parser(
+        "hopper-view", "Animate a gait in the browser with Meshcat, or write it as an offline HTML file."
+    )
+    p.add_argument("--result", metavar="FILE", help="a hopper-find-gait --json result to show")
+    p.add_argument("--apex", help="simulate from this apex state z,theta,phi,xdot,thetadot,phidot")
+    p.add_argument(
+        "--forward-speed", type=float, default=5.0, help="forward speed for the gait search, m/s (default 5)"
+    )
+    p.add_argument(
+        "--cycles", type=int, default=5, help="apex-to-apex cycles to show (default 5; fewer if it falls)"
+    )
+    p.add_argument(
+        "--speed", type=float, default=1.0, help="playback speed factor, < 1 for slow motion (default 1)"
+    )
+    p.add_argument("--fps", type=float, default=30.0, help="animation frames per second (default 30)")
+    p.add_argument("--html", metavar="FILE", help="write a self-contained HTML animation to FILE and exit")
+    p.add_argument(
+        "--loops",
+        type=int,
+        default=3,
+        help="times to play the cycles in the browser before exiting (default 3)",
+    )
+    p.add_argument(
+        "--wait", type=float, default=3.0, help="seconds to wait after printing the URL (default 3)"
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = p.parse_args(argv)
+    for name in ("speed", "fps", "rtol", "atol"):
+        _positive(f"--{name}", getattr(args, name))
+    if args.cycles < 1 or args.loops < 1 or args.wait < 0:
+        raise UsageError("--cycles and --loops: expected whole numbers >= 1, --wait >= 0")
+    hopper, apex = _gait_source(args, "utcs")
+    dyn = PinocchioDynamics(hopper)
+    sim = simulate(dyn, apex, args.cycles, rtol=args.rtol, atol=args.atol, record=True)
+    if len(sim.trajectory.t) < 2:
+        raise UsageError(f"nothing to show: {sim.message}")
+    frames = frames_from(sim, dyn, args.fps, args.speed)
+    print(f"{hopper.name}: {sim.message}; {len(frames.t)} frames")
+    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+    with MeshcatServer() as server:
+        scene = HopperScene(hopper, server.visualizer(), com_trace=sim.trajectory.y[:, :2])
+        if args.html:
+            path = write_html(scene, frames, args.fps, args.html)
+            print(f"wrote {path} (open it in a browser; no server needed)")
+            return 0
+        scene.show(frames.y[0], frames.grf[0], frames.contact[0])
+        print(f"open {server.web_url} in a browser (serving on 127.0.0.1 only; Ctrl-C ends)", flush=True)
+        time.sleep(args.wait)
+        scene.play(frames, args.fps, args.loops)
+    print("done; Meshcat server stopped")
+    return 0
+
+
+def view_main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``hopper-view``."""
+    return _run(_view, argv, "hopper-view")
+
+
+if __name__ == "__main__":  # python -m hopper_pin.cli {simulate,find-gait,view,plot} ...
+    _commands = {"simulate": simulate_main, "find-gait": find_gait_main, "view": view_main}
     if len(sys.argv) < 2 or sys.argv[1] not in _commands:
-        print("usage: python -m hopper_pin.cli {simulate,find-gait} [options]", file=sys.stderr)
+        print("usage: python -m hopper_pin.cli {simulate,find-gait,view,plot} [options]", file=sys.stderr)
         sys.exit(2)
     sys.exit(_commands[sys.argv[1]](sys.argv[2:]))
