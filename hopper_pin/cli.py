@@ -378,8 +378,74 @@ def view_main(argv: Sequence[str] | None = None) -> int:
     return _run(_view, argv, "hopper-view")
 
 
+# ---------------------------------------------------------------- hopper-plot
+
+
+def _plot(argv: list[str]) -> int:
+    from .dynamics import PinocchioDynamics
+    from .gait import SURVIVAL_CAP, find_gait
+    from .hybrid import simulate
+    from .plots import energy_figure, grf_figure, grf_in_com_frame, phase_portraits, save, trajectories_figure
+
+    p = _Parser(
+        prog="hopper-plot", description="The paper's figures for one or several models, as PNG and PDF."
+    )
+    p.add_argument(
+        "--models",
+        nargs="+",
+        choices=MODEL_NAMES,
+        default=list(MODEL_NAMES),
+        help="models (default: all five)",
+    )
+    p.add_argument(
+        "--set", action="append", default=[], metavar="NAME=VALUE", help="override a parameter of every model"
+    )
+    p.add_argument("--speed", type=float, default=5.0, help="forward speed, m/s (default 5)")
+    p.add_argument("--out", default="figures", help="output folder (default ./figures)")
+    p.add_argument("--formats", default="png,pdf", help="comma-separated formats (default png,pdf)")
+    p.add_argument("--rtol", type=float, default=1e-8)
+    p.add_argument("--atol", type=float, default=1e-10)
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    args = p.parse_args(argv)
+    formats = [f.strip() for f in args.formats.split(",") if f.strip()]
+    if not formats or any(f not in ("png", "pdf", "svg") for f in formats):
+        raise UsageError(f"--formats {args.formats!r}: expected a comma-separated list of png, pdf, svg")
+    overrides = _overrides(args.set)
+    written: list[Path] = []
+    grfs = []
+    for name in args.models:
+        hopper = load(name, overrides=overrides)
+        result = find_gait(hopper, args.speed, rtol=args.rtol, atol=args.atol, progress=not args.quiet)
+        if not result.success:
+            print(f"{name}: no cycle ({result.message}); no figures")
+            continue
+        dyn = PinocchioDynamics(hopper)
+        sim = simulate(dyn, result.best.apex, SURVIVAL_CAP, rtol=args.rtol, atol=args.atol, record=True)
+        title = name.upper()
+        base = Path(args.out) / name
+        written += save(phase_portraits(sim, title), f"{base}_phase", formats)
+        written += save(energy_figure(sim, dyn, title), f"{base}_energy", formats)
+        written += save(trajectories_figure(sim, title), f"{base}_trajectories", formats)
+        g = grf_in_com_frame(sim, dyn)
+        grfs.append((f"{title}: VPP {g.vpp[1]:+.3f} m above the CoM", g))
+        print(
+            f"{name}: {sim.message}; virtual pivot point {g.vpp[1]:+.4f} m above the CoM, {g.vpp[0]:+.4f} m ahead"
+        )
+    if grfs:
+        written += save(grf_figure(grfs), Path(args.out) / "grf", formats)
+    for path in written:
+        print(f"wrote {path}")
+    return 0 if grfs else 1
+
+
+def plot_main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``hopper-plot``."""
+    return _run(_plot, argv, "hopper-plot")
+
+
 if __name__ == "__main__":  # python -m hopper_pin.cli {simulate,find-gait,view,plot} ...
-    _commands = {"simulate": simulate_main, "find-gait": find_gait_main, "view": view_main}
+    _commands = {"simulate": simulate_main, "find-gait": find_gait_main, "view": view_main, "plot": plot_main}
     if len(sys.argv) < 2 or sys.argv[1] not in _commands:
         print("usage: python -m hopper_pin.cli {simulate,find-gait,view,plot} [options]", file=sys.stderr)
         sys.exit(2)

@@ -1,0 +1,169 @@
+"""The paper's figures with matplotlib (no display needed): phase portraits, GRF vectors with the
+virtual pivot point, energy by phase, and the coordinates over a cycle. PNG and PDF.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from .dynamics import Dynamics, energy
+from .hybrid import STANCE, Simulation
+from .state import NQ, PHI, PHIDOT, STATE_NAMES, THETA, THETADOT, X, Z
+
+UNITS = {"x": "m", "z": "m", "theta": "rad", "phi": "rad", "l": "m"}
+
+
+def virtual_pivot_point(points: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    """The point (2,) minimizing the sum of squared distances to the lines ``points + s directions``.
+
+    Solves ``sum_i (I - u_i u_i^T) p = sum_i (I - u_i u_i^T) r_i`` with ``u_i`` the unit directions.
+    """
+    points, directions = np.asarray(points, float), np.asarray(directions, float)
+    if points.shape != directions.shape or points.ndim != 2 or points.shape[1] != 2 or len(points) < 2:
+        raise ValueError(
+            f"need two or more 2-d lines, got points {points.shape}, directions {directions.shape}"
+        )
+    u = directions / np.linalg.norm(directions, axis=1, keepdims=True)
+    P = np.eye(2)[None] - u[:, :, None] * u[:, None, :]
+    return np.linalg.solve(P.sum(axis=0), np.einsum("nij,nj->i", P, points))
+
+
+@dataclass(frozen=True)
+class GrfInComFrame:
+    """Stance GRF of one cycle in the CoM frame (CoM-centred, world-aligned axes), m and N."""
+
+    points: np.ndarray
+    """Contact point relative to the CoM (N, 2)."""
+    forces: np.ndarray
+    """Ground reaction forces (N, 2)."""
+
+    @property
+    def directions(self) -> np.ndarray:
+        return self.forces / np.linalg.norm(self.forces, axis=1, keepdims=True)
+
+    @property
+    def vpp(self) -> np.ndarray:
+        return virtual_pivot_point(self.points, self.directions)
+
+
+def grf_in_com_frame(
+    sim: Simulation, dyn: Dynamics, step: int = 0, min_fraction: float = 0.05
+) -> GrfInComFrame:
+    """GRF samples of stance ``step`` of a recorded simulation, in the CoM frame.
+
+    Samples whose vertical force is below ``min_fraction`` of its stance maximum are left out:
+    near touchdown and liftoff the force is small and its direction arbitrary (or the ground
+    would have to pull), and such lines would dominate the unweighted VPP fit.
+    """
+    traj = sim.trajectory
+    td, lo = sim.steps[step].touchdown.t, sim.steps[step].liftoff.t
+    idx = np.flatnonzero((traj.phase == STANCE) & (traj.t >= td) & (traj.t <= lo))
+    f = traj.grf[idx]
+    keep = f[:, 1] >= min_fraction * f[:, 1].max()
+    idx, f = idx[keep], f[keep]
+    pts = np.array([dyn.contact_point(traj.y[i, :NQ]) - traj.y[i, [X, Z]] for i in idx])
+    return GrfInComFrame(pts, f)
+
+
+def phase_portraits(sim: Simulation, title: str) -> Figure:
+    """``theta`` vs ``thetadot`` (top) and ``phi`` vs ``phidot`` (bottom) over all cycles."""
+    fig = Figure(figsize=(5.0, 6.0), layout="constrained")
+    axes = fig.subplots(2, 1)
+    y = sim.trajectory.y
+    for ax, (a, b, name) in zip(axes, ((THETA, THETADOT, "theta"), (PHI, PHIDOT, "phi"))):
+        ax.plot(y[:, a], y[:, b], lw=1.0)
+        ax.plot(y[0, a], y[0, b], "ko", ms=4, label="fixed point (apex)")
+        ax.set_xlabel(f"{name} (rad)")
+        ax.set_ylabel(f"{name}dot (rad/s)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="best", fontsize=8)
+    axes[0].set_title(
+        f"{title}: {len(sim.steps)} cycle(s){'' if sim.fall is None else ', then ' + sim.fall.reason}"
+    )
+    return fig
+
+
+def grf_figure(entries: Sequence[tuple[str, GrfInComFrame]], arrow: float = 0.25) -> Figure:
+    """Normalized GRF vectors in the CoM frame for one or several models, with their VPPs."""
+    fig = Figure(figsize=(5.0 * len(entries), 5.0), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(entries), squeeze=False)[0])
+    for ax, (label, g) in zip(axes, entries):
+        u = g.directions
+        for p, d in zip(g.points, u):
+            ax.plot(
+                [p[0], p[0] + arrow * d[0]], [p[1], p[1] + arrow * d[1]], color="tab:red", lw=0.6, alpha=0.7
+            )
+        vpp = g.vpp
+        ax.plot(0.0, 0.0, "k+", ms=12, label="CoM")
+        ax.plot(*vpp, "o", color="tab:blue", label=f"VPP, {vpp[1]:+.3f} m above CoM")
+        ax.set_aspect("equal")
+        ax.set_xlabel("x - x_CoM (m)")
+        ax.set_ylabel("z - z_CoM (m)")
+        ax.set_title(label)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower right", fontsize=8)
+    return fig
+
+
+def energy_figure(sim: Simulation, dyn: Dynamics, title: str) -> Figure:
+    """Energy components over time, and the total's change, coloured by phase."""
+    traj = sim.trajectory
+    parts = [energy(dyn, y[:NQ], y[NQ:]) for y in traj.y]
+    fig = Figure(figsize=(7.0, 6.0), layout="constrained")
+    top, bottom = fig.subplots(2, 1, sharex=True)
+    for name in ("kinetic", "gravity", "hip_spring", "leg_spring"):
+        top.plot(traj.t, [getattr(e, name) for e in parts], lw=1.0, label=name.replace("_", " "))
+    top.set_ylabel("energy (J)")
+    top.legend(fontsize=8, ncol=2)
+    top.set_title(title)
+    d = traj.energy - traj.energy[0]
+    for phase, color, label in ((0, "tab:blue", "flight"), (STANCE, "tab:orange", "stance")):
+        m = np.where(traj.phase == phase, d, np.nan)
+        bottom.plot(traj.t, m, ".", ms=2, color=color, label=label)
+    for ev in sim.events:
+        if ev.kind in ("touchdown", "liftoff"):
+            bottom.axvline(ev.t, color="0.8", lw=0.5)
+    bottom.set_xlabel("t (s)")
+    bottom.set_ylabel("E - E(0) (J)")
+    bottom.legend(fontsize=8)
+    for ax in (top, bottom):
+        ax.grid(alpha=0.3)
+    return fig
+
+
+def trajectories_figure(sim: Simulation, title: str) -> Figure:
+    """All ten coordinates over the first cycle, stance shaded."""
+    traj = sim.trajectory
+    t_end = sim.steps[0].apex.t if sim.steps else traj.t[-1]
+    m = traj.t <= t_end
+    fig = Figure(figsize=(9.0, 10.0), layout="constrained")
+    axes = fig.subplots(NQ, 2, sharex=True)
+    step = sim.steps[0] if sim.steps else None
+    for k, name in enumerate(STATE_NAMES):
+        ax = axes[k % NQ, k // NQ]
+        ax.plot(traj.t[m], traj.y[m, k], lw=1.0)
+        unit = UNITS[name] if k < NQ else UNITS[STATE_NAMES[k - NQ]] + "/s"
+        ax.set_ylabel(f"{name} ({unit})")
+        if step is not None:
+            ax.axvspan(step.touchdown.t, step.liftoff.t, color="tab:orange", alpha=0.15, lw=0)
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("t (s)")
+    fig.suptitle(f"{title}: one cycle (stance shaded)")
+    return fig
+
+
+def save(fig: Figure, base: str | Path, formats: Sequence[str] = ("png", "pdf")) -> list[Path]:
+    """Write ``base.<fmt>`` for each format; returns the paths."""
+    out = []
+    for fmt in formats:
+        path = Path(f"{base}.{fmt}")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, dpi=150)
+        out.append(path)
+    return out

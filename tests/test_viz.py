@@ -1,0 +1,272 @@
+"""Meshcat view, offline HTML in a real headless Chromium, and the figures."""
+
+import base64
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import matplotlib.image as mpimg
+import numpy as np
+import pytest
+import umsgpack
+
+import hopper_pin as hp
+from hopper_pin.cli import plot_main
+from hopper_pin.dynamics import PinocchioDynamics
+from hopper_pin.plots import virtual_pivot_point
+from hopper_pin.viz import HopperScene, MeshcatServer, frames_from, write_html
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+needs_browser = pytest.mark.skipif(
+    CHROMIUM is None and not os.environ.get("HOPPER_REQUIRE_BROWSER"),
+    reason="headless Chromium not installed (Debian package chromium; .ci/run installs it)",
+)
+CHROMIUM_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+
+
+def test_virtual_pivot_point_is_exact_for_lines_through_a_point(rng):
+    vpp = np.array([0.03, 0.42])
+    points = rng.uniform(-0.4, 0.4, (30, 2)) + np.array([0.0, -0.5])
+    directions = (vpp - points) * rng.uniform(0.2, 3.0, (30, 1)) * rng.choice([-1.0, 1.0], (30, 1))
+    np.testing.assert_allclose(virtual_pivot_point(points, directions), vpp, atol=1e-12)
+    with pytest.raises(ValueError):
+        virtual_pivot_point(points[:1], directions[:1])
+
+
+def test_virtual_pivot_point_least_squares_matches_brute_force(rng):
+    points, directions = rng.normal(size=(8, 2)), rng.normal(size=(8, 2))
+    p = virtual_pivot_point(points, directions)
+    u = directions / np.linalg.norm(directions, axis=1, keepdims=True)
+
+    def cost(x):
+        d = x - points
+        return np.sum(np.sum(d * d, axis=1) - np.sum(d * u, axis=1) ** 2)
+
+    for e in 1e-4 * np.eye(2):
+        assert cost(p) < cost(p + e) and cost(p) < cost(p - e)
+
+
+def test_figures_for_every_model_with_a_cycle(tmp_path, capsys):
+    status = plot_main(["--out", str(tmp_path), "--quiet"])
+    out = capsys.readouterr().out
+    assert status == 0
+    with_cycle = [m for m in ("chls", "chcs", "utls", "utcs", "utes") if f"{m}: no cycle" not in out]
+    assert {"chls", "utcs"} <= set(with_cycle)
+    for model in with_cycle:
+        for kind in ("phase", "energy", "trajectories"):
+            for fmt in ("png", "pdf"):
+                path = tmp_path / f"{model}_{kind}.{fmt}"
+                assert path.stat().st_size > 5000, path
+    for fmt in ("png", "pdf"):
+        assert (tmp_path / f"grf.{fmt}").stat().st_size > 5000
+    png = mpimg.imread(tmp_path / "utcs_phase.png")
+    assert png.std() > 0.01  # not a blank canvas
+
+
+@pytest.fixture(scope="module")
+def utcs_html(tmp_path_factory):
+    """The offline page of the UTCS gait, and the same scene without the hopper."""
+    folder = tmp_path_factory.mktemp("html")
+    hopper = hp.load("utcs")
+    dyn = PinocchioDynamics(hopper)
+    sim = hp.simulate(dyn, hp.find_gait(hopper, progress=False).best.apex, 2, record=True)
+    frames = frames_from(sim, dyn, 30.0)
+    with MeshcatServer() as server:
+        scene = HopperScene(hopper, server.visualizer(), com_trace=sim.trajectory.y[:, :2])
+        gait = write_html(scene, frames, 30.0, folder / "gait.html")
+    with MeshcatServer() as server:
+        scene = HopperScene(hopper, server.visualizer(), com_trace=sim.trajectory.y[:, :2])
+        scene.vis["hopper"].delete()
+        scene.vis[hp.viz.ARROW_PATH].delete()
+        empty = write_html(scene, frames, 30.0, folder / "empty.html")
+    return gait, empty, len(frames.t), scene.paths
+
+
+def _commands(html: str) -> list[dict]:
+    blobs = re.findall(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)", html)
+    return [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]
+
+
+def test_offline_page_is_self_contained_and_holds_the_frames(utcs_html):
+    gait, _, n_frames, paths = utcs_html
+    html = gait.read_text()
+    assert "MeshCat.Viewer" in html
+    assert not re.search(r"(src|href)=[\"']https?://", html)  # nothing fetched from a network
+    anims = [c for c in _commands(html) if c.get("type") == "set_animation"]
+    assert len(anims) == 1
+    clips = {a["path"]: a["clip"] for a in anims[0]["animations"]}
+    trunk = next(v for k, v in clips.items() if k.endswith(paths[0]))
+    position = next(t for t in trunk["tracks"] if t["name"] == ".position")
+    assert len(position["keys"]) == n_frames
+    xs = [k["value"][0] for k in position["keys"]]
+    assert np.ptp(xs) > 0.01  # the hopper moves relative to the followed CoM: a real animation
+
+
+def _screenshot(page: Path, out: Path) -> np.ndarray:
+    subprocess.run(
+        [
+            CHROMIUM,
+            *CHROMIUM_FLAGS,
+            f"--user-data-dir={out.parent / ('profile-' + out.stem)}",
+            "--window-size=800,600",
+            "--virtual-time-budget=1500",
+            f"--screenshot={out}",
+            page.as_uri(),
+        ],
+        check=True,
+        capture_output=True,
+        timeout=120,
+    )
+    return mpimg.imread(out)[..., :3]
+
+
+@needs_browser
+def test_offline_page_shows_the_hopper_in_chromium(utcs_html, tmp_path):
+    assert CHROMIUM is not None, "HOPPER_REQUIRE_BROWSER is set but chromium is not installed"
+    gait, empty, _, _ = utcs_html
+    a = _screenshot(gait, tmp_path / "gait.png")
+    b = _screenshot(empty, tmp_path / "empty.png")
+    diff = np.abs(a - b).sum(axis=2) > 0.1
+    h, w = diff.shape
+    centre = diff[int(0.2 * h) : int(0.65 * h), int(0.35 * w) : int(0.65 * w)]
+    assert centre.sum() > 500  # the trunk and leg drawn where the camera follows the CoM
+    assert diff[: int(0.1 * h), : int(0.3 * w)].sum() == 0  # the sky is the same elsewhere
+    assert b.std() > 0.01  # the empty scene renders too (ground, trace)
+
+
+def _listening_inodes() -> dict[int, str]:
+    """inode -> local address of LISTEN sockets (IPv4 and IPv6)."""
+    out = {}
+    for name in ("/proc/net/tcp", "/proc/net/tcp6"):
+        for line in Path(name).read_text().splitlines()[1:]:
+            parts = line.split()
+            if parts[3] == "0A":
+                out[int(parts[9])] = parts[1]
+    return out
+
+
+def _session_pids(sid: int) -> list[int]:
+    pids = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[3]) == sid:
+            pids.append(int(stat.parent.name))
+    return pids
+
+
+def _socket_inodes(pid: int) -> set[int]:
+    inodes = set()
+    for fd in Path(f"/proc/{pid}/fd").glob("*"):
+        try:
+            target = os.readlink(fd)
+        except OSError:
+            continue
+        if target.startswith("socket:["):
+            inodes.add(int(target[8:-1]))
+    return inodes
+
+
+def test_hopper_view_serves_on_loopback_only_and_leaves_no_process():
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "hopper_pin.cli",
+            "view",
+            "--model",
+            "utcs",
+            "--cycles",
+            "1",
+            "--wait",
+            "4",
+            "--loops",
+            "1",
+            "--quiet",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        url = None
+        deadline = time.monotonic() + 120
+        while url is None and time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            if not line:
+                break
+            m = re.search(r"open (http://\S+)", line)
+            url = m.group(1) if m else None
+        assert url is not None and url.startswith("http://127.0.0.1:"), (
+            proc.stderr.read() if proc.poll() is not None else url
+        )
+        listening = _listening_inodes()
+        addresses = [
+            listening[i] for pid in _session_pids(proc.pid) for i in _socket_inodes(pid) if i in listening
+        ]
+        assert len(addresses) >= 2  # the web server and the zmq socket
+        for addr in addresses:
+            host = addr.split(":")[0]
+            assert host in ("0100007F", "00000000000000000000000001000000"), addr  # 127.0.0.1 / ::1
+        assert proc.wait(timeout=120) == 0
+        assert "Meshcat server stopped" in proc.stdout.read()
+        time.sleep(0.5)
+        assert _session_pids(proc.pid) == []
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, 9)
+            proc.wait()
+
+
+def test_hopper_view_stops_its_server_on_ctrl_c():
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "hopper_pin.cli",
+            "view",
+            "--model",
+            "utcs",
+            "--cycles",
+            "1",
+            "--wait",
+            "60",
+            "--quiet",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            line = proc.stdout.readline()
+            if not line or "open http" in line:
+                break
+        assert len(_session_pids(proc.pid)) >= 2  # hopper-view and its Meshcat server
+        proc.send_signal(2)  # SIGINT to hopper-view alone, as Ctrl-C would
+        assert proc.wait(timeout=30) == 130
+        assert "interrupted" in proc.stderr.read()
+        time.sleep(0.5)
+        assert _session_pids(proc.pid) == []
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, 9)
+            proc.wait()
