@@ -167,6 +167,12 @@ def _read_source(name_or_path: str | os.PathLike, mappings: dict[str, str]) -> t
     if path.name.endswith(".xacro"):
         import xacro
 
+        declared = _xacro_arguments(path)
+        unknown = sorted(set(mappings) - declared)
+        if unknown:
+            raise HopperModelError(
+                f"{path}: unknown xacro argument(s) {', '.join(unknown)}; declared: {', '.join(sorted(declared))}"
+            )
         try:
             doc = xacro.process_file(str(path), mappings=mappings)
         except Exception as exc:  # xacro raises many kinds; all mean a bad file or argument
@@ -179,6 +185,15 @@ def _read_source(name_or_path: str | os.PathLike, mappings: dict[str, str]) -> t
         return path.read_text(), str(path), name
     except (OSError, UnicodeDecodeError) as exc:
         raise HopperModelError(f"{path}: cannot read: {exc}") from None
+
+
+def _xacro_arguments(path: Path) -> set[str]:
+    """Names of the ``<xacro:arg>`` elements a xacro file declares."""
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError) as exc:
+        raise HopperModelError(f"{path}: not valid XML: {exc}") from None
+    return {el.get("name", "") for el in root.iter("{http://www.ros.org/wiki/xacro}arg")}
 
 
 def _number(value: str | None, where: str, positive: bool = False, nonneg: bool = False) -> float:

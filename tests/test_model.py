@@ -203,3 +203,8 @@ def test_cli_bad_robot_file_exit_2(tmp_path):
     out = _cli("simulate", "--urdf", str(path), "--apex", "0.56,0,0,5,-1.84,11")
     assert out.returncode == 2
     assert len(out.stderr.strip().splitlines()) == 1 and "abc" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_unknown_xacro_argument_is_an_error():
+    with pytest.raises(HopperModelError, match="unknown xacro argument.*foo.*declared:.*hip_law"):
+        hp.load(robots_dir() / "hopper.urdf.xacro", xacro_args=["foo:=1"])
