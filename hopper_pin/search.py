@@ -187,44 +187,24 @@ def newton(
 
     u = np.asarray(u0, dtype=float).copy()
     r = F(u)
-    if r is None:
-        return NewtonResult(
-            u, False, "falls", "the initial guess falls before the next apex", 0, nfev, (), ()
-        )
-    norms = [float(np.abs(r).max())]
+    norms: list[float] = []
     taken: list[float] = []
+    if r is None:
+        return _result(u, "falls", "the initial guess falls before the next apex", 0, nfev, norms, taken)
+    norms.append(float(np.abs(r).max()))
     for it in range(max_iter + 1):
         if norms[-1] < tol:
-            return NewtonResult(
-                u,
-                True,
-                "converged",
-                f"residual {norms[-1]:.2e} < tol {tol:.0e} after {it} iteration(s)",
-                it,
-                nfev,
-                tuple(norms),
-                tuple(taken),
-            )
+            return _converged(u, tol, it, nfev, norms, taken)
         if it == max_iter:
             break
         D = central_jacobian(lambda w: F(w, fd=True), u, eps)
         if D is None:
-            return NewtonResult(
-                u,
-                False,
-                "falls",
-                "a finite-difference point falls (eps too large or at the edge of the basin)",
-                it,
-                nfev,
-                tuple(norms),
-                tuple(taken),
-            )
+            msg = "a finite-difference point falls (eps too large or at the edge of the basin)"
+            return _result(u, "falls", msg, it, nfev, norms, taken)
         try:
             du = np.linalg.solve(D, -r)
         except np.linalg.LinAlgError:
-            return NewtonResult(
-                u, False, "singular", "I - DP is singular", it, nfev, tuple(norms), tuple(taken)
-            )
+            return _result(u, "singular", "I - DP is singular", it, nfev, norms, taken)
         step = rho
         for _ in range(max_halvings + 1):
             trial = u + step * du
@@ -233,29 +213,28 @@ def newton(
                 break
             step *= 0.5
         else:
-            return NewtonResult(
-                u,
-                False,
-                "line_search",
-                f"no step down to rho = {step * 2:.1e} lowered the residual {norms[-1]:.2e}",
-                it,
-                nfev,
-                tuple(norms),
-                tuple(taken),
-            )
+            msg = f"no step down to rho = {step * 2:.1e} lowered the residual {norms[-1]:.2e}"
+            return _result(u, "line_search", msg, it, nfev, norms, taken)
         u, r = trial, rt
         norms.append(float(np.abs(r).max()))
         taken.append(step)
-    return NewtonResult(
-        u,
-        False,
-        "max_iter",
-        f"residual {norms[-1]:.2e} >= tol {tol:.0e} after {max_iter} iterations",
-        max_iter,
-        nfev,
-        tuple(norms),
-        tuple(taken),
-    )
+    return _not_converged(u, tol, max_iter, nfev, norms, taken)
+
+
+def _converged(u, tol: float, it: int, nfev: int, norms: list, taken: list) -> NewtonResult:
+    msg = f"residual {norms[-1]:.2e} < tol {tol:.0e} after {it} iteration(s)"
+    return NewtonResult(u, True, "converged", msg, it, nfev, tuple(norms), tuple(taken))
+
+
+def _not_converged(
+    u, tol: float, max_iter: int, nfev: int, norms: list, taken: list, hint: str = ""
+) -> NewtonResult:
+    msg = f"residual {norms[-1]:.2e} >= tol {tol:.0e} after {max_iter} iterations{hint}"
+    return _result(u, "max_iter", msg, max_iter, nfev, norms, taken)
+
+
+def _result(u, status: str, message: str, it: int, nfev: int, norms: list, taken: list) -> NewtonResult:
+    return NewtonResult(u, False, status, message, it, nfev, tuple(norms), tuple(taken))
 
 
 def newton_free_parameter(
@@ -307,32 +286,16 @@ def newton_free_parameter(
 
     p = float(u0[n])
     g, u = branch(p)
-    if g is None:
-        return NewtonResult(
-            np.asarray(u0, float),
-            False,
-            "falls",
-            f"no fixed point with {problem.free_parameters[0]} = {p:g} to start from",
-            0,
-            nfev,
-            (),
-            (),
-        )
-    norms = [abs(g)]
+    norms: list[float] = []
     taken: list[float] = []
+    if g is None:
+        msg = f"no fixed point with {problem.free_parameters[0]} = {p:g} to start from"
+        return _result(np.asarray(u0, float), "falls", msg, 0, nfev, norms, taken)
+    norms.append(abs(g))
     h = step * max(abs(p), 1.0)
     for it in range(max_iter + 1):
         if norms[-1] < tol:
-            return NewtonResult(
-                u,
-                True,
-                "converged",
-                f"residual {norms[-1]:.2e} < tol {tol:.0e} after {it} iteration(s)",
-                it,
-                nfev,
-                tuple(norms),
-                tuple(taken),
-            )
+            return _converged(u, tol, it, nfev, norms, taken)
         if it == max_iter:
             break
         g_minus, _ = branch(p - h)
@@ -360,10 +323,6 @@ def newton_free_parameter(
         norms.append(abs(g))
         taken.append(dp)
         h = max(min(h, 4 * abs(dp)), 1e-6 * max(abs(p), 1.0))
-    kind = "tangent" if len(norms) > 2 and norms[-1] > tol else "max_iter"
-    msg = f"residual {norms[-1]:.2e} >= tol {tol:.0e} after {max_iter} iterations" + (
-        "; the put-back equation only touches 0 (a tangency): tighten --rtol/--atol"
-        if kind == "tangent"
-        else ""
-    )
-    return NewtonResult(u, False, "max_iter", msg, max_iter, nfev, tuple(norms), tuple(taken))
+    tangent = len(norms) > 2
+    hint = "; the put-back equation only touches 0 (a tangency): tighten --rtol/--atol" if tangent else ""
+    return _not_converged(u, tol, max_iter, nfev, norms, taken, hint)

@@ -1,6 +1,7 @@
 """Meshcat view, offline HTML in a real headless Chromium, and the figures."""
 
 import base64
+import contextlib
 import os
 import re
 import shutil
@@ -182,7 +183,9 @@ def _socket_inodes(pid: int) -> set[int]:
     return inodes
 
 
-def test_hopper_view_serves_on_loopback_only_and_leaves_no_process():
+@contextlib.contextmanager
+def _hopper_view(*args):
+    """hopper-view in a session of its own; yields the process and the URL it printed."""
     proc = subprocess.Popen(
         [
             sys.executable,
@@ -193,11 +196,8 @@ def test_hopper_view_serves_on_loopback_only_and_leaves_no_process():
             "utcs",
             "--cycles",
             "1",
-            "--wait",
-            "4",
-            "--loops",
-            "1",
             "--quiet",
+            *args,
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -213,9 +213,16 @@ def test_hopper_view_serves_on_loopback_only_and_leaves_no_process():
                 break
             m = re.search(r"open (http://\S+)", line)
             url = m.group(1) if m else None
-        assert url is not None and url.startswith("http://127.0.0.1:"), (
-            proc.stderr.read() if proc.poll() is not None else url
-        )
+        yield proc, url
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, 9)
+            proc.wait()
+
+
+def test_hopper_view_serves_on_loopback_only_and_leaves_no_process():
+    with _hopper_view("--wait", "4", "--loops", "1") as (proc, url):
+        assert url is not None and url.startswith("http://127.0.0.1:"), url
         listening = _listening_inodes()
         addresses = [
             listening[i] for pid in _session_pids(proc.pid) for i in _socket_inodes(pid) if i in listening
@@ -228,45 +235,14 @@ def test_hopper_view_serves_on_loopback_only_and_leaves_no_process():
         assert "Meshcat server stopped" in proc.stdout.read()
         time.sleep(0.5)
         assert _session_pids(proc.pid) == []
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, 9)
-            proc.wait()
 
 
 def test_hopper_view_stops_its_server_on_ctrl_c():
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "hopper_pin.cli",
-            "view",
-            "--model",
-            "utcs",
-            "--cycles",
-            "1",
-            "--wait",
-            "60",
-            "--quiet",
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-    )
-    try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline:
-            line = proc.stdout.readline()
-            if not line or "open http" in line:
-                break
+    with _hopper_view("--wait", "60") as (proc, url):
+        assert url is not None
         assert len(_session_pids(proc.pid)) >= 2  # hopper-view and its Meshcat server
         proc.send_signal(2)  # SIGINT to hopper-view alone, as Ctrl-C would
         assert proc.wait(timeout=30) == 130
         assert "interrupted" in proc.stderr.read()
         time.sleep(0.5)
         assert _session_pids(proc.pid) == []
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, 9)
-            proc.wait()
