@@ -162,6 +162,12 @@ def stance_accelerations(M, h, tau, J, gamma) -> tuple[np.ndarray, np.ndarray]:
     return sol[:n], -sol[n:]
 
 
+def stance_solution(dyn: Dynamics, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(qdd, lambda)`` of the stance phase at ``(q, v)``: accelerations and ground force (N)."""
+    M, h, J, gamma = dyn.stance_terms(q, v)
+    return stance_accelerations(M, h, spring_forces(dyn, q), J, gamma)
+
+
 def flight_accelerations(M, h, tau) -> np.ndarray:
     """Accelerations in flight with the leg held at its rest length (``ldot = lddot = 0``)."""
     qdd = np.zeros(M.shape[0])

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .dynamics import Dynamics, energy, flight_accelerations, impact, spring_forces, stance_accelerations
+from .dynamics import Dynamics, energy, flight_accelerations, impact, spring_forces, stance_solution
 from .state import LDOT, NQ, ZDOT, L, Z, apex_from_full, full_from_apex
 
 FLIGHT, STANCE = 0, 1
@@ -187,9 +187,7 @@ class _Flows:
         """``(qdd, lambda)`` in stance at ``y``."""
         key = y.tobytes()
         if key != self._key:
-            q, v = y[:NQ], y[NQ:]
-            M, h, J, gamma = self.dyn.stance_terms(q, v)
-            self._value = stance_accelerations(M, h, spring_forces(self.dyn, q), J, gamma)
+            self._value = stance_solution(self.dyn, y[:NQ], y[NQ:])
             self._key = key
         return self._value  # type: ignore[return-value]
 

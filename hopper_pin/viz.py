@@ -24,6 +24,7 @@ import pinocchio as pin
 from meshcat.animation import Animation
 from pinocchio.visualize import MeshcatVisualizer
 
+from .dynamics import stance_solution
 from .hybrid import STANCE, Simulation
 from .model import Hopper
 from .state import NQ
@@ -110,11 +111,8 @@ def frames_from(sim: Simulation, dyn, fps: float, slow_motion: float = 1.0) -> F
     dt = slow_motion / fps
     times = np.arange(traj.t[0], traj.t[-1], dt)
     ys, phases = traj.sample(times)
-    from .hybrid import _Flows  # the KKT with its cache gives the GRF in stance
-
-    flows = _Flows(dyn, 0.0)
     grf = np.array(
-        [flows.stance(np.ascontiguousarray(y))[1] if p == STANCE else np.zeros(2) for y, p in zip(ys, phases)]
+        [stance_solution(dyn, y[:NQ], y[NQ:])[1] if p == STANCE else np.zeros(2) for y, p in zip(ys, phases)]
     )
     contact = np.array([dyn.contact_point(y[:NQ]) for y in ys])
     return Frames(times, ys, grf, phases == STANCE, contact)

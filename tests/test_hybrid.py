@@ -5,7 +5,7 @@ import pinocchio as pin
 import pytest
 
 import hopper_pin as hp
-from hopper_pin.dynamics import PinocchioDynamics
+from hopper_pin.dynamics import PinocchioDynamics, stance_solution
 from hopper_pin.hybrid import FALL_REASONS, FLIGHT, STANCE, simulate
 from hopper_pin.reference import ClosedFormDynamics
 
@@ -48,10 +48,7 @@ def test_event_states_satisfy_their_conditions(radius):
             assert dyn.foot_position(q)[1] - radius == pytest.approx(0.0, abs=1e-8)
             assert ev.energy_change <= 1e-12
         elif ev.kind == "liftoff":
-            M, h, J, gamma = dyn.stance_terms(q, ev.before[5:])
-            from hopper_pin.dynamics import spring_forces, stance_accelerations
-
-            _, lam = stance_accelerations(M, h, spring_forces(dyn, q), J, gamma)
+            _, lam = stance_solution(dyn, q, ev.before[5:])
             assert lam[1] == pytest.approx(0.0, abs=1e-8)
             assert ev.after[4] == 0.5 and ev.after[9] == 0.0
             assert ev.energy_change <= 1e-12
