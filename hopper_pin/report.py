@@ -32,9 +32,9 @@ def fixed_point_table(fp: FixedPoint) -> str:
             else ""
         )
         lines.append(f"  {_eig(v):>22}  +- {e:.1e}{tag}")
-    lines.append(
-        f"  verdict: {'stable' if fp.eigen.stable else 'unstable'} (all but the energy eigenvalue inside the unit circle: {fp.eigen.stable})"
-    )
+    others = [abs(v) for i, v in enumerate(fp.eigen.values) if i != fp.eigen.energy_index]
+    word = "stable" if fp.eigen.stable else "unstable"
+    lines.append(f"  verdict: {word} (largest |eigenvalue| besides the energy one: {max(others):.4g})")
     lines.append("cycle")
     lines.append(
         f"  energy change {m.energy_change:.4e} J = impact {m.impact_loss:.4e} J + liftoff {m.liftoff_loss:.4e} J"

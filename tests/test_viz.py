@@ -246,3 +246,19 @@ def test_hopper_view_stops_its_server_on_ctrl_c():
         assert "interrupted" in proc.stderr.read()
         time.sleep(0.5)
         assert _session_pids(proc.pid) == []
+
+
+def test_hopper_view_shows_a_saved_result(tmp_path, capsys):
+    from hopper_pin.cli import find_gait_main, view_main
+
+    result = tmp_path / "gait.json"
+    assert (
+        find_gait_main(["--model", "chls", "--set", "foot.radius=0.05", "--quiet", "--json", str(result)])
+        == 0
+    )
+    assert view_main(["--result", str(result), "--cycles", "2", "--html", str(tmp_path / "r.html")]) == 0
+    out = capsys.readouterr().out
+    assert "chls: completed 2 step(s)" in out  # the saved fixed point with its 5 cm foot
+    assert (tmp_path / "r.html").stat().st_size > 100_000
+    (tmp_path / "bad.json").write_text("{}")
+    assert view_main(["--result", str(tmp_path / "bad.json")]) == 2
