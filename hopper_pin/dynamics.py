@@ -8,7 +8,8 @@ The foot is exactly massless, so ``M`` is singular along ``l``. Pinocchio's own 
 solvers return NaN for that; the KKT systems here are solved directly and are regular:
 
 * stance: ``[[M, J^T], [J, 0]] [qdd; -lambda] = [tau - h; -gamma]``;
-* flight: the leg is held at ``l = l0`` (``ldot = 0``), so the ``l`` row and column drop out;
+* flight: the leg is held at ``l = l0`` (``ldot = 0``), so the ``l`` row and column drop out
+  (Pinocchio: ABA on the model with the leg joint locked; by hand: ``M[:4, :4] qdd = (tau - h)[:4]``);
 * touchdown impact (``e = 0``): ``[[M, J^T], [J, 0]] [v+; -Lambda] = [M v-; 0]``.
 
 The contact point is the body-fixed point on the leg axis at ``l + r`` from the hip (``r`` the
@@ -38,8 +39,8 @@ class Dynamics(Protocol):
     hip: Spring
     leg: Spring
 
-    def flight_terms(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(M, h)``."""
+    def flight_qdd(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Accelerations (5,) in flight, leg held at ``l0`` (``lddot = 0``), under forces ``tau``."""
 
     def stance_terms(
         self, q: np.ndarray, v: np.ndarray
@@ -77,6 +78,7 @@ class PinocchioDynamics:
         self._zero = np.zeros(hopper.model.nv)
         self._lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         self._lower = np.tril_indices(hopper.model.nv, -1)
+        self._flight_model, self._flight_data = _locked_leg_model(hopper)
         probe = pin.crba(self._model, self._data, np.linspace(0.1, 0.5, hopper.model.nq))
         self._crba_full = bool(np.allclose(probe, probe.T))
 
@@ -95,28 +97,36 @@ class PinocchioDynamics:
 
     def contact_jacobian(self, q: np.ndarray) -> np.ndarray:
         pin.computeJointJacobians(self._model, self._data, q)
-        return pin.getFrameJacobian(self._model, self._data, self._contact, self._lwa)[[0, 2]]
+        return pin.getFrameJacobian(self._model, self._data, self._contact, self._lwa)[0:3:2].copy()
 
     def contact_drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         pin.forwardKinematics(self._model, self._data, q, v, self._zero)
-        return pin.getFrameClassicalAcceleration(self._model, self._data, self._contact, self._lwa).linear[
-            [0, 2]
-        ]
+        acc = pin.getFrameClassicalAcceleration(self._model, self._data, self._contact, self._lwa)
+        return acc.linear[0:3:2].copy()
 
-    def flight_terms(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return self._crba(q), pin.nonLinearEffects(self._model, self._data, q, v)
+    def flight_qdd(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Pinocchio's ABA on the model with the leg joint locked at ``l0``."""
+        if self._flight_model is None:
+            return flight_accelerations(
+                self._crba(q), pin.nonLinearEffects(self._model, self._data, q, v), tau
+            )
+        qdd = np.zeros(NQ)
+        qdd[_FREE] = pin.aba(self._flight_model, self._flight_data, q[_FREE], v[_FREE], tau[_FREE])
+        return qdd
 
     def stance_terms(self, q, v):
-        return (
-            self._crba(q),
-            pin.nonLinearEffects(self._model, self._data, q, v),
-            self.contact_jacobian(q),
-            self.contact_drift(q, v),
-        )
+        m, d = self._model, self._data
+        M = self._crba(q)
+        h = pin.nonLinearEffects(m, d, q, v)
+        pin.forwardKinematics(m, d, q, v, self._zero)  # one pass for both J and gamma
+        pin.computeJointJacobians(m, d)
+        J = pin.getFrameJacobian(m, d, self._contact, self._lwa)[0:3:2]
+        gamma = pin.getFrameClassicalAcceleration(m, d, self._contact, self._lwa).linear[0:3:2]
+        return M, h, J, gamma
 
     def _frame(self, q: np.ndarray, frame: int) -> np.ndarray:
         pin.forwardKinematics(self._model, self._data, q)
-        return pin.updateFramePlacement(self._model, self._data, frame).translation[[0, 2]]
+        return pin.updateFramePlacement(self._model, self._data, frame).translation[0:3:2].copy()
 
     def contact_point(self, q: np.ndarray) -> np.ndarray:
         return self._frame(q, self._contact)
@@ -126,13 +136,25 @@ class PinocchioDynamics:
 
     def hip_position(self, q: np.ndarray) -> np.ndarray:
         pin.forwardKinematics(self._model, self._data, q)
-        return self._data.oMi[4].translation[[0, 2]]
+        return self._data.oMi[4].translation[0:3:2].copy()
 
     def kinetic_energy(self, q: np.ndarray, v: np.ndarray) -> float:
         return float(pin.computeKineticEnergy(self._model, self._data, q, v))
 
     def gravity_energy(self, q: np.ndarray) -> float:
         return float(pin.computePotentialEnergy(self._model, self._data, q))
+
+
+def _locked_leg_model(hopper: Hopper) -> tuple[pin.Model | None, pin.Data | None]:
+    """The model with the leg joint locked at ``l0`` for flight, or (None, None) when Pinocchio
+    cannot reduce it (e.g. a link and a joint of the same name): flight then solves with ``M``."""
+    locked = pin.neutral(hopper.model)
+    locked[L] = hopper.params.leg_rest
+    try:
+        model = pin.buildReducedModel(hopper.model, [hopper.model.getJointId(hopper.joint_names[4])], locked)
+    except (ValueError, RuntimeError):
+        return None, None
+    return model, model.createData()
 
 
 def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -169,7 +191,7 @@ def stance_solution(dyn: Dynamics, q: np.ndarray, v: np.ndarray) -> tuple[np.nda
 
 
 def flight_accelerations(M, h, tau) -> np.ndarray:
-    """Accelerations in flight with the leg held at its rest length (``ldot = lddot = 0``)."""
+    """Accelerations in flight from ``M`` and ``h``, the leg held at its rest length (``lddot = 0``)."""
     qdd = np.zeros(M.shape[0])
     qdd[_FREE] = _solve(M[_FREE, _FREE], (tau - h)[_FREE])
     return qdd

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .dynamics import Dynamics, energy, flight_accelerations, impact, spring_forces, stance_solution
+from .dynamics import Dynamics, energy, impact, spring_forces, stance_solution
 from .state import LDOT, NQ, ZDOT, L, Z, apex_from_full, full_from_apex
 
 FLIGHT, STANCE = 0, 1
@@ -196,8 +196,7 @@ class _Flows:
 
     def flight_rhs(self, t: float, y: np.ndarray) -> np.ndarray:
         q, v = y[:NQ], y[NQ:]
-        M, h = self.dyn.flight_terms(q, v)
-        qdd = flight_accelerations(M, h, spring_forces(self.dyn, q))
+        qdd = self.dyn.flight_qdd(q, v, spring_forces(self.dyn, q))
         v = v.copy()
         v[L] = 0.0
         return np.concatenate((v, qdd))

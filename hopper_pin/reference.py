@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 
+from .dynamics import flight_accelerations
 from .model import Hopper
 
 
@@ -64,8 +65,8 @@ class ClosedFormDynamics:
             ]
         )
 
-    def flight_terms(self, q, v):
-        return self._M, self._h
+    def flight_qdd(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        return flight_accelerations(self._M, self._h, tau)
 
     def stance_terms(self, q, v):
         return self._M, self._h, self.contact_jacobian(q), self.contact_drift(q, v)

@@ -9,7 +9,7 @@
 
   Kinematic chain (q = [x, z, theta, phi, l], nq = nv = 5):
     world -base_x (prismatic x)-> base_x_link -base_z (prismatic z)-> base_z_link
-          -pitch (revolute, trunk angle theta)-> trunk -hip (revolute, phi)-> leg
+          -pitch (revolute, trunk angle theta)-> trunk -hip (revolute, phi)-> upper_leg
           -leg (prismatic, leg length l)-> foot
   The pitch frame is turned half a turn about z and the leg frame half a turn about x so that
   Pinocchio keeps its fast aligned joint types (PX, PZ, RY, RY, PZ) while positive angles are
@@ -68,13 +68,13 @@
   <!-- hip: d below the CoM along the trunk axis -->
   <joint name="hip" type="revolute">
     <parent link="trunk"/>
-    <child link="leg"/>
+    <child link="upper_leg"/>
     <origin rpy="0 0 0" xyz="0 0 -0.0"/>
     <axis xyz="0 1 0"/>
     <limit effort="0" lower="-1e6" upper="1e6" velocity="1e6"/>
   </joint>
   <!-- leg: no mass, equivalent rotational inertia J_l -->
-  <link name="leg">
+  <link name="upper_leg">
     <inertial>
       <origin xyz="0 0 0"/>
       <mass value="0"/>
@@ -90,7 +90,7 @@
   </link>
   <!-- leg length l: hip to foot (to the foot sphere's centre), positive down the leg -->
   <joint name="leg" type="prismatic">
-    <parent link="leg"/>
+    <parent link="upper_leg"/>
     <child link="foot"/>
     <origin rpy="3.141592653589793 0 0" xyz="0 0 0"/>
     <axis xyz="0 0 1"/>

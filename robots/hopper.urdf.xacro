@@ -5,7 +5,7 @@
 
   Kinematic chain (q = [x, z, theta, phi, l], nq = nv = 5):
     world -base_x (prismatic x)-> base_x_link -base_z (prismatic z)-> base_z_link
-          -pitch (revolute, trunk angle theta)-> trunk -hip (revolute, phi)-> leg
+          -pitch (revolute, trunk angle theta)-> trunk -hip (revolute, phi)-> upper_leg
           -leg (prismatic, leg length l)-> foot
   The pitch frame is turned half a turn about z and the leg frame half a turn about x so that
   Pinocchio keeps its fast aligned joint types (PX, PZ, RY, RY, PZ) while positive angles are
@@ -82,14 +82,14 @@
   <!-- hip: d below the CoM along the trunk axis -->
   <joint name="hip" type="revolute">
     <parent link="trunk"/>
-    <child link="leg"/>
+    <child link="upper_leg"/>
     <origin xyz="0 0 ${-d}" rpy="0 0 0"/>
     <axis xyz="0 1 0"/>
     <limit lower="-1e6" upper="1e6" effort="0" velocity="1e6"/>
   </joint>
 
   <!-- leg: no mass, equivalent rotational inertia J_l -->
-  <link name="leg">
+  <link name="upper_leg">
     <inertial>
       <origin xyz="0 0 0"/>
       <mass value="0"/>
@@ -105,7 +105,7 @@
 
   <!-- leg length l: hip to foot (to the foot sphere's centre), positive down the leg -->
   <joint name="leg" type="prismatic">
-    <parent link="leg"/>
+    <parent link="upper_leg"/>
     <child link="foot"/>
     <origin xyz="0 0 0" rpy="${pi} 0 0"/>
     <axis xyz="0 0 1"/>

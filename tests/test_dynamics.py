@@ -94,3 +94,30 @@ def test_energy_split(models):
     assert e.hip_spring == pytest.approx(0.25 * 10.0 * 0.3**4)
     assert e.leg_spring == pytest.approx(0.5 * 3000.0 * 0.05**2)
     assert e.total == pytest.approx(e.kinetic + e.gravity + e.hip_spring + e.leg_spring)
+
+
+@pytest.mark.parametrize("name", ["chls", "utes"])
+def test_flight_aba_on_locked_leg_equals_the_mass_matrix_solve(models, name, rng):
+    from hopper_pin.dynamics import flight_accelerations
+
+    dyn = PinocchioDynamics(models[name])
+    for _ in range(10):
+        q, v = random_state(rng)
+        q[4], v[4] = 0.5, 0.0
+        tau = spring_forces(dyn, q)
+        expected = flight_accelerations(dyn.mass_matrix(q), dyn.bias(q, v), tau)
+        np.testing.assert_allclose(dyn.flight_qdd(q, v, tau), expected, atol=1e-10)
+        assert dyn.flight_qdd(q, v, tau)[4] == 0.0
+
+
+def test_flight_falls_back_to_the_mass_matrix_when_the_leg_cannot_be_locked(tmp_path, models, rng):
+    """Pinocchio refuses to lock a joint whose name a link shares; flight then solves with M."""
+    text = (hp.model.robots_dir() / "chls.urdf").read_text().replace("upper_leg", "leg")
+    path = tmp_path / "same_names.urdf"
+    path.write_text(text)
+    fallback, normal = PinocchioDynamics(hp.load(path)), PinocchioDynamics(models["chls"])
+    assert fallback._flight_model is None and normal._flight_model is not None
+    q, v = random_state(rng)
+    q[4], v[4] = 0.5, 0.0
+    tau = spring_forces(normal, q)
+    np.testing.assert_allclose(fallback.flight_qdd(q, v, tau), normal.flight_qdd(q, v, tau), atol=1e-10)
