@@ -1,4 +1,4 @@
-"""Command-line tools: ``hopper-simulate`` and ``hopper-find-gait``.
+"""Command-line tools: ``hopper-simulate``, ``hopper-find-gait``, ``hopper-view``, ``hopper-plot``.
 
 Exit status: 0 success, 1 no result (a fall, no fixed point), 2 bad arguments or robot file.
 Every error is one line on stderr, never a traceback.
@@ -23,12 +23,16 @@ class UsageError(Exception):
     """Bad command-line input; printed as one line, exit status 2."""
 
 
+class NoResult(Exception):
+    """The run worked but found nothing to report (no gait); printed as one line, exit status 1."""
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line instead of usage + message
         raise UsageError(message)
 
 
-def _parser(prog: str, description: str) -> _Parser:
+def _parser(prog: str, description: str, json_output: bool = True) -> _Parser:
     p = _Parser(prog=prog, description=description)
     src = p.add_mutually_exclusive_group()
     src.add_argument(
@@ -51,7 +55,8 @@ def _parser(prog: str, description: str) -> _Parser:
     )
     p.add_argument("--rtol", type=float, default=1e-8, help="integrator relative tolerance (default 1e-8)")
     p.add_argument("--atol", type=float, default=1e-10, help="integrator absolute tolerance (default 1e-10)")
-    p.add_argument("--json", metavar="FILE", help="write the result as JSON to FILE")
+    if json_output:
+        p.add_argument("--json", metavar="FILE", help="write the result as JSON to FILE")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     return p
 
@@ -84,6 +89,9 @@ def _run(main: Callable[[list[str]], int], argv: Sequence[str] | None, prog: str
     except (UsageError, HopperModelError, ValueError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
+    except (NoResult, RuntimeError) as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return 1
     except OSError as exc:
         print(f"{prog}: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
         return 2
@@ -308,7 +316,7 @@ def _gait_source(args: argparse.Namespace, default_model: str) -> tuple[Hopper, 
 
     result = find_gait(hopper, args.forward_speed, rtol=args.rtol, atol=args.atol, progress=not args.quiet)
     if not result.success:
-        raise UsageError(f"no gait found for {hopper.name} ({result.message}); give --apex or --result")
+        raise NoResult(f"no gait found for {hopper.name} ({result.message}); give --apex or --result")
     return hopper, result.best.apex
 
 
@@ -321,7 +329,9 @@ def _view(argv: list[str]) -> int:
     from .viz import HopperScene, MeshcatServer, frames_from, write_html
 
     p = _parser(
-        "hopper-view", "Animate a gait in the browser with Meshcat, or write it as an offline HTML file."
+        "hopper-view",
+        "Animate a gait in the browser with Meshcat, or write it as an offline HTML file.",
+        json_output=False,
     )
     p.add_argument("--result", metavar="FILE", help="a hopper-find-gait --json result to show")
     p.add_argument("--apex", help="simulate from this apex state z,theta,phi,xdot,thetadot,phidot")

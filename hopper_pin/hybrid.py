@@ -168,6 +168,13 @@ class Simulation:
         return f"completed {len(self.steps)} step(s)"
 
 
+class _Fell(Exception):
+    """Internal: a phase ended in a fall (carried to :func:`simulate`, which returns it)."""
+
+    def __init__(self, fall: Fall) -> None:
+        self.fall = fall
+
+
 class _Flows:
     """Right-hand sides and guards of both phases for one model (a one-entry KKT cache)."""
 
@@ -240,7 +247,10 @@ def simulate(
     rec = _Recorder(dyn, flows) if record else None
     nfev = 0
 
-    def run(phase, rhs, y0, t0, guards):
+    def run(
+        phase: int, rhs, y0: np.ndarray, t0: float, guards: tuple[Guard, ...], timeout: str, renames=None
+    ):
+        """Integrate one phase to its first terminal event: ``(t, y, solution)``, or raise _Fell."""
         nonlocal nfev
         sol = solve_ivp(
             rhs,
@@ -255,91 +265,98 @@ def simulate(
         nfev += sol.nfev
         if rec is not None:
             rec.add(phase, sol)
+        where = PHASE_NAMES[phase]
         if sol.status == -1:
-            return None, None, sol.message
+            raise _Fell(Fall("integration_failed", t0, where, sol.message, y0))
         for guard, te, ye in zip(guards, sol.t_events, sol.y_events):
             if guard.terminal and len(te):
-                return guard.name, (float(te[0]), ye[0].copy()), sol
-        return "timeout", (float(sol.t[-1]), sol.y[:, -1].copy()), sol
-
-    def fall(reason, t_fall, phase, message, state) -> Simulation:
-        f = Fall(reason, t_fall, PHASE_NAMES[phase], message, np.asarray(state))
-        return Simulation(apexes, done, events, f, rec.finish() if rec else None, nfev, steps)
-
-    falls = (flows.trunk_on_ground, flows.hip_on_ground)
-    for _ in range(steps):
-        start = t
-        if not np.all(np.isfinite(y)):
-            return fall("not_finite", t, FLIGHT, "apex state is not finite", y)
-        if flows.touchdown.fn(y) <= 0.0:
-            return fall("no_touchdown", t, FLIGHT, "foot at or below the ground at apex", y)
-        # descent to touchdown
-        name, hit, info = run(FLIGHT, flows.flight_rhs, y, t, (flows.touchdown, *falls))
-        if name is None:
-            return fall("integration_failed", t, FLIGHT, str(info), y)
-        if name == "timeout":
-            return fall("no_touchdown", hit[0], FLIGHT, f"no touchdown within {max_phase_time} s", hit[1])
-        if name != "touchdown":
-            return fall(name, *hit[:1], FLIGHT, f"{name.replace('_', ' ')} in flight", hit[1])
-        t_td, y_minus = hit
-        q = y_minus[:NQ]
-        M, _, J, _ = dyn.stance_terms(q, y_minus[NQ:])
-        v_plus, impulse = impact(M, J, y_minus[NQ:])
-        y_plus = np.concatenate((q, v_plus))
-        td = Event("touchdown", t_td, y_minus, y_plus, _energy(dyn, y_minus), _energy(dyn, y_plus), impulse)
-        events.append(td)
-        if rec is not None:
-            rec.jump(t_td, y_plus, STANCE)
-        # stance to liftoff
-        name, hit, info = run(
-            STANCE, flows.stance_rhs, y_plus, t_td, (flows.liftoff, flows.leg_collapsed, *falls)
-        )
-        if name is None:
-            return fall("integration_failed", t_td, STANCE, str(info), y_plus)
-        if name == "timeout":
-            return fall("no_liftoff", hit[0], STANCE, f"no liftoff within {max_phase_time} s", hit[1])
-        if name != "liftoff":
-            return fall(name, hit[0], STANCE, f"{name.replace('_', ' ')} in stance", hit[1])
-        stance_sol = info
-        t_lo, y_lo = hit
-        y_reset = y_lo.copy()
-        y_reset[L], y_reset[LDOT] = l0, 0.0
-        lo = Event("liftoff", t_lo, y_lo, y_reset, _energy(dyn, y_lo), _energy(dyn, y_reset))
-        events.append(lo)
-        if rec is not None:
-            rec.jump(t_lo, y_reset, FLIGHT)
-        # ascent to apex
-        name, hit, info = run(FLIGHT, flows.flight_rhs, y_reset, t_lo, (flows.apex, flows.touchdown, *falls))
-        if name is None:
-            return fall("integration_failed", t_lo, FLIGHT, str(info), y_reset)
-        if name == "timeout":
-            return fall("no_apex", hit[0], FLIGHT, f"no apex within {max_phase_time} s", hit[1])
-        if name == "touchdown":
-            return fall("no_apex", hit[0], FLIGHT, "touchdown again before the apex", hit[1])
-        if name != "apex":
-            return fall(name, hit[0], FLIGHT, f"{name.replace('_', ' ')} in flight", hit[1])
-        t, y = hit
-        e_apex = _energy(dyn, y)
-        ap = Event("apex", t, y, y, e_apex, e_apex)
-        events.append(ap)
-        stats = rec.stance_stats(t_td, t_lo) if rec is not None else (None, None)
-        done.append(
-            Step(
-                apex_before=apexes[-1],
-                apex_after=apex_from_full(y),
-                touchdown=td,
-                liftoff=lo,
-                apex=ap,
-                flight_time=(t_td - start) + (t - t_lo),
-                stance_time=t_lo - t_td,
-                min_leg_length=float(min(stance_sol.y[L].min(), y_lo[L])),
-                min_grf_z=stats[0],
-                negative_grf_time=stats[1],
+                t_hit, y_hit = float(te[0]), ye[0].copy()
+                if not np.all(np.isfinite(y_hit)):
+                    raise _Fell(Fall("not_finite", t_hit, where, "state is not finite", y_hit))
+                if guard is guards[0]:
+                    return t_hit, y_hit, sol
+                reason, message = (renames or {}).get(
+                    guard.name, (guard.name, f"{guard.name.replace('_', ' ')} in {where}")
+                )
+                raise _Fell(Fall(reason, t_hit, where, message, y_hit))
+        raise _Fell(
+            Fall(
+                timeout,
+                float(sol.t[-1]),
+                where,
+                f"{timeout.replace('_', ' ')} within {max_phase_time} s",
+                sol.y[:, -1],
             )
         )
-        apexes.append(apex_from_full(y))
-        if rec is not None:
-            rec.jump(t, y, FLIGHT)
+
+    falls = (flows.trunk_on_ground, flows.hip_on_ground)
+    try:
+        for _ in range(steps):
+            start = t
+            if not np.all(np.isfinite(y)):
+                raise _Fell(Fall("not_finite", t, PHASE_NAMES[FLIGHT], "apex state is not finite", y))
+            if flows.touchdown.fn(y) <= 0.0:
+                raise _Fell(
+                    Fall("no_touchdown", t, PHASE_NAMES[FLIGHT], "foot at or below the ground at apex", y)
+                )
+            t_td, y_minus, _ = run(FLIGHT, flows.flight_rhs, y, t, (flows.touchdown, *falls), "no_touchdown")
+            q = y_minus[:NQ]
+            M, _, J, _ = dyn.stance_terms(q, y_minus[NQ:])
+            v_plus, impulse = impact(M, J, y_minus[NQ:])
+            y_plus = np.concatenate((q, v_plus))
+            td = Event(
+                "touchdown", t_td, y_minus, y_plus, _energy(dyn, y_minus), _energy(dyn, y_plus), impulse
+            )
+            events.append(td)
+            if rec is not None:
+                rec.jump(t_td, y_plus, STANCE)
+            t_lo, y_lo, stance_sol = run(
+                STANCE,
+                flows.stance_rhs,
+                y_plus,
+                t_td,
+                (flows.liftoff, flows.leg_collapsed, *falls),
+                "no_liftoff",
+            )
+            y_reset = y_lo.copy()
+            y_reset[L], y_reset[LDOT] = l0, 0.0
+            lo = Event("liftoff", t_lo, y_lo, y_reset, _energy(dyn, y_lo), _energy(dyn, y_reset))
+            events.append(lo)
+            if rec is not None:
+                rec.jump(t_lo, y_reset, FLIGHT)
+            again = {"touchdown": ("no_apex", "touchdown again before the apex")}
+            t, y, _ = run(
+                FLIGHT,
+                flows.flight_rhs,
+                y_reset,
+                t_lo,
+                (flows.apex, flows.touchdown, *falls),
+                "no_apex",
+                again,
+            )
+            e_apex = _energy(dyn, y)
+            ap = Event("apex", t, y, y, e_apex, e_apex)
+            events.append(ap)
+            stats = rec.stance_stats(t_td, t_lo) if rec is not None else (None, None)
+            done.append(
+                Step(
+                    apex_before=apexes[-1],
+                    apex_after=apex_from_full(y),
+                    touchdown=td,
+                    liftoff=lo,
+                    apex=ap,
+                    flight_time=(t_td - start) + (t - t_lo),
+                    stance_time=t_lo - t_td,
+                    min_leg_length=float(min(stance_sol.y[L].min(), y_lo[L])),
+                    min_grf_z=stats[0],
+                    negative_grf_time=stats[1],
+                )
+            )
+            apexes.append(apex_from_full(y))
+            if rec is not None:
+                rec.jump(t, y, FLIGHT)
+    except _Fell as fell:
+        return Simulation(apexes, done, events, fell.fall, rec.finish() if rec else None, nfev, steps)
     return Simulation(apexes, done, events, None, rec.finish() if rec else None, nfev, steps)
 
 
