@@ -114,7 +114,9 @@ class PinocchioDynamics:
         qdd[_FREE] = pin.aba(self._flight_model, self._flight_data, q[_FREE], v[_FREE], tau[_FREE])
         return qdd
 
-    def stance_terms(self, q, v):
+    def stance_terms(
+        self, q: np.ndarray, v: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         m, d = self._model, self._data
         M = self._crba(q)
         h = pin.nonLinearEffects(m, d, q, v)
@@ -173,7 +175,9 @@ def spring_forces(dyn: Dynamics, q: np.ndarray) -> np.ndarray:
     return tau
 
 
-def stance_accelerations(M, h, tau, J, gamma) -> tuple[np.ndarray, np.ndarray]:
+def stance_accelerations(
+    M: np.ndarray, h: np.ndarray, tau: np.ndarray, J: np.ndarray, gamma: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Solve the stance KKT system; returns ``(qdd (5,), lambda (2,))``."""
     n, m = M.shape[0], J.shape[0]
     K = np.zeros((n + m, n + m))
@@ -190,14 +194,14 @@ def stance_solution(dyn: Dynamics, q: np.ndarray, v: np.ndarray) -> tuple[np.nda
     return stance_accelerations(M, h, spring_forces(dyn, q), J, gamma)
 
 
-def flight_accelerations(M, h, tau) -> np.ndarray:
+def flight_accelerations(M: np.ndarray, h: np.ndarray, tau: np.ndarray) -> np.ndarray:
     """Accelerations in flight from ``M`` and ``h``, the leg held at its rest length (``lddot = 0``)."""
     qdd = np.zeros(M.shape[0])
     qdd[_FREE] = _solve(M[_FREE, _FREE], (tau - h)[_FREE])
     return qdd
 
 
-def impact(M, J, v_minus) -> tuple[np.ndarray, np.ndarray]:
+def impact(M: np.ndarray, J: np.ndarray, v_minus: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Inelastic (e = 0) impact: returns ``(v+ (5,), Lambda (2,))`` with ``M (v+ - v-) = J^T Lambda``."""
     n, m = M.shape[0], J.shape[0]
     K = np.zeros((n + m, n + m))

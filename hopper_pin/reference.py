@@ -68,7 +68,9 @@ class ClosedFormDynamics:
     def flight_qdd(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         return flight_accelerations(self._M, self._h, tau)
 
-    def stance_terms(self, q, v):
+    def stance_terms(
+        self, q: np.ndarray, v: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         return self._M, self._h, self.contact_jacobian(q), self.contact_drift(q, v)
 
     def _along_leg(self, q: np.ndarray, length: float) -> np.ndarray:

@@ -131,7 +131,7 @@ def central_jacobian(
 
 
 def monodromy(
-    hopper_or_dyn,
+    hopper_or_dyn: Hopper | Dynamics,
     apex: np.ndarray,
     eps: float = DEFAULT_EPS,
     rtol: float = DEFAULT_FD_RTOL,
