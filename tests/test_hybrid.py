@@ -120,3 +120,15 @@ def test_tolerances_are_settable_and_checked(models):
     assert loose.nfev < tight.nfev
     with pytest.raises(ValueError, match="rtol"):
         simulate(dyn, CHLS_APEX, 1, rtol=0.0)
+
+
+@pytest.mark.parametrize("name,radius", [("chls", 0.0), ("utcs", 0.0), ("utes", 0.05)])
+def test_pinocchio_and_hand_derived_simulations_agree(name, radius):
+    """The whole hybrid step, integrated with either set of dynamics terms."""
+    hopper = hp.load(name, overrides={"foot.radius": radius})
+    a = simulate(PinocchioDynamics(hopper), hopper.guess, 2, rtol=1e-10, atol=1e-12)
+    b = simulate(ClosedFormDynamics(hopper), hopper.guess, 2, rtol=1e-10, atol=1e-12)
+    assert len(a.steps) == len(b.steps) >= 1
+    np.testing.assert_allclose(np.array(a.apexes), np.array(b.apexes), atol=1e-8)
+    for ea, eb in zip(a.events, b.events):
+        assert ea.kind == eb.kind and ea.t == pytest.approx(eb.t, abs=1e-9)
