@@ -9,6 +9,7 @@ import scipy.linalg
 
 from .dynamics import Dynamics, energy
 from .hybrid import Simulation
+from .search import central_jacobian
 from .state import NQ, PHI, THETA, full_from_apex
 
 
@@ -36,12 +37,7 @@ class Eigenvalues:
 
 def energy_gradient(dyn: Dynamics, apex: np.ndarray, h: float = 1e-6) -> np.ndarray:
     """Gradient (6,) of the total energy with respect to the reduced apex state (J per unit)."""
-    g = np.empty(len(apex))
-    for j in range(len(apex)):
-        d = np.zeros(len(apex))
-        d[j] = h
-        g[j] = (apex_energy(dyn, apex + d) - apex_energy(dyn, apex - d)) / (2 * h)
-    return g
+    return central_jacobian(lambda x: np.array([apex_energy(dyn, x)]), np.asarray(apex, float), h)[0]
 
 
 def eigen_analysis(dp: np.ndarray, dp_check: np.ndarray, grad_energy: np.ndarray) -> Eigenvalues:

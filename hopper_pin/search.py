@@ -68,10 +68,6 @@ class GaitProblem:
         return tuple(n for n in REDUCED_NAMES if n not in fixed)
 
     @property
-    def unknown_names(self) -> tuple[str, ...]:
-        return self.free_coordinates + self.free_parameters
-
-    @property
     def equation_names(self) -> tuple[str, ...]:
         return self.free_coordinates + tuple(n for n, _ in self.fixed[: len(self.free_parameters)])
 
