@@ -212,7 +212,8 @@ def _find_gait(argv: list[str]) -> int:
     p = _parser("hopper-find-gait", "Find a passive limit cycle by Newton's method on the apex Poincare map.")
     p.add_argument("--speed", type=float, default=5.0, help="forward speed xdot at apex, m/s (default 5)")
     p.add_argument(
-        "--guess", help="initial apex state z,theta,phi,xdot,thetadot,phidot (xdot is set to --speed)"
+        "--guess",
+        help="initial apex state z,theta,phi,xdot,thetadot,phidot, or a --json result FILE (xdot is set to --speed)",
     )
     p.add_argument(
         "--fix",
@@ -245,7 +246,13 @@ def _find_gait(argv: list[str]) -> int:
         raise UsageError(f"--max-iter: expected a whole number >= 0, got {args.max_iter}")
     if not np.isfinite(args.speed):
         raise UsageError(f"--speed: expected a finite number, got {args.speed}")
-    guess = parse_apex(args.guess, "--guess") if args.guess else None
+    guess = None
+    if args.guess:
+        guess = (
+            _read_result(args.guess, "--guess")[1]
+            if Path(args.guess).is_file()
+            else parse_apex(args.guess, "--guess")
+        )
     fix = {}
     for item in args.fix:
         name, sep, value = item.partition("=")
@@ -288,19 +295,24 @@ def find_gait_main(argv: Sequence[str] | None = None) -> int:
 # ---------------------------------------------------------------- hopper-view
 
 
+def _read_result(path: str, option: str) -> tuple[dict, np.ndarray, dict]:
+    """A ``hopper-find-gait --json`` file: its data, best apex state and parameters."""
+    try:
+        data = json.loads(Path(path).read_text())
+        fp = data["fixed_points"][0]
+        apex = np.array([fp["apex"][n] for n in REDUCED_NAMES], dtype=float)
+        params = {**data["parameters"], **fp.get("free_parameters", {})}
+    except (OSError, ValueError, KeyError, IndexError, TypeError) as exc:
+        raise UsageError(
+            f"{option} {path}: not a hopper-find-gait --json result with a fixed point ({exc})"
+        ) from None
+    return data, apex, params
+
+
 def _gait_source(args: argparse.Namespace, default_model: str) -> tuple[Hopper, np.ndarray]:
     """The hopper and apex state to show: ``--result FILE``, ``--apex STATE`` or a new search."""
     if args.result:
-        try:
-            data = json.loads(Path(args.result).read_text())
-            fp = data["fixed_points"][0]
-            apex = np.array([fp["apex"][n] for n in REDUCED_NAMES], dtype=float)
-            params = dict(data["parameters"])
-        except (OSError, ValueError, KeyError, IndexError, TypeError) as exc:
-            raise UsageError(
-                f"--result {args.result}: not a hopper-find-gait --json result with a fixed point ({exc})"
-            ) from None
-        params.update(fp.get("free_parameters", {}))
+        data, apex, params = _read_result(args.result, "--result")
         if args.urdf or args.model:
             hopper = _load(args, default_model)
         else:

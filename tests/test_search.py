@@ -133,6 +133,17 @@ def test_cli_finds_utcs_and_json_validates(tmp_path):
         assert f"`{key}`" in readme, key
 
 
+def test_cli_guess_from_a_results_file(tmp_path):
+    first = _cli("--model", "chls", "--json", str(tmp_path / "a.json"))
+    assert first.returncode == 0
+    again = _cli("--model", "chls", "--guess", str(tmp_path / "a.json"), "--json", str(tmp_path / "b.json"))
+    assert again.returncode == 0
+    b = json.loads((tmp_path / "b.json").read_text())
+    assert b["tried"][0]["origin"] == "guess" and b["fixed_points"][0]["newton"]["nit"] == 0
+    (tmp_path / "bad.json").write_text("[]")
+    assert _cli("--model", "chls", "--guess", str(tmp_path / "bad.json")).returncode == 2
+
+
 def test_cli_exit_1_when_no_fixed_point_is_found():
     out = _cli("--model", "chls", "--guess", "0.6,0,0,5,-1.0,9.0", "--max-iter", "1")
     assert out.returncode == 1
