@@ -53,7 +53,7 @@ class MeshcatServer:
             stderr=subprocess.DEVNULL,
             stdin=subprocess.DEVNULL,
             text=True,
-            env=dict(os.environ),
+            env=_child_env(),
         )
         deadline = time.monotonic() + self.startup_timeout
         while not (self.zmq_url and self.web_url):
@@ -89,6 +89,14 @@ class MeshcatServer:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _child_env() -> dict[str, str]:
+    """The environment for the server process, with this package importable even from a checkout."""
+    env = dict(os.environ)
+    root = str(Path(__file__).resolve().parent.parent)
+    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    return env
 
 
 @dataclass(frozen=True)
