@@ -167,6 +167,16 @@ def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return x
 
 
+def _kkt(M: np.ndarray, J: np.ndarray) -> np.ndarray:
+    """The KKT matrix ``[[M, J^T], [J, 0]]`` shared by the stance and impact systems."""
+    n, m = M.shape[0], J.shape[0]
+    K = np.zeros((n + m, n + m))
+    K[:n, :n] = M
+    K[:n, n:] = J.T
+    K[n:, :n] = J
+    return K
+
+
 def spring_forces(dyn: Dynamics, q: np.ndarray) -> np.ndarray:
     """Generalized spring forces (5,): hip torque on ``phi`` (Nm), leg force on ``l`` (N)."""
     tau = np.zeros(NQ)
@@ -179,13 +189,8 @@ def stance_accelerations(
     M: np.ndarray, h: np.ndarray, tau: np.ndarray, J: np.ndarray, gamma: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """Solve the stance KKT system; returns ``(qdd (5,), lambda (2,))``."""
-    n, m = M.shape[0], J.shape[0]
-    K = np.zeros((n + m, n + m))
-    K[:n, :n] = M
-    K[:n, n:] = J.T
-    K[n:, :n] = J
-    sol = _solve(K, np.concatenate((tau - h, -gamma)))
-    return sol[:n], -sol[n:]
+    sol = _solve(_kkt(M, J), np.concatenate((tau - h, -gamma)))
+    return sol[: M.shape[0]], -sol[M.shape[0] :]
 
 
 def stance_solution(dyn: Dynamics, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -203,13 +208,8 @@ def flight_accelerations(M: np.ndarray, h: np.ndarray, tau: np.ndarray) -> np.nd
 
 def impact(M: np.ndarray, J: np.ndarray, v_minus: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Inelastic (e = 0) impact: returns ``(v+ (5,), Lambda (2,))`` with ``M (v+ - v-) = J^T Lambda``."""
-    n, m = M.shape[0], J.shape[0]
-    K = np.zeros((n + m, n + m))
-    K[:n, :n] = M
-    K[:n, n:] = J.T
-    K[n:, :n] = J
-    sol = _solve(K, np.concatenate((M @ v_minus, np.zeros(m))))
-    return sol[:n], -sol[n:]
+    sol = _solve(_kkt(M, J), np.concatenate((M @ v_minus, np.zeros(J.shape[0]))))
+    return sol[: M.shape[0]], -sol[M.shape[0] :]
 
 
 @dataclass(frozen=True)

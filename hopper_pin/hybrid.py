@@ -289,6 +289,12 @@ def simulate(
             )
         )
 
+    def log(event: Event, next_phase: int) -> None:
+        """Keep an event, and its state after the reset as the next phase's first sample."""
+        events.append(event)
+        if rec is not None:
+            rec.jump(event.t, event.after, next_phase)
+
     falls = (flows.trunk_on_ground, flows.hip_on_ground)
     try:
         for _ in range(steps):
@@ -307,9 +313,7 @@ def simulate(
             td = Event(
                 "touchdown", t_td, y_minus, y_plus, _energy(dyn, y_minus), _energy(dyn, y_plus), impulse
             )
-            events.append(td)
-            if rec is not None:
-                rec.jump(t_td, y_plus, STANCE)
+            log(td, STANCE)
             t_lo, y_lo, stance_sol = run(
                 STANCE,
                 flows.stance_rhs,
@@ -321,9 +325,7 @@ def simulate(
             y_reset = y_lo.copy()
             y_reset[L], y_reset[LDOT] = l0, 0.0
             lo = Event("liftoff", t_lo, y_lo, y_reset, _energy(dyn, y_lo), _energy(dyn, y_reset))
-            events.append(lo)
-            if rec is not None:
-                rec.jump(t_lo, y_reset, FLIGHT)
+            log(lo, FLIGHT)
             again = {"touchdown": ("no_apex", "touchdown again before the apex")}
             t, y, _ = run(
                 FLIGHT,
@@ -336,7 +338,6 @@ def simulate(
             )
             e_apex = _energy(dyn, y)
             ap = Event("apex", t, y, y, e_apex, e_apex)
-            events.append(ap)
             stats = rec.stance_stats(t_td, t_lo) if rec is not None else (None, None)
             done.append(
                 Step(
@@ -353,8 +354,7 @@ def simulate(
                 )
             )
             apexes.append(apex_from_full(y))
-            if rec is not None:
-                rec.jump(t, y, FLIGHT)
+            log(ap, FLIGHT)
     except _Fell as fell:
         return Simulation(apexes, done, events, fell.fall, rec.finish() if rec else None, nfev, steps)
     return Simulation(apexes, done, events, None, rec.finish() if rec else None, nfev, steps)
