@@ -1,0 +1,33 @@
+"""The paper's five models must never move: fixed points, multipliers, losses and survival are
+compared with the values of main before the general model (tests/data/regression_paper.json)."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import hopper_pin as hp
+
+DATA = json.loads((Path(__file__).parent / "data" / "regression_paper.json").read_text())["cases"]
+CASES = [k for k, v in DATA.items() if v is not None]
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_paper_model_numbers_do_not_move(case):
+    ref = DATA[case]
+    name, radius = case.split("_r")
+    hopper = hp.load(name, overrides={"foot.radius": float(radius)})
+    result = hp.find_gait(hopper, 5.0, guess=np.array(ref["start"]), progress=False)
+    assert result.success, result.message
+    fp = result.best
+    np.testing.assert_allclose(fp.apex, ref["apex"], rtol=0, atol=1e-9)
+    values = np.array([complex(re, im) for re, im in ref["eigenvalues"]])
+    scale = np.abs(values).max()
+    np.testing.assert_allclose(fp.eigen.values, values, rtol=0, atol=1e-9 * scale)
+    assert fp.eigen.energy_index == ref["energy_index"]
+    m = fp.measures
+    for key in ("impact_loss", "liftoff_loss", "energy_change", "period", "stance_time", "min_grf_z"):
+        assert getattr(m, key) == pytest.approx(ref[key], rel=1e-9, abs=1e-9), key
+    assert fp.steps_survived == ref["steps_survived"]
+    assert fp.fall_reason == ref["fall_reason"]
