@@ -7,22 +7,26 @@ Typical use::
     result = hopper_pin.find_gait(hopper, speed=5.0)
 """
 
-__version__ = "0.1.0"
-
-from .dynamics import PinocchioDynamics  # noqa: E402
-from .gait import GaitResult, find_gait  # noqa: E402
-from .hybrid import Simulation, simulate  # noqa: E402
-from .model import PARAMETER_NAMES, Hopper, HopperModelError, load  # noqa: E402
-from .poincare import return_map  # noqa: E402
-from .search import monodromy, newton  # noqa: E402
+from ._version import __version__
+from .dynamics import PinocchioDynamics
+from .errors import HopperModelError
+from .gait import GaitResult, find_gait
+from .hybrid import Simulation, simulate
+from .model import Hopper, load
+from .poincare import return_map
+from .search import monodromy, newton
+from .spec import HopperSpec
+from .state import StateLayout
 
 __all__ = [
-    "PARAMETER_NAMES",
     "GaitResult",
     "Hopper",
     "HopperModelError",
+    "HopperSpec",
     "PinocchioDynamics",
     "Simulation",
+    "StateLayout",
+    "__version__",
     "find_gait",
     "load",
     "monodromy",

@@ -10,7 +10,6 @@ import scipy.linalg
 from .dynamics import Dynamics, energy
 from .hybrid import Simulation
 from .search import central_jacobian
-from .state import NQ, PHI, THETA, full_from_apex
 
 
 @dataclass(frozen=True)
@@ -36,7 +35,7 @@ class Eigenvalues:
 
 
 def energy_gradient(dyn: Dynamics, apex: np.ndarray, h: float = 1e-6) -> np.ndarray:
-    """Gradient (6,) of the total energy with respect to the reduced apex state (J per unit)."""
+    """Gradient of the total energy with respect to the apex section state (J per unit)."""
     return central_jacobian(lambda x: np.array([apex_energy(dyn, x)]), np.asarray(apex, float), h)[0]
 
 
@@ -84,8 +83,8 @@ def cycle_measures(dyn: Dynamics, sim: Simulation) -> CycleMeasures:
         period=step.period,
         stance_time=step.stance_time,
         flight_time=step.flight_time,
-        touchdown_leg_angle=float(step.touchdown.before[THETA] + step.touchdown.before[PHI]),
-        liftoff_leg_angle=float(step.liftoff.before[THETA] + step.liftoff.before[PHI]),
+        touchdown_leg_angle=leg_angle(dyn, step.touchdown.before),
+        liftoff_leg_angle=leg_angle(dyn, step.liftoff.before),
         min_leg_length=step.min_leg_length,
         min_grf_z=float(step.min_grf_z),
         negative_grf_time=float(step.negative_grf_time),
@@ -95,7 +94,15 @@ def cycle_measures(dyn: Dynamics, sim: Simulation) -> CycleMeasures:
     )
 
 
+def leg_angle(dyn: Dynamics, y: np.ndarray) -> float:
+    """Angle of the hip-to-foot line from the downward vertical, counter-clockwise (rad): the
+    foot ahead of the hip is positive; ``theta + phi`` for the paper's models."""
+    hip, foot = dyn.hip_and_foot(y[: dyn.layout.nq])
+    return float(np.arctan2(foot[0] - hip[0], hip[1] - foot[1]))
+
+
 def apex_energy(dyn: Dynamics, apex: np.ndarray) -> float:
-    """Total energy (J) of the full state at the reduced apex state ``apex``."""
-    y = full_from_apex(apex, dyn.params.leg_rest)
-    return energy(dyn, y[:NQ], y[NQ:]).total
+    """Total energy (J) of the full state at the apex section state ``apex``."""
+    y = dyn.layout.full(apex)
+    n = dyn.layout.nq
+    return energy(dyn, y[:n], y[n:]).total

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from ._version import __version__
 from .model import MODEL_NAMES, PARAMETER_NAMES, Hopper, HopperModelError, load
 from .state import REDUCED_NAMES, parse_apex, reduced_index
 

@@ -1,19 +1,21 @@
-"""Phase dynamics: mass matrix, bias, foot contact kinematics, KKT stance system, impact, energy.
+"""Phase dynamics: mass matrix, bias, contact kinematics, KKT stance system, impact, energy.
 
-Conventions (DESIGN.md): ``M(q) qdd + h(q, v) = tau(q) + J(q)^T lambda`` where ``tau`` are the
-spring forces, ``J`` (2 x 5) the Jacobian of the contact point in the x-z plane and ``lambda``
-the ground reaction force on the foot (N, ``lambda[1] > 0`` pushes up). ``gamma = Jdot v``.
+Conventions: ``M(q) qdd + h(q, v) = tau(q) + J(q)^T lambda`` where ``tau`` are the spring
+forces, ``J`` (2 x n) the Jacobian of the contact point in the x-z plane and ``lambda`` the
+ground reaction force on the foot (N, ``lambda[1] > 0`` pushes up). ``gamma = Jdot v``.
 
-The foot is exactly massless, so ``M`` is singular along ``l``. Pinocchio's own constrained
-solvers return NaN for that; the KKT systems here are solved directly and are regular:
+Held joints (a zero column of ``M``, the paper's massless leg) make ``M`` singular. Pinocchio's
+own constrained solvers return NaN for that; the KKT systems here are solved directly and are
+regular (the loader checks):
 
 * stance: ``[[M, J^T], [J, 0]] [qdd; -lambda] = [tau - h; -gamma]``;
-* flight: the leg is held at ``l = l0`` (``ldot = 0``), so the ``l`` row and column drop out
-  (Pinocchio: ABA on the model with the leg joint locked; by hand: ``M[:4, :4] qdd = (tau - h)[:4]``);
+* flight: held joints stay at rest (``qdd = 0`` there), so their rows and columns drop out
+  (Pinocchio: ABA on the model with the held joints locked; else ``M_ff qdd_f = (tau - h)_f``);
 * touchdown impact (``e = 0``): ``[[M, J^T], [J, 0]] [v+; -Lambda] = [M v-; 0]``.
 
-The contact point is the body-fixed point on the leg axis at ``l + r`` from the hip (``r`` the
-foot radius; ``r = 0`` gives the point foot). Lengths in m, angles in rad, forces in N.
+The contact point is the foot's body-fixed point ``radius`` from the sphere's centre along the
+foot axis (for the paper: on the leg axis at ``l + r`` from the hip). Lengths in m, angles in rad,
+forces in N.
 """
 
 from __future__ import annotations
@@ -25,22 +27,18 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg.lapack import dgesv
 
-from .model import Hopper, HopperParameters
-from .springs import Spring
-from .state import NQ, PHI, L
-
-_FREE = slice(0, L)  # the coordinates that move in flight (all but l)
+from .model import Hopper
+from .state import StateLayout
 
 
 class Dynamics(Protocol):
     """What the hybrid integrator needs from a model; :class:`PinocchioDynamics` is the main one."""
 
-    params: HopperParameters
-    hip: Spring
-    leg: Spring
+    hopper: Hopper
+    layout: StateLayout
 
     def flight_qdd(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """Accelerations (5,) in flight, leg held at ``l0`` (``lddot = 0``), under forces ``tau``."""
+        """Accelerations (n,) in flight, held joints at rest (zero there), under forces ``tau``."""
 
     def stance_terms(
         self, q: np.ndarray, v: np.ndarray
@@ -54,7 +52,10 @@ class Dynamics(Protocol):
         """Foot (sphere centre) position (x, z), m."""
 
     def hip_position(self, q: np.ndarray) -> np.ndarray:
-        """Hip position (x, z), m."""
+        """Hip (first joint below the trunk) position (x, z), m."""
+
+    def hip_and_foot(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Hip and foot-centre positions (x, z), m."""
 
     def kinetic_energy(self, q: np.ndarray, v: np.ndarray) -> float:
         """J."""
@@ -68,17 +69,18 @@ class PinocchioDynamics:
 
     def __init__(self, hopper: Hopper) -> None:
         self.hopper = hopper
-        self.params = hopper.params
-        self.hip = hopper.hip
-        self.leg = hopper.leg
+        self.layout = hopper.layout
         self._model = hopper.model
         self._data = hopper.model.createData()
-        self._contact = hopper.contact_frame
-        self._foot = hopper.foot_frame
+        self._contact = hopper.foot.contact_frame
+        self._foot = hopper.foot.centre_frame
+        self._hip = hopper.hip_joint
         self._zero = np.zeros(hopper.model.nv)
         self._lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         self._lower = np.tril_indices(hopper.model.nv, -1)
-        self._flight_model, self._flight_data = _locked_leg_model(hopper)
+        free = hopper.layout.free
+        self._free = slice(0, len(free)) if free == tuple(range(len(free))) else np.array(free)
+        self._flight_model, self._flight_data = _locked_model(hopper)
         probe = pin.crba(self._model, self._data, np.linspace(0.1, 0.5, hopper.model.nq))
         self._crba_full = bool(np.allclose(probe, probe.T))
 
@@ -108,10 +110,11 @@ class PinocchioDynamics:
         """Pinocchio's ABA on the model with the leg joint locked at ``l0``."""
         if self._flight_model is None:
             return flight_accelerations(
-                self._crba(q), pin.nonLinearEffects(self._model, self._data, q, v), tau
+                self._crba(q), pin.nonLinearEffects(self._model, self._data, q, v), tau, self._free
             )
-        qdd = np.zeros(NQ)
-        qdd[_FREE] = pin.aba(self._flight_model, self._flight_data, q[_FREE], v[_FREE], tau[_FREE])
+        qdd = np.zeros(self._model.nv)
+        f = self._free
+        qdd[f] = pin.aba(self._flight_model, self._flight_data, q[f], v[f], tau[f])
         return qdd
 
     def stance_terms(
@@ -138,7 +141,13 @@ class PinocchioDynamics:
 
     def hip_position(self, q: np.ndarray) -> np.ndarray:
         pin.forwardKinematics(self._model, self._data, q)
-        return self._data.oMi[4].translation[0:3:2].copy()
+        return self._data.oMi[self._hip].translation[0:3:2].copy()
+
+    def hip_and_foot(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Hip and foot-centre positions (x, z) from one kinematics pass, m."""
+        pin.forwardKinematics(self._model, self._data, q)
+        foot = pin.updateFramePlacement(self._model, self._data, self._foot).translation[0:3:2]
+        return self._data.oMi[self._hip].translation[0:3:2].copy(), foot.copy()
 
     def kinetic_energy(self, q: np.ndarray, v: np.ndarray) -> float:
         return float(pin.computeKineticEnergy(self._model, self._data, q, v))
@@ -147,13 +156,17 @@ class PinocchioDynamics:
         return float(pin.computePotentialEnergy(self._model, self._data, q))
 
 
-def _locked_leg_model(hopper: Hopper) -> tuple[pin.Model | None, pin.Data | None]:
-    """The model with the leg joint locked at ``l0`` for flight, or (None, None) when Pinocchio
-    cannot reduce it (e.g. a link and a joint of the same name): flight then solves with ``M``."""
+def _locked_model(hopper: Hopper) -> tuple[pin.Model | None, pin.Data | None]:
+    """The model with the held joints locked at rest for flight, or (None, None) when there are
+    none or Pinocchio cannot reduce it (e.g. a link and a joint of the same name): flight then
+    solves with ``M``."""
+    layout = hopper.layout
+    if not layout.held:
+        return None, None
     locked = pin.neutral(hopper.model)
-    locked[L] = hopper.params.leg_rest
+    locked[list(layout.held)] = layout.rest
     try:
-        model = pin.buildReducedModel(hopper.model, [hopper.model.getJointId(hopper.joint_names[4])], locked)
+        model = pin.buildReducedModel(hopper.model, [i + 1 for i in layout.held], locked)
     except (ValueError, RuntimeError):
         return None, None
     return model, model.createData()
@@ -178,10 +191,10 @@ def _kkt(M: np.ndarray, J: np.ndarray) -> np.ndarray:
 
 
 def spring_forces(dyn: Dynamics, q: np.ndarray) -> np.ndarray:
-    """Generalized spring forces (5,): hip torque on ``phi`` (Nm), leg force on ``l`` (N)."""
-    tau = np.zeros(NQ)
-    tau[PHI] = dyn.hip.force(q[PHI])
-    tau[L] = dyn.leg.force(q[L])
+    """Generalized spring forces (n,): torques (Nm) on revolute, forces (N) on prismatic joints."""
+    tau = np.zeros(len(q))
+    for s in dyn.hopper.springs:
+        tau[s.index] = s.force(q[s.index])
     return tau
 
 
@@ -199,10 +212,11 @@ def stance_solution(dyn: Dynamics, q: np.ndarray, v: np.ndarray) -> tuple[np.nda
     return stance_accelerations(M, h, spring_forces(dyn, q), J, gamma)
 
 
-def flight_accelerations(M: np.ndarray, h: np.ndarray, tau: np.ndarray) -> np.ndarray:
-    """Accelerations in flight from ``M`` and ``h``, the leg held at its rest length (``lddot = 0``)."""
+def flight_accelerations(M: np.ndarray, h: np.ndarray, tau: np.ndarray, free) -> np.ndarray:
+    """Accelerations in flight from ``M`` and ``h`` on the ``free`` coordinates (held ones: 0)."""
     qdd = np.zeros(M.shape[0])
-    qdd[_FREE] = _solve(M[_FREE, _FREE], (tau - h)[_FREE])
+    f = free if isinstance(free, slice) else np.ix_(free, free)
+    qdd[free] = _solve(M[f], (tau - h)[free])
     return qdd
 
 
@@ -214,16 +228,18 @@ def impact(M: np.ndarray, J: np.ndarray, v_minus: np.ndarray) -> tuple[np.ndarra
 
 @dataclass(frozen=True)
 class Energy:
-    """Energy split (J): kinetic, gravity (zero at z = 0), hip spring, leg spring, and total."""
+    """Energy split (J): kinetic, gravity (zero at height 0), each spring by joint, and total."""
 
     kinetic: float
     gravity: float
-    hip_spring: float
-    leg_spring: float
+    springs: tuple[tuple[str, float], ...]
 
     @property
     def total(self) -> float:
-        return self.kinetic + self.gravity + self.hip_spring + self.leg_spring
+        total = self.kinetic + self.gravity
+        for _, e in self.springs:
+            total += e
+        return total
 
 
 def energy(dyn: Dynamics, q: np.ndarray, v: np.ndarray) -> Energy:
@@ -231,6 +247,5 @@ def energy(dyn: Dynamics, q: np.ndarray, v: np.ndarray) -> Energy:
     return Energy(
         dyn.kinetic_energy(q, v),
         dyn.gravity_energy(q),
-        dyn.hip.energy(q[PHI]),
-        dyn.leg.energy(q[L]),
+        tuple((s.joint, s.energy(q[s.index])) for s in dyn.hopper.springs),
     )

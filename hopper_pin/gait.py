@@ -6,7 +6,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from . import __version__
+from ._version import __version__
 from .analysis import (
     CycleMeasures,
     Eigenvalues,
@@ -28,7 +28,6 @@ from .search import (
     newton,
     newton_free_parameter,
 )
-from .state import REDUCED_NAMES, STATE_NAMES, full_from_apex, reduced_index
 
 SURVIVAL_CAP = 50
 
@@ -38,7 +37,7 @@ class FixedPoint:
     """A converged fixed point with its analysis."""
 
     apex: np.ndarray
-    """Reduced apex state (6,) ``[z, theta, phi, xdot, thetadot, phidot]``."""
+    """Apex section state, in the order of ``names`` (``[z, theta, phi, xdot, thetadot, phidot]``)."""
     parameters: dict
     """Free parameters at the fixed point, by name."""
     newton: NewtonResult
@@ -51,7 +50,11 @@ class FixedPoint:
     residual_check: float
     """``max|P(x*) - x*|`` on the equations, re-evaluated after the search."""
     full_state: np.ndarray
-    """Full state (10,) at apex, Table II layout ``[x, z, theta, phi, l, xdot, zdot, thetadot, phidot, ldot]``."""
+    """Full state (2n,) at apex, Table II layout ``[x, z, theta, phi, l, xdot, zdot, thetadot, phidot, ldot]``."""
+    names: tuple[str, ...] = ()
+    """Section coordinate names."""
+    state_names: tuple[str, ...] = ()
+    """Full state names."""
 
 
 @dataclass(frozen=True)
@@ -91,8 +94,8 @@ class GaitResult:
 def _fixed_point_json(fp: FixedPoint) -> dict:
     m = asdict(fp.measures)
     return {
-        "apex": dict(zip(REDUCED_NAMES, map(float, fp.apex))),
-        "full_state": dict(zip(STATE_NAMES, map(float, fp.full_state))),
+        "apex": dict(zip(fp.names, map(float, fp.apex))),
+        "full_state": dict(zip(fp.state_names, map(float, fp.full_state))),
         "free_parameters": fp.parameters,
         "eigenvalues": values_for_json(fp.eigen.values),
         "eigenvalue_errors": [float(e) for e in fp.eigen.errors],
@@ -164,9 +167,9 @@ def find_gait(
     }
     starts: list[tuple[str, np.ndarray]] = []
     if guess is not None:
-        starts.append(("guess", _with_fixed(guess, fixed)))
+        starts.append(("guess", _with_fixed(hopper, guess, fixed)))
     elif hopper.guess is not None:
-        starts.append(("stored", _with_fixed(hopper.guess, fixed)))
+        starts.append(("stored", _with_fixed(hopper, hopper.guess, fixed)))
     tried: list[dict] = []
     found: list[FixedPoint] = []
 
@@ -185,7 +188,7 @@ def find_gait(
             if np.isfinite(n):
                 attempt("scan", x0)
     found.sort(key=lambda fp: fp.residual_check)
-    params = hopper.params.as_dict()
+    params = dict(hopper.values)
     if found:
         msg = f"found {len(found)} fixed point(s); best residual {found[0].residual_check:.1e}"
         return GaitResult(True, "found", msg, hopper.name, hopper.source, params, settings, found, tried)
@@ -195,10 +198,13 @@ def find_gait(
     return GaitResult(False, "not_found", msg, hopper.name, hopper.source, params, settings, [], tried)
 
 
-def _with_fixed(apex: np.ndarray, fixed: dict[str, float]) -> np.ndarray:
+def _with_fixed(hopper: Hopper, apex: np.ndarray, fixed: dict[str, float]) -> np.ndarray:
     x = np.array(apex, dtype=float)
+    if x.shape != (hopper.layout.section_size,):
+        names = ",".join(hopper.layout.section_names)
+        raise ValueError(f"guess: expected {hopper.layout.section_size} numbers {names}, got shape {x.shape}")
     for name, value in fixed.items():
-        x[reduced_index(name)] = value
+        x[hopper.layout.index(name)] = value
     return x
 
 
@@ -224,5 +230,7 @@ def _analyse(problem: GaitProblem, res: NewtonResult, eps: float) -> FixedPoint:
         steps_survived=len(survival.steps),
         fall_reason=None if survival.fall is None else survival.fall.reason,
         residual_check=float("inf") if check is None else float(np.abs(check).max()),
-        full_state=full_from_apex(apex, dyn.params.leg_rest),
+        full_state=dyn.layout.full(apex),
+        names=dyn.layout.section_names,
+        state_names=dyn.layout.names,
     )

@@ -1,8 +1,9 @@
 """Initial guesses for the gait search: a coarse scan of symmetric apex states.
 
-The scan evaluates the return map on a grid of apex states with ``theta = phi = 0`` over
-``z``, ``thetadot`` and ``phidot`` (``xdot`` fixed at the speed) and ranks the points by the
-residual ``max|P(x) - x|`` on the free coordinates. Points run on several processes when
+The scan evaluates the return map on a grid of apex states with every angle at its rest value
+(``theta = phi = 0`` for the paper's models) over the height ``z``, ``thetadot`` and the hip's
+rate (``phidot``), ``xdot`` fixed at the speed, and ranks the points by the residual
+``max|P(x) - x|`` on the free coordinates. Points run on several processes when
 ``workers > 1``; a progress bar goes to stderr on a terminal.
 """
 
@@ -16,9 +17,8 @@ from functools import partial
 import numpy as np
 from tqdm import tqdm
 
-from .model import Hopper, _build
+from .model import Hopper
 from .search import GaitProblem
-from .state import reduced_index
 
 
 @dataclass(frozen=True)
@@ -26,25 +26,43 @@ class ScanGrid:
     """Grid of the scan: apex height above the standing height, and the two angular rates."""
 
     clearance: tuple[float, float, int] = (0.02, 0.8, 9)
-    """Apex height above ``d + l0 + r`` (m): start, stop, count."""
+    """Apex height above the standing height (the foot touching with every joint at rest;
+    ``d + l0 + r`` for the paper's models), m: start, stop, count."""
     thetadot: tuple[float, float, int] = (-3.0, 0.0, 7)
     phidot: tuple[float, float, int] = (2.0, 14.0, 7)
+    """The hip's rate (the first joint below the trunk), rad/s or m/s."""
 
     def points(self, hopper: Hopper) -> np.ndarray:
-        """Grid points (N, 6) with ``theta = phi = xdot = 0`` (the scan sets the fixed ones)."""
-        p = hopper.params
-        zs = p.d + p.leg_rest + p.foot_radius + np.linspace(*self.clearance)
+        """Grid points (N, section size), other coordinates at rest (the scan sets the fixed ones)."""
+        layout = hopper.layout
+        rest = layout.full(np.zeros(layout.section_size))
+        rest[: layout.nq] = hopper.rest_configuration
+        section_rest = layout.section(rest)
+        zs = standing_height(hopper) + np.linspace(*self.clearance)
         grid = np.array(
             np.meshgrid(zs, np.linspace(*self.thetadot), np.linspace(*self.phidot), indexing="ij")
         )
         z, td, pd = (g.ravel() for g in grid)
-        zero = np.zeros_like(z)
-        return np.column_stack((z, zero, zero, zero, td, pd))
+        pts = np.tile(section_rest, (len(z), 1))
+        pts[:, layout.index("z")] = z
+        pts[:, layout.index("thetadot")] = td
+        pts[:, layout.index(layout.q_names[3] + "dot")] = pd
+        return pts
 
 
-def _residual_norms(spec: tuple, problem_kwargs: dict, apexes: np.ndarray) -> list[float]:
+def standing_height(hopper: Hopper) -> float:
+    """Base height at which the foot sphere touches the ground, every joint at rest (m)."""
+    from .dynamics import PinocchioDynamics
+
+    q = hopper.rest_configuration.copy()
+    q[1] = 0.0
+    foot = PinocchioDynamics(hopper).foot_position(q)
+    return float(hopper.foot.radius - foot[1])
+
+
+def _residual_norms(spec, problem_kwargs: dict, apexes: np.ndarray) -> list[float]:
     """Residual norms for a chunk of apex states (a process builds its own model once per chunk)."""
-    problem = GaitProblem(_build(*spec), **problem_kwargs)
+    problem = GaitProblem(spec.load(), **problem_kwargs)
     out = []
     for apex in apexes:
         r = problem.residual(problem.unknowns(apex))
@@ -55,13 +73,18 @@ def _residual_norms(spec: tuple, problem_kwargs: dict, apexes: np.ndarray) -> li
 def scan(
     problem: GaitProblem, grid: ScanGrid, workers: int | None = None, progress: bool = True
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Residual norms at every grid point: returns ``(points (N, 6), norms (N,))`` best first."""
+    """Residual norms at every grid point: returns ``(points (N, section size), norms (N,))`` best first."""
     pts = grid.points(problem.hopper)
     for name, value in problem.fixed:
-        pts[:, reduced_index(name)] = value
-    h = problem.hopper
-    spec = (h.urdf, h.source, h.name, dict(h.overrides))
-    kwargs = {"fixed": problem.fixed, "free_parameters": (), "rtol": problem.rtol, "atol": problem.atol}
+        pts[:, problem.hopper.layout.index(name)] = value
+    spec = problem.hopper.spec
+    kwargs = {
+        "fixed": problem.fixed,
+        "free_parameters": (),
+        "rtol": problem.rtol,
+        "atol": problem.atol,
+        "backend": problem.backend,
+    }
     workers = min(os.cpu_count() or 1, 2) if workers is None else workers
     chunks = np.array_split(pts, max(1, len(pts) // 8))
     norms: list[float] = []

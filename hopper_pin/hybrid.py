@@ -6,8 +6,11 @@ output to the solver's accuracy. Guards (DESIGN.md):
 * touchdown: foot height crosses 0 going down (the sphere's centre crosses ``r``);
 * liftoff: the vertical ground reaction force ``f_z`` crosses 0 going down;
 * apex: ``zdot`` crosses 0 going down, in flight;
-* falls: trunk CoM or hip reaching the ground, the leg collapsing below ``min_leg_length``,
-  no touchdown / liftoff / apex within ``max_phase_time``, a state that is not finite.
+* falls: the trunk (the base's ``z``) or the hip reaching the ground, the leg (hip to foot
+  centre) collapsing below ``min_leg_length``, no touchdown / liftoff / apex within
+  ``max_phase_time``, a state that is not finite.
+
+Held joints (``state.py``) stay at rest in flight and are reset there at liftoff.
 
 A fall ends the simulation and is reported in the result; it is never raised.
 Times in s, energies in J, forces in N, impulses in N s.
@@ -22,7 +25,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from .dynamics import Dynamics, energy, impact, spring_forces, stance_solution
-from .state import LDOT, NQ, ZDOT, L, Z, apex_from_full, full_from_apex
+from .state import Z
 
 FLIGHT, STANCE = 0, 1
 PHASE_NAMES = ("flight", "stance")
@@ -55,7 +58,7 @@ class Guard:
 
 @dataclass(frozen=True)
 class Event:
-    """A discrete event with the full state (10,) just before and just after its reset."""
+    """A discrete event with the full state (2n,) just before and just after its reset."""
 
     kind: str
     t: float
@@ -96,7 +99,7 @@ class Step:
     """Total time in flight (descent and ascent), s."""
     stance_time: float
     min_leg_length: float
-    """Minimum of ``l`` over the solver's points in stance, m."""
+    """Minimum hip to foot-centre distance over the solver's points in stance, m."""
     min_grf_z: float | None = None
     """Minimum vertical ground reaction force in stance (N); only with ``record=True``."""
     negative_grf_time: float | None = None
@@ -119,7 +122,7 @@ class Step:
 class Trajectory:
     """Samples of the hybrid trajectory; states at events appear twice (before and after).
 
-    ``t`` (N,), ``y`` (N, 10) full states, ``phase`` (N,) 0 flight / 1 stance, ``grf`` (N, 2)
+    ``t`` (N,), ``y`` (N, 2n) full states, ``phase`` (N,) 0 flight / 1 stance, ``grf`` (N, 2)
     ground reaction force (zero in flight), ``energy`` (N,) total energy. ``segments`` keeps each
     phase's dense output ``(phase, t0, t1, OdeSolution)`` for resampling.
     """
@@ -132,9 +135,9 @@ class Trajectory:
     segments: list[tuple[int, float, float, object]] = field(repr=False)
 
     def sample(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """States (len(times), 10) and phases at ``times`` from the dense output."""
+        """States (len(times), 2n) and phases at ``times`` from the dense output."""
         times = np.asarray(times, dtype=float)
-        ys = np.empty((len(times), 2 * NQ))
+        ys = np.empty((len(times), self.y.shape[1]))
         phases = np.empty(len(times), dtype=int)
         for i, t in enumerate(times):
             for phase, t0, t1, sol in self.segments:
@@ -176,41 +179,61 @@ class _Fell(Exception):
 
 
 class _Flows:
-    """Right-hand sides and guards of both phases for one model (a one-entry KKT cache)."""
+    """Right-hand sides and guards of both phases for one model (one-entry caches for the KKT
+    solve and the kinematics, shared by the guards evaluated at one state)."""
 
     def __init__(self, dyn: Dynamics, min_leg_length: float) -> None:
         self.dyn = dyn
+        layout = dyn.layout
+        self.nq = layout.nq
+        self.held = list(layout.held)
         self._key: bytes | None = None
         self._value: tuple[np.ndarray, np.ndarray] | None = None
-        r = dyn.params.foot_radius
-        self.touchdown = Guard("touchdown", lambda y: dyn.foot_position(y[:NQ])[1] - r, -1.0)
+        self._kin_key: bytes | None = None
+        self._kin: tuple[np.ndarray, np.ndarray] | None = None
+        r = dyn.hopper.foot.radius
+        zdot = layout.zdot
+        self.touchdown = Guard("touchdown", lambda y: self.kinematics(y)[1][1] - r, -1.0)
         self.liftoff = Guard("liftoff", lambda y: self.stance(y)[1][1], -1.0)
-        self.apex = Guard("apex", lambda y: y[ZDOT], -1.0)
+        self.apex = Guard("apex", lambda y: y[zdot], -1.0)
         self.trunk_on_ground = Guard("trunk_on_ground", lambda y: y[Z], -1.0)
-        self.hip_on_ground = Guard("hip_on_ground", lambda y: dyn.hip_position(y[:NQ])[1], -1.0)
-        self.leg_collapsed = Guard("leg_collapsed", lambda y: y[L] - min_leg_length, -1.0)
+        self.hip_on_ground = Guard("hip_on_ground", lambda y: self.kinematics(y)[0][1], -1.0)
+        self.leg_collapsed = Guard("leg_collapsed", lambda y: self.leg_length(y) - min_leg_length, -1.0)
+
+    def kinematics(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Hip and foot-centre positions at ``y``."""
+        key = y.tobytes()
+        if key != self._kin_key:
+            self._kin = self.dyn.hip_and_foot(y[: self.nq])
+            self._kin_key = key
+        return self._kin  # type: ignore[return-value]
+
+    def leg_length(self, y: np.ndarray) -> float:
+        hip, foot = self.kinematics(y)
+        return float(np.hypot(*(foot - hip)))
 
     def stance(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(qdd, lambda)`` in stance at ``y``."""
         key = y.tobytes()
         if key != self._key:
-            self._value = stance_solution(self.dyn, y[:NQ], y[NQ:])
+            self._value = stance_solution(self.dyn, y[: self.nq], y[self.nq :])
             self._key = key
         return self._value  # type: ignore[return-value]
 
     def stance_rhs(self, t: float, y: np.ndarray) -> np.ndarray:
-        return np.concatenate((y[NQ:], self.stance(y)[0]))
+        return np.concatenate((y[self.nq :], self.stance(y)[0]))
 
     def flight_rhs(self, t: float, y: np.ndarray) -> np.ndarray:
-        q, v = y[:NQ], y[NQ:]
+        q, v = y[: self.nq], y[self.nq :]
         qdd = self.dyn.flight_qdd(q, v, spring_forces(self.dyn, q))
         v = v.copy()
-        v[L] = 0.0
+        v[self.held] = 0.0
         return np.concatenate((v, qdd))
 
 
 def _energy(dyn: Dynamics, y: np.ndarray) -> float:
-    return energy(dyn, y[:NQ], y[NQ:]).total
+    n = dyn.layout.nq
+    return energy(dyn, y[:n], y[n:]).total
 
 
 def simulate(
@@ -226,22 +249,26 @@ def simulate(
     min_leg_length: float | None = None,
     x0: float = 0.0,
 ) -> Simulation:
-    """Simulate ``steps`` apex-to-apex steps from the reduced apex state ``apex`` (6,).
+    """Simulate ``steps`` apex-to-apex steps from the apex section state ``apex``.
 
-    ``apex`` is ``[z, theta, phi, xdot, thetadot, phidot]``; the full initial state has ``x = x0``,
-    ``zdot = 0``, ``l = l0``, ``ldot = 0``. ``rtol``/``atol`` go to solve_ivp (defaults are the
+    ``apex`` is in the order of ``dyn.layout.section_names`` (for the paper's models
+    ``[z, theta, phi, xdot, thetadot, phidot]``); the full initial state has ``x = x0``,
+    ``zdot = 0`` and the held joints at rest. ``rtol``/``atol`` go to solve_ivp (defaults are the
     paper's). With ``record=True`` the result carries a :class:`Trajectory` and GRF statistics.
-    The leg counts as collapsed below ``min_leg_length`` (default ``0.2 l0``).
+    The leg counts as collapsed below ``min_leg_length`` (default ``0.2`` times the hip to
+    foot-centre distance at rest, ``0.2 l0`` for the paper's models).
     """
     if steps < 1:
         raise ValueError(f"steps must be >= 1, got {steps}")
     if not (rtol > 0 and atol > 0):
         raise ValueError(f"rtol and atol must be positive, got rtol={rtol}, atol={atol}")
-    l0 = dyn.params.leg_rest
-    flows = _Flows(dyn, 0.2 * l0 if min_leg_length is None else min_leg_length)
-    y = full_from_apex(apex, l0, x0)
+    layout = dyn.layout
+    n = layout.nq
+    rest_leg = dyn.hopper.rest_leg_length
+    flows = _Flows(dyn, 0.2 * rest_leg if min_leg_length is None else min_leg_length)
+    y = layout.full(apex, x0)
     t = 0.0
-    apexes = [apex_from_full(y)]
+    apexes = [layout.section(y)]
     done: list[Step] = []
     events: list[Event] = []
     rec = _Recorder(dyn, flows) if record else None
@@ -306,9 +333,9 @@ def simulate(
                     Fall("no_touchdown", t, PHASE_NAMES[FLIGHT], "foot at or below the ground at apex", y)
                 )
             t_td, y_minus, _ = run(FLIGHT, flows.flight_rhs, y, t, (flows.touchdown, *falls), "no_touchdown")
-            q = y_minus[:NQ]
-            M, _, J, _ = dyn.stance_terms(q, y_minus[NQ:])
-            v_plus, impulse = impact(M, J, y_minus[NQ:])
+            q = y_minus[:n]
+            M, _, J, _ = dyn.stance_terms(q, y_minus[n:])
+            v_plus, impulse = impact(M, J, y_minus[n:])
             y_plus = np.concatenate((q, v_plus))
             td = Event(
                 "touchdown", t_td, y_minus, y_plus, _energy(dyn, y_minus), _energy(dyn, y_plus), impulse
@@ -322,8 +349,7 @@ def simulate(
                 (flows.liftoff, flows.leg_collapsed, *falls),
                 "no_liftoff",
             )
-            y_reset = y_lo.copy()
-            y_reset[L], y_reset[LDOT] = l0, 0.0
+            y_reset = layout.reset_held(y_lo)
             lo = Event("liftoff", t_lo, y_lo, y_reset, _energy(dyn, y_lo), _energy(dyn, y_reset))
             log(lo, FLIGHT)
             again = {"touchdown": ("no_apex", "touchdown again before the apex")}
@@ -342,18 +368,18 @@ def simulate(
             done.append(
                 Step(
                     apex_before=apexes[-1],
-                    apex_after=apex_from_full(y),
+                    apex_after=layout.section(y),
                     touchdown=td,
                     liftoff=lo,
                     apex=ap,
                     flight_time=(t_td - start) + (t - t_lo),
                     stance_time=t_lo - t_td,
-                    min_leg_length=float(min(stance_sol.y[L].min(), y_lo[L])),
+                    min_leg_length=min(min(flows.leg_length(p) for p in np.ascontiguousarray(stance_sol.y.T)), flows.leg_length(y_lo)),
                     min_grf_z=stats[0],
                     negative_grf_time=stats[1],
                 )
             )
-            apexes.append(apex_from_full(y))
+            apexes.append(layout.section(y))
             log(ap, FLIGHT)
     except _Fell as fell:
         return Simulation(apexes, done, events, fell.fall, rec.finish() if rec else None, nfev, steps)
@@ -411,7 +437,7 @@ class _Recorder:
         return float(fz[:-1].min()), float(np.sum(dt * frac))
 
     def finish(self) -> Trajectory:
-        y = np.array(self.y)
+        y = np.array(self.y).reshape(len(self.y), -1)
         phase = np.array(self.phase, dtype=int)
         grf = np.array([self._grf(yi, p) for yi, p in zip(y, phase)]) if len(y) else np.zeros((0, 2))
         e = np.array([_energy(self.dyn, yi) for yi in y])

@@ -1,126 +1,147 @@
-"""Robot files -> a checked hopper model: URDF (or xacro) + hopper:* extension elements.
+"""A checked hopper: robot file -> Pinocchio model, springs, foot, state layout and parameters.
 
-URDF has no springs, so a hopper file carries namespaced extension elements (namespace
-``urn:hopper-pin:1``) that Pinocchio ignores and this module parses::
+The base is three joints (prismatic x, prismatic z, revolute pitch), written in any valid way
+(axis signs, origins, fixed joints, names), whose coordinates must come out as ``x`` forward,
+``z`` up (the pitch joint's origin) and ``theta`` counter-clockwise in the x-z view. Below the
+trunk a serial chain of revolute and prismatic joints moving in the x-z plane carries one foot.
+Joints that move no mass or inertia are held at their spring's rest in flight (``state.py``).
 
-    <hopper:spring joint="hip" law="cubic" stiffness="10" rest="0"/>
-    <hopper:spring joint="leg" law="linear" stiffness="3000" rest="0.5"/>
-    <hopper:foot link="foot" radius="0.05"/>
-    <hopper:guess reduced_state="z,theta,phi,xdot,thetadot,phidot"/>   (optional)
-
-Physical parameters can be overridden by name (:data:`PARAMETER_NAMES`); an override edits the
-robot file's XML before Pinocchio reads it, so the model is always built from one file.
+Parameters (``registry.py``) are applied to a copy of the Pinocchio model in place (link
+inertias, joint placements, springs, foot radius, gravity): the XML is parsed once per file.
 """
 
 from __future__ import annotations
 
 import math
 import os
-import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
-from pathlib import Path
+from dataclasses import dataclass, field
+from types import MappingProxyType
 
 import numpy as np
 import pinocchio as pin
 
-from . import springs
+from . import files, registry, springs
+from .errors import HopperModelError
+from .files import Description, Inertial, robots_dir
 from .springs import Spring
-from .state import parse_apex
+from .state import BASE_NAMES, StateLayout
 
-NS = "urn:hopper-pin:1"
-MODEL_NAMES = ("chls", "chcs", "utls", "utcs", "utes")
-JOINT_ROLES = ("base_x", "base_z", "pitch", "hip", "leg")
-JOINT_TYPES = ("JointModelPX", "JointModelPZ", "JointModelRY", "JointModelRY", "JointModelPZ")
+__all__ = ["Hopper", "HopperModelError", "load", "robots_dir", "MODEL_NAMES"]
+
+MODEL_NAMES = files.MODEL_NAMES
 DEFAULT_GRAVITY = 9.81
-
-PARAMETER_NAMES = {
-    "trunk.mass": "trunk mass M (kg)",
-    "trunk.inertia": "trunk inertia J_b about the CoM (kg m^2)",
-    "leg.inertia": "equivalent leg inertia J_l (kg m^2)",
-    "d": "hip offset below the CoM along the trunk axis (m)",
-    "hip.law": "hip spring law (" + ", ".join(springs.LAWS) + ")",
-    "hip.stiffness": "hip spring stiffness K_h (Nm/rad, Nm/rad^3 or Nm by law)",
-    "hip.rest": "hip spring rest angle phi0 (rad)",
-    "leg.stiffness": "leg spring stiffness K_l (N/m)",
-    "leg.rest": "leg rest length l0 (m)",
-    "foot.radius": "foot sphere radius r (m), 0 for a point foot",
-    "gravity": "gravitational acceleration g (m/s^2)",
-}
-
-
-class HopperModelError(ValueError):
-    """A robot file or parameter that cannot make a valid hopper; the message is one line."""
+MAX_GRAVITY = 1000.0
+REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
+PRISMATIC = ("JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned")
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_BASE_MOTION = (  # world-aligned spatial velocity [linear; angular] of the pitch origin per base rate
+    np.array([1.0, 0, 0, 0, 0, 0]),
+    np.array([0, 0, 1.0, 0, 0, 0]),
+    np.array([0, 0, 0, 0, -1.0, 0]),
+)
 
 
 @dataclass(frozen=True)
-class HopperParameters:
-    """Physical parameters read back from the loaded model (SI units)."""
+class Foot:
+    """The contact: ``centre_frame`` is the sphere's centre, ``contact_frame`` the body-fixed point
+    pinned in stance (``radius`` from the centre along the foot's axis); ``joint`` moves them."""
 
-    trunk_mass: float
-    trunk_inertia: float
-    leg_inertia: float
-    d: float
-    leg_rest: float
-    leg_stiffness: float
-    hip_law: str
-    hip_stiffness: float
-    hip_rest: float
-    foot_radius: float
-    gravity: float
+    link: str
+    centre_frame: int
+    contact_frame: int
+    radius: float
+    joint: int
 
-    def as_dict(self) -> dict[str, float | str]:
-        """The parameters under their override names (:data:`PARAMETER_NAMES`)."""
-        return {
-            "trunk.mass": self.trunk_mass,
-            "trunk.inertia": self.trunk_inertia,
-            "leg.inertia": self.leg_inertia,
-            "d": self.d,
-            "hip.law": self.hip_law,
-            "hip.stiffness": self.hip_stiffness,
-            "hip.rest": self.hip_rest,
-            "leg.stiffness": self.leg_stiffness,
-            "leg.rest": self.leg_rest,
-            "foot.radius": self.foot_radius,
-            "gravity": self.gravity,
-        }
+
+@dataclass(frozen=True)
+class _Base:
+    """What is parsed once per robot file: the description and the model as the file gives it."""
+
+    description: Description
+    model: pin.Model
+    body: dict[str, tuple[int, pin.SE3]]
+    """Link -> (parent joint id, link frame in that joint's frame)."""
+    registry: Mapping[str, registry.Parameter]
+    centre_frame: int
+    contact_frame: int
 
 
 @dataclass(frozen=True)
 class Hopper:
-    """A loaded hopper: Pinocchio model and data, springs, frames and parameters.
+    """A loaded hopper: Pinocchio model and data, springs, foot, state layout and parameters.
 
-    ``model`` and the frame ids are fixed; ``data`` is this object's own buffer (Pinocchio style),
-    so one ``Hopper`` must not be shared between threads.
+    ``model`` is fixed after loading; ``data`` is this object's own buffer (Pinocchio style), so
+    one ``Hopper`` must not be shared between threads. ``values`` holds every registry parameter
+    (SI units) under its name and aliases; ``overrides`` what was changed from the file.
     """
 
     name: str
     source: str
-    urdf: str
     model: pin.Model
     data: pin.Data
+    layout: StateLayout
+    springs: tuple[Spring, ...]
+    foot: Foot
     joint_names: tuple[str, ...]
-    hip: Spring
-    leg: Spring
-    foot_frame: int
-    contact_frame: int
-    params: HopperParameters
+    trunk_link: str
+    values: Mapping[str, float | str]
+    overrides: tuple[tuple[str, str], ...]
     guess: np.ndarray | None
-    overrides: tuple[tuple[str, str], ...] = ()
+    rest_configuration: np.ndarray
+    """``q`` with ``theta = 0``, sprung joints at rest, other chain joints at 0."""
+    rest_leg_length: float
+    """Hip to foot-centre distance at the rest configuration, m (``l0`` for the paper's models)."""
+    _base: _Base = field(repr=False, compare=False)
+
+    @property
+    def description(self) -> Description:
+        return self._base.description
+
+    @property
+    def urdf(self) -> str:
+        """The robot file's URDF text (after xacro, before parameter overrides)."""
+        return self._base.description.urdf
+
+    @property
+    def registry(self) -> Mapping[str, registry.Parameter]:
+        return self._base.registry
+
+    @property
+    def hip_joint(self) -> int:
+        """Pinocchio id of the first joint below the trunk (the hip)."""
+        return 4
+
+    @property
+    def gravity(self) -> float:
+        return float(self.values["gravity"])
+
+    def value(self, name: str) -> float | str:
+        """A parameter's value by registry name; HopperModelError naming the known ones otherwise."""
+        if name not in self.values:
+            raise HopperModelError(_unknown(name, self.registry))
+        return self.values[name]
+
+    def spring(self, joint: str) -> Spring:
+        """The spring on ``joint``; KeyError if it has none."""
+        for s in self.springs:
+            if s.joint == joint:
+                return s
+        raise KeyError(f"no spring on joint {joint!r}")
 
     def with_parameters(self, overrides: Mapping[str, object]) -> Hopper:
-        """A new hopper from the same robot file with further parameter overrides."""
+        """A new hopper from the same robot file with further parameter overrides (no XML parse)."""
         merged = dict(self.overrides)
         merged.update({k: str(v) for k, v in overrides.items()})
-        return _build(self.urdf, self.source, self.name, merged)
+        return _assemble(self._base, merged)
 
+    @property
+    def spec(self):
+        """The :class:`~hopper_pin.spec.HopperSpec` that rebuilds this hopper."""
+        from .spec import HopperSpec
 
-def robots_dir() -> Path:
-    """Where the bundled robot files are: inside the installed package, else the source tree."""
-    packaged = Path(__file__).resolve().parent / "robots"
-    if packaged.is_dir():
-        return packaged
-    return Path(__file__).resolve().parent.parent / "robots"
+        d = self.description
+        return HopperSpec(d.sha256, d.urdf, d.name, d.source, tuple(sorted(self.overrides)))
 
 
 def load(
@@ -130,363 +151,412 @@ def load(
 ) -> Hopper:
     """Load a hopper by model name (``"utcs"``), ``.urdf`` path or ``.urdf.xacro`` path.
 
-    ``overrides`` maps parameter names (:data:`PARAMETER_NAMES`, e.g. ``"hip.stiffness"``) to
-    values; ``xacro_args`` are xacro arguments, as a mapping or as ``"key:=value"`` strings.
+    ``overrides`` maps registry names (e.g. ``"hip.stiffness"``) to values; ``xacro_args`` are
+    xacro arguments, as a mapping or as ``"key:=value"`` strings (xacro runs code from the file).
     Raises :class:`HopperModelError` with a one-line message naming the file and element.
     """
-    text, source, name = _read_source(name_or_path, _xacro_mappings(xacro_args))
-    return _build(text, source, name, {k: str(v) for k, v in (overrides or {}).items()})
+    return from_description(files.read(name_or_path, xacro_args), overrides)
 
 
-def _xacro_mappings(args: Mapping[str, str] | Sequence[str] | None) -> dict[str, str]:
-    if args is None:
-        return {}
-    if isinstance(args, Mapping):
-        return {str(k): str(v) for k, v in args.items()}
-    out = {}
-    for arg in args:
-        key, sep, value = str(arg).partition(":=")
-        if not sep or not key:
-            raise HopperModelError(f"xacro argument {arg!r}: expected key:=value")
-        out[key] = value
+def from_description(desc: Description, overrides: Mapping[str, object] | None = None) -> Hopper:
+    """A hopper from a parsed description (plain URDF text: no xacro runs)."""
+    return _assemble(_base(desc), {k: str(v) for k, v in (overrides or {}).items()})
+
+
+def from_urdf(text: str, source: str = "<urdf>", name: str = "hopper", overrides=None) -> Hopper:
+    """A hopper from URDF text with hopper elements (never runs xacro)."""
+    return from_description(files.parse(text, source, name), overrides)
+
+
+def _unknown(name: str, reg: Mapping[str, registry.Parameter]) -> str:
+    return f"unknown parameter {name!r}; expected one of {', '.join(reg)}"
+
+
+# ---------------------------------------------------------------- parsed once per file
+
+
+def _base(desc: Description) -> _Base:
+    source = desc.source
+    for j in desc.joints:
+        if j.type not in ("revolute", "prismatic", "fixed"):
+            hint = ' (use type="revolute" with a <limit>)' if j.type == "continuous" else ""
+            raise HopperModelError(
+                f"{source}: joint {j.name!r} type {j.type!r}: expected revolute, prismatic or fixed{hint}"
+            )
+    try:
+        model = pin.buildModelFromXML(desc.urdf)
+    except Exception as exc:
+        msg = " ".join(str(exc).split())[:300]
+        raise HopperModelError(f"{source}: Pinocchio cannot build a model: {msg}") from None
+    names = tuple(model.names[1:])
+    if model.nq != model.nv or model.njoints - 1 != model.nq:
+        raise HopperModelError(f"{source}: every joint must have one coordinate (nq = nv = joints)")
+    if len(names) < 4:
+        raise HopperModelError(
+            f"{source}: {len(names)} moving joint(s); expected the base (prismatic x, prismatic z, revolute pitch) "
+            "and at least one joint below the trunk"
+        )
+    for j in range(2, model.njoints):
+        if model.parents[j] != j - 1:
+            raise HopperModelError(
+                f"{source}: joint {names[j - 1]!r} branches off joint {model.names[model.parents[j]]!r}; "
+                "expected one serial chain from the base to the foot"
+            )
+    body: dict[str, tuple[int, pin.SE3]] = {}
+    for f in model.frames:
+        if f.type == pin.FrameType.BODY:
+            body[f.name] = (int(f.parentJoint), f.placement.copy())
+    joint_child = {j.name: j.child for j in desc.joints}
+    trunk = joint_child[names[2]]
+    for jid in (1, 2):
+        link = joint_child[names[jid - 1]]
+        if model.inertias[jid].mass != 0.0:
+            raise HopperModelError(
+                f"{source}: link {link!r} after base joint {names[jid - 1]!r} has mass {model.inertias[jid].mass}; "
+                "expected 0 (the base's dummy links are massless)"
+            )
+    _check_base_and_plane(model, names, source)
+
+    foot = desc.foot
+    fid, placement = body[foot.link]
+    if fid < 4:
+        raise HopperModelError(
+            f'{source}: <hopper:foot link="{foot.link}">: the foot must be on a link below the trunk'
+        )
+    centre = placement * pin.SE3(np.eye(3), np.array(foot.xyz))
+    centre_frame = model.getFrameId(foot.link, pin.FrameType.BODY)
+    if any(foot.xyz):
+        centre_frame = model.addFrame(pin.Frame("foot_centre", fid, centre_frame, centre, pin.FrameType.OP_FRAME))
+    contact_frame = model.addFrame(
+        pin.Frame("contact", fid, centre_frame, _contact_placement(placement, foot, foot.radius), pin.FrameType.OP_FRAME)
+    )
+    sprung = {}
+    for s in desc.springs:
+        jid = model.getJointId(s.joint) if model.existJointName(s.joint) else 0
+        if jid < 4:
+            raise HopperModelError(
+                f'{source}: <hopper:spring joint="{s.joint}">: springs go on the moving joints below the trunk'
+            )
+        sprung[s.joint] = "m" if model.joints[jid].shortname() in PRISMATIC else "rad"
+    base_links = {joint_child[names[0]], joint_child[names[1]]}
+    roots = {j.parent for j in desc.joints} - {j.child for j in desc.joints}
+    links = tuple(lk for lk in desc.links if lk not in base_links and lk not in roots)
+    hip_child = joint_child[names[3]]
+    reg = registry.build(links, names[3:], sprung, trunk, hip_child)
+    return _Base(desc, model, body, MappingProxyType(reg), centre_frame, contact_frame)
+
+
+def _contact_placement(link_placement: pin.SE3, foot: files.FootSpec, radius: float) -> pin.SE3:
+    """Pinned point in the foot joint's frame: ``xyz + radius * axis`` in the link frame."""
+    offset = np.array(foot.xyz) + radius * np.array(foot.axis)
+    return link_placement * pin.SE3(np.eye(3), offset)
+
+
+def _sample_configurations(model: pin.Model) -> list[np.ndarray]:
+    pattern = np.array([0.1, 0.2, 0.3, -0.2, 0.15, -0.1, 0.12, -0.14, 0.08, 0.11])
+    q = np.zeros(model.nq)
+    return [q, np.resize(pattern, model.nq)]
+
+
+def _check_base_and_plane(model: pin.Model, names: tuple[str, ...], source: str) -> None:
+    """The base's rates move the pitch origin along +x, +z and turn it about -y (counter-clockwise
+    in the x-z view); every other joint moves in the x-z plane."""
+    data = model.createData()
+    for q in _sample_configurations(model):
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        J = pin.getJointJacobian(model, data, 3, _LWA)
+        for k, expected in enumerate(_BASE_MOTION):
+            got = J[:, k]
+            if np.abs(got - expected).max() > 1e-9:
+                want = ("moves the trunk along +x", "moves the trunk along +z (up)", "turns the trunk counter-clockwise in the x-z view (about -y)")[k]
+                raise HopperModelError(
+                    f"{source}: base joint {names[k]!r} must be the {BASE_NAMES[k]} coordinate: positive values "
+                    f"{want}; it moves the pitch origin by {np.round(got, 6).tolist()} (linear, angular): "
+                    "check its axis sign and <origin rpy>"
+                )
+        origin = data.oMi[3].translation
+        if abs(origin[0] - q[0]) > 1e-9 or abs(origin[2] - q[1]) > 1e-9:
+            raise HopperModelError(
+                f"{source}: the pitch joint {names[2]!r} sits at x={origin[0]:.6g}, z={origin[2]:.6g} for "
+                f"x={q[0]:g}, z={q[1]:g}; expected the base coordinates to be its position (no offsets in the base)"
+            )
+        for j in range(4, model.njoints):
+            col = pin.getJointJacobian(model, data, j, _LWA)[:, j - 1]
+            lin, ang = col[:3], col[3:]
+            kind = model.joints[j].shortname()
+            planar = (
+                abs(ang[0]) < 1e-9 and abs(ang[2]) < 1e-9 and np.abs(lin).max() < 1e-9
+                if kind in REVOLUTE
+                else np.abs(ang).max() < 1e-9 and abs(lin[1]) < 1e-9
+            )
+            if not planar:
+                want = "a revolute axis along y" if kind in REVOLUTE else "a prismatic axis in the x-z plane"
+                raise HopperModelError(
+                    f"{source}: joint {names[j - 1]!r} moves out of the x-z plane (world motion "
+                    f"{np.round(col, 6).tolist()}); expected {want}"
+                )
+
+
+# ---------------------------------------------------------------- per parameter set
+
+
+def _resolve(reg: Mapping[str, registry.Parameter], overrides: Mapping[str, str]) -> dict[tuple[str, str], object]:
+    """(field, target) -> value for every override, checked; aliases go to their targets."""
+    out: dict[tuple[str, str], object] = {}
+    for name, text in overrides.items():
+        if name not in reg:
+            raise HopperModelError(_unknown(name, reg))
+        p = reg[name]
+        where = f"parameter {name}"
+        if p.field == "speed":
+            raise HopperModelError(f"{where}: the forward speed is a parameter of the section; use --speed")
+        if p.field == "law":
+            try:
+                springs.law(text)
+            except ValueError as exc:
+                raise HopperModelError(f"{where}: {exc}") from None
+            out[(p.field, p.target)] = text
+            continue
+        x = files.number(
+            text,
+            where,
+            nonneg=p.field in ("mass", "inertia", "stiffness", "radius"),
+            positive=p.field == "gravity",
+        )
+        x *= p.scale
+        kind = {"mass": "mass", "inertia": "inertia", "stiffness": "stiffness"}.get(p.field, "length")
+        if p.field == "gravity" and x > MAX_GRAVITY:
+            raise HopperModelError(f"{where}={x!r}: expected 0 < g <= {MAX_GRAVITY:g}")
+        if p.field != "gravity":
+            files.bounded(x, kind, where)
+        out[(p.field, p.target)] = x
     return out
 
 
-def _read_source(name_or_path: str | os.PathLike, mappings: dict[str, str]) -> tuple[str, str, str]:
-    text_name = str(name_or_path)
-    if text_name in MODEL_NAMES and not Path(text_name).exists():
-        path = robots_dir() / f"{text_name}.urdf"
-    else:
-        path = Path(text_name)
-    if not path.is_file():
-        known = ", ".join(MODEL_NAMES)
-        raise HopperModelError(
-            f"{text_name}: no such robot file or model name; expected one of {known} or a .urdf/.urdf.xacro path"
+def _link_inertia(inertial: Inertial | None) -> pin.Inertia:
+    if inertial is None:
+        return pin.Inertia.Zero()
+    R = files.rotation(inertial.rpy)
+    return pin.Inertia(inertial.mass, np.array(inertial.xyz), R @ np.array(inertial.inertia) @ R.T)
+
+
+def _assemble(base: _Base, overrides: Mapping[str, str]) -> Hopper:
+    desc, source = base.description, base.description.source
+    values = _resolve(base.registry, overrides)
+    model = pin.Model(base.model)
+
+    links = dict(desc.links)
+    touched: set[int] = set()
+    for (fld, target), x in values.items():
+        if fld in ("mass", "inertia"):
+            old = links[target] or Inertial(0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), ((0.0,) * 3,) * 3)
+            if fld == "mass":
+                new = Inertial(float(x), old.xyz, old.rpy, old.inertia)
+            else:
+                m = [list(r) for r in old.inertia]
+                m[1][1] = float(x)
+                files.check_inertia(np.array(m), f"parameter {target}.inertia")
+                new = Inertial(old.mass, old.xyz, old.rpy, tuple(tuple(r) for r in m))
+            links[target] = new
+            touched.add(base.body[target][0])
+    for jid in touched:
+        total = pin.Inertia.Zero()
+        for link, (parent, placement) in base.body.items():
+            if parent == jid and link in links:
+                total += placement.act(_link_inertia(links[link]))
+        model.inertias[jid] = total
+
+    joint_specs = {j.name: j for j in desc.joints}
+    origins = {name: list(j.xyz) for name, j in joint_specs.items()}
+    moved = set()
+    for (fld, target), x in values.items():
+        if fld in ("x", "z"):
+            origins[target][0 if fld == "x" else 2] = float(x)
+            moved.add(target)
+    for target in moved:
+        spec = joint_specs[target]
+        parent_placement = base.body[spec.parent][1]
+        model.jointPlacements[model.getJointId(target)] = parent_placement * pin.SE3(
+            files.rotation(spec.rpy), np.array(origins[target])
         )
-    name = path.name.removesuffix(".xacro").removesuffix(".urdf")
-    if path.name.endswith(".xacro"):
-        import xacro
 
-        declared = _xacro_arguments(path)
-        unknown = sorted(set(mappings) - declared)
-        if unknown:
-            raise HopperModelError(
-                f"{path}: unknown xacro argument(s) {', '.join(unknown)}; declared: {', '.join(sorted(declared))}"
-            )
-        try:
-            doc = xacro.process_file(str(path), mappings=mappings)
-        except Exception as exc:  # xacro raises many kinds; all mean a bad file or argument
-            msg = " ".join(str(exc).split())
-            raise HopperModelError(f"{path}: xacro failed: {msg}") from None
-        return doc.toprettyxml(indent="  "), str(path), name
-    if mappings:
-        raise HopperModelError(f"{path}: xacro arguments given for a file that is not .xacro")
-    try:
-        return path.read_text(), str(path), name
-    except (OSError, UnicodeDecodeError) as exc:
-        raise HopperModelError(f"{path}: cannot read: {exc}") from None
-
-
-def _xacro_arguments(path: Path) -> set[str]:
-    """Names of the ``<xacro:arg>`` elements a xacro file declares."""
-    try:
-        root = ET.parse(path).getroot()
-    except (ET.ParseError, OSError) as exc:
-        raise HopperModelError(f"{path}: not valid XML: {exc}") from None
-    return {el.get("name", "") for el in root.iter("{http://www.ros.org/wiki/xacro}arg")}
-
-
-def _number(value: str | None, where: str, positive: bool = False, nonneg: bool = False) -> float:
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        x = math.nan
-    if not math.isfinite(x):
-        raise HopperModelError(f"{where}={value!r}: expected a finite number")
-    if positive and x <= 0:
-        raise HopperModelError(f"{where}={value!r}: expected a positive number")
-    if nonneg and x < 0:
-        raise HopperModelError(f"{where}={value!r}: expected a number >= 0")
-    return x
-
-
-def _find(root: ET.Element, tag: str, attr: str, value: str) -> ET.Element | None:
-    for el in root.iter(tag):
-        if el.get(attr) == value:
-            return el
-    return None
-
-
-def _check_inertials(root: ET.Element, source: str) -> None:
-    """Pinocchio reads a non-numeric mass as 0: every inertial must be numeric, and >= 0."""
-    for link in root.iter("link"):
-        inertial = link.find("inertial")
-        if inertial is None:
-            continue
-        where = f"{source}: link {link.get('name')!r}"
-        mass = inertial.find("mass")
-        if mass is None:
-            raise HopperModelError(f"{where}: <inertial> without <mass>; expected <mass value=...>")
-        _number(mass.get("value"), f"{where}: <mass value", nonneg=True)
-        inertia = inertial.find("inertia")
-        if inertia is None:
-            raise HopperModelError(f"{where}: <inertial> without <inertia>; expected ixx..izz")
-        for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
-            _number(inertia.get(key), f"{where}: <inertia {key}")
-        for key in ("ixx", "iyy", "izz"):
-            _number(inertia.get(key), f"{where}: <inertia {key}", nonneg=True)
-
-
-def _spring_element(root: ET.Element, joint: str, source: str) -> ET.Element:
-    el = _find(root, f"{{{NS}}}spring", "joint", joint)
-    if el is None:
-        raise HopperModelError(
-            f'{source}: no <hopper:spring joint="{joint}" .../> element; every sprung joint '
-            f"(hip, leg) needs one (namespace {NS})"
-        )
-    return el
-
-
-def _parse_spring(el: ET.Element, source: str) -> Spring:
-    joint = el.get("joint", "")
-    where = f'{source}: <hopper:spring joint="{joint}"'
-    try:
-        law = springs.law(el.get("law", ""))
-    except ValueError as exc:
-        raise HopperModelError(f"{where}>: {exc}") from None
-    return Spring(
-        joint,
-        law,
-        _number(el.get("stiffness"), f"{where} stiffness", nonneg=True),
-        _number(el.get("rest"), f"{where} rest"),
-    )
-
-
-def _pinocchio_model(text: str, source: str) -> pin.Model:
-    try:
-        model = pin.buildModelFromXML(text)
-    except Exception as exc:
-        msg = " ".join(str(exc).split())
-        raise HopperModelError(f"{source}: Pinocchio cannot build a model: {msg}") from None
-    names = tuple(model.names[1:])
-    types = tuple(j.shortname() for j in model.joints[1:])
-    if types != JOINT_TYPES:
-        chain = ", ".join(f"{n} ({t.removeprefix('JointModel')})" for n, t in zip(names, types))
-        raise HopperModelError(
-            f"{source}: joint chain is [{chain}]; expected five joints prismatic x, prismatic z, "
-            "revolute pitch, revolute hip, prismatic leg (Pinocchio types PX, PZ, RY, RY, PZ; "
-            "flip frames with <origin rpy>, not axes; see README)"
-        )
-    return model
-
-
-def _apply_overrides(
-    root: ET.Element, names: tuple[str, ...], overrides: Mapping[str, str], source: str
-) -> float:
-    """Edit the XML tree in place; returns gravity (not part of URDF)."""
-    gravity = DEFAULT_GRAVITY
-    joints = dict(zip(JOINT_ROLES, names))
-    links = {
-        j.get("name"): j.find("child").get("link") for j in root.iter("joint") if j.find("child") is not None
-    }
-
-    def inertial(role: str) -> ET.Element:
-        link = _find(root, "link", "name", links[joints[role]])
-        el = link.find("inertial") if link is not None else None
-        if el is None:
-            raise HopperModelError(f"{source}: link of joint {joints[role]!r} has no <inertial> to override")
-        return el
-
-    for key, value in overrides.items():
-        where = f"parameter {key}"
-        if key not in PARAMETER_NAMES:
-            raise HopperModelError(f"unknown parameter {key!r}; expected one of {', '.join(PARAMETER_NAMES)}")
-        if key == "hip.law":
-            try:
-                springs.law(value)
-            except ValueError as exc:
-                raise HopperModelError(f"{where}: {exc}") from None
-            _spring_element(root, joints["hip"], source).set("law", value)
-            continue
-        x = _number(
-            value,
-            where,
-            nonneg=key not in ("d", "hip.rest"),
-            positive=key in ("trunk.mass", "trunk.inertia", "leg.inertia", "leg.rest", "gravity"),
-        )
-        text = repr(x)
-        if key == "trunk.mass":
-            inertial("pitch").find("mass").set("value", text)
-        elif key in ("trunk.inertia", "leg.inertia"):
-            inertial("pitch" if key == "trunk.inertia" else "hip").find("inertia").set("iyy", text)
-        elif key == "d":
-            hip = _find(root, "joint", "name", joints["hip"])
-            origin = hip.find("origin")
-            if origin is None:
-                origin = ET.SubElement(hip, "origin")
-            origin.set("xyz", f"0 0 {-x!r}")
-        elif key.startswith("hip.") or key.startswith("leg."):
-            role, attr = key.split(".")
-            _spring_element(root, joints[role], source).set(attr, text)
-        elif key == "foot.radius":
-            foot = root.find(f"{{{NS}}}foot")
-            if foot is None:
-                raise HopperModelError(f'{source}: no <hopper:foot link="..." radius="..."/> to override')
-            foot.set("radius", text)
-            link = _find(root, "link", "name", foot.get("link", ""))
-            for sphere in link.iter("sphere") if link is not None else ():
-                sphere.set("radius", repr(x if x > 0 else 0.025))
-        elif key == "gravity":
-            gravity = x
-    return gravity
-
-
-def _build(text: str, source: str, name: str, overrides: Mapping[str, str]) -> Hopper:
-    try:
-        root = ET.fromstring(text)
-    except ET.ParseError as exc:
-        raise HopperModelError(f"{source}: not valid XML: {exc}") from None
-    if root.tag != "robot":
-        raise HopperModelError(f"{source}: root element is <{root.tag}>; expected <robot>")
-    _check_inertials(root, source)
-    names = tuple(_pinocchio_model(text, source).names[1:])
-    gravity = DEFAULT_GRAVITY
-    if overrides:
-        gravity = _apply_overrides(root, names, overrides, source)
-        _check_inertials(root, source)
-        text = ET.tostring(root, encoding="unicode")
-    model = _pinocchio_model(text, source)
+    gravity = float(values.get(("gravity", ""), DEFAULT_GRAVITY))
     model.gravity.linear = np.array([0.0, 0.0, -gravity])
 
-    hip = _parse_spring(_spring_element(root, names[3], source), source)
-    leg = _parse_spring(_spring_element(root, names[4], source), source)
-    if leg.law.name != "linear":
-        raise HopperModelError(
-            f'{source}: <hopper:spring joint="{leg.joint}" law="{leg.law.name}">: expected law="linear" for the leg'
-        )
-    if leg.rest <= 0:
-        raise HopperModelError(
-            f'{source}: <hopper:spring joint="{leg.joint}" rest="{leg.rest}">: expected a positive rest length l0'
-        )
+    radius = float(values.get(("radius", ""), desc.foot.radius))
+    fid, placement = base.body[desc.foot.link]
+    if ("radius", "") in values:
+        frame = model.frames[base.contact_frame]
+        frame.placement = _contact_placement(placement, desc.foot, radius)
+        model.frames[base.contact_frame] = frame
 
-    foot_el = root.find(f"{{{NS}}}foot")
-    if foot_el is None:
-        raise HopperModelError(
-            f'{source}: no <hopper:foot link="..." radius="..."/> element (namespace {NS})'
-        )
-    foot_link = foot_el.get("link", "")
-    radius = _number(foot_el.get("radius"), f'{source}: <hopper:foot link="{foot_link}" radius', nonneg=True)
-    if not model.existFrame(foot_link):
-        raise HopperModelError(f'{source}: <hopper:foot link="{foot_link}">: no such link')
-    foot_frame = model.getFrameId(foot_link)
-    if model.frames[foot_frame].parentJoint != 5:
-        raise HopperModelError(
-            f'{source}: <hopper:foot link="{foot_link}">: expected the link moved by the leg joint {names[4]!r}'
-        )
-    foot = model.frames[foot_frame]
-    contact = pin.Frame(
-        "contact",
-        foot.parentJoint,
-        foot_frame,
-        foot.placement * pin.SE3(np.eye(3), np.array([0.0, 0.0, radius])),
-        pin.FrameType.OP_FRAME,
-    )
-    contact_frame = model.addFrame(contact)
+    names = tuple(model.names[1:])
+    spring_list = []
+    for s in desc.springs:
+        jid = model.getJointId(s.joint)
+        law = values.get(("law", s.joint), s.law)
+        stiffness = float(values.get(("stiffness", s.joint), s.stiffness))
+        rest = float(values.get(("rest", s.joint), s.rest))
+        spring_list.append(Spring(s.joint, springs.law(str(law)), stiffness, rest, jid - 1))
+    spring_list.sort(key=lambda s: s.index)
+    q_names = BASE_NAMES + tuple(desc.symbols.get(n, n) for n in names[3:])
+    _check_names(q_names, names, source)
 
-    guess = None
-    guess_el = root.find(f"{{{NS}}}guess")
-    if guess_el is not None:
-        try:
-            guess = parse_apex(guess_el.get("reduced_state", ""), f"{source}: <hopper:guess reduced_state")
-        except ValueError as exc:
-            raise HopperModelError(str(exc)) from None
-
-    params = _check_masses_and_kinematics(model, source, names, hip, leg, radius, gravity)
-    return Hopper(
-        name=name,
-        source=source,
-        urdf=text,
-        model=model,
-        data=model.createData(),
-        joint_names=names,
-        hip=hip,
-        leg=leg,
-        foot_frame=foot_frame,
-        contact_frame=contact_frame,
-        params=params,
-        guess=guess,
-        overrides=tuple(overrides.items()),
-    )
-
-
-def _check_masses_and_kinematics(
-    model: pin.Model,
-    source: str,
-    names: tuple[str, ...],
-    hip: Spring,
-    leg: Spring,
-    radius: float,
-    gravity: float,
-) -> HopperParameters:
-    inertias = model.inertias
-    for j in (1, 2):
-        if inertias[j].mass != 0.0:
+    rest_q = np.zeros(model.nq)
+    for s in spring_list:
+        rest_q[s.index] = s.rest
+    data = model.createData()
+    held = _held_joints(model, data, rest_q)
+    sprung = {s.index: s for s in spring_list}
+    for i in held:
+        if i not in sprung:
             raise HopperModelError(
-                f"{source}: link after joint {names[j - 1]!r} has mass {inertias[j].mass}; expected 0 (massless base links)"
+                f"{source}: joint {names[i]!r} moves no mass or inertia and has no spring; give it a "
+                "<hopper:spring> (it is then held at the spring's rest in flight) or mass below it"
             )
-    trunk = inertias[3]
+    layout = StateLayout(q_names, tuple(held), tuple(sprung[i].rest for i in held))
+    _check_masses(model, names, desc, source)
+    _check_flight_and_stance(model, data, layout, base.contact_frame, rest_q, names, source)
+
+    pin.framesForwardKinematics(model, data, rest_q)
+    leg = data.oMf[base.centre_frame].translation - data.oMi[4].translation
+    rest_leg = float(math.hypot(leg[0], leg[2]))
+    if radius >= rest_leg:
+        raise HopperModelError(
+            f"{source}: foot radius {radius:g} m is not smaller than the leg ({rest_leg:.4g} m from hip to foot centre at rest)"
+        )
+
+    all_values = _values(base, links, origins, spring_list, radius, gravity)
+    return Hopper(
+        name=desc.name,
+        source=source,
+        model=model,
+        data=data,
+        layout=layout,
+        springs=tuple(spring_list),
+        foot=Foot(desc.foot.link, base.centre_frame, base.contact_frame, radius, fid),
+        joint_names=names,
+        trunk_link=_child(desc, names[2]),
+        values=MappingProxyType(all_values),
+        overrides=tuple(overrides.items()),
+        guess=_guess(desc, layout, all_values),
+        rest_configuration=rest_q,
+        rest_leg_length=rest_leg,
+        _base=base,
+    )
+
+
+def _child(desc: Description, joint: str) -> str:
+    return next(j.child for j in desc.joints if j.name == joint)
+
+
+def _check_names(q_names: tuple[str, ...], joints: tuple[str, ...], source: str) -> None:
+    for i, n in enumerate(q_names[3:], 3):
+        if n in q_names[:i] or n.endswith("dot") or not n.isidentifier():
+            raise HopperModelError(
+                f"{source}: joint {joints[i]!r} gives the coordinate name {n!r}, which is taken or not an identifier "
+                "without a 'dot' ending; rename the joint or give it a <hopper:coordinate symbol=...>"
+            )
+
+
+def mass_matrix(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
+    """``M(q)`` as a full symmetric copy (older Pinocchio fills the upper triangle only)."""
+    M = pin.crba(model, data, q).copy()
+    return np.triu(M) + np.triu(M, 1).T
+
+
+def _held_joints(model: pin.Model, data: pin.Data, rest_q: np.ndarray) -> list[int]:
+    cols = np.zeros(model.nv)
+    for q in _sample_configurations(model):
+        M = mass_matrix(model, data, rest_q + q)
+        cols = np.maximum(cols, np.abs(M).max(axis=0))
+    scale = cols.max()
+    return [i for i in range(3, model.nv) if cols[i] <= 1e-12 * scale]
+
+
+def _check_masses(model: pin.Model, names: tuple[str, ...], desc: Description, source: str) -> None:
+    trunk = model.inertias[3]
     if trunk.mass <= 0:
         raise HopperModelError(
-            f"{source}: trunk link (child of {names[2]!r}) has mass {trunk.mass}; expected a positive mass"
+            f"{source}: trunk link {_child(desc, names[2])!r} (child of {names[2]!r}) has mass {trunk.mass}; "
+            "expected a positive mass"
         )
-    if np.linalg.norm(trunk.lever) > 1e-12:
-        raise HopperModelError(
-            f"{source}: trunk CoM is at {trunk.lever.tolist()}; expected it at the {names[2]!r} joint origin"
-        )
-    if trunk.inertia[1, 1] <= 0:
-        raise HopperModelError(
-            f"{source}: trunk link has iyy = {trunk.inertia[1, 1]}; expected a positive inertia J_b"
-        )
-    if inertias[4].mass != 0.0 or inertias[5].mass != 0.0:
-        raise HopperModelError(
-            f"{source}: leg and foot links must have mass 0 (the leg's mass is lumped into the trunk; the foot is massless)"
-        )
-    if inertias[4].inertia[1, 1] <= 0:
-        raise HopperModelError(
-            f"{source}: leg link has iyy = {inertias[4].inertia[1, 1]}; expected a positive inertia J_l"
-        )
-    data = model.createData()
-    q0 = np.zeros(model.nq)
-    pin.forwardKinematics(model, data, q0)
-    hip_pos = data.oMi[4].translation
-    d = 0.0 - float(hip_pos[2])
-    if abs(hip_pos[0]) > 1e-12 or abs(hip_pos[1]) > 1e-12:
-        raise HopperModelError(
-            f"{source}: hip joint {names[3]!r} at {hip_pos.tolist()} for q = 0; expected it on the trunk axis below the CoM"
-        )
-    for q in (np.array([0.1, 0.7, 0.3, -0.4, 0.45]), np.array([-0.2, 1.1, -0.5, 0.9, 0.6])):
-        pin.framesForwardKinematics(model, data, q)
-        x, z, th, ph, ln = q
-        expected = np.array(
-            [x + d * math.sin(th) + ln * math.sin(th + ph), z - d * math.cos(th) - ln * math.cos(th + ph)]
-        )
-        got = data.oMi[5].translation[[0, 2]]
-        com = pin.centerOfMass(model, data, q)[[0, 2]]
-        if np.abs(got - expected).max() > 1e-9 or np.abs(com - q[:2]).max() > 1e-9:
+
+
+def _check_flight_and_stance(
+    model: pin.Model,
+    data: pin.Data,
+    layout: StateLayout,
+    contact: int,
+    rest_q: np.ndarray,
+    names: tuple[str, ...],
+    source: str,
+) -> None:
+    free = list(layout.free)
+    for dq in _sample_configurations(model):
+        q = rest_q + dq
+        M = mass_matrix(model, data, q)
+        Mf = M[np.ix_(free, free)]
+        w, V = np.linalg.eigh(Mf)
+        if w[0] <= 1e-10 * w[-1]:
+            joint = names[free[int(np.argmax(np.abs(V[:, 0])))]]
             raise HopperModelError(
-                f"{source}: kinematics do not follow DESIGN.md (foot = hip + l (sin(theta+phi), -cos(theta+phi)), "
-                f"CoM = (x, z)); check joint axes and <origin rpy> (see README, 'Robot files')"
+                f"{source}: flight dynamics are singular along joint {joint!r} (no mass or inertia moves with it "
+                "while other joints are free); add inertia or a spring so that it is held"
             )
-    return HopperParameters(
-        trunk_mass=float(trunk.mass),
-        trunk_inertia=float(trunk.inertia[1, 1]),
-        leg_inertia=float(inertias[4].inertia[1, 1]),
-        d=d,
-        leg_rest=leg.rest,
-        leg_stiffness=leg.stiffness,
-        hip_law=hip.law.name,
-        hip_stiffness=hip.stiffness,
-        hip_rest=hip.rest,
-        foot_radius=radius,
-        gravity=gravity,
-    )
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        J = pin.getFrameJacobian(model, data, contact, _LWA)[0:3:2]
+        n = model.nv
+        K = np.zeros((n + 2, n + 2))
+        K[:n, :n], K[:n, n:], K[n:, :n] = M, J.T, J
+        s, V = np.linalg.svd(K)[1:]
+        if s[-1] <= 1e-12 * s[0]:
+            joint = names[int(np.argmax(np.abs(V[-1, :n])))]
+            raise HopperModelError(
+                f"{source}: stance dynamics (foot pinned) are singular along joint {joint!r}; "
+                "the massless joints cannot be determined by the contact"
+            )
+
+
+def _values(base, links, origins, spring_list, radius, gravity) -> dict[str, float | str]:
+    """Every registry value (SI units) under its name and aliases."""
+    out: dict[str, float | str] = {}
+    for name, p in base.registry.items():
+        if p.field in ("mass", "inertia"):
+            inertial = links.get(p.target)
+            v = 0.0 if inertial is None else (inertial.mass if p.field == "mass" else inertial.inertia[1][1])
+        elif p.field in ("x", "z"):
+            v = origins[p.target][0 if p.field == "x" else 2]
+        elif p.field in ("stiffness", "rest", "law"):
+            s = next(s for s in spring_list if s.joint == p.target)
+            v = s.law.name if p.field == "law" else getattr(s, p.field)
+        elif p.field == "radius":
+            v = radius
+        elif p.field == "gravity":
+            v = gravity
+        else:
+            continue
+        out[name] = v if isinstance(v, str) else float(v) * p.scale + 0.0
+    return out
+
+
+def _guess(desc: Description, layout: StateLayout, values: Mapping[str, float | str]) -> np.ndarray | None:
+    """The first stored guess whose conditions hold (``foot.radius="0.05"`` ...), else None."""
+    for g in desc.guesses:
+        ok = True
+        for key, want in g.when:
+            if key not in values:
+                raise HopperModelError(f"{desc.source}: <hopper:guess {key}=...>: {_unknown(key, {k: 0 for k in values})}")
+            have = values[key]
+            try:
+                ok = ok and abs(float(have) - float(want)) <= 1e-12 * max(1.0, abs(float(want)))
+            except ValueError:
+                ok = ok and str(have) == want
+        if ok:
+            try:
+                return layout.parse(g.text, f"{desc.source}: <hopper:guess reduced_state")
+            except ValueError as exc:
+                raise HopperModelError(str(exc)) from None
+    return None

@@ -1,7 +1,8 @@
 """The apex Poincare map ``P``: reduced apex state -> next reduced apex state.
 
-Reduced state ``[z, theta, phi, xdot, thetadot, phidot]`` (DESIGN.md). A fall is reported in the
-result (``apex is None``), never raised.
+Section state in the order of ``dyn.layout.section_names`` (for the paper's models
+``[z, theta, phi, xdot, thetadot, phidot]``). A fall is reported in the result (``apex is None``),
+never raised.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from .hybrid import DEFAULT_ATOL, DEFAULT_RTOL, Simulation, simulate
 
 @dataclass(frozen=True)
 class MapValue:
-    """``P(x)``: the next apex state (6,), or None with the simulation that fell."""
+    """``P(x)``: the next apex section state, or None with the simulation that fell."""
 
     apex: np.ndarray | None
     simulation: Simulation

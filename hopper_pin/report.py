@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from .gait import SURVIVAL_CAP, FixedPoint, GaitResult
-from .state import STATE_NAMES
 
 
 def _num(v: float) -> str:
@@ -18,7 +17,7 @@ def fixed_point_table(fp: FixedPoint) -> str:
     """Table II (full apex state), Table III (eigenvalues) and the cycle's measures."""
     m = fp.measures
     lines = ["fixed point at apex (Table II layout)"]
-    lines += [f"  {n:>9} = {_num(v)}" for n, v in zip(STATE_NAMES, fp.full_state)]
+    lines += [f"  {n:>9} = {_num(v)}" for n, v in zip(fp.state_names, fp.full_state)]
     for name, value in fp.parameters.items():
         lines.append(f"  {name:>9} = {_num(value)}  (free parameter)")
     lines.append(

@@ -21,9 +21,8 @@ import numpy as np
 
 from .dynamics import Dynamics, PinocchioDynamics
 from .hybrid import DEFAULT_ATOL, DEFAULT_RTOL
-from .model import PARAMETER_NAMES, Hopper
+from .model import Hopper
 from .poincare import return_map
-from .state import REDUCED_NAMES, reduced_index
 
 DEFAULT_FD_RTOL = 1e-10
 DEFAULT_FD_ATOL = 1e-12
@@ -35,7 +34,7 @@ class GaitProblem:
     """A fixed-point problem: which apex coordinates are fixed, which parameters are free.
 
     ``fixed`` maps apex coordinate names to their values (default: ``xdot`` at the speed);
-    ``free_parameters`` are parameter names (:data:`~hopper_pin.model.PARAMETER_NAMES`).
+    ``free_parameters`` are registry parameter names (``hopper.registry``).
     """
 
     hopper: Hopper
@@ -50,13 +49,13 @@ class GaitProblem:
     _cache: dict = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self) -> None:
+        layout = self.hopper.layout
         for name, _ in self.fixed:
-            reduced_index(name)
+            layout.index(name)
+        numeric = [k for k, p in self.hopper.registry.items() if p.numeric and p.field != "speed"]
         for p in self.free_parameters:
-            if p not in PARAMETER_NAMES or p == "hip.law":
-                raise ValueError(
-                    f"--free {p}: expected a numeric parameter, one of {', '.join(k for k in PARAMETER_NAMES if k != 'hip.law')}"
-                )
+            if p not in numeric:
+                raise ValueError(f"--free {p}: expected a numeric parameter, one of {', '.join(numeric)}")
         if len(self.free_parameters) > len(self.fixed):
             raise ValueError(
                 f"{len(self.free_parameters)} free parameter(s) need as many fixed apex coordinates, got {len(self.fixed)}"
@@ -65,27 +64,27 @@ class GaitProblem:
     @property
     def free_coordinates(self) -> tuple[str, ...]:
         fixed = {n for n, _ in self.fixed}
-        return tuple(n for n in REDUCED_NAMES if n not in fixed)
+        return tuple(n for n in self.hopper.layout.section_names if n not in fixed)
 
     @property
     def equation_names(self) -> tuple[str, ...]:
         return self.free_coordinates + tuple(n for n, _ in self.fixed[: len(self.free_parameters)])
 
     def apex(self, u: np.ndarray) -> np.ndarray:
-        """Full reduced apex state (6,) from the unknowns."""
-        x = np.empty(len(REDUCED_NAMES))
+        """The apex section state from the unknowns."""
+        layout = self.hopper.layout
+        x = np.empty(layout.section_size)
         for name, value in self.fixed:
-            x[reduced_index(name)] = value
+            x[layout.index(name)] = value
         for name, value in zip(self.free_coordinates, u):
-            x[reduced_index(name)] = value
+            x[layout.index(name)] = value
         return x
 
     def unknowns(self, apex: np.ndarray, params: Sequence[float] | None = None) -> np.ndarray:
-        """Unknown vector from a reduced apex state and free parameter values."""
-        coords = [apex[reduced_index(n)] for n in self.free_coordinates]
+        """Unknown vector from an apex section state and free parameter values."""
+        coords = [apex[self.hopper.layout.index(n)] for n in self.free_coordinates]
         if params is None:
-            current = self.hopper.params.as_dict()
-            params = [float(current[p]) for p in self.free_parameters]
+            params = [float(self.hopper.value(p)) for p in self.free_parameters]
         return np.array(coords + list(params), dtype=float)
 
     def dynamics(self, u: np.ndarray) -> Dynamics:
@@ -108,7 +107,8 @@ class GaitProblem:
         value = return_map(self.dynamics(u), x, rtol, atol).apex
         if value is None:
             return None
-        return np.array([value[reduced_index(n)] - x[reduced_index(n)] for n in self.equation_names])
+        index = self.hopper.layout.index
+        return np.array([value[index(n)] - x[index(n)] for n in self.equation_names])
 
 
 def central_jacobian(
@@ -133,7 +133,7 @@ def monodromy(
     rtol: float = DEFAULT_FD_RTOL,
     atol: float = DEFAULT_FD_ATOL,
 ) -> np.ndarray | None:
-    """Monodromy matrix ``DP`` (6 x 6) at ``apex`` by central differences; None if a point falls."""
+    """Monodromy matrix ``DP`` (section size squared) at ``apex`` by central differences; None if a point falls."""
     dyn = hopper_or_dyn if not isinstance(hopper_or_dyn, Hopper) else PinocchioDynamics(hopper_or_dyn)
     return central_jacobian(lambda x: return_map(dyn, x, rtol, atol).apex, np.asarray(apex, float), eps)
 

@@ -24,17 +24,28 @@ class SpringLaw:
     force: Callable[[float, float], float]
     potential: Callable[[float, float], float]
     formula: str
+    stiffness: Callable[[float, float], float]
+    """``du/d(delta)``, the law's tangent stiffness."""
 
 
 LAWS = MappingProxyType(
     {
-        "linear": SpringLaw("linear", lambda d, k: k * d, lambda d, k: 0.5 * k * d * d, "u = k (q0 - q)"),
-        "cubic": SpringLaw("cubic", lambda d, k: k * d**3, lambda d, k: 0.25 * k * d**4, "u = k (q0 - q)^3"),
+        "linear": SpringLaw(
+            "linear", lambda d, k: k * d, lambda d, k: 0.5 * k * d * d, "u = k (q0 - q)", lambda d, k: k
+        ),
+        "cubic": SpringLaw(
+            "cubic",
+            lambda d, k: k * d**3,
+            lambda d, k: 0.25 * k * d**4,
+            "u = k (q0 - q)^3",
+            lambda d, k: 3.0 * k * d * d,
+        ),
         "exponential": SpringLaw(
             "exponential",
             lambda d, k: 2.0 * k * math.sinh(d),
             lambda d, k: 2.0 * k * (math.cosh(d) - 1.0),
             "u = k (exp(q0 - q) - exp(-(q0 - q)))",
+            lambda d, k: 2.0 * k * math.cosh(d),
         ),
     }
 )
@@ -50,15 +61,23 @@ def law(name: str) -> SpringLaw:
 
 @dataclass(frozen=True)
 class Spring:
-    """A spring on one joint: ``force(q)`` is the generalized force, ``energy(q)`` its potential."""
+    """A spring on one joint: ``force(q)`` is the generalized force, ``energy(q)`` its potential.
+
+    ``index`` is the joint's coordinate in ``q``.
+    """
 
     joint: str
     law: SpringLaw
     stiffness: float
     rest: float
+    index: int = -1
 
     def force(self, q: float) -> float:
         return self.law.force(self.rest - q, self.stiffness)
 
     def energy(self, q: float) -> float:
         return self.law.potential(self.rest - q, self.stiffness)
+
+    def dforce(self, q: float) -> float:
+        """``du/dq`` (note the sign: ``-du/d(delta)``)."""
+        return -self.law.stiffness(self.rest - q, self.stiffness)

@@ -1,62 +1,126 @@
-"""The state vector, written once: names, indices and the apex (Poincare section) reduction.
+"""The state vector, written once: names, indices, the held joints and the apex section.
 
-Full state ``y = [q, v]`` with ``q = [x, z, theta, phi, l]`` (m, m, rad, rad, m) and
-``v = [xdot, zdot, thetadot, phidot, ldot]``. ``(x, z)`` is the trunk CoM (= robot CoM),
-``theta`` the trunk pitch, ``phi`` the hip angle (leg relative to trunk), ``l`` the leg length
-from hip to foot. Angles are counter-clockwise with x forward and z up (DESIGN.md).
+Full state ``y = [q, v]`` (``nq = nv = n``). The base comes first: ``q[0] = x`` (m, forward),
+``q[1] = z`` (m, up), ``q[2] = theta`` (rad, trunk pitch, counter-clockwise with x forward and z
+up); then one coordinate per joint of the chain below the trunk, named after the joint (or the
+``<hopper:coordinate>`` symbol the robot file gives it). Velocities are the names plus ``dot``.
+For the paper's models ``q = [x, z, theta, phi, l]``.
 
-The reduced apex state is ``[z, theta, phi, xdot, thetadot, phidot]``: at apex ``zdot = 0``,
-``l = l0``, ``ldot = 0``, and ``x`` is cyclic.
+Held joints move no mass and no inertia (a zero column of the mass matrix); in flight they sit
+at their spring's rest position with zero rate. The apex section (``zdot = 0`` in flight) keeps
+every coordinate and rate except ``x``, ``zdot`` and the held joints: for the paper's models
+``[z, theta, phi, xdot, thetadot, phidot]``. This module is the only one that knows the order.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-Q_NAMES = ("x", "z", "theta", "phi", "l")
-V_NAMES = ("xdot", "zdot", "thetadot", "phidot", "ldot")
-STATE_NAMES = Q_NAMES + V_NAMES
-REDUCED_NAMES = ("z", "theta", "phi", "xdot", "thetadot", "phidot")
-
-NQ = len(Q_NAMES)
-X, Z, THETA, PHI, L = range(NQ)
-XDOT, ZDOT, THETADOT, PHIDOT, LDOT = (NQ + i for i in range(NQ))
-REDUCED_INDEX = tuple(STATE_NAMES.index(name) for name in REDUCED_NAMES)
+X, Z, THETA = 0, 1, 2
+BASE_NAMES = ("x", "z", "theta")
 
 
-def reduced_index(name: str) -> int:
-    """Position of ``name`` in the reduced apex state; ValueError naming the valid ones."""
-    if name not in REDUCED_NAMES:
-        raise ValueError(f"unknown apex coordinate {name!r}; expected one of {', '.join(REDUCED_NAMES)}")
-    return REDUCED_NAMES.index(name)
+@dataclass(frozen=True)
+class StateLayout:
+    """Names and indices of one hopper's state and apex section.
 
+    ``q_names`` (n,) coordinate names; ``held`` indices of the held coordinates and ``rest``
+    their rest positions (the spring rest values, same order).
+    """
 
-def full_from_apex(apex: np.ndarray, l0: float, x: float = 0.0) -> np.ndarray:
-    """Full state (10,) at apex from the reduced apex state (6,): zdot = 0, l = l0, ldot = 0."""
-    apex = np.asarray(apex, dtype=float)
-    if apex.shape != (len(REDUCED_NAMES),):
-        raise ValueError(f"apex state must have 6 entries {REDUCED_NAMES}, got shape {apex.shape}")
-    y = np.zeros(len(STATE_NAMES))
-    y[list(REDUCED_INDEX)] = apex
-    y[X] = x
-    y[L] = l0
-    return y
+    q_names: tuple[str, ...]
+    held: tuple[int, ...] = ()
+    rest: tuple[float, ...] = ()
 
+    def __post_init__(self) -> None:
+        if self.q_names[:3] != BASE_NAMES:
+            raise ValueError(f"the first three coordinates must be {BASE_NAMES}, got {self.q_names[:3]}")
+        if len(set(self.q_names)) != len(self.q_names):
+            raise ValueError(f"coordinate names must be distinct, got {self.q_names}")
+        if len(self.held) != len(self.rest):
+            raise ValueError("held and rest must have the same length")
 
-def apex_from_full(y: np.ndarray) -> np.ndarray:
-    """Reduced apex state (6,) from a full state (10,)."""
-    return np.asarray(y, dtype=float)[list(REDUCED_INDEX)].copy()
+    @property
+    def nq(self) -> int:
+        return len(self.q_names)
 
+    @property
+    def v_names(self) -> tuple[str, ...]:
+        return tuple(n + "dot" for n in self.q_names)
 
-def parse_apex(text: str, what: str = "--apex") -> np.ndarray:
-    """Parse ``"z,theta,phi,xdot,thetadot,phidot"``; ValueError naming ``what`` otherwise."""
-    parts = [p for p in text.replace(" ", "").split(",") if p != ""]
-    try:
-        values = np.array([float(p) for p in parts])
-    except ValueError:
-        values = None
-    if values is None or values.shape != (6,) or not np.all(np.isfinite(values)):
-        raise ValueError(
-            f"{what}: expected six finite numbers z,theta,phi,xdot,thetadot,phidot, got {text!r}"
-        )
-    return values
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Names of the full state ``[q, v]`` (2n,)."""
+        return self.q_names + self.v_names
+
+    @property
+    def zdot(self) -> int:
+        """Index of ``zdot`` in the full state."""
+        return self.nq + Z
+
+    @property
+    def free(self) -> tuple[int, ...]:
+        """Coordinates that move in flight (all but the held ones)."""
+        return tuple(i for i in range(self.nq) if i not in self.held)
+
+    @property
+    def section_index(self) -> tuple[int, ...]:
+        """Full-state indices of the apex section's coordinates, in section order."""
+        q = [i for i in self.free if i != X]
+        v = [self.nq + i for i in self.free if i != Z]
+        return tuple(q + v)
+
+    @property
+    def section_names(self) -> tuple[str, ...]:
+        return tuple(self.names[i] for i in self.section_index)
+
+    @property
+    def section_size(self) -> int:
+        return len(self.section_index)
+
+    def index(self, name: str) -> int:
+        """Position of ``name`` in the apex section; ValueError naming the valid ones."""
+        names = self.section_names
+        if name not in names:
+            raise ValueError(f"unknown apex coordinate {name!r}; expected one of {', '.join(names)}")
+        return names.index(name)
+
+    def full(self, section: np.ndarray, x: float = 0.0) -> np.ndarray:
+        """Full state (2n,) at apex from a section state: ``zdot = 0``, held joints at rest."""
+        section = np.asarray(section, dtype=float)
+        if section.shape != (self.section_size,):
+            raise ValueError(
+                f"apex state must have {self.section_size} entries {self.section_names}, got shape {section.shape}"
+            )
+        y = np.zeros(2 * self.nq)
+        y[list(self.section_index)] = section
+        y[X] = x
+        y[list(self.held)] = self.rest
+        return y
+
+    def section(self, y: np.ndarray) -> np.ndarray:
+        """Section state from a full state (2n,)."""
+        return np.asarray(y, dtype=float)[list(self.section_index)].copy()
+
+    def reset_held(self, y: np.ndarray) -> np.ndarray:
+        """A copy of ``y`` with the held joints at rest and at rest (the liftoff reset)."""
+        out = np.array(y, dtype=float)
+        out[list(self.held)] = self.rest
+        out[[self.nq + i for i in self.held]] = 0.0
+        return out
+
+    def parse(self, text: str, what: str = "--apex") -> np.ndarray:
+        """Parse ``"z,theta,..."`` (section order); ValueError naming ``what`` otherwise."""
+        names = ",".join(self.section_names)
+        parts = [p for p in str(text).replace(" ", "").split(",") if p != ""]
+        try:
+            values = np.array([float(p) for p in parts])
+        except ValueError:
+            values = None
+        if values is None or values.shape != (self.section_size,) or not np.all(np.isfinite(values)):
+            raise ValueError(
+                f"{what}: expected {self.section_size} finite numbers {names}, got {str(text)[:80]!r}"
+            )
+        return values

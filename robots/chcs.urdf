@@ -5,7 +5,7 @@
 <!-- =================================================================================== -->
 <!--
   One-legged hopper with a trunk, a leg with rotational inertia, a torsional hip spring and a
-  prismatic leg spring (Ossadnik et al., ICRA 2021). Conventions: ../shared/DESIGN.md.
+  prismatic leg spring (Ossadnik et al., ICRA 2021). Conventions: docs/conventions.md.
 
   Kinematic chain (q = [x, z, theta, phi, l], nq = nv = 5):
     world -base_x (prismatic x)-> base_x_link -base_z (prismatic z)-> base_z_link
@@ -115,4 +115,7 @@
   <hopper:spring joint="hip" law="cubic" rest="0.0" stiffness="19.98"/>
   <hopper:spring joint="leg" law="linear" rest="0.5" stiffness="3000.0"/>
   <hopper:foot link="foot" radius="0.0"/>
+  <hopper:coordinate joint="hip" symbol="phi"/>
+  <hopper:coordinate joint="leg" symbol="l"/>
+  <hopper:guess foot.radius="0.05" reduced_state="0.5793,0,0,5,-1.589,9.448"/>
 </robot>

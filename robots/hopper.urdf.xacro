@@ -1,7 +1,7 @@
 <?xml version="1.0"?>
 <!--
   One-legged hopper with a trunk, a leg with rotational inertia, a torsional hip spring and a
-  prismatic leg spring (Ossadnik et al., ICRA 2021). Conventions: ../shared/DESIGN.md.
+  prismatic leg spring (Ossadnik et al., ICRA 2021). Conventions: docs/conventions.md.
 
   Kinematic chain (q = [x, z, theta, phi, l], nq = nv = 5):
     world -base_x (prismatic x)-> base_x_link -base_z (prismatic z)-> base_z_link
@@ -26,13 +26,16 @@
   <xacro:arg name="hip_stiffness" default="10.0"/>
   <xacro:arg name="hip_rest" default="0.0"/>
   <xacro:arg name="foot_radius" default="0.0"/>
-  <!-- optional stored initial guess for the gait search: "z,theta,phi,xdot,thetadot,phidot" -->
+  <!-- optional stored initial guesses for the gait search: "z,theta,phi,xdot,thetadot,phidot",
+       for the point foot and for the paper's 5 cm foot -->
   <xacro:arg name="guess" default=""/>
+  <xacro:arg name="guess_round_foot" default=""/>
 
   <xacro:property name="l0" value="$(arg l0)"/>
   <xacro:property name="d" value="$(arg d)"/>
   <xacro:property name="foot_radius" value="$(arg foot_radius)"/>
   <xacro:property name="guess" value="$(arg guess)"/>
+  <xacro:property name="guess_round_foot" value="$(arg guess_round_foot)"/>
 
   <material name="trunk_blue"><color rgba="0.25 0.45 0.80 1"/></material>
   <material name="leg_grey"><color rgba="0.55 0.55 0.55 1"/></material>
@@ -129,6 +132,11 @@
                  rest="$(arg hip_rest)"/>
   <hopper:spring joint="leg" law="linear" stiffness="$(arg leg_stiffness)" rest="${l0}"/>
   <hopper:foot link="foot" radius="${foot_radius}"/>
+  <hopper:coordinate joint="hip" symbol="phi"/>
+  <hopper:coordinate joint="leg" symbol="l"/>
+  <xacro:if value="${guess_round_foot != ''}">
+    <hopper:guess reduced_state="${guess_round_foot}" foot.radius="0.05"/>
+  </xacro:if>
   <xacro:if value="${guess != ''}">
     <hopper:guess reduced_state="${guess}"/>
   </xacro:if>

@@ -5,7 +5,7 @@
 <!-- =================================================================================== -->
 <!--
   One-legged hopper with a trunk, a leg with rotational inertia, a torsional hip spring and a
-  prismatic leg spring (Ossadnik et al., ICRA 2021). Conventions: ../shared/DESIGN.md.
+  prismatic leg spring (Ossadnik et al., ICRA 2021). Conventions: docs/conventions.md.
 
   Kinematic chain (q = [x, z, theta, phi, l], nq = nv = 5):
     world -base_x (prismatic x)-> base_x_link -base_z (prismatic z)-> base_z_link
@@ -115,5 +115,8 @@
   <hopper:spring joint="hip" law="exponential" rest="0.0" stiffness="2.0"/>
   <hopper:spring joint="leg" law="linear" rest="0.5" stiffness="3000.0"/>
   <hopper:foot link="foot" radius="0.0"/>
+  <hopper:coordinate joint="hip" symbol="phi"/>
+  <hopper:coordinate joint="leg" symbol="l"/>
+  <hopper:guess foot.radius="0.05" reduced_state="1.244,0,0,5,-0.5404,6.398"/>
   <hopper:guess reduced_state="1.165,0,0,5,-0.4623,6.460"/>
 </robot>

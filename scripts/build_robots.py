@@ -14,9 +14,9 @@ from pathlib import Path
 
 import xacro
 
+from hopper_pin.paper import TABLE_I
+
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-from hopper_pin.paper import TABLE_I  # noqa: E402
 
 # Initial guesses for hopper-find-gait, z,theta,phi,xdot,thetadot,phidot at 5 m/s: fixed points
 # of the point-foot models found by `hopper-find-gait` (scan + Newton), rounded to 4 digits.
@@ -28,6 +28,14 @@ STORED_GUESSES = {
     "utcs": "0.9025,0,0,5,-0.5567,7.206",
     "utes": "1.165,0,0,5,-0.4623,6.460",
 }
+# The same for the paper's 5 cm foot (foot.radius = 0.05), from the paper's Table II starts.
+STORED_GUESSES_ROUND_FOOT = {
+    "chls": "0.6371,0,0,5,-1.780,10.45",
+    "chcs": "0.5793,0,0,5,-1.589,9.448",
+    "utls": "0.8703,0,0,5,-1.198,9.947",
+    "utcs": "0.9992,0,0,5,-0.5919,6.860",
+    "utes": "1.244,0,0,5,-0.5404,6.398",
+}
 
 
 def render(name: str) -> str:
@@ -35,6 +43,7 @@ def render(name: str) -> str:
     args = dict(TABLE_I[name])
     if STORED_GUESSES[name]:
         args["guess"] = STORED_GUESSES[name]
+    args["guess_round_foot"] = STORED_GUESSES_ROUND_FOOT[name]
     cwd = os.getcwd()
     try:
         os.chdir(ROOT)
