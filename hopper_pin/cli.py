@@ -15,8 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from ._version import __version__
-from .model import MODEL_NAMES, PARAMETER_NAMES, Hopper, HopperModelError, load
-from .state import REDUCED_NAMES, parse_apex, reduced_index
+from .errors import HopperModelError
+from .model import MODEL_NAMES, Hopper, load
+from .spec import HopperSpec
 
 
 class UsageError(Exception):
@@ -51,7 +52,7 @@ def _parser(prog: str, description: str, json_output: bool = True) -> _Parser:
         action="append",
         default=[],
         metavar="NAME=VALUE",
-        help="override a parameter: " + ", ".join(PARAMETER_NAMES),
+        help="override a parameter by registry name (e.g. hip.stiffness=12, trunk.mass=10, foot.radius=0.05)",
     )
     p.add_argument("--rtol", type=float, default=1e-8, help="integrator relative tolerance (default 1e-8)")
     p.add_argument("--atol", type=float, default=1e-10, help="integrator absolute tolerance (default 1e-10)")
@@ -66,7 +67,9 @@ def _overrides(items: Sequence[str]) -> dict[str, str]:
     for item in items:
         name, sep, value = item.partition("=")
         if not sep or not name.strip():
-            raise UsageError(f"--set {item!r}: expected NAME=VALUE, NAME one of {', '.join(PARAMETER_NAMES)}")
+            raise UsageError(
+                f"--set {item!r}: expected NAME=VALUE with NAME a parameter (e.g. hip.stiffness)"
+            )
         out[name.strip()] = value.strip()
     return out
 
@@ -130,7 +133,7 @@ def _simulate(argv: list[str]) -> int:
     _positive("--atol", args.atol)
     hopper = _load(args, "chls")
     if args.apex is not None:
-        apex = parse_apex(args.apex)
+        apex = hopper.layout.parse(args.apex)
     elif hopper.guess is not None:
         apex = hopper.guess
     else:
@@ -138,7 +141,8 @@ def _simulate(argv: list[str]) -> int:
     dyn = PinocchioDynamics(hopper)
     sim = simulate(dyn, apex, args.steps, rtol=args.rtol, atol=args.atol)
     print(f"model {hopper.name} ({hopper.source}); rtol {args.rtol:g}, atol {args.atol:g}")
-    print(f"{'apex':>5} " + " ".join(f"{n:>11}" for n in REDUCED_NAMES) + f" {'energy J':>12}")
+    names = hopper.layout.section_names
+    print(f"{'apex':>5} " + " ".join(f"{n:>11}" for n in names) + f" {'energy J':>12}")
 
     for i, a in enumerate(sim.apexes):
         print(f"{i:>5} " + _fmt(a) + f" {apex_energy(dyn, a):>12.6f}")
@@ -158,9 +162,10 @@ def _simulate(argv: list[str]) -> int:
                 "version": __version__,
                 "model": hopper.name,
                 "source": hopper.source,
-                "parameters": hopper.params.as_dict(),
+                "parameters": dict(hopper.values),
+                "robot": hopper.spec.to_json(),
                 "settings": {"rtol": args.rtol, "atol": args.atol, "steps": args.steps},
-                "apex_names": list(REDUCED_NAMES),
+                "apex_names": list(names),
                 "apexes": [a.tolist() for a in sim.apexes],
                 "steps": [
                     {
@@ -246,26 +251,27 @@ def _find_gait(argv: list[str]) -> int:
         raise UsageError(f"--max-iter: expected a whole number >= 0, got {args.max_iter}")
     if not np.isfinite(args.speed):
         raise UsageError(f"--speed: expected a finite number, got {args.speed}")
+    hopper = _load(args, "utcs")
+    layout = hopper.layout
     guess = None
     if args.guess:
         guess = (
-            _read_result(args.guess, "--guess")[1]
+            _read_result(args.guess, "--guess", hopper)[1]
             if Path(args.guess).is_file()
-            else parse_apex(args.guess, "--guess")
+            else layout.parse(args.guess, "--guess")
         )
     fix = {}
     for item in args.fix:
         name, sep, value = item.partition("=")
         try:
-            reduced_index(name.strip())
+            layout.index(name.strip())
             fix[name.strip()] = float(value)
         except ValueError:
             raise UsageError(
-                f"--fix {item!r}: expected NAME=VALUE with NAME one of {', '.join(REDUCED_NAMES)}"
+                f"--fix {item!r}: expected NAME=VALUE with NAME one of {', '.join(layout.section_names)}"
             ) from None
         if not sep or name.strip() == "xdot":
             raise UsageError(f"--fix {item!r}: expected NAME=VALUE; fix xdot with --speed")
-    hopper = _load(args, "utcs")
     result = find_gait(
         hopper,
         args.speed,
@@ -295,35 +301,39 @@ def find_gait_main(argv: Sequence[str] | None = None) -> int:
 # ---------------------------------------------------------------- hopper-view
 
 
-def _read_result(path: str, option: str) -> tuple[dict, np.ndarray, dict]:
-    """A ``hopper-find-gait --json`` file: its data, best apex state and parameters."""
+def _read_result(path: str, option: str, hopper: Hopper | None = None) -> tuple[dict, np.ndarray, Hopper]:
+    """A ``hopper-find-gait --json`` file: its data, best apex state and the hopper it describes.
+
+    The hopper is rebuilt from the robot description embedded in the file (plain URDF and its
+    hash; no xacro, no other file is read) unless ``hopper`` is given.
+    """
     try:
         data = json.loads(Path(path).read_text())
         fp = data["fixed_points"][0]
-        apex = np.array([fp["apex"][n] for n in REDUCED_NAMES], dtype=float)
-        params = {**data["parameters"], **fp.get("free_parameters", {})}
-    except (OSError, ValueError, KeyError, IndexError, TypeError) as exc:
+        if hopper is None:
+            spec = HopperSpec.from_json(data["robot"]).with_overrides(fp.get("free_parameters", {}))
+            hopper = spec.load()
+        apex = np.array([fp["apex"][n] for n in hopper.layout.section_names], dtype=float)
+    except OSError as exc:
+        raise UsageError(f"{option} {path}: cannot read: {exc.strerror or exc}") from None
+    except HopperModelError as exc:
+        raise UsageError(f"{option} {path}: {exc}") from None
+    except (ValueError, KeyError, IndexError, TypeError, AttributeError, RecursionError) as exc:
         raise UsageError(
-            f"{option} {path}: not a hopper-find-gait --json result with a fixed point ({exc})"
+            f"{option} {path}: not a hopper-find-gait --json result with a fixed point ({type(exc).__name__}: {str(exc)[:80]})"
         ) from None
-    return data, apex, params
+    return data, apex, hopper
 
 
 def _gait_source(args: argparse.Namespace, default_model: str) -> tuple[Hopper, np.ndarray]:
     """The hopper and apex state to show: ``--result FILE``, ``--apex STATE`` or a new search."""
     if args.result:
-        data, apex, params = _read_result(args.result, "--result")
-        if args.urdf or args.model:
-            hopper = _load(args, default_model)
-        else:
-            source = data.get("source", "")
-            hopper = load(
-                source if Path(source).is_file() else data.get("model", default_model), overrides=params
-            )
+        hopper = _load(args, default_model) if (args.urdf or args.model) else None
+        _, apex, hopper = _read_result(args.result, "--result", hopper)
         return hopper, apex
     hopper = _load(args, default_model)
     if args.apex:
-        return hopper, parse_apex(args.apex)
+        return hopper, hopper.layout.parse(args.apex)
     from .gait import find_gait
 
     result = find_gait(hopper, args.forward_speed, rtol=args.rtol, atol=args.atol, progress=not args.quiet)
@@ -446,9 +456,9 @@ def _plot(argv: list[str]) -> int:
         sim = simulate(dyn, result.best.apex, SURVIVAL_CAP, rtol=args.rtol, atol=args.atol, record=True)
         title = name.upper()
         base = Path(args.out) / name
-        written += save(phase_portraits(sim, title), f"{base}_phase", formats)
+        written += save(phase_portraits(sim, dyn, title), f"{base}_phase", formats)
         written += save(energy_figure(sim, dyn, title), f"{base}_energy", formats)
-        written += save(trajectories_figure(sim, title), f"{base}_trajectories", formats)
+        written += save(trajectories_figure(sim, dyn, title), f"{base}_trajectories", formats)
         g = grf_in_com_frame(sim, dyn)
         grfs.append((f"{title}: VPP {g.vpp[1]:+.3f} m above the CoM", g))
         print(

@@ -215,7 +215,7 @@ def stance_solution(dyn: Dynamics, q: np.ndarray, v: np.ndarray) -> tuple[np.nda
 def flight_accelerations(M: np.ndarray, h: np.ndarray, tau: np.ndarray, free) -> np.ndarray:
     """Accelerations in flight from ``M`` and ``h`` on the ``free`` coordinates (held ones: 0)."""
     qdd = np.zeros(M.shape[0])
-    f = free if isinstance(free, slice) else np.ix_(free, free)
+    f = (free, free) if isinstance(free, slice) else np.ix_(free, free)
     qdd[free] = _solve(M[f], (tau - h)[free])
     return qdd
 

@@ -272,13 +272,17 @@ def _inertial(link: ET.Element, where: str) -> Inertial | None:
     mass = inertial.find("mass")
     if mass is None:
         raise HopperModelError(f"{where}: <inertial> without <mass>; expected <mass value=...>")
-    m = bounded(number(mass.get("value"), f"{where}: <mass value", nonneg=True), "mass", f"{where}: <mass value")
+    m = bounded(
+        number(mass.get("value"), f"{where}: <mass value", nonneg=True), "mass", f"{where}: <mass value"
+    )
     inertia = inertial.find("inertia")
     if inertia is None:
         raise HopperModelError(f"{where}: <inertial> without <inertia>; expected ixx..izz")
     v = {}
     for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
-        v[key] = bounded(number(inertia.get(key), f"{where}: <inertia {key}"), "inertia", f"{where}: <inertia {key}")
+        v[key] = bounded(
+            number(inertia.get(key), f"{where}: <inertia {key}"), "inertia", f"{where}: <inertia {key}"
+        )
     for key in ("ixx", "iyy", "izz"):
         number(inertia.get(key), f"{where}: <inertia {key}", nonneg=True)
     matrix = np.array(
@@ -328,7 +332,9 @@ def parse(text: str, source: str, name: str) -> Description:
                 raise HopperModelError(f"{where}: <{role} link={lk!r}>: no such link")
         xyz, rpy = _origin(el, where)
         axis_el = el.find("axis")
-        axis = _vector(axis_el.get("xyz") if axis_el is not None else None, f"{where}: <axis xyz", (1.0, 0.0, 0.0))
+        axis = _vector(
+            axis_el.get("xyz") if axis_el is not None else None, f"{where}: <axis xyz", (1.0, 0.0, 0.0)
+        )
         joints.append(JointSpec(jname, el.get("type", ""), plink, clink, xyz, rpy, axis))
     children = [j.child for j in joints]
     twice = sorted({c for c in children if children.count(c) > 1})
@@ -345,7 +351,10 @@ def parse(text: str, source: str, name: str) -> Description:
         foot=_foot(root, source, links),
         symbols=_symbols(root, source, seen),
         guesses=tuple(
-            GuessSpec(el.get("reduced_state", ""), tuple((k, v) for k, v in el.attrib.items() if k != "reduced_state"))
+            GuessSpec(
+                el.get("reduced_state", ""),
+                tuple((k, v) for k, v in el.attrib.items() if k != "reduced_state"),
+            )
             for el in root.iter(f"{{{NS}}}guess")
         ),
     )
@@ -375,7 +384,9 @@ def _springs(root: ET.Element, source: str, joints: set[str]) -> tuple[SpringSpe
 def _foot(root: ET.Element, source: str, links: Mapping[str, object]) -> FootSpec:
     feet = list(root.iter(f"{{{NS}}}foot"))
     if not feet:
-        raise HopperModelError(f'{source}: no <hopper:foot link="..." radius="..."/> element (namespace {NS})')
+        raise HopperModelError(
+            f'{source}: no <hopper:foot link="..." radius="..."/> element (namespace {NS})'
+        )
     if len(feet) > 1:
         raise HopperModelError(f"{source}: {len(feet)} <hopper:foot> elements; expected exactly one contact")
     el = feet[0]
@@ -383,7 +394,9 @@ def _foot(root: ET.Element, source: str, links: Mapping[str, object]) -> FootSpe
     where = f'{source}: <hopper:foot link="{link}"'
     if link not in links:
         raise HopperModelError(f"{where}>: no such link")
-    radius = bounded(number(el.get("radius", "0"), f"{where} radius", nonneg=True), "length", f"{where} radius")
+    radius = bounded(
+        number(el.get("radius", "0"), f"{where} radius", nonneg=True), "length", f"{where} radius"
+    )
     xyz = _vector(el.get("xyz"), f"{where} xyz", (0.0, 0.0, 0.0))
     axis = np.array(_vector(el.get("axis"), f"{where} axis", (0.0, 0.0, 1.0)))
     if not np.linalg.norm(axis) > 0:

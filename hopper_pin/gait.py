@@ -71,6 +71,10 @@ class GaitResult:
     fixed_points: list[FixedPoint]
     tried: list[dict] = field(default_factory=list)
     """Each start tried: origin ('guess', 'stored', 'scan'), state, Newton status and message."""
+    robot: dict = field(default_factory=dict)
+    """The robot description (:meth:`HopperSpec.to_json`): plain URDF, its sha256, overrides."""
+    units: dict = field(default_factory=dict)
+    """Unit of each entry of ``parameters``."""
 
     @property
     def best(self) -> FixedPoint | None:
@@ -81,10 +85,12 @@ class GaitResult:
             "version": __version__,
             "model": self.model,
             "source": self.source,
+            "robot": self.robot,
             "success": self.success,
             "status": self.status,
             "message": self.message,
             "parameters": self.parameters,
+            "units": self.units,
             "settings": self.settings,
             "fixed_points": [_fixed_point_json(fp) for fp in self.fixed_points],
             "tried": self.tried,
@@ -189,13 +195,19 @@ def find_gait(
                 attempt("scan", x0)
     found.sort(key=lambda fp: fp.residual_check)
     params = dict(hopper.values)
+    robot = hopper.spec.to_json()
+    units = hopper.units
     if found:
         msg = f"found {len(found)} fixed point(s); best residual {found[0].residual_check:.1e}"
-        return GaitResult(True, "found", msg, hopper.name, hopper.source, params, settings, found, tried)
+        return GaitResult(
+            True, "found", msg, hopper.name, hopper.source, params, settings, found, tried, robot, units
+        )
     msg = f"no fixed point from {len(tried)} start(s): " + "; ".join(
         f"{t['origin']}: {t['status']}" for t in tried
     )
-    return GaitResult(False, "not_found", msg, hopper.name, hopper.source, params, settings, [], tried)
+    return GaitResult(
+        False, "not_found", msg, hopper.name, hopper.source, params, settings, [], tried, robot, units
+    )
 
 
 def _with_fixed(hopper: Hopper, apex: np.ndarray, fixed: dict[str, float]) -> np.ndarray:

@@ -374,7 +374,10 @@ def simulate(
                     apex=ap,
                     flight_time=(t_td - start) + (t - t_lo),
                     stance_time=t_lo - t_td,
-                    min_leg_length=min(min(flows.leg_length(p) for p in np.ascontiguousarray(stance_sol.y.T)), flows.leg_length(y_lo)),
+                    min_leg_length=min(
+                        min(flows.leg_length(p) for p in np.ascontiguousarray(stance_sol.y.T)),
+                        flows.leg_length(y_lo),
+                    ),
                     min_grf_z=stats[0],
                     negative_grf_time=stats[1],
                 )

@@ -92,6 +92,8 @@ class Hopper:
     """``q`` with ``theta = 0``, sprung joints at rest, other chain joints at 0."""
     rest_leg_length: float
     """Hip to foot-centre distance at the rest configuration, m (``l0`` for the paper's models)."""
+    q_units: tuple[str, ...]
+    """Unit of each coordinate: ``m`` (prismatic) or ``rad`` (revolute)."""
     _base: _Base = field(repr=False, compare=False)
 
     @property
@@ -115,6 +117,21 @@ class Hopper:
     @property
     def gravity(self) -> float:
         return float(self.values["gravity"])
+
+    @property
+    def units(self) -> dict[str, str]:
+        """Unit of every parameter in ``values`` (stiffness units follow the spring law)."""
+        out = {}
+        for name in self.values:
+            p = self.registry[name]
+            unit = p.unit
+            if p.field == "stiffness":
+                rest_unit = self.q_units[self.spring(p.target).index]
+                unit = registry.stiffness_unit(self.spring(p.target).law.name, rest_unit)
+            elif p.field == "rest":
+                unit = self.q_units[self.spring(p.target).index]
+            out[name] = unit
+        return out
 
     def value(self, name: str) -> float | str:
         """A parameter's value by registry name; HopperModelError naming the known ones otherwise."""
@@ -226,9 +243,17 @@ def _base(desc: Description) -> _Base:
     centre = placement * pin.SE3(np.eye(3), np.array(foot.xyz))
     centre_frame = model.getFrameId(foot.link, pin.FrameType.BODY)
     if any(foot.xyz):
-        centre_frame = model.addFrame(pin.Frame("foot_centre", fid, centre_frame, centre, pin.FrameType.OP_FRAME))
+        centre_frame = model.addFrame(
+            pin.Frame("foot_centre", fid, centre_frame, centre, pin.FrameType.OP_FRAME)
+        )
     contact_frame = model.addFrame(
-        pin.Frame("contact", fid, centre_frame, _contact_placement(placement, foot, foot.radius), pin.FrameType.OP_FRAME)
+        pin.Frame(
+            "contact",
+            fid,
+            centre_frame,
+            _contact_placement(placement, foot, foot.radius),
+            pin.FrameType.OP_FRAME,
+        )
     )
     sprung = {}
     for s in desc.springs:
@@ -269,7 +294,11 @@ def _check_base_and_plane(model: pin.Model, names: tuple[str, ...], source: str)
         for k, expected in enumerate(_BASE_MOTION):
             got = J[:, k]
             if np.abs(got - expected).max() > 1e-9:
-                want = ("moves the trunk along +x", "moves the trunk along +z (up)", "turns the trunk counter-clockwise in the x-z view (about -y)")[k]
+                want = (
+                    "moves the trunk along +x",
+                    "moves the trunk along +z (up)",
+                    "turns the trunk counter-clockwise in the x-z view (about -y)",
+                )[k]
                 raise HopperModelError(
                     f"{source}: base joint {names[k]!r} must be the {BASE_NAMES[k]} coordinate: positive values "
                     f"{want}; it moves the pitch origin by {np.round(got, 6).tolist()} (linear, angular): "
@@ -301,7 +330,9 @@ def _check_base_and_plane(model: pin.Model, names: tuple[str, ...], source: str)
 # ---------------------------------------------------------------- per parameter set
 
 
-def _resolve(reg: Mapping[str, registry.Parameter], overrides: Mapping[str, str]) -> dict[tuple[str, str], object]:
+def _resolve(
+    reg: Mapping[str, registry.Parameter], overrides: Mapping[str, str]
+) -> dict[tuple[str, str], object]:
     """(field, target) -> value for every override, checked; aliases go to their targets."""
     out: dict[tuple[str, str], object] = {}
     for name, text in overrides.items():
@@ -422,6 +453,11 @@ def _assemble(base: _Base, overrides: Mapping[str, str]) -> Hopper:
     pin.framesForwardKinematics(model, data, rest_q)
     leg = data.oMf[base.centre_frame].translation - data.oMi[4].translation
     rest_leg = float(math.hypot(leg[0], leg[2]))
+    if leg[2] >= 0:
+        raise HopperModelError(
+            f"{source}: at rest (every spring at its rest, theta = 0) the foot centre is not below the hip "
+            f"(it is {leg[2]:+.4g} m above it); check the leg's rest length and joint origins"
+        )
     if radius >= rest_leg:
         raise HopperModelError(
             f"{source}: foot radius {radius:g} m is not smaller than the leg ({rest_leg:.4g} m from hip to foot centre at rest)"
@@ -443,6 +479,9 @@ def _assemble(base: _Base, overrides: Mapping[str, str]) -> Hopper:
         guess=_guess(desc, layout, all_values),
         rest_configuration=rest_q,
         rest_leg_length=rest_leg,
+        q_units=tuple(
+            "m" if model.joints[j].shortname() in PRISMATIC else "rad" for j in range(1, model.njoints)
+        ),
         _base=base,
     )
 
@@ -548,7 +587,9 @@ def _guess(desc: Description, layout: StateLayout, values: Mapping[str, float | 
         ok = True
         for key, want in g.when:
             if key not in values:
-                raise HopperModelError(f"{desc.source}: <hopper:guess {key}=...>: {_unknown(key, {k: 0 for k in values})}")
+                raise HopperModelError(
+                    f"{desc.source}: <hopper:guess {key}=...>: {_unknown(key, {k: 0 for k in values})}"
+                )
             have = values[key]
             try:
                 ok = ok and abs(float(have) - float(want)) <= 1e-12 * max(1.0, abs(float(want)))

@@ -13,9 +13,7 @@ from matplotlib.figure import Figure
 
 from .dynamics import Dynamics, energy
 from .hybrid import STANCE, Simulation
-from .state import NQ, PHI, PHIDOT, STATE_NAMES, THETA, THETADOT, X, Z
-
-UNITS = {"x": "m", "z": "m", "theta": "rad", "phi": "rad", "l": "m"}
+from .state import THETA, X, Z
 
 
 def virtual_pivot_point(points: np.ndarray, directions: np.ndarray) -> np.ndarray:
@@ -66,20 +64,22 @@ def grf_in_com_frame(
     f = traj.grf[idx]
     keep = f[:, 1] >= min_fraction * f[:, 1].max()
     idx, f = idx[keep], f[keep]
-    pts = np.array([dyn.contact_point(traj.y[i, :NQ]) - traj.y[i, [X, Z]] for i in idx])
+    n = dyn.layout.nq
+    pts = np.array([dyn.contact_point(traj.y[i, :n]) - traj.y[i, [X, Z]] for i in idx])
     return GrfInComFrame(pts, f)
 
 
-def phase_portraits(sim: Simulation, title: str) -> Figure:
-    """``theta`` vs ``thetadot`` (top) and ``phi`` vs ``phidot`` (bottom) over all cycles."""
+def phase_portraits(sim: Simulation, dyn: Dynamics, title: str) -> Figure:
+    """``theta`` vs ``thetadot`` (top) and the hip's (``phi`` vs ``phidot``, bottom) over all cycles."""
     fig = Figure(figsize=(5.0, 6.0), layout="constrained")
     axes = fig.subplots(2, 1)
     y = sim.trajectory.y
-    for ax, (a, b, name) in zip(axes, ((THETA, THETADOT, "theta"), (PHI, PHIDOT, "phi"))):
-        ax.plot(y[:, a], y[:, b], lw=1.0)
-        ax.plot(y[0, a], y[0, b], "ko", ms=4, label="fixed point (apex)")
-        ax.set_xlabel(f"{name} (rad)")
-        ax.set_ylabel(f"{name}dot (rad/s)")
+    n, names, units = dyn.layout.nq, dyn.layout.q_names, dyn.hopper.q_units
+    for ax, a in zip(axes, (THETA, THETA + 1)):
+        ax.plot(y[:, a], y[:, n + a], lw=1.0)
+        ax.plot(y[0, a], y[0, n + a], "ko", ms=4, label="fixed point (apex)")
+        ax.set_xlabel(f"{names[a]} ({units[a]})")
+        ax.set_ylabel(f"{names[a]}dot ({units[a]}/s)")
         ax.grid(alpha=0.3)
     axes[0].legend(loc="best", fontsize=8)
     axes[0].set_title(
@@ -113,11 +113,14 @@ def grf_figure(entries: Sequence[tuple[str, GrfInComFrame]], arrow: float = 0.25
 def energy_figure(sim: Simulation, dyn: Dynamics, title: str) -> Figure:
     """Energy components over time, and the total's change, coloured by phase."""
     traj = sim.trajectory
-    parts = [energy(dyn, y[:NQ], y[NQ:]) for y in traj.y]
+    n = dyn.layout.nq
+    parts = [energy(dyn, y[:n], y[n:]) for y in traj.y]
     fig = Figure(figsize=(7.0, 6.0), layout="constrained")
     top, bottom = fig.subplots(2, 1, sharex=True)
-    for name in ("kinetic", "gravity", "hip_spring", "leg_spring"):
-        top.plot(traj.t, [getattr(e, name) for e in parts], lw=1.0, label=name.replace("_", " "))
+    top.plot(traj.t, [e.kinetic for e in parts], lw=1.0, label="kinetic")
+    top.plot(traj.t, [e.gravity for e in parts], lw=1.0, label="gravity")
+    for k, (joint, _) in enumerate(parts[0].springs):
+        top.plot(traj.t, [e.springs[k][1] for e in parts], lw=1.0, label=f"{joint} spring")
     top.set_ylabel("energy (J)")
     top.legend(fontsize=8, ncol=2)
     top.set_title(title)
@@ -136,18 +139,19 @@ def energy_figure(sim: Simulation, dyn: Dynamics, title: str) -> Figure:
     return fig
 
 
-def trajectories_figure(sim: Simulation, title: str) -> Figure:
-    """All ten coordinates over the first cycle, stance shaded."""
+def trajectories_figure(sim: Simulation, dyn: Dynamics, title: str) -> Figure:
+    """Every coordinate and rate over the first cycle, stance shaded."""
     traj = sim.trajectory
     t_end = sim.steps[0].apex.t if sim.steps else traj.t[-1]
     m = traj.t <= t_end
     fig = Figure(figsize=(9.0, 10.0), layout="constrained")
-    axes = fig.subplots(NQ, 2, sharex=True)
+    n = dyn.layout.nq
+    axes = fig.subplots(n, 2, sharex=True)
     step = sim.steps[0] if sim.steps else None
-    for k, name in enumerate(STATE_NAMES):
-        ax = axes[k % NQ, k // NQ]
+    for k, name in enumerate(dyn.layout.names):
+        ax = axes[k % n, k // n]
         ax.plot(traj.t[m], traj.y[m, k], lw=1.0)
-        unit = UNITS[name] if k < NQ else UNITS[STATE_NAMES[k - NQ]] + "/s"
+        unit = dyn.hopper.q_units[k % n] + ("/s" if k >= n else "")
         ax.set_ylabel(f"{name} ({unit})")
         if step is not None:
             ax.axvspan(step.touchdown.t, step.liftoff.t, color="tab:orange", alpha=0.15, lw=0)

@@ -37,7 +37,9 @@ def _point(q: np.ndarray, d: float, length: float) -> np.ndarray:
 def _jacobian(q: np.ndarray, d: float, length: float) -> np.ndarray:
     th, psi = q[2], q[2] + q[3]
     s, c, st, ct = math.sin(psi), math.cos(psi), math.sin(th), math.cos(th)
-    return np.array([[1.0, 0.0, d * ct + length * c, length * c, s], [0.0, 1.0, d * st + length * s, length * s, -c]])
+    return np.array(
+        [[1.0, 0.0, d * ct + length * c, length * c, s], [0.0, 1.0, d * st + length * s, length * s, -c]]
+    )
 
 
 def _drift(q: np.ndarray, v: np.ndarray, d: float, length: float) -> np.ndarray:
@@ -66,7 +68,11 @@ class ClosedFormDynamics:
         self._mf = float(v(f"{foot}.mass"))
         m, jb = float(v("trunk.mass")), float(v("trunk.inertia"))
         jl = float(v("leg.inertia")) + float(v(f"{foot}.inertia"))
-        others = [k for k, p in hopper.registry.items() if p.field == "mass" and p.target not in (hopper.trunk_link, foot) and v(k) != 0]
+        others = [
+            k
+            for k, p in hopper.registry.items()
+            if p.field == "mass" and p.target not in (hopper.trunk_link, foot) and v(k) != 0
+        ]
         if others:
             raise ValueError(f"the closed form has no term for {', '.join(others)}")
         self._m = m

@@ -65,12 +65,28 @@ def build(
 
     for link in links:
         add(Parameter(f"{link}.mass", "mass", link, "kg", f"mass of link {link}"))
-        add(Parameter(f"{link}.inertia", "inertia", link, "kg m^2", f"inertia iyy of link {link} about its CoM"))
+        add(
+            Parameter(
+                f"{link}.inertia", "inertia", link, "kg m^2", f"inertia iyy of link {link} about its CoM"
+            )
+        )
     for joint in chain_joints:
         for axis in ("x", "z"):
-            add(Parameter(f"{joint}.{axis}", axis, joint, "m", f"origin {axis} of joint {joint} in its parent link frame"))
+            add(
+                Parameter(
+                    f"{joint}.{axis}",
+                    axis,
+                    joint,
+                    "m",
+                    f"origin {axis} of joint {joint} in its parent link frame",
+                )
+            )
     for joint, rest_unit in sprung.items():
-        add(Parameter(f"{joint}.stiffness", "stiffness", joint, "by law", f"stiffness of the spring on {joint}"))
+        add(
+            Parameter(
+                f"{joint}.stiffness", "stiffness", joint, "by law", f"stiffness of the spring on {joint}"
+            )
+        )
         add(Parameter(f"{joint}.rest", "rest", joint, rest_unit, f"rest position of the spring on {joint}"))
         add(Parameter(f"{joint}.law", "law", joint, "", f"spring law on {joint}: " + ", ".join(springs.LAWS)))
     add(Parameter("foot.radius", "radius", "", "m", "foot sphere radius r, 0 for a point foot"))
@@ -81,11 +97,20 @@ def build(
             add(Parameter(f"trunk.{f}", f, trunk, UNITS[f], f"trunk {f} (link {trunk})", f"{trunk}.{f}"))
     if chain_joints:
         hip = chain_joints[0]
-        add(Parameter("d", "z", hip, "m", f"hip offset below the pitch joint (minus {hip}.z)", f"{hip}.z", -1.0))
+        add(
+            Parameter(
+                "d", "z", hip, "m", f"hip offset below the pitch joint (minus {hip}.z)", f"{hip}.z", -1.0
+            )
+        )
         if hip_child and "leg.inertia" not in reg:
             add(
                 Parameter(
-                    "leg.inertia", "inertia", hip_child, "kg m^2", f"leg inertia (link {hip_child})", f"{hip_child}.inertia"
+                    "leg.inertia",
+                    "inertia",
+                    hip_child,
+                    "kg m^2",
+                    f"leg inertia (link {hip_child})",
+                    f"{hip_child}.inertia",
                 )
             )
     return reg

@@ -26,7 +26,9 @@ class HopperSpec:
 
     def __post_init__(self) -> None:
         if hashlib.sha256(self.urdf.encode()).hexdigest() != self.sha256:
-            raise HopperModelError(f"{self.source}: robot description does not match its sha256 {self.sha256[:12]}...")
+            raise HopperModelError(
+                f"{self.source}: robot description does not match its sha256 {self.sha256[:12]}..."
+            )
 
     def load(self):
         """Build the :class:`~hopper_pin.model.Hopper` (parses the URDF; no xacro)."""
@@ -40,12 +42,26 @@ class HopperSpec:
         return HopperSpec(self.sha256, self.urdf, self.name, self.source, tuple(sorted(merged.items())))
 
     def to_json(self) -> dict:
-        return {"name": self.name, "source": self.source, "sha256": self.sha256, "overrides": dict(self.overrides), "urdf": self.urdf}
+        return {
+            "name": self.name,
+            "source": self.source,
+            "sha256": self.sha256,
+            "overrides": dict(self.overrides),
+            "urdf": self.urdf,
+        }
 
     @classmethod
     def from_json(cls, data: dict) -> HopperSpec:
         try:
             overrides = tuple(sorted((str(k), str(v)) for k, v in dict(data.get("overrides", {})).items()))
-            return cls(str(data["sha256"]), str(data["urdf"]), str(data.get("name", "hopper")), str(data.get("source", "<urdf>")), overrides)
+            return cls(
+                str(data["sha256"]),
+                str(data["urdf"]),
+                str(data.get("name", "hopper")),
+                str(data.get("source", "<urdf>")),
+                overrides,
+            )
         except (KeyError, TypeError, ValueError, AttributeError) as exc:
-            raise HopperModelError(f"robot description in result file: missing or malformed ({exc})") from None
+            raise HopperModelError(
+                f"robot description in result file: missing or malformed ({exc})"
+            ) from None

@@ -27,7 +27,6 @@ from pinocchio.visualize import MeshcatVisualizer
 from .dynamics import stance_solution
 from .hybrid import STANCE, Simulation
 from .model import Hopper
-from .state import NQ
 
 ARROW_M_PER_N = 1.0 / 400.0
 ARROW_PATH = "world/grf"
@@ -101,7 +100,7 @@ def _child_env() -> dict[str, str]:
 
 @dataclass(frozen=True)
 class Frames:
-    """Resampled states for display: ``t`` (N,), ``y`` (N, 10), ``grf`` (N, 2), ``stance`` (N,)."""
+    """Resampled states for display: ``t`` (N,), ``y`` (N, 2n), ``grf`` (N, 2), ``stance`` (N,)."""
 
     t: np.ndarray
     y: np.ndarray
@@ -119,10 +118,11 @@ def frames_from(sim: Simulation, dyn, fps: float, slow_motion: float = 1.0) -> F
     dt = slow_motion / fps
     times = np.arange(traj.t[0], traj.t[-1], dt)
     ys, phases = traj.sample(times)
+    n = dyn.layout.nq
     grf = np.array(
-        [stance_solution(dyn, y[:NQ], y[NQ:])[1] if p == STANCE else np.zeros(2) for y, p in zip(ys, phases)]
+        [stance_solution(dyn, y[:n], y[n:])[1] if p == STANCE else np.zeros(2) for y, p in zip(ys, phases)]
     )
-    contact = np.array([dyn.contact_point(y[:NQ]) for y in ys])
+    contact = np.array([dyn.contact_point(y[:n]) for y in ys])
     return Frames(times, ys, grf, phases == STANCE, contact)
 
 
@@ -160,7 +160,7 @@ class HopperScene:
         self, y: np.ndarray, grf: np.ndarray, contact: np.ndarray
     ) -> dict[str, tuple[np.ndarray, list | None]]:
         """Path -> (4x4 transform, scale or None) for one state."""
-        q = y[:NQ]
+        q = y[: self.model.nq]
         pin.forwardKinematics(self.model, self.data, q)
         pin.updateGeometryPlacements(self.model, self.data, self.geom, self.geom_data)
         out: dict[str, tuple[np.ndarray, list | None]] = {

@@ -17,13 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-import hopper_pin as hp  # noqa: E402
-from hopper_pin.dynamics import PinocchioDynamics  # noqa: E402
-from hopper_pin.poincare import return_map  # noqa: E402
-from hopper_pin.reference import ClosedFormDynamics  # noqa: E402
-from hopper_pin.search import DEFAULT_FD_ATOL, DEFAULT_FD_RTOL, GaitProblem, monodromy, newton  # noqa: E402
+import hopper_pin as hp
+from hopper_pin.dynamics import PinocchioDynamics
+from hopper_pin.poincare import return_map
+from hopper_pin.reference import ClosedFormDynamics
+from hopper_pin.search import DEFAULT_FD_ATOL, DEFAULT_FD_RTOL, GaitProblem, monodromy, newton
 
 
 def best_of(fn, repeat: int) -> float:

@@ -9,14 +9,12 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-import hopper_pin as hp  # noqa: E402
-from hopper_pin.dynamics import PinocchioDynamics  # noqa: E402
-from hopper_pin.search import monodromy  # noqa: E402
+import hopper_pin as hp
+from hopper_pin.dynamics import PinocchioDynamics
+from hopper_pin.search import monodromy
 
 
 def main() -> int:

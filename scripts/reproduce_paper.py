@@ -16,11 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
+import hopper_pin as hp
+from hopper_pin.paper import ENERGY_CHANGE, STEPS_BEFORE_FAILURE, TABLE_I, TABLE_II, TABLE_III
+
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-import hopper_pin as hp  # noqa: E402
-from hopper_pin.paper import ENERGY_CHANGE, STEPS_BEFORE_FAILURE, TABLE_I, TABLE_II, TABLE_III  # noqa: E402
-from hopper_pin.state import apex_from_full  # noqa: E402
 
 
 def start_for(name: str, radius: float) -> np.ndarray | None:
@@ -28,7 +27,7 @@ def start_for(name: str, radius: float) -> np.ndarray | None:
         full = np.array(TABLE_II[name], dtype=float)
         if name == "utes":
             full[2], full[3] = 3.34e-06, 3.32e-06
-        return apex_from_full(full)
+        return hp.load(name).layout.section(full)
     return None
 
 

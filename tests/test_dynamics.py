@@ -91,9 +91,12 @@ def test_energy_split(models):
     v = np.array([5.0, 0.2, -0.5, 7.0, 0.1])
     e = energy(dyn, q, v)
     assert e.gravity == pytest.approx(12.0 * 9.81 * 0.9)
-    assert e.hip_spring == pytest.approx(0.25 * 10.0 * 0.3**4)
-    assert e.leg_spring == pytest.approx(0.5 * 3000.0 * 0.05**2)
-    assert e.total == pytest.approx(e.kinetic + e.gravity + e.hip_spring + e.leg_spring)
+    springs = dict(e.springs)
+    assert springs["hip"] == pytest.approx(0.25 * 10.0 * 0.3**4)
+    assert springs["leg"] == pytest.approx(0.5 * 3000.0 * 0.05**2)
+    assert e.kinetic == pytest.approx(
+        0.5 * 12.0 * (5.0**2 + 0.2**2) + 0.5 * 0.5 * 0.5**2 + 0.5 * 0.11 * 6.5**2
+    )
 
 
 @pytest.mark.parametrize("name", ["chls", "utes"])
@@ -105,14 +108,14 @@ def test_flight_aba_on_locked_leg_equals_the_mass_matrix_solve(models, name, rng
         q, v = random_state(rng)
         q[4], v[4] = 0.5, 0.0
         tau = spring_forces(dyn, q)
-        expected = flight_accelerations(dyn.mass_matrix(q), dyn.bias(q, v), tau)
+        expected = flight_accelerations(dyn.mass_matrix(q), dyn.bias(q, v), tau, slice(0, 4))
         np.testing.assert_allclose(dyn.flight_qdd(q, v, tau), expected, atol=1e-10)
         assert dyn.flight_qdd(q, v, tau)[4] == 0.0
 
 
 def test_flight_falls_back_to_the_mass_matrix_when_the_leg_cannot_be_locked(tmp_path, models, rng):
     """Pinocchio refuses to lock a joint whose name a link shares; flight then solves with M."""
-    text = (hp.model.robots_dir() / "chls.urdf").read_text().replace("upper_leg", "leg")
+    text = (hp.files.robots_dir() / "chls.urdf").read_text().replace("upper_leg", "leg")
     path = tmp_path / "same_names.urdf"
     path.write_text(text)
     fallback, normal = PinocchioDynamics(hp.load(path)), PinocchioDynamics(models["chls"])

@@ -7,7 +7,8 @@ from pathlib import Path
 import pytest
 
 import hopper_pin as hp
-from hopper_pin.model import HopperModelError, robots_dir
+from hopper_pin.files import robots_dir
+from hopper_pin.model import HopperModelError
 from hopper_pin.paper import TABLE_I
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -23,25 +24,27 @@ def test_checked_in_robot_files_match_the_xacro():
 
 @pytest.mark.parametrize("name", list(TABLE_I))
 def test_models_carry_table_one(models, name):
-    p = models[name].params
+    h = models[name]
     t = TABLE_I[name]
-    assert (p.trunk_mass, p.leg_rest, p.trunk_inertia, p.leg_inertia, p.leg_stiffness) == (
-        12.0,
-        0.5,
-        0.5,
-        0.11,
-        3000.0,
+    keys = ("trunk.mass", "leg.rest", "trunk.inertia", "leg.inertia", "leg.stiffness")
+    assert tuple(h.value(k) for k in keys) == (12.0, 0.5, 0.5, 0.11, 3000.0)
+    assert h.value("d") == float(t["d"]) and h.value("hip.law") == t["hip_law"]
+    assert h.value("hip.stiffness") == float(t["hip_stiffness"])
+    assert h.value("foot.radius") == 0.0 and h.value("gravity") == 9.81
+    assert h.model.nq == h.model.nv == 5
+    assert h.layout.section_names == ("z", "theta", "phi", "xdot", "thetadot", "phidot")
+    assert h.layout.held == (4,) and h.layout.rest == (0.5,)
+    assert (
+        h.units["hip.stiffness"]
+        == {"linear": "Nm/rad", "cubic": "Nm/rad^3", "exponential": "Nm"}[t["hip_law"]]
     )
-    assert p.d == float(t["d"]) and p.hip_law == t["hip_law"] and p.hip_stiffness == float(t["hip_stiffness"])
-    assert p.foot_radius == 0.0 and p.gravity == 9.81
-    assert models[name].model.nq == models[name].model.nv == 5
 
 
 def test_xacro_with_arguments_and_overrides():
     h = hp.load(
         robots_dir() / "hopper.urdf.xacro", xacro_args=["d:=0.2", "hip_law:=exponential", "hip_stiffness:=2"]
     )
-    assert (h.params.d, h.params.hip_law, h.params.hip_stiffness) == (0.2, "exponential", 2.0)
+    assert (h.value("d"), h.value("hip.law"), h.value("hip.stiffness")) == (0.2, "exponential", 2.0)
     o = hp.load(
         "utcs",
         overrides={
@@ -53,8 +56,8 @@ def test_xacro_with_arguments_and_overrides():
             "gravity": 9.0,
         },
     )
-    p = o.params
-    assert (p.hip_stiffness, p.trunk_mass, p.d, p.foot_radius, p.leg_rest, p.gravity) == (
+    keys = ("hip.stiffness", "trunk.mass", "d", "foot.radius", "leg.rest", "gravity")
+    assert tuple(o.value(k) for k in keys) == (
         12.5,
         10.0,
         0.1,
@@ -64,7 +67,7 @@ def test_xacro_with_arguments_and_overrides():
     )
     assert o.model.gravity.linear[2] == -9.0
     again = o.with_parameters({"hip.law": "linear"})
-    assert again.params.hip_law == "linear" and again.params.trunk_mass == 10.0
+    assert again.value("hip.law") == "linear" and again.value("trunk.mass") == 10.0
 
 
 def _write(tmp_path, text, name="bad.urdf"):
@@ -75,9 +78,64 @@ def _write(tmp_path, text, name="bad.urdf"):
 
 BAD_FILES = {
     "not_xml": (lambda t: t[:200], "not valid XML"),
-    "missing_spring": (
-        lambda t: t.replace('<hopper:spring joint="hip"', '<hopper:nothing joint="hip"'),
-        'no <hopper:spring joint="hip"',
+    "massless_joint_without_spring": (
+        lambda t: t.replace('<hopper:spring joint="leg"', '<hopper:nothing joint="leg"'),
+        "joint 'leg' moves no mass or inertia and has no spring",
+    ),
+    "two_springs_on_one_joint": (
+        lambda t: t.replace(
+            "<hopper:foot", '<hopper:spring joint="hip" law="linear" stiffness="1" rest="0"/><hopper:foot'
+        ),
+        "a second spring on the same joint",
+    ),
+    "spring_on_unknown_joint": (
+        lambda t: t.replace('<hopper:spring joint="hip"', '<hopper:spring joint="knee"'),
+        '<hopper:spring joint="knee">: no such joint',
+    ),
+    "two_feet": (
+        lambda t: t.replace("<hopper:foot", '<hopper:foot link="upper_leg" radius="0"/><hopper:foot'),
+        "2 <hopper:foot> elements; expected exactly one",
+    ),
+    "foot_on_the_trunk": (
+        lambda t: t.replace('<hopper:foot link="foot"', '<hopper:foot link="trunk"'),
+        "the foot must be on a link below the trunk",
+    ),
+    "inertia_not_positive": (
+        lambda t: t.replace('iyy="0.5"', 'iyy="-0.5"'),
+        "expected a number >= 0",
+    ),
+    "inertia_not_positive_semidefinite": (
+        lambda t: t.replace('ixy="0"', 'ixy="2"', 1),
+        "negative principal moment",
+    ),
+    "inertia_breaks_triangle_inequality": (
+        lambda t: t.replace('izz="0.5"', 'izz="5"', 1),
+        "triangle inequality",
+    ),
+    "absurd_mass": (
+        lambda t: t.replace('<mass value="12.0"/>', '<mass value="1e300"/>'),
+        "expected |value| <= 1e+06",
+    ),
+    "tiny_mass": (
+        lambda t: t.replace('<mass value="12.0"/>', '<mass value="1e-300"/>'),
+        "either 0 or >= 1e-06",
+    ),
+    "continuous_joint": (
+        lambda t: t.replace('<joint name="hip" type="revolute">', '<joint name="hip" type="continuous">'),
+        'type="revolute" with a <limit>',
+    ),
+    "branching_chain": (
+        lambda t: t.replace(
+            "<hopper:foot",
+            '<link name="tail"><inertial><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/>'
+            '</inertial></link><joint name="tail_joint" type="revolute"><parent link="trunk"/><child link="tail"/>'
+            '<axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="0" velocity="1"/></joint><hopper:foot',
+        ),
+        "branches off joint 'pitch'; expected one serial chain",
+    ),
+    "missing_parent_link": (
+        lambda t: t.replace('<parent link="trunk"/>', '<parent link="torso"/>'),
+        "<parent link='torso'>: no such link",
     ),
     "unknown_law": (
         lambda t: t.replace('law="linear" rest="0.0"', 'law="quartic" rest="0.0"'),
@@ -95,15 +153,15 @@ BAD_FILES = {
         lambda t: t.replace('<mass value="12.0"/>', '<mass value="0"/>'),
         "expected a positive mass",
     ),
-    "wrong_chain": (
+    "out_of_plane_axis": (
         lambda t: t.replace('<joint name="hip" type="revolute">', '<joint name="hip" type="prismatic">'),
-        "expected five joints",
+        "joint 'hip' moves out of the x-z plane",
     ),
-    "flipped_axis": (
+    "pitch_turning_the_wrong_way": (
         lambda t: t.replace(
             '<origin rpy="0 0 3.141592653589793" xyz="0 0 0"/>', '<origin rpy="0 0 0" xyz="0 0 0"/>'
         ),
-        "kinematics do not follow DESIGN.md",
+        "base joint 'pitch' must be the theta coordinate",
     ),
     "no_foot": (lambda t: t.replace("<hopper:foot", "<hopper:shoe"), "no <hopper:foot"),
     "bad_stiffness": (
@@ -131,7 +189,11 @@ def test_malformed_files_give_one_clear_error(tmp_path, kind):
         ({"hip.stiffnes": 3}, "unknown parameter 'hip.stiffnes'"),
         ({"hip.law": "quartic"}, "unknown spring law"),
         ({"trunk.mass": "heavy"}, "parameter trunk.mass='heavy'"),
-        ({"leg.rest": -1}, "expected a positive number"),
+        ({"leg.rest": -1}, "foot centre is not below the hip"),
+        ({"foot.radius": 10}, "foot radius 10 m is not smaller than the leg"),
+        ({"trunk.mass": 1e300}, "expected |value| <= 1e+06"),
+        ({"trunk.mass": 1e-300}, "either 0 or >= 1e-06"),
+        ({"speed": 3}, "parameter of the section"),
     ],
 )
 def test_bad_overrides(overrides, expected):
@@ -181,7 +243,7 @@ def test_cli_simulate_reports_a_fall_with_status_1():
 @pytest.mark.parametrize(
     "args,expected",
     [
-        (["--apex", "1,2,3"], "--apex: expected six finite numbers"),
+        (["--apex", "1,2,3"], "--apex: expected 6 finite numbers"),
         (["--steps", "0", "--apex", "0.56,0,0,5,-1.84,11"], "--steps"),
         (["--set", "hip.stiffness"], "expected NAME=VALUE"),
         (["--set", "mass=3"], "unknown parameter 'mass'"),

@@ -13,7 +13,6 @@ from hopper_pin.dynamics import PinocchioDynamics
 from hopper_pin.paper import CHLS_LEADING_EIGENVALUES_TEXT, TABLE_II
 from hopper_pin.poincare import return_map
 from hopper_pin.search import GaitProblem, monodromy, newton
-from hopper_pin.state import REDUCED_NAMES, apex_from_full
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -32,7 +31,7 @@ def test_fixed_point_is_a_fixed_point(gaits, name):
     # re-evaluate independently: a fresh load, fresh Pinocchio data, the plain return map
     fresh = PinocchioDynamics(hp.load(name))
     nxt = return_map(fresh, fp.apex).apex
-    free = [i for i, n in enumerate(REDUCED_NAMES) if n != "xdot"]
+    free = [i for i, n in enumerate(fresh.layout.section_names) if n != "xdot"]
     assert np.abs(nxt[free] - fp.apex[free]).max() < 1e-9
     k = fp.eigen.energy_index
     assert abs(fp.eigen.values[k] - 1.0) < 1e-3
@@ -92,7 +91,7 @@ def test_free_parameter_at_loose_tolerance_reports_the_tangency(gaits):
 
 def test_chls_round_foot_reproduces_the_paper_from_table_two():
     hopper = hp.load("chls", overrides={"foot.radius": 0.05})
-    start = apex_from_full(np.array(TABLE_II["chls"]))
+    start = hopper.layout.section(np.array(TABLE_II["chls"]))
     problem = GaitProblem(hopper, (("xdot", 5.0),))
     res = newton(problem, problem.unknowns(start))
     assert res.success, res.message
