@@ -72,11 +72,14 @@ class CycleMeasures:
     energy_change: float
     impact_loss: float
     liftoff_loss: float
+    speed_mismatch: float
+    """``xdot`` after one cycle minus ``xdot`` at the fixed point (m/s): 0 for a periodic gait."""
 
 
 def cycle_measures(dyn: Dynamics, sim: Simulation) -> CycleMeasures:
     """Measures of the first step of a recorded simulation (``record=True``)."""
     step = sim.steps[0]
+    k = dyn.layout.index("xdot")
     e0 = apex_energy(dyn, step.apex_before)
     e1 = step.apex.energy_after
     return CycleMeasures(
@@ -91,6 +94,7 @@ def cycle_measures(dyn: Dynamics, sim: Simulation) -> CycleMeasures:
         energy_change=float(e1 - e0),
         impact_loss=step.impact_loss,
         liftoff_loss=step.liftoff_loss,
+        speed_mismatch=float(step.apex_after[k] - step.apex_before[k]),
     )
 
 

@@ -74,7 +74,7 @@ class SpringSpec:
 @dataclass(frozen=True)
 class FootSpec:
     """The contact: sphere of ``radius`` centred at ``xyz`` in ``link``'s frame; in stance the
-    body-fixed point ``xyz + radius * axis`` is pinned (the paper's convention, DESIGN of RBDL)."""
+    body-fixed point ``xyz + radius * axis`` is pinned (the paper's convention, as RBDL places a contact point)."""
 
     link: str
     radius: float

@@ -1,7 +1,7 @@
 """Hybrid simulation: flight -> touchdown (impact) -> stance -> liftoff (reset) -> flight -> apex.
 
 Each phase is integrated with :func:`scipy.integrate.solve_ivp`; events are located on its dense
-output to the solver's accuracy. Guards (DESIGN.md):
+output to the solver's accuracy. Guards (docs/conventions.md):
 
 * touchdown: foot height crosses 0 going down (the sphere's centre crosses ``r``);
 * liftoff: the vertical ground reaction force ``f_z`` crosses 0 going down;

@@ -582,7 +582,8 @@ def _values(base, links, origins, spring_list, radius, gravity) -> dict[str, flo
 
 
 def _guess(desc: Description, layout: StateLayout, values: Mapping[str, float | str]) -> np.ndarray | None:
-    """The first stored guess whose conditions hold (``foot.radius="0.05"`` ...), else None."""
+    """The first stored guess whose conditions hold (``foot.radius="0.05"`` ...) and whose length
+    fits the section (a parameter change can change the section), else None."""
     for g in desc.guesses:
         ok = True
         for key, want in g.when:
@@ -595,7 +596,7 @@ def _guess(desc: Description, layout: StateLayout, values: Mapping[str, float | 
                 ok = ok and abs(float(have) - float(want)) <= 1e-12 * max(1.0, abs(float(want)))
             except ValueError:
                 ok = ok and str(have) == want
-        if ok:
+        if ok and len([p for p in g.text.split(",") if p.strip()]) == layout.section_size:
             try:
                 return layout.parse(g.text, f"{desc.source}: <hopper:guess reduced_state")
             except ValueError as exc:

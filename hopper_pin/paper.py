@@ -1,7 +1,7 @@
 """The paper's numbers (Ossadnik et al., ICRA 2021), for side-by-side reports only.
 
 Nothing here is used to build or tune a model except ``TABLE_I``, the model parameters.
-``TABLE_II`` and ``TABLE_III`` were evidently computed with a 5 cm spherical foot (DESIGN.md).
+``TABLE_II`` and ``TABLE_III`` were evidently computed with a 5 cm spherical foot (docs/conventions.md).
 """
 
 from __future__ import annotations

@@ -38,6 +38,9 @@ def fixed_point_table(fp: FixedPoint) -> str:
     lines.append(
         f"  energy change {m.energy_change:.4e} J = impact {m.impact_loss:.4e} J + liftoff {m.liftoff_loss:.4e} J"
     )
+    lines.append(
+        f"  speed after one cycle {m.speed_mismatch:+.3e} m/s from the fixed point's (a periodic gait has 0)"
+    )
     lines.append(f"  period {m.period:.5f} s: stance {m.stance_time:.5f} s, flight {m.flight_time:.5f} s")
     lines.append(
         f"  leg angle theta+phi at touchdown {m.touchdown_leg_angle:.5f} rad, at liftoff {m.liftoff_leg_angle:.5f} rad"
@@ -52,15 +55,26 @@ def fixed_point_table(fp: FixedPoint) -> str:
     return "\n".join(lines)
 
 
+def parameter_lines(values: dict, units: dict, width: int = 100) -> list[str]:
+    """Every parameter as ``name = value unit``, wrapped to ``width`` columns."""
+    items = [
+        f"{k} = {v:g}{' ' + units[k] if units.get(k) else ''}" if not isinstance(v, str) else f"{k} = {v}"
+        for k, v in values.items()
+    ]
+    lines, line = [], "  parameters:"
+    for item in items:
+        if len(line) + len(item) + 2 > width:
+            lines.append(line + ",")
+            line = "   "
+        line += (" " if line.endswith(":") or line == "   " else ", ") + item
+    return lines + [line]
+
+
 def gait_table(result: GaitResult) -> str:
     """The whole report of :func:`~hopper_pin.gait.find_gait` for stdout."""
-    p = result.parameters
-    head = [
-        f"model {result.model} ({result.source})",
-        f"  d = {p['d']:g} m, hip {p['hip.law']} K_h = {p['hip.stiffness']:g}, K_l = {p['leg.stiffness']:g} N/m, "
-        f"foot radius {p['foot.radius']:g} m; speed {result.settings['speed']:g} m/s",
-        result.message,
-    ]
+    head = [f"model {result.model} ({result.source}); speed {result.settings['speed']:g} m/s"]
+    head += parameter_lines(result.parameters, result.units)
+    head.append(result.message)
     if not result.success:
         head.append("tried:")
         head += [

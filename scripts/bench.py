@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Benchmark: return map, monodromy matrix and a whole Newton search, Pinocchio vs hand-derived.
+"""Benchmark: return map, monodromy matrix and a whole Newton search, Pinocchio vs hand-derived;
+and the cost of one parameter change applied to the model in place.
 
 For CHLS and UTCS at the paper's tolerances (rtol 1e-8, atol 1e-10; the monodromy at the
 search's finite-difference tolerances), each timed as the best of ``--repeat`` runs, for the
@@ -73,6 +74,12 @@ def main() -> int:
             print(
                 f"{name:<6} {label:<12} {t_map * 1e3:>9.1f} ms {t_dp * 1e3:>9.1f} ms {t_search:>8.2f} s {nit:>6}"
             )
+    print(f"{'change':<34} {'with_parameters':>16} {'load (parse the file)':>22}")
+    hopper = hp.load("chls")
+    t_load = best_of(lambda: hp.load("chls"), args.repeat)
+    for change in ({"hip.stiffness": 12.0}, {"trunk.mass": 11.0}, {"d": 0.1}, {"foot.radius": 0.05}):
+        t = best_of(lambda c=change: hopper.with_parameters(c), args.repeat * 10)
+        print(f"{str(change):<34} {t * 1e3:>13.2f} ms {t_load * 1e3:>19.2f} ms")
     return 0
 
 
