@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import random_state
+from conftest import assert_terms_agree, random_state
 
 import hopper_pin as hp
 from hopper_pin.dynamics import PinocchioDynamics, energy, impact, spring_forces, stance_accelerations
@@ -14,16 +14,7 @@ from hopper_pin.springs import LAWS, Spring
 @pytest.mark.parametrize("radius", [0.0, 0.05])
 def test_pinocchio_matches_closed_form(d, radius, rng):
     hopper = hp.load("chls", overrides={"d": d, "foot.radius": radius})
-    pin_dyn, ref = PinocchioDynamics(hopper), ClosedFormDynamics(hopper)
-    for _ in range(25):
-        q, v = random_state(rng)
-        np.testing.assert_allclose(pin_dyn.mass_matrix(q), ref.mass_matrix(q), atol=1e-10, rtol=0)
-        np.testing.assert_allclose(pin_dyn.bias(q, v), ref.bias(q, v), atol=1e-10, rtol=0)
-        np.testing.assert_allclose(pin_dyn.contact_jacobian(q), ref.contact_jacobian(q), atol=1e-10, rtol=0)
-        np.testing.assert_allclose(pin_dyn.contact_drift(q, v), ref.contact_drift(q, v), atol=1e-10, rtol=0)
-        np.testing.assert_allclose(pin_dyn.contact_point(q), ref.contact_point(q), atol=1e-12, rtol=0)
-        assert pin_dyn.kinetic_energy(q, v) == pytest.approx(ref.kinetic_energy(q, v), abs=1e-10)
-        assert pin_dyn.gravity_energy(q) == pytest.approx(ref.gravity_energy(q), abs=1e-10)
+    assert_terms_agree(PinocchioDynamics(hopper), ClosedFormDynamics(hopper), rng, samples=25)
 
 
 def test_jacobian_and_drift_are_derivatives_of_the_contact_point(rng):

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import random_state
+from conftest import assert_terms_agree, random_state
 
 import hopper_pin as hp
 from hopper_pin.cli import find_gait_main
@@ -47,16 +47,7 @@ def test_a_massive_foot_is_not_held(foot_mass):
 
 
 def test_foot_mass_pinocchio_matches_the_hand_derived_model(foot_mass, rng):
-    pin_dyn, ref = PinocchioDynamics(foot_mass), ClosedFormDynamics(foot_mass)
-    for _ in range(20):
-        q, v = random_state(rng)
-        np.testing.assert_allclose(pin_dyn.mass_matrix(q), ref.mass_matrix(q), atol=1e-10, rtol=0)
-        np.testing.assert_allclose(pin_dyn.bias(q, v), ref.bias(q, v), atol=1e-10, rtol=0)
-        np.testing.assert_allclose(pin_dyn.contact_jacobian(q), ref.contact_jacobian(q), atol=1e-10, rtol=0)
-        np.testing.assert_allclose(pin_dyn.contact_drift(q, v), ref.contact_drift(q, v), atol=1e-10, rtol=0)
-        assert pin_dyn.gravity_energy(q) == pytest.approx(ref.gravity_energy(q), abs=1e-10)
-        tau = np.array([0.0, 0.0, 0.0, 1.5, -20.0])
-        np.testing.assert_allclose(pin_dyn.flight_qdd(q, v, tau), ref.flight_qdd(q, v, tau), atol=1e-9)
+    assert_terms_agree(PinocchioDynamics(foot_mass), ClosedFormDynamics(foot_mass), rng)
 
 
 START = np.array([0.7, 0.0, 0.0, 0.5, 1.0, 0.0, 1.0, 0.0])  # a slow hop that completes one step
