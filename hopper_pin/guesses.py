@@ -38,7 +38,7 @@ class ScanGrid:
         rest = layout.full(np.zeros(layout.section_size))
         rest[: layout.nq] = hopper.rest_configuration
         section_rest = layout.section(rest)
-        zs = standing_height(hopper) + np.linspace(*self.clearance)
+        zs = hopper.standing_height + np.linspace(*self.clearance)
         grid = np.array(
             np.meshgrid(zs, np.linspace(*self.thetadot), np.linspace(*self.phidot), indexing="ij")
         )
@@ -48,16 +48,6 @@ class ScanGrid:
         pts[:, layout.index("thetadot")] = td
         pts[:, layout.index(layout.q_names[3] + "dot")] = pd
         return pts
-
-
-def standing_height(hopper: Hopper) -> float:
-    """Base height at which the foot sphere touches the ground, every joint at rest (m)."""
-    from .dynamics import PinocchioDynamics
-
-    q = hopper.rest_configuration.copy()
-    q[1] = 0.0
-    foot = PinocchioDynamics(hopper).foot_position(q)
-    return float(hopper.foot.radius - foot[1])
 
 
 def _residual_norms(spec, problem_kwargs: dict, apexes: np.ndarray) -> list[float]:

@@ -92,6 +92,9 @@ class Hopper:
     """``q`` with ``theta = 0``, sprung joints at rest, other chain joints at 0."""
     rest_leg_length: float
     """Hip to foot-centre distance at the rest configuration, m (``l0`` for the paper's models)."""
+    standing_height: float
+    """Base height ``z`` at which the foot sphere touches the ground at the rest configuration, m
+    (``d + l0 + r`` for the paper's models)."""
     q_units: tuple[str, ...]
     """Unit of each coordinate: ``m`` (prismatic) or ``rad`` (revolute)."""
     _base: _Base = field(repr=False, compare=False)
@@ -479,6 +482,7 @@ def _assemble(base: _Base, overrides: Mapping[str, str]) -> Hopper:
         guess=_guess(desc, layout, all_values),
         rest_configuration=rest_q,
         rest_leg_length=rest_leg,
+        standing_height=float(radius - data.oMf[base.centre_frame].translation[2]),
         q_units=tuple(
             "m" if model.joints[j].shortname() in PRISMATIC else "rad" for j in range(1, model.njoints)
         ),

@@ -15,6 +15,7 @@ every coordinate and rate except ``x``, ``zdot`` and the held joints: for the pa
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -60,19 +61,19 @@ class StateLayout:
         """Index of ``zdot`` in the full state."""
         return self.nq + Z
 
-    @property
+    @cached_property
     def free(self) -> tuple[int, ...]:
         """Coordinates that move in flight (all but the held ones)."""
         return tuple(i for i in range(self.nq) if i not in self.held)
 
-    @property
+    @cached_property
     def section_index(self) -> tuple[int, ...]:
         """Full-state indices of the apex section's coordinates, in section order."""
         q = [i for i in self.free if i != X]
         v = [self.nq + i for i in self.free if i != Z]
         return tuple(q + v)
 
-    @property
+    @cached_property
     def section_names(self) -> tuple[str, ...]:
         return tuple(self.names[i] for i in self.section_index)
 
