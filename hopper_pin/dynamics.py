@@ -180,7 +180,7 @@ def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return x
 
 
-def _kkt(M: np.ndarray, J: np.ndarray) -> np.ndarray:
+def kkt_matrix(M: np.ndarray, J: np.ndarray) -> np.ndarray:
     """The KKT matrix ``[[M, J^T], [J, 0]]`` shared by the stance and impact systems."""
     n, m = M.shape[0], J.shape[0]
     K = np.zeros((n + m, n + m))
@@ -202,7 +202,7 @@ def stance_accelerations(
     M: np.ndarray, h: np.ndarray, tau: np.ndarray, J: np.ndarray, gamma: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """Solve the stance KKT system; returns ``(qdd (5,), lambda (2,))``."""
-    sol = _solve(_kkt(M, J), np.concatenate((tau - h, -gamma)))
+    sol = _solve(kkt_matrix(M, J), np.concatenate((tau - h, -gamma)))
     return sol[: M.shape[0]], -sol[M.shape[0] :]
 
 
@@ -222,7 +222,7 @@ def flight_accelerations(M: np.ndarray, h: np.ndarray, tau: np.ndarray, free) ->
 
 def impact(M: np.ndarray, J: np.ndarray, v_minus: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Inelastic (e = 0) impact: returns ``(v+ (5,), Lambda (2,))`` with ``M (v+ - v-) = J^T Lambda``."""
-    sol = _solve(_kkt(M, J), np.concatenate((M @ v_minus, np.zeros(J.shape[0]))))
+    sol = _solve(kkt_matrix(M, J), np.concatenate((M @ v_minus, np.zeros(J.shape[0]))))
     return sol[: M.shape[0]], -sol[M.shape[0] :]
 
 

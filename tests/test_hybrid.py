@@ -6,7 +6,8 @@ import pytest
 
 import hopper_pin as hp
 from hopper_pin.dynamics import PinocchioDynamics, stance_solution
-from hopper_pin.hybrid import FALL_REASONS, FLIGHT, STANCE, simulate
+from hopper_pin.events import FallReason
+from hopper_pin.hybrid import FLIGHT, STANCE, simulate
 from hopper_pin.reference import ClosedFormDynamics
 
 CHLS_APEX = np.array([0.5597, 0.0, 0.0, 5.0, -1.842, 11.0])
@@ -108,7 +109,7 @@ def test_a_fall_is_a_result_not_an_exception(models):
     dyn = PinocchioDynamics(models["chls"])
     sim = simulate(dyn, np.array([0.56, 0.0, 1.4, 5.0, 0.0, 0.0]), 5)  # leg swung far forward
     assert not sim.success and sim.fall is not None
-    assert sim.fall.reason in FALL_REASONS
+    assert isinstance(sim.fall.reason, FallReason)
     low = simulate(dyn, np.array([0.45, 0.0, 0.0, 5.0, 0.0, 0.0]), 1)
     assert low.fall.reason == "no_touchdown" and "below the ground" in low.fall.message
 
