@@ -9,21 +9,33 @@ Typical use::
 
 from ._version import __version__
 from .dynamics import PinocchioDynamics
-from .errors import HopperModelError
-from .gait import GaitResult, find_gait
+from .errors import HopperModelError, InputError
+from .events import EventKind, FallReason, PhaseName
+from .gait import FixedPoint, GaitResult, find_gait
 from .hybrid import Simulation, simulate
 from .model import Hopper, load
-from .poincare import return_map
-from .search import monodromy, newton
+from .poincare import ApexMap, MapValue, Monodromy, ReturnMap, monodromy, return_map
+from .search import GaitProblem, NewtonStatus, newton
 from .spec import HopperSpec
 from .state import StateLayout
 
 __all__ = [
+    "ApexMap",
+    "EventKind",
+    "FallReason",
+    "FixedPoint",
+    "GaitProblem",
     "GaitResult",
     "Hopper",
     "HopperModelError",
     "HopperSpec",
+    "InputError",
+    "MapValue",
+    "Monodromy",
+    "NewtonStatus",
+    "PhaseName",
     "PinocchioDynamics",
+    "ReturnMap",
     "Simulation",
     "StateLayout",
     "__version__",

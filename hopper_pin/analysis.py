@@ -9,7 +9,7 @@ import scipy.linalg
 
 from .dynamics import Dynamics, energy
 from .hybrid import Simulation
-from .search import central_jacobian
+from .poincare import central_jacobian
 
 
 @dataclass(frozen=True)
@@ -36,7 +36,8 @@ class Eigenvalues:
 
 def energy_gradient(dyn: Dynamics, apex: np.ndarray, h: float = 1e-6) -> np.ndarray:
     """Gradient of the total energy with respect to the apex section state (J per unit)."""
-    return central_jacobian(lambda x: np.array([apex_energy(dyn, x)]), np.asarray(apex, float), h)[0]
+    grad, _ = central_jacobian(lambda x: np.array([apex_energy(dyn, x)]), np.asarray(apex, float), h)
+    return grad[0]
 
 
 def eigen_analysis(dp: np.ndarray, dp_check: np.ndarray, grad_energy: np.ndarray) -> Eigenvalues:

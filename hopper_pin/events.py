@@ -11,7 +11,7 @@ from enum import Enum
 import numpy as np
 
 
-class _Name(str, Enum):
+class Name(str, Enum):
     """A name that compares, prints and serializes as its plain string value."""
 
     def __str__(self) -> str:
@@ -21,12 +21,12 @@ class _Name(str, Enum):
         return format(self.value, spec)
 
 
-class PhaseName(_Name):
+class PhaseName(Name):
     FLIGHT = "flight"
     STANCE = "stance"
 
 
-class EventKind(_Name):
+class EventKind(Name):
     """The discrete events of one step: touchdown (impact), liftoff (leg reset), apex (section)."""
 
     TOUCHDOWN = "touchdown"
@@ -34,7 +34,7 @@ class EventKind(_Name):
     APEX = "apex"
 
 
-class FallReason(_Name):
+class FallReason(Name):
     """Why a simulation ended before the steps asked for (docs/conventions.md, "Falls")."""
 
     TRUNK_ON_GROUND = "trunk_on_ground"

@@ -2,51 +2,38 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from concurrent.futures import Executor
+from dataclasses import dataclass, field, replace
+from typing import Literal
 
 import numpy as np
 
 from ._version import __version__
-from .analysis import (
-    CycleMeasures,
-    Eigenvalues,
-    cycle_measures,
-    eigen_analysis,
-    energy_gradient,
-    values_for_json,
-)
-from .guesses import ScanGrid, scan
+from .analysis import CycleMeasures, Eigenvalues, cycle_measures, eigen_analysis, energy_gradient
+from .errors import InputError
+from .events import FallReason
+from .guesses import Progress, ScanGrid, scan
 from .hybrid import DEFAULT_ATOL, DEFAULT_RTOL, simulate
 from .model import Hopper
-from .search import (
-    DEFAULT_EPS,
-    DEFAULT_FD_ATOL,
-    DEFAULT_FD_RTOL,
-    GaitProblem,
-    NewtonResult,
-    monodromy,
-    newton,
-    newton_free_parameter,
-)
+from .poincare import DEFAULT_EPS, DEFAULT_FD_ATOL, DEFAULT_FD_RTOL, ApexMap, Monodromy
+from .search import GaitProblem, NewtonResult, newton, newton_free_parameter
 
 SURVIVAL_CAP = 50
+ANALYSES = ("fixed_point", "stability", "full")
+Analysis = Literal["fixed_point", "stability", "full"]
+"""How much :func:`find_gait` computes at each fixed point: the point only; with the monodromy
+and its eigenvalues; with the cycle's measures and a forward simulation of SURVIVAL_CAP steps."""
 
 
 @dataclass(frozen=True)
 class FixedPoint:
-    """A converged fixed point with its analysis."""
+    """A converged fixed point with as much analysis as was asked for (None where not computed)."""
 
     apex: np.ndarray
     """Apex section state, in the order of ``names`` (``[z, theta, phi, xdot, thetadot, phidot]``)."""
     parameters: dict
     """Free parameters at the fixed point, by name."""
     newton: NewtonResult
-    monodromy: np.ndarray
-    eigen: Eigenvalues
-    measures: CycleMeasures
-    steps_survived: int
-    """Steps a forward simulation from the fixed point completes (at most SURVIVAL_CAP)."""
-    fall_reason: str | None
     residual_check: float
     """``max|P(x*) - x*|`` on the equations, re-evaluated after the search."""
     full_state: np.ndarray
@@ -55,6 +42,14 @@ class FixedPoint:
     """Section coordinate names."""
     state_names: tuple[str, ...] = ()
     """Full state names."""
+    monodromy: Monodromy | None = None
+    """``DP`` with its error estimate ("stability" and "full"); its status says if a point fell."""
+    eigen: Eigenvalues | None = None
+    measures: CycleMeasures | None = None
+    """Measures of one cycle ("full")."""
+    steps_survived: int | None = None
+    """Steps a forward simulation from the fixed point completes, at most SURVIVAL_CAP ("full")."""
+    fall_reason: FallReason | None = None
 
 
 @dataclass(frozen=True)
@@ -62,7 +57,7 @@ class GaitResult:
     """Outcome of :func:`find_gait`, like scipy's OptimizeResult: a failure is a status."""
 
     success: bool
-    status: str
+    status: Literal["found", "not_found"]
     message: str
     model: str
     source: str
@@ -70,60 +65,56 @@ class GaitResult:
     settings: dict
     fixed_points: list[FixedPoint]
     tried: list[dict] = field(default_factory=list)
-    """Each start tried: origin ('guess', 'stored', 'scan'), state, Newton status and message."""
+    """Each start tried: origin ('guess', 'stored', 'scan'), start state, Newton status, message, nfev."""
     robot: dict = field(default_factory=dict)
     """The robot description (:meth:`HopperSpec.to_json`): plain URDF, its sha256, overrides."""
     units: dict = field(default_factory=dict)
     """Unit of each entry of ``parameters``."""
+    version: str = ""
+    """hopper-pin version that computed the result."""
 
     @property
     def best(self) -> FixedPoint | None:
         return self.fixed_points[0] if self.fixed_points else None
 
     def to_json(self) -> dict:
-        return {
-            "version": __version__,
-            "model": self.model,
-            "source": self.source,
-            "robot": self.robot,
-            "success": self.success,
-            "status": self.status,
-            "message": self.message,
-            "parameters": self.parameters,
-            "units": self.units,
-            "settings": self.settings,
-            "fixed_points": [_fixed_point_json(fp) for fp in self.fixed_points],
-            "tried": self.tried,
-        }
+        """The JSON object (``results.gait_result_to_json``)."""
+        from .results import gait_result_to_json
 
+        return gait_result_to_json(self)
 
-def _fixed_point_json(fp: FixedPoint) -> dict:
-    m = asdict(fp.measures)
-    return {
-        "apex": dict(zip(fp.names, map(float, fp.apex))),
-        "full_state": dict(zip(fp.state_names, map(float, fp.full_state))),
-        "free_parameters": fp.parameters,
-        "eigenvalues": values_for_json(fp.eigen.values),
-        "eigenvalue_errors": [float(e) for e in fp.eigen.errors],
-        "energy_eigenvalue_index": fp.eigen.energy_index,
-        "energy_eigenvector_alignment": fp.eigen.energy_alignment,
-        "stable": fp.eigen.stable,
-        "monodromy": fp.monodromy.tolist(),
-        "newton": {
-            "status": fp.newton.status,
-            "message": fp.newton.message,
-            "nit": fp.newton.nit,
-            "nfev": fp.newton.nfev,
-            "residuals": list(fp.newton.residuals),
-            "rho": list(fp.newton.steps),
-        },
-        "residual_check": fp.residual_check,
-        "cycle": m,
-        "grf_negative": m["min_grf_z"] < 0,
-        "steps_survived": fp.steps_survived,
-        "survival_cap": SURVIVAL_CAP,
-        "fall_reason": fp.fall_reason,
-    }
+    @classmethod
+    def from_json(cls, data: dict, hopper: Hopper | None = None) -> GaitResult:
+        """From the JSON object (``results.gait_result_from_json``)."""
+        from .results import gait_result_from_json
+
+        return gait_result_from_json(data, hopper)
+
+    @property
+    def x(self) -> np.ndarray | None:
+        """The best fixed point's apex section state (None when none was found)."""
+        return None if self.best is None else self.best.apex
+
+    @property
+    def nit(self) -> int:
+        """Newton iterations to the best fixed point (0 when none was found)."""
+        return 0 if self.best is None else self.best.newton.nit
+
+    @property
+    def nfev(self) -> int:
+        """Return-map evaluations of every Newton run (the scan's not counted)."""
+        return int(sum(t.get("nfev", 0) for t in self.tried))
+
+    @property
+    def residuals(self) -> tuple[float, ...]:
+        """``max|P(x) - x|`` per Newton iterate towards the best fixed point."""
+        return () if self.best is None else self.best.newton.residuals
+
+    @property
+    def monodromy(self) -> np.ndarray | None:
+        """The best fixed point's ``DP`` (None when not computed or not computable)."""
+        mono = None if self.best is None else self.best.monodromy
+        return None if mono is None else mono.matrix
 
 
 def find_gait(
@@ -143,19 +134,24 @@ def find_gait(
     fd_atol: float = DEFAULT_FD_ATOL,
     scan_grid: ScanGrid | None = None,
     scan_candidates: int = 6,
-    workers: int | None = None,
-    progress: bool = True,
+    analysis: Analysis = "full",
+    executor: Executor | None = None,
+    progress: Progress | None = None,
 ) -> GaitResult:
     """Find a passive limit cycle at forward speed ``speed`` (m/s) and analyse it.
 
     Starts: ``guess`` if given; else the model's stored guess (with ``xdot`` set to ``speed``);
     if that does not converge, the best ``scan_candidates`` points of a scan of symmetric apex
-    states. ``free`` lists parameters added to the unknowns (each puts the ``xdot`` equation
-    back). ``fix`` holds apex coordinates fixed besides ``xdot`` (name -> value); the starts are
-    set to those values. Distinct fixed points are all reported, best residual first.
+    states (on ``executor`` if given, reporting to ``progress(done, total)``). ``free`` lists
+    parameters added to the unknowns (each puts the ``xdot`` equation back). ``fix`` holds apex
+    coordinates fixed besides ``xdot`` (name -> value); the starts are set to those values.
+    ``analysis`` (see :data:`Analysis`) says how much to compute per fixed point. Distinct fixed
+    points are all reported, best residual first.
     """
     if not np.isfinite(speed):
-        raise ValueError(f"speed must be finite, got {speed}")
+        raise InputError(f"speed must be finite, got {speed}")
+    if analysis not in ANALYSES:
+        raise InputError(f"analysis: expected one of {', '.join(ANALYSES)}, got {analysis!r}")
     fixed = {"xdot": float(speed), **{k: float(v) for k, v in (fix or {}).items() if k != "xdot"}}
     problem = GaitProblem(hopper, tuple(fixed.items()), tuple(free), rtol, atol, fd_rtol, fd_atol)
     settings = {
@@ -170,6 +166,7 @@ def find_gait(
         "atol": atol,
         "fd_rtol": fd_rtol,
         "fd_atol": fd_atol,
+        "analysis": analysis,
     }
     starts: list[tuple[str, np.ndarray]] = []
     if guess is not None:
@@ -182,31 +179,49 @@ def find_gait(
     def attempt(origin: str, x0: np.ndarray) -> None:
         solve = newton_free_parameter if problem.free_parameters else newton
         res = solve(problem, problem.unknowns(x0), rho=rho, tol=tol, max_iter=max_iter, eps=eps)
-        tried.append({"origin": origin, "start": x0.tolist(), "status": res.status, "message": res.message})
+        tried.append(
+            {
+                "origin": origin,
+                "start": x0.tolist(),
+                "status": str(res.status),
+                "message": res.message,
+                "nfev": res.nfev,
+            }
+        )
         if res.success and not any(np.abs(fp.newton.u - res.u).max() < 1e-6 for fp in found):
-            found.append(_analyse(problem, res, eps))
+            found.append(analyse(problem, res, eps, analysis))
 
     for origin, x0 in starts:
         attempt(origin, x0)
     if not found and guess is None:
-        points, norms = scan(problem, scan_grid or ScanGrid(), workers, progress)
+        points, norms = scan(problem, scan_grid or ScanGrid(), executor, progress)
         for x0, n in zip(points[:scan_candidates], norms[:scan_candidates]):
             if np.isfinite(n):
                 attempt("scan", x0)
     found.sort(key=lambda fp: fp.residual_check)
-    params = dict(hopper.values)
-    robot = hopper.spec.to_json()
-    units = hopper.units
     if found:
-        msg = f"found {len(found)} fixed point(s); best residual {found[0].residual_check:.1e}"
-        return GaitResult(
-            True, "found", msg, hopper.name, hopper.source, params, settings, found, tried, robot, units
+        status, msg = (
+            "found",
+            f"found {len(found)} fixed point(s); best residual {found[0].residual_check:.1e}",
         )
-    msg = f"no fixed point from {len(tried)} start(s): " + "; ".join(
-        f"{t['origin']}: {t['status']}" for t in tried
-    )
+    else:
+        status = "not_found"
+        msg = f"no fixed point from {len(tried)} start(s): " + "; ".join(
+            f"{t['origin']}: {t['status']}" for t in tried
+        )
     return GaitResult(
-        False, "not_found", msg, hopper.name, hopper.source, params, settings, [], tried, robot, units
+        bool(found),
+        status,
+        msg,
+        hopper.name,
+        hopper.source,
+        dict(hopper.values),
+        settings,
+        found,
+        tried,
+        hopper.spec.to_json(),
+        hopper.units,
+        __version__,
     )
 
 
@@ -214,35 +229,45 @@ def _with_fixed(hopper: Hopper, apex: np.ndarray, fixed: dict[str, float]) -> np
     x = np.array(apex, dtype=float)
     if x.shape != (hopper.layout.section_size,):
         names = ",".join(hopper.layout.section_names)
-        raise ValueError(f"guess: expected {hopper.layout.section_size} numbers {names}, got shape {x.shape}")
+        raise InputError(f"guess: expected {hopper.layout.section_size} numbers {names}, got shape {x.shape}")
     for name, value in fixed.items():
         x[hopper.layout.index(name)] = value
     return x
 
 
-def _analyse(problem: GaitProblem, res: NewtonResult, eps: float) -> FixedPoint:
+def analyse(problem: GaitProblem, res: NewtonResult, eps: float, analysis: Analysis = "full") -> FixedPoint:
+    """The fixed point of a converged Newton run with the analysis asked for. A point of the
+    monodromy's finite differences that falls leaves ``eigen`` None and says so in
+    ``monodromy.message``."""
     apex = problem.apex(res.u)
+    params = problem.parameters(res.u)
     dyn = problem.dynamics(res.u)
     check = problem.residual(res.u)
-    dp = monodromy(dyn, apex, eps, problem.fd_rtol, problem.fd_atol)
-    dp_check = monodromy(dyn, apex, 10 * eps, problem.fd_rtol, problem.fd_atol)
-    if dp is None or dp_check is None:
-        raise RuntimeError("a finite-difference point of the monodromy matrix falls; use a smaller --eps")
-    eig = eigen_analysis(dp, dp_check, energy_gradient(dyn, apex))
-    one = simulate(dyn, apex, 1, rtol=problem.rtol, atol=problem.atol, record=True)
-    survival = simulate(dyn, apex, SURVIVAL_CAP, rtol=problem.rtol, atol=problem.atol)
-    n_free = len(problem.free_coordinates)
-    return FixedPoint(
+    fp = FixedPoint(
         apex=apex,
-        parameters=dict(zip(problem.free_parameters, map(float, res.u[n_free:]))),
+        parameters=params,
         newton=res,
-        monodromy=dp,
-        eigen=eig,
-        measures=cycle_measures(dyn, one),
-        steps_survived=len(survival.steps),
-        fall_reason=None if survival.fall is None else survival.fall.reason,
         residual_check=float("inf") if check is None else float(np.abs(check).max()),
         full_state=dyn.layout.full(apex),
         names=dyn.layout.section_names,
         state_names=dyn.layout.names,
+    )
+    if analysis == "fixed_point":
+        return fp
+    fd_map = ApexMap.of(
+        dyn, rtol=problem.rtol, atol=problem.atol, fd_rtol=problem.fd_rtol, fd_atol=problem.fd_atol, eps=eps
+    )
+    mono = fd_map.jacobian(apex, check=True)
+    eig = eigen_analysis(mono.matrix, mono.check, energy_gradient(dyn, apex)) if mono.success else None
+    if analysis == "stability":
+        return replace(fp, monodromy=mono, eigen=eig)
+    one = simulate(dyn, apex, 1, rtol=problem.rtol, atol=problem.atol, record=True)
+    survival = simulate(dyn, apex, SURVIVAL_CAP, rtol=problem.rtol, atol=problem.atol)
+    return replace(
+        fp,
+        monodromy=mono,
+        eigen=eig,
+        measures=cycle_measures(dyn, one) if one.steps else None,
+        steps_survived=len(survival.steps),
+        fall_reason=None if survival.fall is None else survival.fall.reason,
     )

@@ -3,19 +3,19 @@
 The scan evaluates the return map on a grid of apex states with every angle at its rest value
 (``theta = phi = 0`` for the paper's models) over the height ``z``, ``thetadot`` and the hip's
 rate (``phidot``), ``xdot`` fixed at the speed, and ranks the points by the residual
-``max|P(x) - x|`` on the free coordinates. Points run on several processes when
-``workers > 1``; a progress bar goes to stderr on a terminal.
+``max|P(x) - x|`` on the free coordinates. The scan is serial and silent unless it is given an
+``executor`` (anything with the :class:`concurrent.futures.Executor` interface: a process pool,
+a Dask client's executor) and a ``progress`` callback ``progress(done, total)``.
 """
 
 from __future__ import annotations
 
-import os
-from concurrent.futures import ProcessPoolExecutor
+from collections.abc import Callable
+from concurrent.futures import Executor
 from dataclasses import dataclass
 from functools import partial
 
 import numpy as np
-from tqdm import tqdm
 
 from .model import Hopper
 from .search import GaitProblem
@@ -60,34 +60,39 @@ def _residual_norms(spec, problem_kwargs: dict, apexes: np.ndarray) -> list[floa
     return out
 
 
+Progress = Callable[[int, int], None]
+"""``progress(done, total)``: called as work completes (points, evaluations, ...)."""
+
+
 def scan(
-    problem: GaitProblem, grid: ScanGrid, workers: int | None = None, progress: bool = True
+    problem: GaitProblem,
+    grid: ScanGrid,
+    executor: Executor | None = None,
+    progress: Progress | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Residual norms at every grid point: returns ``(points (N, section size), norms (N,))`` best first."""
+    """Residual norms at every grid point: returns ``(points (N, section size), norms (N,))`` best
+    first (a point that falls has norm ``inf``). Chunks of 8 points go to ``executor`` when one
+    is given, each rebuilt there from the hopper's :class:`~hopper_pin.spec.HopperSpec` with the
+    problem's dynamics backend; the result does not depend on the executor."""
     pts = grid.points(problem.hopper)
     for name, value in problem.fixed:
         pts[:, problem.hopper.layout.index(name)] = value
-    spec = problem.hopper.spec
     kwargs = {
         "fixed": problem.fixed,
         "free_parameters": (),
         "rtol": problem.rtol,
         "atol": problem.atol,
         "backend": problem.backend,
+        "steps": problem.steps,
     }
-    workers = min(os.cpu_count() or 1, 2) if workers is None else workers
     chunks = np.array_split(pts, max(1, len(pts) // 8))
+    work = partial(_residual_norms, problem.hopper.spec, kwargs)
+    parts = map(work, chunks) if executor is None else executor.map(work, chunks)
     norms: list[float] = []
-    with tqdm(total=len(pts), desc="scan", disable=(not progress) or None, leave=False) as bar:
-        if workers > 1:
-            with ProcessPoolExecutor(workers) as pool:
-                for part in pool.map(partial(_residual_norms, spec, kwargs), chunks):
-                    norms.extend(part)
-                    bar.update(len(part))
-        else:
-            for chunk in chunks:
-                norms.extend(_residual_norms(spec, kwargs, chunk))
-                bar.update(len(chunk))
+    for part in parts:
+        norms.extend(part)
+        if progress is not None:
+            progress(len(norms), len(pts))
     norms = np.array(norms)
     order = np.argsort(norms, kind="stable")
     return pts[order], norms[order]

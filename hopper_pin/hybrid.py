@@ -108,6 +108,19 @@ class Simulation:
     def success(self) -> bool:
         return self.fall is None and len(self.steps) == self.steps_requested
 
+    def to_json(self, hopper=None, settings: dict | None = None) -> dict:
+        """The JSON object (``results.simulation_to_json``); ``hopper`` embeds the robot."""
+        from .results import simulation_to_json
+
+        return simulation_to_json(self, hopper, settings)
+
+    @classmethod
+    def from_json(cls, data: dict) -> Simulation:
+        """From the JSON object (``results.simulation_from_json``); no trajectory."""
+        from .results import simulation_from_json
+
+        return simulation_from_json(data)
+
     @property
     def message(self) -> str:
         if self.fall is not None:

@@ -1,31 +1,263 @@
-"""The apex Poincare map ``P``: reduced apex state -> next reduced apex state.
+"""The apex Poincare map ``P`` and its Jacobians behind one seam, the :class:`ReturnMap` protocol.
 
-Section state in the order of ``dyn.layout.section_names`` (for the paper's models
-``[z, theta, phi, xdot, thetadot, phidot]``). A fall is reported in the result (``apex is None``),
-never raised.
+A return map takes an apex section state (the order of ``layout.section_names``; for the paper's
+models ``[z, theta, phi, xdot, thetadot, phidot]``) and optional parameter values (registry
+names) to the section state ``steps`` apexes later. A fall is reported in the result
+(``apex is None``), never raised. Its Jacobians come as a :class:`Monodromy`: ``DP`` with
+respect to the state and ``dP/dp`` with respect to chosen parameters.
+
+:class:`ApexMap` is the map of the hybrid simulation (``hybrid.simulate``); its Jacobians are
+central differences integrated at the tighter ``fd_rtol``/``fd_atol`` (default 1e-10/1e-12), so
+that differences over ``2 eps`` are not integration noise (``scripts/check_monodromy.py``). The
+step of column ``j`` is ``eps`` for a section coordinate (SI units, where 1 is the natural
+scale of lengths, angles and rates) and ``eps * max(1, |p|)`` for a parameter ``p`` (a leg
+stiffness of 3000 N/m gets a step of 3e-3).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
-from .dynamics import Dynamics
+from .dynamics import Dynamics, PinocchioDynamics
+from .events import Fall
 from .hybrid import DEFAULT_ATOL, DEFAULT_RTOL, Simulation, simulate
+from .model import Hopper
+from .state import StateLayout
+
+DEFAULT_FD_RTOL = 1e-10
+DEFAULT_FD_ATOL = 1e-12
+DEFAULT_EPS = 1e-6
+CHECK_FACTOR = 10.0
+"""The error estimate of a finite-difference monodromy compares steps ``eps`` and ``10 eps``."""
 
 
 @dataclass(frozen=True)
 class MapValue:
-    """``P(x)``: the next apex section state, or None with the simulation that fell."""
+    """``P(x)``: the section state ``steps`` apexes later, or None with the simulation that fell."""
 
     apex: np.ndarray | None
     simulation: Simulation
 
+    @property
+    def fall(self) -> Fall | None:
+        return self.simulation.fall
+
+
+@dataclass(frozen=True)
+class Monodromy:
+    """Jacobians of a return map at one point, or why they could not be computed.
+
+    ``matrix`` is ``DP`` (section size squared), ``parameter_jacobian`` is ``dP/dp``
+    (section size x len(parameters)), columns in the order of ``parameters``. ``error`` estimates
+    the largest error of an entry of ``matrix`` (``max |DP(eps) - DP(10 eps)|`` for finite
+    differences; None when not estimated), and ``check`` is that second matrix (for eigenvalue
+    error estimates). ``evaluations`` counts return-map evaluations. When a perturbed point
+    falls, ``status`` is ``"falls"``, the matrices are None and ``fall`` says how.
+    """
+
+    matrix: np.ndarray | None
+    parameter_jacobian: np.ndarray | None
+    parameters: tuple[str, ...]
+    method: str
+    error: float | None
+    evaluations: int
+    steps: tuple[float, ...] = ()
+    """Finite-difference step of each column (state columns, then parameter columns)."""
+    check: np.ndarray | None = field(default=None, repr=False)
+    status: str = "ok"
+    message: str = ""
+    fall: Fall | None = None
+
+    @property
+    def success(self) -> bool:
+        return self.status == "ok"
+
+
+class ReturnMap(Protocol):
+    """What searches, continuation, atlases and controllers need from a return map."""
+
+    layout: StateLayout
+
+    def __call__(self, x: np.ndarray, parameters: Mapping[str, float] | None = None) -> MapValue:
+        """The map at section state ``x`` with ``parameters`` (registry name -> value) set."""
+
+    def jacobian(
+        self,
+        x: np.ndarray,
+        parameters: Mapping[str, float] | None = None,
+        wrt: Sequence[str] = (),
+        *,
+        check: bool = False,
+    ) -> Monodromy:
+        """``DP`` at ``x`` and ``dP/dp`` for the parameters named in ``wrt``; ``check`` asks for
+        an error estimate."""
+
+
+def central_jacobian(
+    f: Callable[[np.ndarray], np.ndarray | None], u: np.ndarray, steps: float | Sequence[float]
+) -> tuple[np.ndarray | None, int]:
+    """Central differences ``(f(u + h_j e_j) - f(u - h_j e_j)) / (2 h_j)`` with ``h_j = steps[j]``
+    (or one ``steps`` for every column); ``(None, j)`` when ``f`` fails (returns None) on
+    column ``j``, else ``(matrix, len(u))``."""
+    u = np.asarray(u, dtype=float)
+    h = np.broadcast_to(np.asarray(steps, dtype=float), u.shape)
+    cols = []
+    for j in range(len(u)):
+        e = np.zeros(len(u))
+        e[j] = h[j]
+        plus = f(u + e)
+        minus = f(u - e) if plus is not None else None
+        if plus is None or minus is None:
+            return None, j
+        cols.append((plus - minus) / (2.0 * h[j]))
+    return np.column_stack(cols), len(u)
+
+
+def parameter_steps(values: Sequence[float], eps: float) -> np.ndarray:
+    """Finite-difference steps of parameter columns: ``eps * max(1, |p|)``."""
+    return eps * np.maximum(1.0, np.abs(np.asarray(values, dtype=float)))
+
+
+class ApexMap:
+    """The apex return map of a hopper, simulated with one dynamics backend.
+
+    ``steps`` apex-to-apex steps make one map evaluation (``steps=k`` for period-k orbits).
+    Dynamics are built once per set of parameter values (``backend(hopper.with_parameters(...))``)
+    and kept for the last 64 sets.
+    """
+
+    def __init__(
+        self,
+        hopper: Hopper,
+        *,
+        backend: Callable[[Hopper], Dynamics] = PinocchioDynamics,
+        rtol: float = DEFAULT_RTOL,
+        atol: float = DEFAULT_ATOL,
+        fd_rtol: float = DEFAULT_FD_RTOL,
+        fd_atol: float = DEFAULT_FD_ATOL,
+        eps: float = DEFAULT_EPS,
+        steps: int = 1,
+        dynamics: Dynamics | None = None,
+    ) -> None:
+        if steps < 1:
+            raise ValueError(f"steps: expected a whole number >= 1, got {steps}")
+        if not eps > 0:
+            raise ValueError(f"eps: expected a positive step, got {eps}")
+        self.hopper, self.backend, self.layout = hopper, backend, hopper.layout
+        self.rtol, self.atol, self.fd_rtol, self.fd_atol = rtol, atol, fd_rtol, fd_atol
+        self.eps, self.steps = eps, steps
+        self._cache: dict[tuple, Dynamics] = {} if dynamics is None else {(): dynamics}
+
+    @classmethod
+    def of(cls, dyn: Dynamics, **options) -> ApexMap:
+        """The map of an existing dynamics object (its backend is ``type(dyn)``)."""
+        return cls(dyn.hopper, backend=type(dyn), dynamics=dyn, **options)
+
+    def dynamics(self, parameters: Mapping[str, float] | None = None) -> Dynamics:
+        """The dynamics with ``parameters`` set (HopperModelError for an unknown name)."""
+        key = tuple(sorted((k, float(v)) for k, v in (parameters or {}).items()))
+        if key not in self._cache:
+            if len(self._cache) > 64:
+                self._cache.clear()
+            self._cache[key] = self.backend(self.hopper.with_parameters(dict(key)) if key else self.hopper)
+        return self._cache[key]
+
+    def __call__(
+        self,
+        x: np.ndarray,
+        parameters: Mapping[str, float] | None = None,
+        *,
+        rtol: float | None = None,
+        atol: float | None = None,
+    ) -> MapValue:
+        sim = simulate(
+            self.dynamics(parameters),
+            x,
+            self.steps,
+            rtol=self.rtol if rtol is None else rtol,
+            atol=self.atol if atol is None else atol,
+        )
+        return MapValue(sim.apexes[-1] if sim.success else None, sim)
+
+    def jacobian(
+        self,
+        x: np.ndarray,
+        parameters: Mapping[str, float] | None = None,
+        wrt: Sequence[str] = (),
+        *,
+        check: bool = False,
+        eps: float | None = None,
+    ) -> Monodromy:
+        """Central differences at ``fd_rtol``/``fd_atol``; with ``check`` also at ten times the
+        steps, for the error estimate."""
+        x = np.asarray(x, dtype=float)
+        base = dict(parameters or {})
+        wrt = tuple(wrt)
+        p0 = np.array([float(base.get(p, self.hopper.value(p))) for p in wrt])
+        u0 = np.concatenate((x, p0))
+        n = len(x)
+        eps = self.eps if eps is None else eps
+        steps = np.concatenate((np.full(n, eps), parameter_steps(p0, eps)))
+        evaluations = 0
+        last: list[MapValue] = []
+
+        def f(u: np.ndarray) -> np.ndarray | None:
+            nonlocal evaluations
+            evaluations += 1
+            values = {**base, **dict(zip(wrt, map(float, u[n:])))}
+            value = self(u[:n], values, rtol=self.fd_rtol, atol=self.fd_atol)
+            last[:] = [value]
+            return value.apex
+
+        names = self.layout.section_names + wrt
+        matrices = []
+        for scale in (1.0, CHECK_FACTOR) if check else (1.0,):
+            d, j = central_jacobian(f, u0, scale * steps)
+            if d is None:
+                fall = last[0].fall
+                message = (
+                    f"the point {names[j]} +- {scale * steps[j]:.1e} falls ({fall.reason}); use a smaller eps"
+                )
+                return Monodromy(
+                    None, None, wrt, "central differences", None, evaluations, tuple(steps),
+                    status="falls", message=message, fall=fall,
+                )  # fmt: skip
+            matrices.append(d)
+        d = matrices[0]
+        error = float(np.abs(d - matrices[1]).max()) if check else None
+        return Monodromy(
+            d[:, :n], d[:, n:], wrt, "central differences", error, evaluations, tuple(steps),
+            check=matrices[1][:, :n] if check else None,
+        )  # fmt: skip
+
 
 def return_map(
-    dyn: Dynamics, apex: np.ndarray, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL
+    dyn: Dynamics, apex: np.ndarray, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL, steps: int = 1
 ) -> MapValue:
-    """Evaluate the apex return map once at integrator tolerances ``rtol``/``atol``."""
-    sim = simulate(dyn, apex, 1, rtol=rtol, atol=atol)
-    return MapValue(sim.apexes[-1] if sim.success else None, sim)
+    """Evaluate the apex return map once (``steps`` apexes on) at integrator tolerances ``rtol``/``atol``."""
+    return ApexMap.of(dyn, rtol=rtol, atol=atol, steps=steps)(apex)
+
+
+def monodromy(
+    hopper_or_dyn: Hopper | Dynamics,
+    apex: np.ndarray,
+    eps: float = DEFAULT_EPS,
+    rtol: float = DEFAULT_FD_RTOL,
+    atol: float = DEFAULT_FD_ATOL,
+    *,
+    check: bool = False,
+    steps: int = 1,
+) -> Monodromy:
+    """The monodromy ``DP`` at ``apex`` by central differences with step ``eps``, integrated at
+    ``rtol``/``atol``; ``check`` adds the error estimate."""
+    if isinstance(hopper_or_dyn, Hopper):
+        return ApexMap(hopper_or_dyn, fd_rtol=rtol, fd_atol=atol, eps=eps, steps=steps).jacobian(
+            apex, check=check
+        )
+    return ApexMap.of(hopper_or_dyn, fd_rtol=rtol, fd_atol=atol, eps=eps, steps=steps).jacobian(
+        apex, check=check
+    )

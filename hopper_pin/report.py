@@ -15,7 +15,6 @@ def _eig(v: complex) -> str:
 
 def fixed_point_table(fp: FixedPoint) -> str:
     """Table II (full apex state), Table III (eigenvalues) and the cycle's measures."""
-    m = fp.measures
     lines = ["fixed point at apex (Table II layout)"]
     lines += [f"  {n:>9} = {_num(v)}" for n, v in zip(fp.state_names, fp.full_state)]
     for name, value in fp.parameters.items():
@@ -23,6 +22,19 @@ def fixed_point_table(fp: FixedPoint) -> str:
     lines.append(
         f"  residual max|P(x*) - x*| = {fp.residual_check:.2e} ({fp.newton.status}, {fp.newton.nit} Newton iterations)"
     )
+    mono = fp.monodromy
+    if mono is not None and not mono.success:
+        lines.append(f"monodromy matrix DP not computed: {mono.message}")
+    if fp.eigen is not None:
+        lines += _eigen_lines(fp)
+    if fp.measures is not None:
+        lines += _cycle_lines(fp)
+    return "\n".join(lines)
+
+
+def _eigen_lines(fp: FixedPoint) -> list[str]:
+    """Table III layout: eigenvalues with error estimates, the energy one, the verdict."""
+    lines = []
     lines.append("eigenvalues of the monodromy matrix DP (Table III layout, largest magnitude first)")
     for i, (v, e) in enumerate(zip(fp.eigen.values, fp.eigen.errors)):
         tag = (
@@ -34,6 +46,13 @@ def fixed_point_table(fp: FixedPoint) -> str:
     others = [abs(v) for i, v in enumerate(fp.eigen.values) if i != fp.eigen.energy_index]
     word = "stable" if fp.eigen.stable else "unstable"
     lines.append(f"  verdict: {word} (largest |eigenvalue| besides the energy one: {max(others):.4g})")
+    return lines
+
+
+def _cycle_lines(fp: FixedPoint) -> list[str]:
+    """The cycle's losses, speed mismatch, times, angles, leg length, GRF and survival."""
+    m = fp.measures
+    lines = []
     lines.append("cycle")
     lines.append(
         f"  energy change {m.energy_change:.4e} J = impact {m.impact_loss:.4e} J + liftoff {m.liftoff_loss:.4e} J"
@@ -52,7 +71,7 @@ def fixed_point_table(fp: FixedPoint) -> str:
     )
     fall = "no fall" if fp.fall_reason is None else f"then {fp.fall_reason}"
     lines.append(f"  forward simulation from x*: {fp.steps_survived} step(s) (cap {SURVIVAL_CAP}), {fall}")
-    return "\n".join(lines)
+    return lines
 
 
 def parameter_lines(values: dict, units: dict, width: int = 100) -> list[str]:

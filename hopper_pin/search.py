@@ -20,13 +20,32 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .dynamics import Dynamics, PinocchioDynamics
+from .errors import InputError
+from .events import Name
 from .hybrid import DEFAULT_ATOL, DEFAULT_RTOL
 from .model import Hopper
-from .poincare import return_map
+from .poincare import (
+    DEFAULT_EPS,
+    DEFAULT_FD_ATOL,
+    DEFAULT_FD_RTOL,
+    ApexMap,
+    central_jacobian,
+    parameter_steps,
+)
 
-DEFAULT_FD_RTOL = 1e-10
-DEFAULT_FD_ATOL = 1e-12
-DEFAULT_EPS = 1e-6
+
+class NewtonStatus(Name):
+    """How :func:`newton` ended."""
+
+    CONVERGED = "converged"
+    MAX_ITER = "max_iter"
+    """The iteration limit was reached."""
+    FALLS = "falls"
+    """The start, or a finite-difference point of the Jacobian, falls before the next apex."""
+    LINE_SEARCH = "line_search"
+    """No step length down to ``rho / 2^max_halvings`` lowered the residual."""
+    SINGULAR = "singular"
+    """The Jacobian ``D(P(x) - x)`` is singular."""
 
 
 @dataclass(frozen=True)
@@ -46,18 +65,34 @@ class GaitProblem:
     fd_atol: float = DEFAULT_FD_ATOL
     backend: Callable[[Hopper], Dynamics] = PinocchioDynamics
     """Builds the dynamics of a hopper; :class:`~hopper_pin.reference.ClosedFormDynamics` for comparisons."""
-    _cache: dict = field(default_factory=dict, compare=False, repr=False)
+    steps: int = 1
+    """Apex-to-apex steps of one map evaluation (``k`` for a period-k orbit)."""
+    map: ApexMap = field(init=False, compare=False, repr=False)
+    """The return map the problem evaluates."""
 
     def __post_init__(self) -> None:
+        object.__setattr__(
+            self,
+            "map",
+            ApexMap(
+                self.hopper,
+                backend=self.backend,
+                rtol=self.rtol,
+                atol=self.atol,
+                fd_rtol=self.fd_rtol,
+                fd_atol=self.fd_atol,
+                steps=self.steps,
+            ),
+        )
         layout = self.hopper.layout
         for name, _ in self.fixed:
             layout.index(name)
         numeric = [k for k, p in self.hopper.registry.items() if p.numeric and p.field != "speed"]
         for p in self.free_parameters:
             if p not in numeric:
-                raise ValueError(f"--free {p}: expected a numeric parameter, one of {', '.join(numeric)}")
+                raise InputError(f"--free {p}: expected a numeric parameter, one of {', '.join(numeric)}")
         if len(self.free_parameters) > len(self.fixed):
-            raise ValueError(
+            raise InputError(
                 f"{len(self.free_parameters)} free parameter(s) need as many fixed apex coordinates, got {len(self.fixed)}"
             )
 
@@ -87,55 +122,28 @@ class GaitProblem:
             params = [float(self.hopper.value(p)) for p in self.free_parameters]
         return np.array(coords + list(params), dtype=float)
 
+    def parameters(self, u: np.ndarray) -> dict[str, float]:
+        """The free parameters' values in the unknowns ``u``."""
+        return dict(zip(self.free_parameters, map(float, u[len(self.free_coordinates) :])))
+
     def dynamics(self, u: np.ndarray) -> Dynamics:
-        values = tuple(float(v) for v in u[len(self.free_coordinates) :])
-        if values not in self._cache:
-            hopper = (
-                self.hopper.with_parameters(dict(zip(self.free_parameters, values)))
-                if values
-                else self.hopper
-            )
-            if len(self._cache) > 64:
-                self._cache.clear()
-            self._cache[values] = self.backend(hopper)
-        return self._cache[values]
+        return self.map.dynamics(self.parameters(u))
 
     def residual(self, u: np.ndarray, fd: bool = False) -> np.ndarray | None:
-        """``P(x) - x`` on the equations, or None when the hopper falls."""
+        """``P(x) - x`` on the equations, or None when the hopper falls; ``fd`` integrates at
+        the finite-difference tolerances."""
         x = self.apex(u)
         rtol, atol = (self.fd_rtol, self.fd_atol) if fd else (self.rtol, self.atol)
-        value = return_map(self.dynamics(u), x, rtol, atol).apex
+        value = self.map(x, self.parameters(u), rtol=rtol, atol=atol).apex
         if value is None:
             return None
         index = self.hopper.layout.index
         return np.array([value[index(n)] - x[index(n)] for n in self.equation_names])
 
-
-def central_jacobian(
-    f: Callable[[np.ndarray], np.ndarray | None], u: np.ndarray, eps: float
-) -> np.ndarray | None:
-    """Central differences ``(f(u + eps e_j) - f(u - eps e_j)) / (2 eps)``; None if f fails."""
-    cols = []
-    for j in range(len(u)):
-        e = np.zeros(len(u))
-        e[j] = eps
-        plus, minus = f(u + e), f(u - e)
-        if plus is None or minus is None:
-            return None
-        cols.append((plus - minus) / (2.0 * eps))
-    return np.column_stack(cols)
-
-
-def monodromy(
-    hopper_or_dyn: Hopper | Dynamics,
-    apex: np.ndarray,
-    eps: float = DEFAULT_EPS,
-    rtol: float = DEFAULT_FD_RTOL,
-    atol: float = DEFAULT_FD_ATOL,
-) -> np.ndarray | None:
-    """Monodromy matrix ``DP`` (section size squared) at ``apex`` by central differences; None if a point falls."""
-    dyn = hopper_or_dyn if not isinstance(hopper_or_dyn, Hopper) else PinocchioDynamics(hopper_or_dyn)
-    return central_jacobian(lambda x: return_map(dyn, x, rtol, atol).apex, np.asarray(apex, float), eps)
+    def steps_for(self, u: np.ndarray, eps: float) -> np.ndarray:
+        """Finite-difference steps of the unknowns: ``eps`` for coordinates, scaled for parameters."""
+        n = len(self.free_coordinates)
+        return np.concatenate((np.full(n, eps), parameter_steps(u[n:], eps)))
 
 
 @dataclass(frozen=True)
@@ -144,13 +152,15 @@ class NewtonResult:
 
     u: np.ndarray
     success: bool
-    status: str
+    status: NewtonStatus
     message: str
     nit: int
     nfev: int
     residuals: tuple[float, ...]
     steps: tuple[float, ...]
     """The relaxation ``rho`` actually taken at each iteration."""
+    jacobian: np.ndarray | None = None
+    """The last Jacobian ``d(P(x) - x)/du`` of the equations Newton solved with (None if none)."""
 
 
 def newton(
@@ -165,13 +175,13 @@ def newton(
 ) -> NewtonResult:
     """Find ``u`` with ``max|P(x(u)) - x(u)| < tol`` on the problem's equations.
 
-    ``status``: ``"converged"``, ``"max_iter"``, ``"falls"`` (the guess itself falls),
-    ``"line_search"`` (no step length lowered the residual) or ``"singular"``.
+    The Jacobian is central differences of the residual at the problem's finite-difference
+    tolerances, with steps ``problem.steps_for(u, eps)``. ``status`` is a :class:`NewtonStatus`.
     """
     if not 0 < rho <= 1:
-        raise ValueError(f"rho must be in (0, 1], got {rho}")
+        raise InputError(f"rho must be in (0, 1], got {rho}")
     if not tol > 0 or max_iter < 0 or not eps > 0:
-        raise ValueError(
+        raise InputError(
             f"tol and eps must be positive and max_iter >= 0, got tol={tol}, eps={eps}, max_iter={max_iter}"
         )
     nfev = 0
@@ -185,22 +195,28 @@ def newton(
     r = F(u)
     norms: list[float] = []
     taken: list[float] = []
+    D = None
+
+    def result(status: NewtonStatus, message: str, it: int) -> NewtonResult:
+        ok = status is NewtonStatus.CONVERGED
+        return NewtonResult(u, ok, status, message, it, nfev, tuple(norms), tuple(taken), D)
+
     if r is None:
-        return _result(u, "falls", "the initial guess falls before the next apex", 0, nfev, norms, taken)
+        return result(NewtonStatus.FALLS, "the initial guess falls before the next apex", 0)
     norms.append(float(np.abs(r).max()))
     for it in range(max_iter + 1):
         if norms[-1] < tol:
-            return _converged(u, tol, it, nfev, norms, taken)
+            return result(NewtonStatus.CONVERGED, _converged_message(norms, tol, it), it)
         if it == max_iter:
             break
-        D = central_jacobian(lambda w: F(w, fd=True), u, eps)
+        D, _ = central_jacobian(lambda w: F(w, fd=True), u, problem.steps_for(u, eps))
         if D is None:
             msg = "a finite-difference point falls (eps too large or at the edge of the basin)"
-            return _result(u, "falls", msg, it, nfev, norms, taken)
+            return result(NewtonStatus.FALLS, msg, it)
         try:
             du = np.linalg.solve(D, -r)
         except np.linalg.LinAlgError:
-            return _result(u, "singular", "I - DP is singular", it, nfev, norms, taken)
+            return result(NewtonStatus.SINGULAR, "I - DP is singular", it)
         step = rho
         for _ in range(max_halvings + 1):
             trial = u + step * du
@@ -210,27 +226,19 @@ def newton(
             step *= 0.5
         else:
             msg = f"no step down to rho = {step * 2:.1e} lowered the residual {norms[-1]:.2e}"
-            return _result(u, "line_search", msg, it, nfev, norms, taken)
+            return result(NewtonStatus.LINE_SEARCH, msg, it)
         u, r = trial, rt
         norms.append(float(np.abs(r).max()))
         taken.append(step)
-    return _not_converged(u, tol, max_iter, nfev, norms, taken)
+    return result(NewtonStatus.MAX_ITER, _max_iter_message(norms, tol, max_iter), max_iter)
 
 
-def _converged(u, tol: float, it: int, nfev: int, norms: list, taken: list) -> NewtonResult:
-    msg = f"residual {norms[-1]:.2e} < tol {tol:.0e} after {it} iteration(s)"
-    return NewtonResult(u, True, "converged", msg, it, nfev, tuple(norms), tuple(taken))
+def _converged_message(norms: Sequence[float], tol: float, it: int) -> str:
+    return f"residual {norms[-1]:.2e} < tol {tol:.0e} after {it} iteration(s)"
 
 
-def _not_converged(
-    u, tol: float, max_iter: int, nfev: int, norms: list, taken: list, hint: str = ""
-) -> NewtonResult:
-    msg = f"residual {norms[-1]:.2e} >= tol {tol:.0e} after {max_iter} iterations{hint}"
-    return _result(u, "max_iter", msg, max_iter, nfev, norms, taken)
-
-
-def _result(u, status: str, message: str, it: int, nfev: int, norms: list, taken: list) -> NewtonResult:
-    return NewtonResult(u, False, status, message, it, nfev, tuple(norms), tuple(taken))
+def _max_iter_message(norms: Sequence[float], tol: float, max_iter: int, hint: str = "") -> str:
+    return f"residual {norms[-1]:.2e} >= tol {tol:.0e} after {max_iter} iterations{hint}"
 
 
 def newton_free_parameter(
@@ -255,7 +263,7 @@ def newton_free_parameter(
     its vertex when it has none (the tangency). ``residuals`` are the full augmented residuals.
     """
     if len(problem.free_parameters) != 1:
-        raise ValueError("newton_free_parameter needs exactly one free parameter")
+        raise InputError("newton_free_parameter needs exactly one free parameter")
     n = len(problem.free_coordinates)
     nfev = 0
     state = {"coords": np.asarray(u0[:n], float)}
@@ -267,7 +275,6 @@ def newton_free_parameter(
             problem,
             hopper=problem.hopper.with_parameters({problem.free_parameters[0]: p}),
             free_parameters=(),
-            _cache={},
         )
         res = newton(fixed_problem, state["coords"], rho=rho, tol=tol, max_iter=inner_max_iter, eps=eps)
         nfev += res.nfev
@@ -286,12 +293,13 @@ def newton_free_parameter(
     taken: list[float] = []
     if g is None:
         msg = f"no fixed point with {problem.free_parameters[0]} = {p:g} to start from"
-        return _result(np.asarray(u0, float), "falls", msg, 0, nfev, norms, taken)
+        return NewtonResult(np.asarray(u0, float), False, NewtonStatus.FALLS, msg, 0, nfev, (), ())
     norms.append(abs(g))
     h = step * max(abs(p), 1.0)
     for it in range(max_iter + 1):
         if norms[-1] < tol:
-            return _converged(u, tol, it, nfev, norms, taken)
+            msg = _converged_message(norms, tol, it)
+            return NewtonResult(u, True, NewtonStatus.CONVERGED, msg, it, nfev, tuple(norms), tuple(taken))
         if it == max_iter:
             break
         g_minus, _ = branch(p - h)
@@ -321,4 +329,5 @@ def newton_free_parameter(
         h = max(min(h, 4 * abs(dp)), 1e-6 * max(abs(p), 1.0))
     tangent = len(norms) > 2
     hint = "; the put-back equation only touches 0 (a tangency): tighten --rtol/--atol" if tangent else ""
-    return _not_converged(u, tol, max_iter, nfev, norms, taken, hint)
+    msg = _max_iter_message(norms, tol, max_iter, hint)
+    return NewtonResult(u, False, NewtonStatus.MAX_ITER, msg, max_iter, nfev, tuple(norms), tuple(taken))

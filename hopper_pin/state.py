@@ -19,6 +19,8 @@ from functools import cached_property
 
 import numpy as np
 
+from .errors import InputError
+
 X, Z, THETA = 0, 1, 2
 BASE_NAMES = ("x", "z", "theta")
 
@@ -85,7 +87,7 @@ class StateLayout:
         """Position of ``name`` in the apex section; ValueError naming the valid ones."""
         names = self.section_names
         if name not in names:
-            raise ValueError(f"unknown apex coordinate {name!r}; expected one of {', '.join(names)}")
+            raise InputError(f"unknown apex coordinate {name!r}; expected one of {', '.join(names)}")
         return names.index(name)
 
     def full(self, section: np.ndarray, x: float = 0.0) -> np.ndarray:
@@ -121,7 +123,7 @@ class StateLayout:
         except ValueError:
             values = None
         if values is None or values.shape != (self.section_size,) or not np.all(np.isfinite(values)):
-            raise ValueError(
+            raise InputError(
                 f"{what}: expected {self.section_size} finite numbers {names}, got {str(text)[:80]!r}"
             )
         return values

@@ -20,9 +20,9 @@ import numpy as np
 
 import hopper_pin as hp
 from hopper_pin.dynamics import PinocchioDynamics
-from hopper_pin.poincare import return_map
+from hopper_pin.poincare import DEFAULT_FD_ATOL, DEFAULT_FD_RTOL, monodromy, return_map
 from hopper_pin.reference import ClosedFormDynamics
-from hopper_pin.search import DEFAULT_FD_ATOL, DEFAULT_FD_RTOL, GaitProblem, monodromy, newton
+from hopper_pin.search import GaitProblem, newton
 
 
 def best_of(fn, repeat: int) -> float:

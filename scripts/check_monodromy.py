@@ -14,7 +14,7 @@ import numpy as np
 
 import hopper_pin as hp
 from hopper_pin.dynamics import PinocchioDynamics
-from hopper_pin.search import monodromy
+from hopper_pin.poincare import monodromy
 
 
 def main() -> int:
@@ -22,9 +22,9 @@ def main() -> int:
     p.add_argument("--model", default="chls")
     args = p.parse_args()
     hopper = hp.load(args.model)
-    x = hp.find_gait(hopper, 5.0, progress=False).best.apex
+    x = hp.find_gait(hopper, 5.0).best.apex
     dyn = PinocchioDynamics(hopper)
-    ref = monodromy(dyn, x, 1e-6, 1e-10, 1e-12)
+    ref = monodromy(dyn, x, 1e-6, 1e-10, 1e-12).matrix
     scale = np.abs(ref).max()
     for rtol, atol, eps in [
         (1e-8, 1e-10, 1e-6),
@@ -33,7 +33,7 @@ def main() -> int:
         (1e-10, 1e-12, 1e-5),
         (1e-10, 1e-12, 1e-7),
     ]:
-        other = monodromy(dyn, x, eps, rtol, atol)
+        other = monodromy(dyn, x, eps, rtol, atol).matrix
         print(
             f"rtol {rtol:.0e} atol {atol:.0e} eps {eps:.0e}: max|dDP|/max|DP| = {np.abs(other - ref).max() / scale:.1e}"
         )

@@ -31,9 +31,9 @@ def start_for(name: str, radius: float) -> np.ndarray | None:
     return None
 
 
-def run(name: str, radius: float, progress: bool) -> dict:
+def run(name: str, radius: float) -> dict:
     hopper = hp.load(name, overrides={"foot.radius": radius})
-    result = hp.find_gait(hopper, 5.0, guess=start_for(name, radius), progress=progress)
+    result = hp.find_gait(hopper, 5.0, guess=start_for(name, radius))
     row = {"model": name, "foot_radius": radius, "success": result.success, "message": result.message}
     if result.success:
         fp = result.best
@@ -88,9 +88,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--models", nargs="+", default=list(TABLE_I), choices=list(TABLE_I))
     p.add_argument("--radii", nargs="+", type=float, default=[0.0, 0.05])
     p.add_argument("--out", default=str(ROOT / "out"))
-    p.add_argument("--quiet", action="store_true")
     args = p.parse_args(argv)
-    rows = [run(m, r, not args.quiet) for m in args.models for r in args.radii]
+    rows = [run(m, r) for m in args.models for r in args.radii]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     serial = [

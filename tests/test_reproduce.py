@@ -21,7 +21,7 @@ def _script():
 
 @pytest.mark.slow
 def test_reproduction_table(tmp_path):
-    args = ["--out", str(tmp_path), "--quiet"] + ([] if FULL else ["--models", "chls", "--radii", "0.05"])
+    args = ["--out", str(tmp_path)] + ([] if FULL else ["--models", "chls", "--radii", "0.05"])
     assert _script().main(args) == 0
     table = (tmp_path / "reproduction.md").read_text()
     rows = json.loads((tmp_path / "reproduction.json").read_text())

@@ -11,8 +11,8 @@ import pytest
 import hopper_pin as hp
 from hopper_pin.dynamics import PinocchioDynamics
 from hopper_pin.paper import CHLS_LEADING_EIGENVALUES_TEXT, TABLE_II
-from hopper_pin.poincare import return_map
-from hopper_pin.search import GaitProblem, monodromy, newton
+from hopper_pin.poincare import monodromy, return_map
+from hopper_pin.search import GaitProblem, newton
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parent.parent
 @pytest.fixture(scope="module")
 def gaits():
     """CHLS and UTCS cycles found from their stored guesses (no scan)."""
-    return {name: hp.find_gait(hp.load(name), 5.0, progress=False) for name in ("chls", "utcs")}
+    return {name: hp.find_gait(hp.load(name), 5.0) for name in ("chls", "utcs")}
 
 
 @pytest.mark.parametrize("name", ["chls", "utcs"])
@@ -57,7 +57,7 @@ def test_newton_converges_quadratically(gaits, name):
 def test_monodromy_is_consistent(gaits):
     fp = gaits["chls"].best
     dyn = PinocchioDynamics(hp.load("chls"))
-    d6, d5 = monodromy(dyn, fp.apex, 1e-6), monodromy(dyn, fp.apex, 1e-5)
+    d6, d5 = monodromy(dyn, fp.apex, 1e-6).matrix, monodromy(dyn, fp.apex, 1e-5).matrix
     assert np.abs(d6 - d5).max() < 1e-5 * np.abs(d6).max()
     delta = 1e-5 * np.array([1.0, -0.5, 0.3, 0.2, -0.7, 0.4])
     linear = d6 @ delta
@@ -69,9 +69,7 @@ def test_free_hip_stiffness_gives_an_energy_conserving_cycle(gaits):
     """Both losses are squares, so the energy-neutral cycle is a tangency in K_h: its residual
     sits below the integration drift only at tight tolerances (README, "Free parameters")."""
     start = gaits["chls"].best.apex
-    result = hp.find_gait(
-        hp.load("chls"), 5.0, guess=start, free=("hip.stiffness",), rtol=1e-11, atol=1e-12, progress=False
-    )
+    result = hp.find_gait(hp.load("chls"), 5.0, guess=start, free=("hip.stiffness",), rtol=1e-11, atol=1e-12)
     assert result.success, result.message
     fp = result.best
     assert fp.parameters["hip.stiffness"] != 10.0
@@ -95,7 +93,7 @@ def test_chls_round_foot_reproduces_the_paper_from_table_two():
     problem = GaitProblem(hopper, (("xdot", 5.0),))
     res = newton(problem, problem.unknowns(start))
     assert res.success, res.message
-    result = hp.find_gait(hopper, 5.0, guess=problem.apex(res.u), progress=False)
+    result = hp.find_gait(hopper, 5.0, guess=problem.apex(res.u))
     lead = result.best.eigen.values[:2]
     assert np.allclose(np.abs(lead.imag), 0.0)
     assert tuple(np.round(lead.real, 3)) == CHLS_LEADING_EIGENVALUES_TEXT
@@ -171,8 +169,8 @@ def test_scan_on_two_processes_equals_one(models):
 
     problem = GaitProblem(models["chls"], (("xdot", 5.0),))
     grid = ScanGrid(clearance=(0.03, 0.1, 2), thetadot=(-2.0, -1.5, 2), phidot=(10.0, 11.0, 2))
-    p1, n1 = scan(problem, grid, workers=1, progress=False)
-    p2, n2 = scan(problem, grid, workers=2, progress=False)
+    p1, n1 = scan(problem, grid, workers=1)
+    p2, n2 = scan(problem, grid, workers=2)
     np.testing.assert_array_equal(p1, p2)
     np.testing.assert_array_equal(n1, n2)
     assert np.all(p1[:, 3] == 5.0) and np.all(np.diff(n1[np.isfinite(n1)]) >= 0)
@@ -181,9 +179,7 @@ def test_scan_on_two_processes_equals_one(models):
 def test_fixing_another_coordinate(gaits):
     """Holding theta at its fixed-point value leaves the same cycle as the solution."""
     fp = gaits["chls"].best
-    result = hp.find_gait(
-        hp.load("chls"), 5.0, guess=fp.apex, fix={"theta": float(fp.apex[1])}, progress=False
-    )
+    result = hp.find_gait(hp.load("chls"), 5.0, guess=fp.apex, fix={"theta": float(fp.apex[1])})
     assert result.success
     np.testing.assert_allclose(result.best.apex, fp.apex, atol=1e-8)
     assert result.settings["fixed"] == {"xdot": 5.0, "theta": float(fp.apex[1])}

@@ -83,7 +83,7 @@ def utcs_html(tmp_path_factory):
     folder = tmp_path_factory.mktemp("html")
     hopper = hp.load("utcs")
     dyn = PinocchioDynamics(hopper)
-    sim = hp.simulate(dyn, hp.find_gait(hopper, progress=False).best.apex, 2, record=True)
+    sim = hp.simulate(dyn, hp.find_gait(hopper).best.apex, 2, record=True)
     frames = frames_from(sim, dyn, 30.0)
     with MeshcatServer() as server:
         scene = HopperScene(hopper, server.visualizer(), com_trace=sim.trajectory.y[:, :2])
