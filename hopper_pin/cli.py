@@ -1,23 +1,33 @@
-"""Command-line tools: ``hopper-simulate``, ``hopper-find-gait``, ``hopper-view``, ``hopper-plot``.
+"""The ``hopper`` command: ``hopper simulate``, ``hopper find-gait``, ``hopper view``, ``hopper plot``.
 
-Exit status: 0 success, 1 no result (a fall, no fixed point), 2 bad arguments or robot file.
-Every error is one line on stderr, never a traceback.
+``hopper-simulate``, ``hopper-find-gait``, ``hopper-view`` and ``hopper-plot`` are aliases.
+The commands own the process pools and the progress bars; the library is silent and serial.
+
+Exit status: 0 success, 1 no result (a fall, no fixed point), 2 bad arguments, robot or result
+file (one line on stderr), 3 an internal error (one line; ``--debug`` shows the traceback),
+130 interrupted.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import os
+import signal
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import Executor, ProcessPoolExecutor
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
 from ._version import __version__
-from .errors import HopperModelError
+from .errors import HopperModelError, InputError
+from .hybrid import DEFAULT_ATOL, DEFAULT_RTOL
 from .model import MODEL_NAMES, Hopper, load
-from .spec import HopperSpec
+from .poincare import DEFAULT_EPS
+
+DEFAULT_SPEED = 5.0
 
 
 class UsageError(Exception):
@@ -33,20 +43,21 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
-def _parser(prog: str, description: str, json_output: bool = True) -> _Parser:
-    p = _Parser(prog=prog, description=description)
-    src = p.add_mutually_exclusive_group()
-    src.add_argument(
-        "--model",
-        choices=MODEL_NAMES,
-        help="bundled model (default chls for hopper-simulate, utcs for hopper-find-gait)",
-    )
-    src.add_argument(
-        "--urdf",
-        nargs="+",
-        metavar="ARG",
-        help="PATH to a .urdf or .urdf.xacro, then xacro arguments key:=value",
-    )
+# ---------------------------------------------------------------- shared options
+
+
+def _common(models: bool = True, json_output: bool = True, progress: bool = False) -> _Parser:
+    """The options every subcommand shares, bound to the library's defaults."""
+    p = _Parser(add_help=False)
+    if models:
+        src = p.add_mutually_exclusive_group()
+        src.add_argument("--model", choices=MODEL_NAMES, help="bundled model")
+        src.add_argument(
+            "--urdf",
+            nargs="+",
+            metavar="ARG",
+            help="PATH to a .urdf or .urdf.xacro, then xacro arguments key:=value",
+        )
     p.add_argument(
         "--set",
         action="append",
@@ -54,12 +65,42 @@ def _parser(prog: str, description: str, json_output: bool = True) -> _Parser:
         metavar="NAME=VALUE",
         help="override a parameter by registry name (e.g. hip.stiffness=12, trunk.mass=10, foot.radius=0.05)",
     )
-    p.add_argument("--rtol", type=float, default=1e-8, help="integrator relative tolerance (default 1e-8)")
-    p.add_argument("--atol", type=float, default=1e-10, help="integrator absolute tolerance (default 1e-10)")
+    p.add_argument(
+        "--rtol",
+        type=float,
+        default=DEFAULT_RTOL,
+        help=f"integrator relative tolerance (default {DEFAULT_RTOL:g})",
+    )
+    p.add_argument(
+        "--atol",
+        type=float,
+        default=DEFAULT_ATOL,
+        help=f"integrator absolute tolerance (default {DEFAULT_ATOL:g})",
+    )
     if json_output:
         p.add_argument("--json", metavar="FILE", help="write the result as JSON to FILE")
-    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    if progress:
+        p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--debug", action="store_true", help="show the traceback of an internal error")
     return p
+
+
+def _speed_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=DEFAULT_SPEED,
+        help=f"forward speed xdot at apex, m/s (default {DEFAULT_SPEED:g})",
+    )
+
+
+def _workers_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="processes for the scan (default: up to 2; at most the machine's cores)",
+    )
 
 
 def _overrides(items: Sequence[str]) -> dict[str, str]:
@@ -86,52 +127,98 @@ def _positive(name: str, value: float) -> None:
         raise UsageError(f"{name}: expected a positive number, got {value}")
 
 
-def _run(main: Callable[[list[str]], int], argv: Sequence[str] | None, prog: str) -> int:
+def _check_common(args: argparse.Namespace) -> None:
+    _positive("--rtol", args.rtol)
+    _positive("--atol", args.atol)
+    if getattr(args, "json", None):
+        from .results import check_writable
+
+        check_writable(args.json, "--json")
+
+
+def _workers(requested: int | None) -> int:
+    cores = os.cpu_count() or 1
+    if requested is None:
+        return min(cores, 2)
+    if requested < 1:
+        raise UsageError(f"--workers: expected a whole number >= 1, got {requested}")
+    if requested > cores:
+        print(f"note: --workers {requested} capped at the {cores} cores of this machine", file=sys.stderr)
+    return min(requested, cores)
+
+
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@contextmanager
+def _pool(workers: int) -> Iterator[Executor | None]:
+    """A process pool for ``workers > 1`` (None otherwise); on Ctrl-C its queued work is
+    cancelled and the workers (which ignore SIGINT) end with it."""
+    if workers <= 1:
+        yield None
+        return
+    pool = ProcessPoolExecutor(workers, initializer=_ignore_sigint)
     try:
-        return main(list(sys.argv[1:] if argv is None else argv))
-    except (UsageError, HopperModelError, ValueError) as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
-        return 2
-    except (NoResult, RuntimeError) as exc:
-        print(f"{prog}: {exc}", file=sys.stderr)
-        return 1
-    except OSError as exc:
-        print(f"{prog}: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"{prog}: interrupted", file=sys.stderr)
-        return 130
+        yield pool
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
 
 
-def _write_json(path: str, payload: dict) -> None:
-    Path(path).write_text(json.dumps(payload, indent=2, allow_nan=True) + "\n")
+@contextmanager
+def _bar(quiet: bool, desc: str) -> Iterator[Callable[[int, int], None] | None]:
+    """A tqdm progress bar on stderr as a ``progress(done, total)`` callback (None if quiet)."""
+    if quiet:
+        yield None
+        return
+    from tqdm import tqdm
+
+    bar = tqdm(desc=desc, leave=False, disable=None)
+    try:
+
+        def update(done: int, total: int) -> None:
+            bar.total = total
+            bar.n = done
+            bar.refresh()
+
+        yield update
+    finally:
+        bar.close()
 
 
 def _fmt(values: Sequence[float], width: int = 11, prec: int = 5) -> str:
     return " ".join(f"{v:>{width}.{prec}g}" for v in values)
 
 
-# ---------------------------------------------------------------- hopper-simulate
+# ---------------------------------------------------------------- hopper simulate
 
 
-def _simulate(argv: list[str]) -> int:
+def _simulate_parser(sub) -> None:
+    p = sub.add_parser(
+        "simulate",
+        parents=[_common()],
+        help="simulate from an apex state",
+        description="Simulate the hybrid dynamics from an apex state and print each apex reached.",
+    )
+    p.add_argument(
+        "--apex", help="apex state, e.g. z,theta,phi,xdot,thetadot,phidot (default: the stored guess)"
+    )
+    p.add_argument("--steps", type=int, default=5, help="number of apex-to-apex steps (default 5)")
+    p.set_defaults(run=_simulate, default_model="chls")
+
+
+def _simulate(args: argparse.Namespace) -> int:
     from .analysis import apex_energy
     from .dynamics import PinocchioDynamics
     from .hybrid import simulate
+    from .results import write
 
-    p = _parser(
-        "hopper-simulate", "Simulate the hybrid dynamics from an apex state and print each apex reached."
-    )
-    p.add_argument(
-        "--apex", help="apex state z,theta,phi,xdot,thetadot,phidot (default: the model's stored guess)"
-    )
-    p.add_argument("--steps", type=int, default=5, help="number of apex-to-apex steps (default 5)")
-    args = p.parse_args(argv)
     if args.steps < 1:
         raise UsageError(f"--steps: expected a whole number >= 1, got {args.steps}")
-    _positive("--rtol", args.rtol)
-    _positive("--atol", args.atol)
-    hopper = _load(args, "chls")
+    _check_common(args)
+    hopper = _load(args, args.default_model)
     if args.apex is not None:
         apex = hopper.layout.parse(args.apex)
     elif hopper.guess is not None:
@@ -143,7 +230,6 @@ def _simulate(argv: list[str]) -> int:
     print(f"model {hopper.name} ({hopper.source}); rtol {args.rtol:g}, atol {args.atol:g}")
     names = hopper.layout.section_names
     print(f"{'apex':>5} " + " ".join(f"{n:>11}" for n in names) + f" {'energy J':>12}")
-
     for i, a in enumerate(sim.apexes):
         print(f"{i:>5} " + _fmt(a) + f" {apex_energy(dyn, a):>12.6f}")
     print(
@@ -156,66 +242,24 @@ def _simulate(argv: list[str]) -> int:
         )
     print(sim.message)
     if args.json:
-        _write_json(
-            args.json,
-            {
-                "version": __version__,
-                "model": hopper.name,
-                "source": hopper.source,
-                "parameters": dict(hopper.values),
-                "robot": hopper.spec.to_json(),
-                "settings": {"rtol": args.rtol, "atol": args.atol, "steps": args.steps},
-                "apex_names": list(names),
-                "apexes": [a.tolist() for a in sim.apexes],
-                "steps": [
-                    {
-                        "impact_loss": s.impact_loss,
-                        "liftoff_loss": s.liftoff_loss,
-                        "stance_time": s.stance_time,
-                        "flight_time": s.flight_time,
-                        "min_leg_length": s.min_leg_length,
-                    }
-                    for s in sim.steps
-                ],
-                "events": [
-                    {
-                        "kind": e.kind,
-                        "t": e.t,
-                        "before": e.before.tolist(),
-                        "after": e.after.tolist(),
-                        "energy_before": e.energy_before,
-                        "energy_after": e.energy_after,
-                        "impulse": None if e.impulse is None else e.impulse.tolist(),
-                    }
-                    for e in sim.events
-                ],
-                "fall": None
-                if sim.fall is None
-                else {
-                    "reason": sim.fall.reason,
-                    "t": sim.fall.t,
-                    "phase": sim.fall.phase,
-                    "message": sim.fall.message,
-                },
-            },
-        )
+        settings = {"rtol": args.rtol, "atol": args.atol, "steps": args.steps}
+        write(args.json, sim.to_json(hopper, settings))
     return 0 if sim.success else 1
 
 
-def simulate_main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``hopper-simulate``."""
-    return _run(_simulate, argv, "hopper-simulate")
+# ---------------------------------------------------------------- hopper find-gait
 
 
-# ---------------------------------------------------------------- hopper-find-gait
+def _find_gait_parser(sub) -> None:
+    from .gait import ANALYSES
 
-
-def _find_gait(argv: list[str]) -> int:
-    from .gait import find_gait
-    from .report import gait_table
-
-    p = _parser("hopper-find-gait", "Find a passive limit cycle by Newton's method on the apex Poincare map.")
-    p.add_argument("--speed", type=float, default=5.0, help="forward speed xdot at apex, m/s (default 5)")
+    p = sub.add_parser(
+        "find-gait",
+        parents=[_common(progress=True)],
+        help="find a passive limit cycle",
+        description="Find a passive limit cycle by Newton's method on the apex Poincare map.",
+    )
+    _speed_option(p)
     p.add_argument(
         "--guess",
         help="initial apex state z,theta,phi,xdot,thetadot,phidot, or a --json result FILE (xdot is set to --speed)",
@@ -239,27 +283,53 @@ def _find_gait(argv: list[str]) -> int:
         "--tol", type=float, default=1e-10, help="residual tolerance on the free coordinates (default 1e-10)"
     )
     p.add_argument("--max-iter", type=int, default=30, help="Newton iteration limit (default 30)")
-    p.add_argument("--eps", type=float, default=1e-6, help="finite-difference step for DP (default 1e-6)")
-    p.add_argument("--workers", type=int, default=None, help="processes for the scan (default: up to 2)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    args = p.parse_args(argv)
-    for name in ("rtol", "atol", "tol", "eps"):
-        _positive(f"--{name.replace('_', '-')}", getattr(args, name))
+    p.add_argument(
+        "--eps",
+        type=float,
+        default=DEFAULT_EPS,
+        help=f"finite-difference step for DP (default {DEFAULT_EPS:g})",
+    )
+    p.add_argument(
+        "--analysis",
+        choices=ANALYSES,
+        default="full",
+        help="fixed point only, with stability (eigenvalues), or full report (default full)",
+    )
+    _workers_option(p)
+    p.set_defaults(run=_find_gait, default_model="utcs")
+
+
+def _guess(text: str, hopper: Hopper) -> np.ndarray:
+    """``--guess``: a result file (anything that names a file or ends in .json) or a state."""
+    if Path(text).is_file() or text.endswith(".json") or os.sep in text:
+        from .results import gait_result_from_json, read_json
+
+        data = read_json(text, "--guess")
+        result = gait_result_from_json(data, hopper)
+        if result.x is None:
+            raise InputError(f"--guess {text}: the result holds no fixed point")
+        return result.x
+    return hopper.layout.parse(text, "--guess")
+
+
+def _find_gait(args: argparse.Namespace) -> int:
+    from .gait import find_gait
+    from .report import gait_table
+    from .results import write
+
+    _check_common(args)
+    for name in ("tol", "eps"):
+        _positive(f"--{name}", getattr(args, name))
     if not 0 < args.rho <= 1:
         raise UsageError(f"--rho: expected 0 < rho <= 1, got {args.rho}")
     if args.max_iter < 0:
         raise UsageError(f"--max-iter: expected a whole number >= 0, got {args.max_iter}")
     if not np.isfinite(args.speed):
         raise UsageError(f"--speed: expected a finite number, got {args.speed}")
-    hopper = _load(args, "utcs")
+    workers = _workers(args.workers)
+    hopper = _load(args, args.default_model)
     layout = hopper.layout
-    guess = None
-    if args.guess:
-        guess = (
-            _read_result(args.guess, "--guess", hopper)[1]
-            if Path(args.guess).is_file()
-            else layout.parse(args.guess, "--guess")
-        )
+    guess = _guess(args.guess, hopper) if args.guess else None
     fix = {}
     for item in args.fix:
         name, sep, value = item.partition("=")
@@ -272,99 +342,47 @@ def _find_gait(argv: list[str]) -> int:
             ) from None
         if not sep or name.strip() == "xdot":
             raise UsageError(f"--fix {item!r}: expected NAME=VALUE; fix xdot with --speed")
-    result = find_gait(
-        hopper,
-        args.speed,
-        guess=guess,
-        free=tuple(args.free),
-        fix=fix,
-        rho=args.rho,
-        tol=args.tol,
-        max_iter=args.max_iter,
-        eps=args.eps,
-        rtol=args.rtol,
-        atol=args.atol,
-        workers=args.workers,
-        progress=not args.quiet,
-    )
+    with _pool(workers) as pool, _bar(args.quiet, "scan") as progress:
+        result = find_gait(
+            hopper,
+            args.speed,
+            guess=guess,
+            free=tuple(args.free),
+            fix=fix,
+            rho=args.rho,
+            tol=args.tol,
+            max_iter=args.max_iter,
+            eps=args.eps,
+            rtol=args.rtol,
+            atol=args.atol,
+            analysis=args.analysis,
+            executor=pool,
+            progress=progress,
+        )
     print(gait_table(result))
     if args.json:
-        _write_json(args.json, result.to_json())
+        write(args.json, result.to_json())
     return 0 if result.success else 1
 
 
-def find_gait_main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``hopper-find-gait``."""
-    return _run(_find_gait, argv, "hopper-find-gait")
+# ---------------------------------------------------------------- hopper view
 
 
-# ---------------------------------------------------------------- hopper-view
-
-
-def _read_result(path: str, option: str, hopper: Hopper | None = None) -> tuple[dict, np.ndarray, Hopper]:
-    """A ``hopper-find-gait --json`` file: its data, best apex state and the hopper it describes.
-
-    The hopper is rebuilt from the robot description embedded in the file (plain URDF and its
-    hash; no xacro, no other file is read) unless ``hopper`` is given.
-    """
-    try:
-        data = json.loads(Path(path).read_text())
-        fp = data["fixed_points"][0]
-        if hopper is None:
-            spec = HopperSpec.from_json(data["robot"]).with_overrides(fp.get("free_parameters", {}))
-            hopper = spec.load()
-        apex = np.array([fp["apex"][n] for n in hopper.layout.section_names], dtype=float)
-    except OSError as exc:
-        raise UsageError(f"{option} {path}: cannot read: {exc.strerror or exc}") from None
-    except HopperModelError as exc:
-        raise UsageError(f"{option} {path}: {exc}") from None
-    except (ValueError, KeyError, IndexError, TypeError, AttributeError, RecursionError) as exc:
-        raise UsageError(
-            f"{option} {path}: not a hopper-find-gait --json result with a fixed point ({type(exc).__name__}: {str(exc)[:80]})"
-        ) from None
-    return data, apex, hopper
-
-
-def _gait_source(args: argparse.Namespace, default_model: str) -> tuple[Hopper, np.ndarray]:
-    """The hopper and apex state to show: ``--result FILE``, ``--apex STATE`` or a new search."""
-    if args.result:
-        hopper = _load(args, default_model) if (args.urdf or args.model) else None
-        _, apex, hopper = _read_result(args.result, "--result", hopper)
-        return hopper, apex
-    hopper = _load(args, default_model)
-    if args.apex:
-        return hopper, hopper.layout.parse(args.apex)
-    from .gait import find_gait
-
-    result = find_gait(hopper, args.forward_speed, rtol=args.rtol, atol=args.atol, progress=not args.quiet)
-    if not result.success:
-        raise NoResult(f"no gait found for {hopper.name} ({result.message}); give --apex or --result")
-    return hopper, result.best.apex
-
-
-def _view(argv: list[str]) -> int:
-    import signal
-    import time
-
-    from .dynamics import PinocchioDynamics
-    from .hybrid import simulate
-    from .viz import HopperScene, MeshcatServer, frames_from, write_html
-
-    p = _parser(
-        "hopper-view",
-        "Animate a gait in the browser with Meshcat, or write it as an offline HTML file.",
-        json_output=False,
+def _view_parser(sub) -> None:
+    p = sub.add_parser(
+        "view",
+        parents=[_common(json_output=False, progress=True)],
+        help="animate a gait in the browser (Meshcat) or as an offline HTML file",
+        description="Animate a gait in the browser with Meshcat, or write it as an offline HTML file.",
     )
-    p.add_argument("--result", metavar="FILE", help="a hopper-find-gait --json result to show")
+    p.add_argument("--result", metavar="FILE", help="a find-gait --json result to show")
     p.add_argument("--apex", help="simulate from this apex state z,theta,phi,xdot,thetadot,phidot")
-    p.add_argument(
-        "--forward-speed", type=float, default=5.0, help="forward speed for the gait search, m/s (default 5)"
-    )
+    _speed_option(p)
     p.add_argument(
         "--cycles", type=int, default=5, help="apex-to-apex cycles to show (default 5; fewer if it falls)"
     )
     p.add_argument(
-        "--speed", type=float, default=1.0, help="playback speed factor, < 1 for slow motion (default 1)"
+        "--playback", type=float, default=1.0, help="playback rate, < 1 for slow motion (default 1)"
     )
     p.add_argument("--fps", type=float, default=30.0, help="animation frames per second (default 30)")
     p.add_argument("--html", metavar="FILE", help="write a self-contained HTML animation to FILE and exit")
@@ -377,18 +395,74 @@ def _view(argv: list[str]) -> int:
     p.add_argument(
         "--wait", type=float, default=3.0, help="seconds to wait after printing the URL (default 3)"
     )
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    args = p.parse_args(argv)
-    for name in ("speed", "fps", "rtol", "atol"):
+    p.set_defaults(run=_view, default_model="utcs")
+
+
+def _read_result(path: str, option: str, hopper: Hopper | None = None) -> tuple[np.ndarray, Hopper]:
+    """A find-gait --json file: its best apex state and the hopper it describes, rebuilt from the
+    robot description embedded in the file (plain URDF and its hash; no xacro, no other file is
+    read) with the free parameters of that fixed point, unless ``hopper`` is given."""
+    from .results import gait_result_from_json, read_json
+    from .spec import HopperSpec
+
+    data = read_json(path, option)
+    try:
+        if hopper is None:
+            fp = data["fixed_points"][0]
+            spec = HopperSpec.from_json(data["robot"]).with_overrides(fp.get("free_parameters", {}))
+            hopper = spec.load()
+        result = gait_result_from_json(data, hopper)
+    except HopperModelError as exc:
+        raise InputError(f"{option} {path}: {exc}") from None
+    except InputError as exc:
+        raise InputError(f"{option} {path}: {exc}") from None
+    except (KeyError, IndexError, TypeError, AttributeError, ValueError) as exc:
+        raise InputError(
+            f"{option} {path}: not a find-gait --json result with a fixed point ({type(exc).__name__}: {str(exc)[:80]})"
+        ) from None
+    if result.x is None:
+        raise InputError(f"{option} {path}: the result holds no fixed point")
+    return result.x, hopper
+
+
+def _gait_source(args: argparse.Namespace) -> tuple[Hopper, np.ndarray]:
+    """The hopper and apex state to show: ``--result FILE``, ``--apex STATE`` or a new search."""
+    if args.result:
+        hopper = _load(args, args.default_model) if (args.urdf or args.model) else None
+        apex, hopper = _read_result(args.result, "--result", hopper)
+        return hopper, apex
+    hopper = _load(args, args.default_model)
+    if args.apex:
+        return hopper, hopper.layout.parse(args.apex)
+    from .gait import find_gait
+
+    with _bar(args.quiet, "scan") as progress:
+        result = find_gait(
+            hopper, args.speed, rtol=args.rtol, atol=args.atol, analysis="fixed_point", progress=progress
+        )
+    if not result.success:
+        raise NoResult(f"no gait found for {hopper.name} ({result.message}); give --apex or --result")
+    return hopper, result.x
+
+
+def _view(args: argparse.Namespace) -> int:
+    import time
+
+    from .dynamics import PinocchioDynamics
+    from .hybrid import simulate
+    from .viz import HopperScene, MeshcatServer, frames_from, write_html
+
+    for name in ("playback", "fps"):
         _positive(f"--{name}", getattr(args, name))
+    _check_common(args)
     if args.cycles < 1 or args.loops < 1 or args.wait < 0:
         raise UsageError("--cycles and --loops: expected whole numbers >= 1, --wait >= 0")
-    hopper, apex = _gait_source(args, "utcs")
+    hopper, apex = _gait_source(args)
     dyn = PinocchioDynamics(hopper)
     sim = simulate(dyn, apex, args.cycles, rtol=args.rtol, atol=args.atol, record=True)
     if len(sim.trajectory.t) < 2:
-        raise UsageError(f"nothing to show: {sim.message}")
-    frames = frames_from(sim, dyn, args.fps, args.speed)
+        raise NoResult(f"nothing to show: {sim.message}")
+    frames = frames_from(sim, dyn, args.fps, args.playback)
     print(f"{hopper.name}: {sim.message}; {len(frames.t)} frames")
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
     with MeshcatServer() as server:
@@ -405,22 +479,15 @@ def _view(argv: list[str]) -> int:
     return 0
 
 
-def view_main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``hopper-view``."""
-    return _run(_view, argv, "hopper-view")
+# ---------------------------------------------------------------- hopper plot
 
 
-# ---------------------------------------------------------------- hopper-plot
-
-
-def _plot(argv: list[str]) -> int:
-    from .dynamics import PinocchioDynamics
-    from .gait import SURVIVAL_CAP, find_gait
-    from .hybrid import simulate
-    from .plots import energy_figure, grf_figure, grf_in_com_frame, phase_portraits, save, trajectories_figure
-
-    p = _Parser(
-        prog="hopper-plot", description="The paper's figures for one or several models, as PNG and PDF."
+def _plot_parser(sub) -> None:
+    p = sub.add_parser(
+        "plot",
+        parents=[_common(models=False, json_output=False, progress=True)],
+        help="the paper's figures",
+        description="The paper's figures for one or several models, as PNG and PDF.",
     )
     p.add_argument(
         "--models",
@@ -429,17 +496,19 @@ def _plot(argv: list[str]) -> int:
         default=list(MODEL_NAMES),
         help="models (default: all five)",
     )
-    p.add_argument(
-        "--set", action="append", default=[], metavar="NAME=VALUE", help="override a parameter of every model"
-    )
-    p.add_argument("--speed", type=float, default=5.0, help="forward speed, m/s (default 5)")
+    _speed_option(p)
     p.add_argument("--out", default="figures", help="output folder (default ./figures)")
     p.add_argument("--formats", default="png,pdf", help="comma-separated formats (default png,pdf)")
-    p.add_argument("--rtol", type=float, default=1e-8)
-    p.add_argument("--atol", type=float, default=1e-10)
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
-    args = p.parse_args(argv)
+    p.set_defaults(run=_plot)
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from .dynamics import PinocchioDynamics
+    from .gait import SURVIVAL_CAP, find_gait
+    from .hybrid import simulate
+    from .plots import energy_figure, grf_figure, grf_in_com_frame, phase_portraits, save, trajectories_figure
+
+    _check_common(args)
     formats = [f.strip() for f in args.formats.split(",") if f.strip()]
     if not formats or any(f not in ("png", "pdf", "svg") for f in formats):
         raise UsageError(f"--formats {args.formats!r}: expected a comma-separated list of png, pdf, svg")
@@ -448,12 +517,15 @@ def _plot(argv: list[str]) -> int:
     grfs = []
     for name in args.models:
         hopper = load(name, overrides=overrides)
-        result = find_gait(hopper, args.speed, rtol=args.rtol, atol=args.atol, progress=not args.quiet)
+        with _bar(args.quiet, f"{name} scan") as progress:
+            result = find_gait(
+                hopper, args.speed, rtol=args.rtol, atol=args.atol, analysis="fixed_point", progress=progress
+            )
         if not result.success:
             print(f"{name}: no cycle ({result.message}); no figures")
             continue
         dyn = PinocchioDynamics(hopper)
-        sim = simulate(dyn, result.best.apex, SURVIVAL_CAP, rtol=args.rtol, atol=args.atol, record=True)
+        sim = simulate(dyn, result.x, SURVIVAL_CAP, rtol=args.rtol, atol=args.atol, record=True)
         title = name.upper()
         base = Path(args.out) / name
         written += save(phase_portraits(sim, dyn, title), f"{base}_phase", formats)
@@ -471,14 +543,75 @@ def _plot(argv: list[str]) -> int:
     return 0 if grfs else 1
 
 
-def plot_main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``hopper-plot``."""
-    return _run(_plot, argv, "hopper-plot")
+# ---------------------------------------------------------------- the command and its aliases
+
+SUBCOMMANDS = ("simulate", "find-gait", "view", "plot")
 
 
-if __name__ == "__main__":  # python -m hopper_pin.cli {simulate,find-gait,view,plot} ...
-    _commands = {"simulate": simulate_main, "find-gait": find_gait_main, "view": view_main, "plot": plot_main}
-    if len(sys.argv) < 2 or sys.argv[1] not in _commands:
-        print("usage: python -m hopper_pin.cli {simulate,find-gait,view,plot} [options]", file=sys.stderr)
-        sys.exit(2)
-    sys.exit(_commands[sys.argv[1]](sys.argv[2:]))
+def _parser() -> _Parser:
+    p = _Parser(prog="hopper", description="Passive gaits of one-legged hopping robots (hopper-pin).")
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="SUBCOMMAND", parser_class=_Parser)
+    for add in (_simulate_parser, _find_gait_parser, _view_parser, _plot_parser):
+        add(sub)
+    return p
+
+
+def main(argv: Sequence[str] | None = None, prog: str = "hopper") -> int:
+    """Entry point of ``hopper SUBCOMMAND [options]``; returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    name = prog if prog != "hopper" or not argv or argv[0] not in SUBCOMMANDS else f"hopper {argv[0]}"
+    debug = "--debug" in argv
+    try:
+        parser = _parser()
+        if not argv:
+            parser.print_help()
+            return 2
+        args = parser.parse_args(argv)
+        if getattr(args, "run", None) is None:
+            raise UsageError(f"expected a subcommand: {', '.join(SUBCOMMANDS)}")
+        return args.run(args)
+    except (UsageError, HopperModelError, InputError) as exc:
+        print(f"{name}: error: {exc}", file=sys.stderr)
+        return 2
+    except NoResult as exc:
+        print(f"{name}: {exc}", file=sys.stderr)
+        return 1
+    except OSError as exc:
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"{name}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{name}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:
+        if debug:
+            raise
+        first = (str(exc).splitlines() or [""])[0][:200]
+        print(
+            f"{name}: internal error: {type(exc).__name__}: {first} (a bug: rerun with --debug for the traceback)",
+            file=sys.stderr,
+        )
+        return 3
+
+
+def _alias(sub: str) -> Callable[[Sequence[str] | None], int]:
+    def entry(argv: Sequence[str] | None = None) -> int:
+        rest = list(sys.argv[1:] if argv is None else argv)
+        if rest[:1] == ["--version"]:
+            print(f"hopper-{sub} {__version__}")
+            return 0
+        return main([sub, *rest], prog=f"hopper-{sub}")
+
+    entry.__doc__ = f"Entry point of ``hopper-{sub}`` (``hopper {sub}``)."
+    return entry
+
+
+simulate_main = _alias("simulate")
+find_gait_main = _alias("find-gait")
+view_main = _alias("view")
+plot_main = _alias("plot")
+
+
+if __name__ == "__main__":  # python -m hopper_pin.cli SUBCOMMAND ...
+    sys.exit(main())

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -77,6 +77,7 @@ class Monodromy:
         return self.status == "ok"
 
 
+@runtime_checkable
 class ReturnMap(Protocol):
     """What searches, continuation, atlases and controllers need from a return map."""
 

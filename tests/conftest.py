@@ -1,3 +1,7 @@
+import contextlib
+import io
+from dataclasses import dataclass
+
 import numpy as np
 import pytest
 
@@ -38,3 +42,20 @@ def assert_terms_agree(a, b, rng, samples=20):
         v[list(a.layout.held)] = 0.0
         q[list(a.layout.held)] = a.layout.rest
         np.testing.assert_allclose(a.flight_qdd(q, v, tau), b.flight_qdd(q, v, tau), atol=1e-9)
+
+
+@dataclass
+class CliRun:
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+def run_cli(*args: str) -> CliRun:
+    """``hopper ARGS...`` in this process (stdout and stderr captured), as a subprocess would see it."""
+    from hopper_pin.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(list(args))
+    return CliRun(code, out.getvalue(), err.getvalue())

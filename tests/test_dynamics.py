@@ -100,8 +100,10 @@ def test_flight_aba_on_locked_leg_equals_the_mass_matrix_solve(models, name, rng
         q[4], v[4] = 0.5, 0.0
         tau = spring_forces(dyn, q)
         expected = flight_accelerations(dyn.mass_matrix(q), dyn.bias(q, v), tau, slice(0, 4))
-        np.testing.assert_allclose(dyn.flight_qdd(q, v, tau), expected, atol=1e-10)
-        assert dyn.flight_qdd(q, v, tau)[4] == 0.0
+        qdd = dyn.flight_qdd(q, v, tau)
+        np.testing.assert_allclose(qdd, expected, atol=1e-10)
+        # Newton-Euler on the moving coordinates: their rows of M qdd + h = tau hold
+        np.testing.assert_allclose((dyn.mass_matrix(q) @ qdd + dyn.bias(q, v) - tau)[:4], 0.0, atol=1e-9)
 
 
 def test_flight_falls_back_to_the_mass_matrix_when_the_leg_cannot_be_locked(tmp_path, models, rng):

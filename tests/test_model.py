@@ -4,7 +4,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
+from conftest import run_cli
 
 import hopper_pin as hp
 from hopper_pin.files import robots_dir
@@ -13,6 +15,7 @@ from hopper_pin.paper import TABLE_I
 
 ROOT = Path(__file__).resolve().parent.parent
 CHLS = (ROOT / "robots" / "chls.urdf").read_text()
+SCHEMAS = ROOT / "hopper_pin" / "schemas"
 
 
 def test_checked_in_robot_files_match_the_xacro():
@@ -206,10 +209,8 @@ def test_unknown_model_name():
         hp.load("nope")
 
 
-def _cli(*args, **kw):
-    return subprocess.run(
-        [sys.executable, "-m", "hopper_pin.cli", *args], capture_output=True, text=True, **kw
-    )
+def _cli(*args):
+    return run_cli(*args)
 
 
 def test_cli_simulate_prints_apexes_and_writes_json(tmp_path):
@@ -228,10 +229,16 @@ def test_cli_simulate_prints_apexes_and_writes_json(tmp_path):
     assert "completed 3 step(s)" in out.stdout
     import json
 
+    import jsonschema
+
     data = json.loads((tmp_path / "s.json").read_text())
+    jsonschema.validate(data, json.loads((SCHEMAS / "simulation.schema.json").read_text()))
     assert len(data["apexes"]) == 4 and len(data["apexes"][0]) == 6
     assert data["fall"] is None and len(data["steps"]) == 3
-    assert {e["kind"] for e in data["events"]} == {"touchdown", "liftoff", "apex"}
+    assert [e["kind"] for e in data["events"][:3]] == ["touchdown", "liftoff", "apex"]
+    back = hp.Simulation.from_json(data)
+    np.testing.assert_array_equal(back.apexes[-1], data["apexes"][-1])
+    assert back.steps[1].touchdown.impulse.shape == (2,) and back.success
 
 
 def test_cli_simulate_reports_a_fall_with_status_1():

@@ -1,12 +1,11 @@
 """Newton search on the apex map, the monodromy matrix, and hopper-find-gait."""
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_cli
 
 import hopper_pin as hp
 from hopper_pin.dynamics import PinocchioDynamics
@@ -72,7 +71,8 @@ def test_free_hip_stiffness_gives_an_energy_conserving_cycle(gaits):
     result = hp.find_gait(hp.load("chls"), 5.0, guess=start, free=("hip.stiffness",), rtol=1e-11, atol=1e-12)
     assert result.success, result.message
     fp = result.best
-    assert fp.parameters["hip.stiffness"] != 10.0
+    # at the bundled 10 Nm/rad the cycle loses energy; at the stiffness found it loses none
+    assert abs(gaits["chls"].best.measures.energy_change) > 1e-4
     assert abs(fp.measures.energy_change) < 1e-8
     assert abs(fp.measures.impact_loss + fp.measures.liftoff_loss) < 1e-8
     assert fp.residual_check < 1e-9
@@ -109,11 +109,7 @@ def test_problem_validation(models):
 
 
 def _cli(*args):
-    return subprocess.run(
-        [sys.executable, "-m", "hopper_pin.cli", "find-gait", "--quiet", *args],
-        capture_output=True,
-        text=True,
-    )
+    return run_cli("find-gait", "--quiet", *args)
 
 
 def test_cli_finds_utcs_and_json_validates(tmp_path):
@@ -122,7 +118,7 @@ def test_cli_finds_utcs_and_json_validates(tmp_path):
     assert out.returncode == 0, out.stderr
     assert "energy direction" in out.stdout and "fixed point at apex" in out.stdout
     data = json.loads((tmp_path / "g.json").read_text())
-    schema = json.loads((ROOT / "hopper_pin" / "schemas" / "gait-result.schema.json").read_text())
+    schema = json.loads((ROOT / "hopper_pin" / "schemas" / "gait_result.schema.json").read_text())
     jsonschema.validate(data, schema)
     assert data["version"] == hp.__version__ and data["settings"]["speed"] == 5.0
     readme = (ROOT / "README.md").read_text()
@@ -139,6 +135,8 @@ def test_cli_guess_from_a_results_file(tmp_path):
     assert b["tried"][0]["origin"] == "guess" and b["fixed_points"][0]["newton"]["nit"] == 0
     (tmp_path / "bad.json").write_text("[]")
     assert _cli("--model", "chls", "--guess", str(tmp_path / "bad.json")).returncode == 2
+    missing = _cli("--model", "chls", "--guess", str(tmp_path / "missing.json"))
+    assert missing.returncode == 2 and "missing.json: no such file" in missing.stderr
 
 
 def test_cli_exit_1_when_no_fixed_point_is_found():
@@ -162,18 +160,6 @@ def test_cli_bad_arguments_exit_2(args, expected):
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and expected in lines[0]
-
-
-def test_scan_on_two_processes_equals_one(models):
-    from hopper_pin.guesses import ScanGrid, scan
-
-    problem = GaitProblem(models["chls"], (("xdot", 5.0),))
-    grid = ScanGrid(clearance=(0.03, 0.1, 2), thetadot=(-2.0, -1.5, 2), phidot=(10.0, 11.0, 2))
-    p1, n1 = scan(problem, grid, workers=1)
-    p2, n2 = scan(problem, grid, workers=2)
-    np.testing.assert_array_equal(p1, p2)
-    np.testing.assert_array_equal(n1, n2)
-    assert np.all(p1[:, 3] == 5.0) and np.all(np.diff(n1[np.isfinite(n1)]) >= 0)
 
 
 def test_fixing_another_coordinate(gaits):
