@@ -1,0 +1,85 @@
+"""The hopper command: subcommands and aliases, exit statuses, one-line errors, hostile files."""
+
+import json
+import os
+
+import pytest
+from conftest import run_cli
+
+import hopper_pin.gait
+from hopper_pin.cli import find_gait_main, main
+
+
+def test_no_subcommand_prints_help_and_exits_2(capsys):
+    assert main([]) == 2
+    assert "find-gait" in capsys.readouterr().out
+    out = run_cli("fly")
+    assert out.returncode == 2 and "invalid choice: 'fly'" in out.stderr
+
+
+def test_alias_and_subcommand_agree(tmp_path, capsys):
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    assert find_gait_main(["--model", "chls", "--quiet", "--analysis", "fixed_point", "--json", str(a)]) == 0
+    out = run_cli("find-gait", "--model", "chls", "--quiet", "--analysis", "fixed_point", "--json", str(b))
+    assert out.returncode == 0
+    da, db = json.loads(a.read_text()), json.loads(b.read_text())
+    assert da["x"] == db["x"] and da["fixed_points"][0]["eigenvalues"] is None
+
+
+def test_an_internal_error_is_not_bad_input(monkeypatch):
+    def broken(*args, **kwargs):
+        raise ZeroDivisionError("float division by zero")
+
+    monkeypatch.setattr(hopper_pin.gait, "find_gait", broken)
+    out = run_cli("find-gait", "--model", "chls", "--quiet")
+    lines = out.stderr.strip().splitlines()
+    assert out.returncode == 3 and len(lines) == 1
+    assert "internal error: ZeroDivisionError" in lines[0] and "--debug" in lines[0]
+    with pytest.raises(ZeroDivisionError):
+        run_cli("find-gait", "--model", "chls", "--quiet", "--debug")
+
+
+@pytest.mark.parametrize(
+    "content,expected",
+    [
+        ("[" * 100_000 + "]" * 100_000, "nested too deeply"),
+        ("not json", "not JSON"),
+        ('{"kind": "plot"}', "not a hopper-pin result"),
+        ("{}", "not a find-gait --json result"),
+        ('{"kind": "gait_result", "robot": {"urdf": "<robot/>"}, "fixed_points": [{}]}', "--result"),
+    ],
+)
+def test_hostile_result_files_exit_2_with_one_line(tmp_path, content, expected):
+    path = tmp_path / "r.json"
+    path.write_text(content)
+    out = run_cli("view", "--result", str(path), "--html", str(tmp_path / "x.html"))
+    lines = out.stderr.strip().splitlines()
+    assert out.returncode == 2 and len(lines) == 1 and expected in lines[0], out.stderr
+
+
+def test_missing_guess_file_and_unwritable_json(tmp_path):
+    out = run_cli("find-gait", "--model", "chls", "--guess", str(tmp_path / "missing.json"))
+    assert out.returncode == 2 and "missing.json: no such file" in out.stderr
+    # checked before the search, so that no result is lost at the end
+    out = run_cli("find-gait", "--model", "chls", "--json", str(tmp_path / "no" / "dir" / "g.json"))
+    assert out.returncode == 2 and "no such folder" in out.stderr and out.stdout == ""
+    out = run_cli("find-gait", "--model", "chls", "--json", str(tmp_path))
+    assert out.returncode == 2 and "is a folder" in out.stderr
+
+
+def test_workers_are_capped_at_the_cores():
+    cores = os.cpu_count() or 1
+    out = run_cli(
+        "find-gait", "--model", "chls", "--quiet", "--analysis", "fixed_point", "--workers", "100000"
+    )
+    assert out.returncode == 0 and f"capped at the {cores} cores" in out.stderr
+    assert run_cli("find-gait", "--workers", "0").returncode == 2
+
+
+def test_view_speed_is_the_forward_speed(tmp_path):
+    out = run_cli("view", "--model", "chls", "--speed", "5", "--playback", "2", "--cycles", "1", "--quiet",
+                  "--html", str(tmp_path / "v.html"))  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert (tmp_path / "v.html").stat().st_size > 100_000
+    bad = run_cli("view", "--model", "chls", "--playback", "0")
+    assert bad.returncode == 2 and "--playback" in bad.stderr
