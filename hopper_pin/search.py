@@ -46,6 +46,8 @@ class NewtonStatus(Name):
     """No step length down to ``rho / 2^max_halvings`` lowered the residual."""
     SINGULAR = "singular"
     """The Jacobian ``D(P(x) - x)`` is singular."""
+    NO_ROOT = "no_root"
+    """Free parameter: the put-back equation has an extremum short of zero (no such cycle)."""
 
 
 @dataclass(frozen=True)
@@ -251,16 +253,25 @@ def newton_free_parameter(
     eps: float = DEFAULT_EPS,
     step: float = 0.01,
     inner_max_iter: int = 30,
+    xtol: float = 1e-7,
 ) -> NewtonResult:
-    """Solve a problem with one free parameter ``p`` by continuation along the fixed-point branch.
+    """Solve a problem with one free parameter ``p`` along the branch of fixed points.
 
     The augmented Newton system is degenerate here: a fixed coordinate's equation put back (the
     ``xdot`` equation, i.e. the energy balance) is ``g(p) = -c (p - p*)^2`` near an energy
     conserving cycle, because both losses (impact, liftoff reset) are squares, so the cycle is a
-    tangency and the Jacobian is singular there. Instead: for each ``p`` the regular problem with
-    ``p`` fixed is solved by :func:`newton` (the corrector), ``g`` is sampled at ``p`` and
-    ``p +- step |p|``, and ``p`` moves to the nearest root of the interpolating parabola, or to
-    its vertex when it has none (the tangency). ``residuals`` are the full augmented residuals.
+    tangency and the Jacobian is singular there; worse, ``|g| < tol`` holds on a whole band
+    ``|p - p*| < sqrt(tol / c)`` (for CHLS about 1e-3 Nm/rad), so "the first ``p`` with a small
+    residual" is not reproducible. The well-posed condition at a tangency is ``g'(p) = 0``.
+
+    For each ``p`` the regular problem with ``p`` fixed is solved by :func:`newton` (the
+    corrector); ``g`` is sampled at ``p`` and ``p +- h`` (``h`` from ``step |p|`` down to
+    ``1e-3 |p|``, which keeps integration noise in the vertex below 1e-6) and ``p`` moves to the
+    vertex of the interpolating parabola when its value there is at most ``tol`` (a tangency),
+    else to the parabola's nearest root (a transversal crossing). It stops when the move is
+    below ``xtol * max(1, |p|)`` and ``|g| < tol`` (``converged``), or when the move is that small
+    but ``g`` at the vertex stays below ``-tol`` (``no_root``: the energy balance has a maximum
+    short of zero). ``residuals`` are ``|g|`` per iterate, ``steps`` the moves of ``p``.
     """
     if len(problem.free_parameters) != 1:
         raise InputError("newton_free_parameter needs exactly one free parameter")
@@ -284,50 +295,65 @@ def newton_free_parameter(
         nfev += 1
         if full is None:
             return None, None
-        state["coords"] = res.u
         return float(full[n]), np.append(res.u, p)
 
+    name = problem.free_parameters[0]
     p = float(u0[n])
     g, u = branch(p)
     norms: list[float] = []
     taken: list[float] = []
+
+    def result(status: NewtonStatus, message: str, it: int) -> NewtonResult:
+        ok = status is NewtonStatus.CONVERGED
+        return NewtonResult(u, ok, status, message, it, nfev, tuple(norms), tuple(taken))
+
     if g is None:
-        msg = f"no fixed point with {problem.free_parameters[0]} = {p:g} to start from"
-        return NewtonResult(np.asarray(u0, float), False, NewtonStatus.FALLS, msg, 0, nfev, (), ())
+        u = np.asarray(u0, float)
+        return result(NewtonStatus.FALLS, f"no fixed point with {name} = {p:g} to start from", 0)
+    state["coords"] = u[:n]
     norms.append(abs(g))
-    h = step * max(abs(p), 1.0)
-    for it in range(max_iter + 1):
-        if norms[-1] < tol:
-            msg = _converged_message(norms, tol, it)
-            return NewtonResult(u, True, NewtonStatus.CONVERGED, msg, it, nfev, tuple(norms), tuple(taken))
-        if it == max_iter:
-            break
+    scale = max(abs(p), 1.0)
+    h, h_min = step * scale, 1e-3 * scale
+    for it in range(max_iter):
         g_minus, _ = branch(p - h)
         g_plus, _ = branch(p + h)
-        g, u = branch(p)
-        if g_minus is None or g_plus is None or g is None:
+        state["coords"] = u[:n]
+        if g_minus is None or g_plus is None:
             h *= 0.5
             continue
         a = (g_plus - 2 * g + g_minus) / (2 * h * h)
         b = (g_plus - g_minus) / (2 * h)
+        vertex = -b / (2 * a) if a != 0.0 else None
+        at_vertex = None if vertex is None else g + b * vertex / 2  # g - b^2 / (4a)
         disc = b * b - 4 * a * g
-        if a == 0.0:
+        tangency = a < 0 and at_vertex <= tol
+        if tangency or (vertex is not None and disc < 0):
+            dp = vertex
+        elif a == 0.0:
             dp = -g / b
-        elif disc >= 0:
-            roots = ((-b + np.sqrt(disc)) / (2 * a), (-b - np.sqrt(disc)) / (2 * a))
-            dp = min(roots, key=abs)
         else:
-            dp = -b / (2 * a)  # the vertex: the tangency
+            dp = min(((-b + np.sqrt(disc)) / (2 * a), (-b - np.sqrt(disc)) / (2 * a)), key=abs)
         dp = float(np.clip(dp, -25 * h, 25 * h))
         g_new, u_new = branch(p + dp)
         if g_new is None:
             h *= 0.5
             continue
         p, g, u = p + dp, g_new, u_new
+        state["coords"] = u[:n]
         norms.append(abs(g))
         taken.append(dp)
-        h = max(min(h, 4 * abs(dp)), 1e-6 * max(abs(p), 1.0))
-    tangent = len(norms) > 2
-    hint = "; the put-back equation only touches 0 (a tangency): tighten --rtol/--atol" if tangent else ""
-    msg = _max_iter_message(norms, tol, max_iter, hint)
-    return NewtonResult(u, False, NewtonStatus.MAX_ITER, msg, max_iter, nfev, tuple(norms), tuple(taken))
+        scale = max(abs(p), 1.0)
+        if abs(dp) < xtol * scale:
+            if abs(g) < tol:
+                kind = "the tangency (energy balance at its maximum)" if tangency else "a root"
+                msg = f"{name} = {p:.9g} at {kind}: |g| = {abs(g):.2e} < tol {tol:.0e} after {it + 1} iteration(s)"
+                return result(NewtonStatus.CONVERGED, msg, it + 1)
+            if tangency or disc < 0:
+                msg = (
+                    f"the put-back equation has its maximum {g:.3e} at {name} = {p:.9g}, not 0: no such "
+                    "cycle nearby, or integration drift above tol (tighten --rtol/--atol)"
+                )
+                return result(NewtonStatus.NO_ROOT, msg, it + 1)
+        h = max(min(h, 4 * abs(dp)), h_min)
+    msg = _max_iter_message(norms, tol, max_iter)
+    return result(NewtonStatus.MAX_ITER, msg, max_iter)

@@ -101,8 +101,17 @@ def test_find_gait_runs_on_every_example(name, capsys):
     assert len(first_comment.split()) > 15  # says what it shows
     status = find_gait_main(["--urdf", str(EXAMPLES / f"{name}.urdf"), "--quiet", *GUESSES.get(name, [])])
     out = capsys.readouterr()
-    assert status in (0, 1), out.err
+    assert status == (1 if name in ("chls_foot_mass", "segmented_leg") else 0), out.err
     assert ("fixed point at apex" in out.out) == (status == 0)
+
+
+def test_hip_ahead_numbers_in_readme():
+    """README's example table: pitched, 0.33 J lost, 5.5 mm/s slow, eigenvalues 26.6 and -11.1."""
+    fp = hp.find_gait(hp.load(EXAMPLES / "hip_ahead.urdf"), 5.0).best
+    theta, phi = fp.apex[1], fp.apex[2]
+    assert (round(theta, 2), round(phi, 2)) == (-0.14, -0.28)
+    assert round(fp.measures.energy_change, 2) == -0.33 and round(fp.measures.speed_mismatch, 4) == -0.0055
+    assert tuple(np.round(fp.eigen.values[:2].real, 1)) == (26.6, -11.1)
 
 
 def _edited(text: str, pairs) -> str:

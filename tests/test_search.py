@@ -64,27 +64,43 @@ def test_monodromy_is_consistent(gaits):
     assert np.abs(actual - linear).max() < 1e-3 * np.abs(linear).max()
 
 
-def test_free_hip_stiffness_gives_an_energy_conserving_cycle(gaits):
-    """Both losses are squares, so the energy-neutral cycle is a tangency in K_h: its residual
-    sits below the integration drift only at tight tolerances (README, "Free parameters")."""
+@pytest.fixture(scope="module")
+def free_stiffness(gaits):
+    """CHLS with a free hip stiffness at two tight tolerances."""
     start = gaits["chls"].best.apex
-    result = hp.find_gait(hp.load("chls"), 5.0, guess=start, free=("hip.stiffness",), rtol=1e-11, atol=1e-12)
+    return {
+        rtol: hp.find_gait(hp.load("chls"), 5.0, guess=start, free=("hip.stiffness",), rtol=rtol, atol=rtol / 10)
+        for rtol in (1e-10, 1e-12)
+    }
+
+
+def test_free_hip_stiffness_gives_an_energy_conserving_cycle(gaits, free_stiffness):
+    """Both losses are squares, so the energy-neutral cycle is a tangency in K_h (README, "Free
+    parameters"): the search finds the vertex, which is well-posed."""
+    result = free_stiffness[1e-12]
     assert result.success, result.message
     fp = result.best
     # at the bundled 10 Nm/rad the cycle loses energy; at the stiffness found it loses none
     assert abs(gaits["chls"].best.measures.energy_change) > 1e-4
-    assert abs(fp.measures.energy_change) < 1e-8
-    assert abs(fp.measures.impact_loss + fp.measures.liftoff_loss) < 1e-8
-    assert fp.residual_check < 1e-9
+    assert abs(fp.measures.energy_change) < 1e-9
+    assert abs(fp.measures.impact_loss) < 1e-9 and abs(fp.measures.liftoff_loss) < 1e-9
+    assert fp.residual_check < 1e-10
+    assert round(fp.parameters["hip.stiffness"], 4) == 8.8456  # README, "Free parameters"
+    assert "tangency" in fp.newton.message
 
 
-def test_free_parameter_at_loose_tolerance_reports_the_tangency(gaits):
+def test_free_hip_stiffness_is_reproducible_across_tolerances(free_stiffness):
+    k = [r.best.parameters["hip.stiffness"] for r in free_stiffness.values()]
+    assert abs(k[0] - k[1]) < 1e-6 * k[1], k
+
+
+def test_free_parameter_at_loose_tolerance_reports_no_root(gaits):
     problem = GaitProblem(hp.load("chls"), (("xdot", 5.0),), ("hip.stiffness",))
-    from hopper_pin.search import newton_free_parameter
+    from hopper_pin.search import NewtonStatus, newton_free_parameter
 
-    res = newton_free_parameter(problem, problem.unknowns(gaits["chls"].best.apex), max_iter=3)
-    assert not res.success and "tangency" in res.message
-    assert res.residuals[-1] < 1e-2 * res.residuals[0]
+    res = newton_free_parameter(problem, problem.unknowns(gaits["chls"].best.apex))
+    assert res.status is NewtonStatus.NO_ROOT and "tighten --rtol" in res.message
+    assert res.u[-1] == pytest.approx(8.8456, abs=1e-3)  # the vertex, though drift keeps it below 0
 
 
 def test_chls_round_foot_reproduces_the_paper_from_table_two():
