@@ -251,7 +251,7 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 def _find_gait_parser(sub) -> None:
-    from .gait import ANALYSES
+    from .gait import ANALYSES, DEFAULT_MAX_SPEED_MISMATCH
 
     p = sub.add_parser(
         "find-gait",
@@ -295,6 +295,14 @@ def _find_gait_parser(sub) -> None:
         default="full",
         help="fixed point only, with stability (eigenvalues), or full report (default full)",
     )
+    p.add_argument(
+        "--max-speed-mismatch",
+        type=float,
+        default=DEFAULT_MAX_SPEED_MISMATCH,
+        metavar="M_PER_S",
+        help="a fixed point is a passive cycle only if xdot comes back to within this, m/s "
+        f"(default {DEFAULT_MAX_SPEED_MISMATCH:g})",
+    )
     _workers_option(p)
     p.set_defaults(run=_find_gait, default_model="utcs")
 
@@ -324,6 +332,8 @@ def _find_gait(args: argparse.Namespace) -> int:
         raise UsageError(f"--rho: expected 0 < rho <= 1, got {args.rho}")
     if args.max_iter < 0:
         raise UsageError(f"--max-iter: expected a whole number >= 0, got {args.max_iter}")
+    if not (args.max_speed_mismatch >= 0 and np.isfinite(args.max_speed_mismatch)):
+        raise UsageError(f"--max-speed-mismatch: expected a number >= 0 (m/s), got {args.max_speed_mismatch}")
     if not np.isfinite(args.speed):
         raise UsageError(f"--speed: expected a finite number, got {args.speed}")
     workers = _workers(args.workers)
@@ -356,6 +366,7 @@ def _find_gait(args: argparse.Namespace) -> int:
             rtol=args.rtol,
             atol=args.atol,
             analysis=args.analysis,
+            max_speed_mismatch=args.max_speed_mismatch,
             executor=pool,
             progress=progress,
         )

@@ -9,7 +9,7 @@ from typing import Literal
 import numpy as np
 
 from ._version import __version__
-from .analysis import CycleMeasures, Eigenvalues, cycle_measures, eigen_analysis, energy_gradient
+from .analysis import CycleMeasures, Eigenvalues, apex_energy, cycle_measures, eigen_analysis, energy_gradient
 from .errors import InputError
 from .events import FallReason
 from .guesses import Progress, ScanGrid, scan
@@ -19,6 +19,8 @@ from .poincare import DEFAULT_EPS, DEFAULT_FD_ATOL, DEFAULT_FD_RTOL, ApexMap, Mo
 from .search import GaitProblem, NewtonResult, newton, newton_free_parameter
 
 SURVIVAL_CAP = 50
+DEFAULT_MAX_SPEED_MISMATCH = 1e-3
+"""m/s: a fixed point is a passive cycle only if ``xdot`` comes back to within this."""
 ANALYSES = ("fixed_point", "stability", "full")
 Analysis = Literal["fixed_point", "stability", "full"]
 """How much :func:`find_gait` computes at each fixed point: the point only; with the monodromy
@@ -36,6 +38,13 @@ class FixedPoint:
     newton: NewtonResult
     residual_check: float
     """``max|P(x*) - x*|`` on the equations, re-evaluated after the search."""
+    speed_mismatch: float
+    """``xdot`` one cycle later minus ``xdot`` at the fixed point (m/s); 0 for a periodic gait."""
+    energy_change: float
+    """Total energy one apex later minus at the fixed point (J); 0 for a passive (lossless) gait."""
+    passive: bool | None
+    """A passive cycle: the whole state comes back, ``|speed_mismatch| <= max_speed_mismatch``
+    (None when unknown, for results of version 0.2)."""
     full_state: np.ndarray
     """Full state (2n,) at apex, Table II layout ``[x, z, theta, phi, l, xdot, zdot, thetadot, phidot, ldot]``."""
     names: tuple[str, ...] = ()
@@ -57,7 +66,9 @@ class GaitResult:
     """Outcome of :func:`find_gait`, like scipy's OptimizeResult: a failure is a status."""
 
     success: bool
-    status: Literal["found", "not_found"]
+    status: Literal["found", "not_passive", "not_found"]
+    """``found``: at least one passive cycle; ``not_passive``: fixed points of the map, none of
+    them periodic (the speed does not come back); ``not_found``: no fixed point."""
     message: str
     model: str
     source: str
@@ -72,10 +83,18 @@ class GaitResult:
     """Unit of each entry of ``parameters``."""
     version: str = ""
     """hopper-pin version that computed the result."""
+    state_units: dict = field(default_factory=dict)
+    """Unit of each full-state coordinate (``z``: m, ``thetadot``: rad/s, ...)."""
 
     @property
     def best(self) -> FixedPoint | None:
+        """The first fixed point of the ranking (passive cycles first, then by speed mismatch)."""
         return self.fixed_points[0] if self.fixed_points else None
+
+    @property
+    def cycles(self) -> list[FixedPoint]:
+        """The passive cycles among the fixed points."""
+        return [fp for fp in self.fixed_points if fp.passive]
 
     def to_json(self) -> dict:
         """The JSON object (``results.gait_result_to_json``)."""
@@ -135,6 +154,7 @@ def find_gait(
     scan_grid: ScanGrid | None = None,
     scan_candidates: int = 6,
     analysis: Analysis = "full",
+    max_speed_mismatch: float = DEFAULT_MAX_SPEED_MISMATCH,
     executor: Executor | None = None,
     progress: Progress | None = None,
 ) -> GaitResult:
@@ -146,10 +166,13 @@ def find_gait(
     parameters added to the unknowns (each puts the ``xdot`` equation back). ``fix`` holds apex
     coordinates fixed besides ``xdot`` (name -> value); the starts are set to those values.
     ``analysis`` (see :data:`Analysis`) says how much to compute per fixed point. Distinct fixed
-    points are all reported, best residual first.
+    points are all reported: passive cycles (``|speed mismatch| <= max_speed_mismatch``, m/s)
+    first, then by ``|speed mismatch|``; ``success`` means a passive cycle was found.
     """
     if not np.isfinite(speed):
         raise InputError(f"speed must be finite, got {speed}")
+    if not max_speed_mismatch >= 0:
+        raise InputError(f"max_speed_mismatch: expected a number >= 0 (m/s), got {max_speed_mismatch}")
     if analysis not in ANALYSES:
         raise InputError(f"analysis: expected one of {', '.join(ANALYSES)}, got {analysis!r}")
     fixed = {"xdot": float(speed), **{k: float(v) for k, v in (fix or {}).items() if k != "xdot"}}
@@ -167,6 +190,7 @@ def find_gait(
         "fd_rtol": fd_rtol,
         "fd_atol": fd_atol,
         "analysis": analysis,
+        "max_speed_mismatch": max_speed_mismatch,
     }
     starts: list[tuple[str, np.ndarray]] = []
     if guess is not None:
@@ -189,20 +213,29 @@ def find_gait(
             }
         )
         if res.success and not any(np.abs(fp.newton.u - res.u).max() < 1e-6 for fp in found):
-            found.append(analyse(problem, res, eps, analysis))
+            found.append(analyse(problem, res, eps, analysis, max_speed_mismatch))
 
     for origin, x0 in starts:
         attempt(origin, x0)
-    if not found and guess is None:
+    if not any(fp.passive for fp in found) and guess is None:
         points, norms = scan(problem, scan_grid or ScanGrid(), executor, progress)
         for x0, n in zip(points[:scan_candidates], norms[:scan_candidates]):
             if np.isfinite(n):
                 attempt("scan", x0)
-    found.sort(key=lambda fp: fp.residual_check)
-    if found:
-        status, msg = (
-            "found",
-            f"found {len(found)} fixed point(s); best residual {found[0].residual_check:.1e}",
+    found.sort(key=lambda fp: (not fp.passive, abs(fp.speed_mismatch), fp.residual_check))
+    cycles = [fp for fp in found if fp.passive]
+    bound = f"|speed mismatch| <= {max_speed_mismatch:g} m/s"
+    if cycles:
+        status = "found"
+        msg = (
+            f"found {len(cycles)} passive cycle(s) ({bound}) among {len(found)} fixed point(s); "
+            f"best residual {cycles[0].residual_check:.1e}"
+        )
+    elif found:
+        status = "not_passive"
+        msg = (
+            f"no passive cycle: {len(found)} fixed point(s) of the map, none with {bound} "
+            f"(smallest {abs(found[0].speed_mismatch):.3g} m/s)"
         )
     else:
         status = "not_found"
@@ -210,7 +243,7 @@ def find_gait(
             f"{t['origin']}: {t['status']}" for t in tried
         )
     return GaitResult(
-        bool(found),
+        bool(cycles),
         status,
         msg,
         hopper.name,
@@ -222,6 +255,7 @@ def find_gait(
         hopper.spec.to_json(),
         hopper.units,
         __version__,
+        dict(zip(hopper.layout.names, hopper.state_units)),
     )
 
 
@@ -235,19 +269,38 @@ def _with_fixed(hopper: Hopper, apex: np.ndarray, fixed: dict[str, float]) -> np
     return x
 
 
-def analyse(problem: GaitProblem, res: NewtonResult, eps: float, analysis: Analysis = "full") -> FixedPoint:
+def analyse(
+    problem: GaitProblem,
+    res: NewtonResult,
+    eps: float,
+    analysis: Analysis = "full",
+    max_speed_mismatch: float = DEFAULT_MAX_SPEED_MISMATCH,
+) -> FixedPoint:
     """The fixed point of a converged Newton run with the analysis asked for. A point of the
     monodromy's finite differences that falls leaves ``eigen`` None and says so in
     ``monodromy.message``."""
     apex = problem.apex(res.u)
     params = problem.parameters(res.u)
     dyn = problem.dynamics(res.u)
-    check = problem.residual(res.u)
+    check = problem.map(apex, params)
+    layout = dyn.layout
+    if check.apex is None:
+        residual = mismatch = change = float("inf")
+    else:
+        residual = float(
+            max(abs(check.apex[layout.index(n)] - apex[layout.index(n)]) for n in problem.equation_names)
+        )
+        k = layout.index("xdot")
+        mismatch = float(check.apex[k] - apex[k])
+        change = float(check.simulation.steps[-1].apex.energy_after - apex_energy(dyn, apex))
     fp = FixedPoint(
         apex=apex,
         parameters=params,
         newton=res,
-        residual_check=float("inf") if check is None else float(np.abs(check).max()),
+        residual_check=residual,
+        speed_mismatch=mismatch,
+        energy_change=change,
+        passive=bool(abs(mismatch) <= max_speed_mismatch),
         full_state=dyn.layout.full(apex),
         names=dyn.layout.section_names,
         state_names=dyn.layout.names,

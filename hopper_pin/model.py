@@ -96,6 +96,12 @@ class Hopper:
     """Base height ``z`` at which the foot sphere touches the ground at the rest configuration, m
     (``d + l0 + r`` for the paper's models)."""
     q_units: tuple[str, ...]
+
+    @property
+    def state_units(self) -> tuple[str, ...]:
+        """Unit of each entry of the full state ``[q, v]`` (m, rad, m/s, rad/s)."""
+        return self.q_units + tuple(u + "/s" for u in self.q_units)
+
     """Unit of each coordinate: ``m`` (prismatic) or ``rad`` (revolute)."""
     _base: _Base = field(repr=False, compare=False)
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .gait import SURVIVAL_CAP, FixedPoint, GaitResult
+from .gait import DEFAULT_MAX_SPEED_MISMATCH, SURVIVAL_CAP, FixedPoint, GaitResult
 
 
 def _num(v: float) -> str:
@@ -13,15 +13,32 @@ def _eig(v: complex) -> str:
     return _num(v.real) if abs(v.imag) < 1e-14 else f"{v.real:.6g}{v.imag:+.3g}j"
 
 
-def fixed_point_table(fp: FixedPoint) -> str:
+def _verdict(fp: FixedPoint, bound: float) -> str:
+    """Whether the fixed point is a passive cycle: the whole state, ``xdot`` included, comes back."""
+    change = f"energy change {fp.energy_change:.4e} J per cycle"
+    if fp.passive:
+        return f"  passive cycle: xdot comes back to within {abs(fp.speed_mismatch):.2e} m/s (bound {bound:g}); {change}"
+    return (
+        f"  ** NOT A CYCLE: xdot comes back {fp.speed_mismatch:+.4g} m/s off (bound {bound:g} m/s); {change}: "
+        "a fixed point of the map on every coordinate but the fixed xdot **"
+    )
+
+
+def fixed_point_table(
+    fp: FixedPoint, bound: float = DEFAULT_MAX_SPEED_MISMATCH, units: dict | None = None
+) -> str:
     """Table II (full apex state), Table III (eigenvalues) and the cycle's measures."""
+    units = units or {}
     lines = ["fixed point at apex (Table II layout)"]
-    lines += [f"  {n:>9} = {_num(v)}" for n, v in zip(fp.state_names, fp.full_state)]
+    lines += [
+        f"  {n:>9} = {_num(v)} {units.get(n, '')}".rstrip() for n, v in zip(fp.state_names, fp.full_state)
+    ]
     for name, value in fp.parameters.items():
-        lines.append(f"  {name:>9} = {_num(value)}  (free parameter)")
+        lines.append(f"  {name:>9} = {_num(value)} {units.get(name, '')}  (free parameter)")
     lines.append(
         f"  residual max|P(x*) - x*| = {fp.residual_check:.2e} ({fp.newton.status}, {fp.newton.nit} Newton iterations)"
     )
+    lines.append(_verdict(fp, bound))
     mono = fp.monodromy
     if mono is not None and not mono.success:
         lines.append(f"monodromy matrix DP not computed: {mono.message}")
@@ -45,7 +62,7 @@ def _eigen_lines(fp: FixedPoint) -> list[str]:
         lines.append(f"  {_eig(v):>22}  +- {e:.1e}{tag}")
     others = [abs(v) for i, v in enumerate(fp.eigen.values) if i != fp.eigen.energy_index]
     word = "stable" if fp.eigen.stable else "unstable"
-    lines.append(f"  verdict: {word} (largest |eigenvalue| besides the energy one: {max(others):.4g})")
+    lines.append(f"  stability: {word} (largest |eigenvalue| besides the energy one: {max(others):.4g})")
     return lines
 
 
@@ -94,7 +111,7 @@ def gait_table(result: GaitResult) -> str:
     head = [f"model {result.model} ({result.source}); speed {result.settings['speed']:g} m/s"]
     head += parameter_lines(result.parameters, result.units)
     head.append(result.message)
-    if not result.success:
+    if not result.fixed_points:
         head.append("tried:")
         head += [
             f"  {t['origin']:>6} from [{', '.join(_num(v) for v in t['start'])}]: {t['status']} ({t['message']})"
@@ -105,5 +122,6 @@ def gait_table(result: GaitResult) -> str:
     for i, fp in enumerate(result.fixed_points, 1):
         if len(result.fixed_points) > 1:
             body.append(f"--- fixed point {i} of {len(result.fixed_points)} ---")
-        body.append(fixed_point_table(fp))
+        bound = result.settings.get("max_speed_mismatch", DEFAULT_MAX_SPEED_MISMATCH)
+        body.append(fixed_point_table(fp, bound, result.state_units))
     return "\n".join(head + body)

@@ -123,6 +123,9 @@ def _fixed_point_json(fp: FixedPoint) -> dict:
             "jacobian": fp.newton.jacobian,
         },
         "residual_check": fp.residual_check,
+        "passive": fp.passive,
+        "speed_mismatch": fp.speed_mismatch,
+        "energy_change": fp.energy_change,
         "monodromy": None if fp.monodromy is None else _monodromy_json(fp.monodromy),
         "eigenvalues": None if e is None else complex_to_json(e.values),
         "eigenvalue_errors": None if e is None else list(e.errors),
@@ -162,11 +165,15 @@ def _fixed_point_from(d: dict, names: tuple[str, ...], state_names: tuple[str, .
             float(d["energy_eigenvector_alignment"]),
         )
     cycle = d.get("cycle")
+    old = cycle or {}  # version 0.2 kept the mismatch and the change in the cycle's measures
     return FixedPoint(
         apex=apex,
         parameters=params,
         newton=newton,
         residual_check=_number(d["residual_check"]),
+        speed_mismatch=_number(d.get("speed_mismatch", old.get("speed_mismatch"))),
+        energy_change=_number(d.get("energy_change", old.get("energy_change"))),
+        passive=None if d.get("passive") is None else bool(d["passive"]),
         full_state=np.array([d["full_state"][n] for n in state_names], dtype=float),
         names=names,
         state_names=state_names,
@@ -198,6 +205,7 @@ def gait_result_to_json(result: GaitResult) -> dict:
             "monodromy": result.monodromy,
             "parameters": result.parameters,
             "units": result.units,
+            "state_units": result.state_units,
             "settings": result.settings,
             "fixed_points": [_fixed_point_json(fp) for fp in result.fixed_points],
             "tried": result.tried,
@@ -229,6 +237,7 @@ def gait_result_from_json(data: dict, hopper=None) -> GaitResult:
             dict(data["robot"]),
             dict(data.get("units", {})),
             str(data.get("version", "")),
+            dict(data.get("state_units", {})),
         )
     except (KeyError, IndexError, TypeError, ValueError, AttributeError) as exc:
         if isinstance(exc, InputError):

@@ -101,8 +101,8 @@ def test_find_gait_runs_on_every_example(name, capsys):
     assert len(first_comment.split()) > 15  # says what it shows
     status = find_gait_main(["--urdf", str(EXAMPLES / f"{name}.urdf"), "--quiet", *GUESSES.get(name, [])])
     out = capsys.readouterr()
-    assert status == (1 if name in ("chls_foot_mass", "segmented_leg") else 0), out.err
-    assert ("fixed point at apex" in out.out) == (status == 0)
+    assert status == (0 if name == "chls_rewritten" else 1), out.err  # hip_ahead: not a passive cycle
+    assert ("fixed point at apex" in out.out) == (name in ("chls_rewritten", "hip_ahead"))
 
 
 def test_hip_ahead_numbers_in_readme():

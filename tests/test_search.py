@@ -69,7 +69,9 @@ def free_stiffness(gaits):
     """CHLS with a free hip stiffness at two tight tolerances."""
     start = gaits["chls"].best.apex
     return {
-        rtol: hp.find_gait(hp.load("chls"), 5.0, guess=start, free=("hip.stiffness",), rtol=rtol, atol=rtol / 10)
+        rtol: hp.find_gait(
+            hp.load("chls"), 5.0, guess=start, free=("hip.stiffness",), rtol=rtol, atol=rtol / 10
+        )
         for rtol in (1e-10, 1e-12)
     }
 
@@ -190,3 +192,25 @@ def test_fixing_another_coordinate(gaits):
 def test_cli_fix_option_errors():
     out = _cli("--fix", "zz=1")
     assert out.returncode == 2 and "--fix" in out.stderr
+
+
+def test_points_whose_speed_does_not_come_back_are_not_cycles():
+    """CHLS with a 15 kg trunk: the scan finds a pitched fixed point of the map that loses 8.6 J per
+    cycle beside the near-passive cycle; the cycle is ranked first and the other is not a cycle."""
+    result = hp.find_gait(hp.load("chls", overrides={"trunk.mass": 15.0}), 5.0, analysis="fixed_point")
+    assert result.success and result.status == "found" and len(result.fixed_points) == 2
+    cycle, other = result.fixed_points
+    assert cycle.passive and abs(cycle.speed_mismatch) < 1e-3 and abs(cycle.apex[1]) < 1e-3
+    assert round(cycle.energy_change, 4) == -0.0098
+    assert (
+        not other.passive
+        and round(other.speed_mismatch, 3) == -0.116
+        and round(other.energy_change, 1) == -8.6
+    )
+    assert result.cycles == [cycle]
+    # with a bound that excludes both, nothing is a cycle: exit status 1 from the command
+    strict = hp.find_gait(hp.load("chls", overrides={"trunk.mass": 15.0}), 5.0, analysis="fixed_point",
+                          max_speed_mismatch=1e-5, guess=cycle.apex)  # fmt: skip
+    assert not strict.success and strict.status == "not_passive" and not strict.best.passive
+    out = _cli("--model", "chls", "--set", "trunk.mass=15", "--guess", ",".join(map(str, other.apex)))
+    assert out.returncode == 1 and "NOT A CYCLE" in out.stdout and "no passive cycle" in out.stdout
