@@ -28,6 +28,9 @@ from .model import MODEL_NAMES, Hopper, load
 from .poincare import DEFAULT_EPS
 
 DEFAULT_SPEED = 5.0
+MAX_FPS = 240.0
+MAX_FRAMES = 50_000
+MAX_CYCLES = 200
 
 
 class UsageError(Exception):
@@ -390,12 +393,26 @@ def _view_parser(sub) -> None:
     p.add_argument("--apex", help="simulate from this apex state z,theta,phi,xdot,thetadot,phidot")
     _speed_option(p)
     p.add_argument(
-        "--cycles", type=int, default=5, help="apex-to-apex cycles to show (default 5; fewer if it falls)"
+        "--cycles",
+        type=int,
+        default=5,
+        help="periods of the gait to show (default 5); with --open-loop, steps to simulate",
+    )
+    p.add_argument(
+        "--open-loop",
+        action="store_true",
+        help="show the open-loop simulation from the fixed point (the unstable gait diverges and falls) "
+        "instead of the periodic orbit",
     )
     p.add_argument(
         "--playback", type=float, default=1.0, help="playback rate, < 1 for slow motion (default 1)"
     )
-    p.add_argument("--fps", type=float, default=30.0, help="animation frames per second (default 30)")
+    p.add_argument(
+        "--fps",
+        type=float,
+        default=30.0,
+        help=f"animation frames per second (default 30, at most {MAX_FPS:g})",
+    )
     p.add_argument("--html", metavar="FILE", help="write a self-contained HTML animation to FILE and exit")
     p.add_argument(
         "--loops",
@@ -461,23 +478,48 @@ def _view(args: argparse.Namespace) -> int:
 
     from .dynamics import PinocchioDynamics
     from .hybrid import simulate
-    from .viz import HopperScene, MeshcatServer, frames_from, write_html
+    from .viz import HopperScene, MeshcatServer, frames_from, repeat_period, repeat_trace, write_html
 
     for name in ("playback", "fps"):
         _positive(f"--{name}", getattr(args, name))
+    if args.fps > MAX_FPS:
+        raise UsageError(f"--fps: expected at most {MAX_FPS:g} frames per second, got {args.fps:g}")
+    if not 1 <= args.cycles <= MAX_CYCLES or not 1 <= args.loops <= 1000 or not 0 <= args.wait <= 3600:
+        raise UsageError(
+            f"--cycles: expected 1..{MAX_CYCLES}, --loops 1..1000, --wait 0..3600 s; "
+            f"got {args.cycles}, {args.loops}, {args.wait:g}"
+        )
     _check_common(args)
-    if args.cycles < 1 or args.loops < 1 or args.wait < 0:
-        raise UsageError("--cycles and --loops: expected whole numbers >= 1, --wait >= 0")
     hopper, apex = _gait_source(args)
     dyn = PinocchioDynamics(hopper)
-    sim = simulate(dyn, apex, args.cycles, rtol=args.rtol, atol=args.atol, record=True)
-    if len(sim.trajectory.t) < 2:
+    open_loop = args.open_loop or bool(args.apex)
+    steps = args.cycles if open_loop else 1
+    sim = simulate(dyn, apex, steps, rtol=args.rtol, atol=args.atol, record=True)
+    if len(sim.trajectory.t) < 2 or (not open_loop and not sim.success):
         raise NoResult(f"nothing to show: {sim.message}")
+    duration = sim.trajectory.t[-1] * (1 if open_loop else args.cycles)
+    if duration * args.fps / args.playback > MAX_FRAMES:
+        raise UsageError(
+            f"--fps {args.fps:g} --playback {args.playback:g}: {duration:.3g} s of gait would take more than "
+            f"{MAX_FRAMES} frames; lower --fps or --cycles, or raise --playback"
+        )
     frames = frames_from(sim, dyn, args.fps, args.playback)
-    print(f"{hopper.name}: {sim.message}; {len(frames.t)} frames")
+    trace = sim.trajectory.y[:, :2]
+    if open_loop:
+        what = "open loop from --apex" if args.apex else "open loop from the fixed point"
+        print(f"{hopper.name}: {what}: {sim.message}; {len(frames.t)} frames")
+    else:
+        step = sim.steps[0]
+        stride = float(step.apex.after[0] - sim.trajectory.y[0, 0])
+        frames = repeat_period(frames, args.cycles, step.period, stride)
+        trace = repeat_trace(trace, args.cycles, stride)
+        print(
+            f"{hopper.name}: the periodic orbit, one period ({step.period:.4f} s, stride {stride:.4f} m) "
+            f"shown {args.cycles} time(s); {len(frames.t)} frames (--open-loop shows the fall)"
+        )
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
     with MeshcatServer() as server:
-        scene = HopperScene(hopper, server.visualizer(), com_trace=sim.trajectory.y[:, :2])
+        scene = HopperScene(hopper, server.visualizer(), com_trace=trace)
         if args.html:
             path = write_html(scene, frames, args.fps, args.html)
             print(f"wrote {path} (open it in a browser; no server needed)")
@@ -508,6 +550,12 @@ def _plot_parser(sub) -> None:
         help="models (default: all five)",
     )
     _speed_option(p)
+    p.add_argument(
+        "--open-loop",
+        action="store_true",
+        help="phase portraits and energy over the open-loop run from the fixed point until it falls "
+        f"(at most {50} steps) instead of one period",
+    )
     p.add_argument("--out", default="figures", help="output folder (default ./figures)")
     p.add_argument("--formats", default="png,pdf", help="comma-separated formats (default png,pdf)")
     p.set_defaults(run=_plot)
@@ -517,7 +565,15 @@ def _plot(args: argparse.Namespace) -> int:
     from .dynamics import PinocchioDynamics
     from .gait import SURVIVAL_CAP, find_gait
     from .hybrid import simulate
-    from .plots import energy_figure, grf_figure, grf_in_com_frame, phase_portraits, save, trajectories_figure
+    from .plots import (
+        energy_figure,
+        grf_figure,
+        grf_in_com_frame,
+        height_words,
+        phase_portraits,
+        save,
+        trajectories_figure,
+    )
 
     _check_common(args)
     formats = [f.strip() for f in args.formats.split(",") if f.strip()]
@@ -536,17 +592,21 @@ def _plot(args: argparse.Namespace) -> int:
             print(f"{name}: no cycle ({result.message}); no figures")
             continue
         dyn = PinocchioDynamics(hopper)
-        sim = simulate(dyn, result.x, SURVIVAL_CAP, rtol=args.rtol, atol=args.atol, record=True)
+        one = simulate(dyn, result.x, 1, rtol=args.rtol, atol=args.atol, record=True)
         title = name.upper()
         base = Path(args.out) / name
-        written += save(phase_portraits(sim, dyn, title), f"{base}_phase", formats)
-        written += save(energy_figure(sim, dyn, title), f"{base}_energy", formats)
-        written += save(trajectories_figure(sim, dyn, title), f"{base}_trajectories", formats)
-        g = grf_in_com_frame(sim, dyn)
-        grfs.append((f"{title}: VPP {g.vpp[1]:+.3f} m above the CoM", g))
-        print(
-            f"{name}: {sim.message}; virtual pivot point {g.vpp[1]:+.4f} m above the CoM, {g.vpp[0]:+.4f} m ahead"
-        )
+        run, run_title = one, title
+        if args.open_loop:
+            run = simulate(dyn, result.x, SURVIVAL_CAP, rtol=args.rtol, atol=args.atol, record=True)
+            run_title = f"{title}, open loop from the fixed point"
+        written += save(phase_portraits(run, dyn, run_title), f"{base}_phase", formats)
+        written += save(energy_figure(run, dyn, run_title), f"{base}_energy", formats)
+        written += save(trajectories_figure(one, dyn, title), f"{base}_trajectories", formats)
+        g = grf_in_com_frame(one, dyn)
+        grfs.append((f"{title}: VPP {height_words(g.vpp[1])} the CoM", g))
+        ahead = f"{abs(g.vpp[0]):.4f} m {'ahead of' if g.vpp[0] >= 0 else 'behind'}"
+        what = f"open loop: {run.message}" if args.open_loop else "one period of the cycle"
+        print(f"{name}: {what}; virtual pivot point {height_words(g.vpp[1], 4)} and {ahead} the CoM")
     if grfs:
         written += save(grf_figure(grfs), Path(args.out) / "grf", formats)
     for path in written:

@@ -82,10 +82,18 @@ def phase_portraits(sim: Simulation, dyn: Dynamics, title: str) -> Figure:
         ax.set_ylabel(f"{names[a]}dot ({units[a]}/s)")
         ax.grid(alpha=0.3)
     axes[0].legend(loc="best", fontsize=8)
-    axes[0].set_title(
-        f"{title}: {len(sim.steps)} cycle(s){'' if sim.fall is None else ', then ' + sim.fall.reason}"
+    what = (
+        "one period of the cycle"
+        if len(sim.steps) == 1 and sim.fall is None
+        else f"{len(sim.steps)} cycle(s)"
     )
+    axes[0].set_title(f"{title}: {what}{'' if sim.fall is None else ', then ' + str(sim.fall.reason)}")
     return fig
+
+
+def height_words(height: float, digits: int = 3) -> str:
+    """A signed height as words: ``0.123 m above`` or ``0.040 m below``."""
+    return f"{abs(height):.{digits}f} m {'above' if height >= 0 else 'below'}"
 
 
 def grf_figure(entries: Sequence[tuple[str, GrfInComFrame]], arrow: float = 0.25) -> Figure:
@@ -100,7 +108,7 @@ def grf_figure(entries: Sequence[tuple[str, GrfInComFrame]], arrow: float = 0.25
             )
         vpp = g.vpp
         ax.plot(0.0, 0.0, "k+", ms=12, label="CoM")
-        ax.plot(*vpp, "o", color="tab:blue", label=f"VPP, {vpp[1]:+.3f} m above CoM")
+        ax.plot(*vpp, "o", color="tab:blue", label=f"VPP, {height_words(vpp[1])} the CoM")
         ax.set_aspect("equal")
         ax.set_xlabel("x - x_CoM (m)")
         ax.set_ylabel("z - z_CoM (m)")
@@ -123,7 +131,8 @@ def energy_figure(sim: Simulation, dyn: Dynamics, title: str) -> Figure:
         top.plot(traj.t, [e.springs[k][1] for e in parts], lw=1.0, label=f"{joint} spring")
     top.set_ylabel("energy (J)")
     top.legend(fontsize=8, ncol=2)
-    top.set_title(title)
+    what = "one period of the cycle" if len(sim.steps) == 1 and sim.fall is None else f"{len(sim.steps)} cycle(s)"
+    top.set_title(f"{title}: {what}{'' if sim.fall is None else ', then ' + str(sim.fall.reason)}")
     d = traj.energy - traj.energy[0]
     for phase, color, label in ((0, "tab:blue", "flight"), (STANCE, "tab:orange", "stance")):
         m = np.where(traj.phase == phase, d, np.nan)

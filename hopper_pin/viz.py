@@ -126,6 +126,30 @@ def frames_from(sim: Simulation, dyn, fps: float, slow_motion: float = 1.0) -> F
     return Frames(times, ys, grf, phases == STANCE, contact)
 
 
+def repeat_period(frames: Frames, repeats: int, period: float, stride: float) -> Frames:
+    """``repeats`` copies of one period's frames, each ``period`` s later and ``stride`` m further
+    forward: the periodic orbit shown as the gait it is (every coordinate but ``x`` comes back)."""
+    k = np.repeat(np.arange(repeats), len(frames.t))
+    y = np.tile(frames.y, (repeats, 1))
+    y[:, 0] += k * stride
+    contact = np.tile(frames.contact, (repeats, 1))
+    contact[:, 0] += k * stride
+    return Frames(
+        np.tile(frames.t, repeats) + k * period,
+        y,
+        np.tile(frames.grf, (repeats, 1)),
+        np.tile(frames.stance, repeats),
+        contact,
+    )
+
+
+def repeat_trace(points: np.ndarray, repeats: int, stride: float) -> np.ndarray:
+    """A CoM trace (N, 2) of one period repeated ``repeats`` times, ``stride`` m apart in x."""
+    out = np.tile(points, (repeats, 1))
+    out[:, 0] += np.repeat(np.arange(repeats), len(points)) * stride
+    return out
+
+
 class HopperScene:
     """The hopper's visuals, ground, GRF arrow and CoM trace in one Meshcat visualizer."""
 

@@ -64,6 +64,7 @@ def test_figures_for_every_model_with_a_cycle(tmp_path, capsys):
     status = plot_main(["--out", str(tmp_path), "--quiet"])
     out = capsys.readouterr().out
     assert status == 0
+    assert "chls: one period of the cycle; virtual pivot point 0.0400 m below" in out
     with_cycle = [m for m in ("chls", "chcs", "utls", "utcs", "utes") if f"{m}: no cycle" not in out]
     assert {"chls", "utcs"} <= set(with_cycle)
     for model in with_cycle:
@@ -75,6 +76,36 @@ def test_figures_for_every_model_with_a_cycle(tmp_path, capsys):
         assert (tmp_path / f"grf.{fmt}").stat().st_size > 5000
     png = mpimg.imread(tmp_path / "utcs_phase.png")
     assert png.std() > 0.01  # not a blank canvas
+
+
+def test_the_view_shows_the_periodic_orbit_repeated(models):
+    """One period from the fixed point, repeated a stride further each time: every coordinate
+    but x comes back at the seams (to the speed mismatch), unlike the open-loop run."""
+    hopper = models["utcs"]
+    dyn = PinocchioDynamics(hopper)
+    x = hp.find_gait(hopper, analysis="fixed_point").x
+    sim = hp.simulate(dyn, x, 1, record=True)
+    one = frames_from(sim, dyn, 30.0)
+    step = sim.steps[0]
+    stride = step.apex.after[0]
+    frames = hp.viz.repeat_period(one, 3, step.period, stride)
+    n = len(one.t)
+    assert len(frames.t) == 3 * n and np.all(np.diff(frames.t) > 0)
+    np.testing.assert_array_equal(frames.y[n : 2 * n, 1:], one.y[:, 1:])
+    np.testing.assert_allclose(frames.y[2 * n :, 0], one.y[:, 0] + 2 * stride)
+    np.testing.assert_allclose(frames.contact[n : 2 * n, 0], one.contact[:, 0] + stride)
+    # the seam: the last frame of one period and the first of the next are a frame apart in time
+    # and the state there is the apex again (the orbit closes)
+    np.testing.assert_allclose(sim.apexes[1][[0, 1, 2, 4, 5]], x[[0, 1, 2, 4, 5]], atol=1e-8)
+    assert frames.t[n] - frames.t[n - 1] <= 1 / 30.0 + 1e-12
+
+
+def test_view_open_loop_is_labelled(tmp_path, capsys):
+    from hopper_pin.cli import view_main
+
+    assert view_main(["--model", "utcs", "--open-loop", "--quiet", "--html", str(tmp_path / "o.html")]) == 0
+    out = capsys.readouterr().out
+    assert "utcs: open loop from the fixed point: fell after 4 step(s): hip_on_ground" in out
 
 
 @pytest.fixture(scope="module")
@@ -258,7 +289,7 @@ def test_hopper_view_shows_a_saved_result(tmp_path, capsys):
     )
     assert view_main(["--result", str(result), "--cycles", "2", "--html", str(tmp_path / "r.html")]) == 0
     out = capsys.readouterr().out
-    assert "chls: completed 2 step(s)" in out  # the saved fixed point with its 5 cm foot
+    assert "chls: the periodic orbit, one period (0.5" in out and "shown 2 time(s)" in out
     assert (tmp_path / "r.html").stat().st_size > 100_000
     (tmp_path / "bad.json").write_text("{}")
     assert view_main(["--result", str(tmp_path / "bad.json")]) == 2
