@@ -131,12 +131,22 @@ def _positive(name: str, value: float) -> None:
 
 
 def _check_common(args: argparse.Namespace) -> None:
-    _positive("--rtol", args.rtol)
-    _positive("--atol", args.atol)
+    from .hybrid import check_tolerances
+
+    check_tolerances(args.rtol, args.atol, ("--rtol", "--atol"))
     if getattr(args, "json", None):
         from .results import check_writable
 
         check_writable(args.json, "--json")
+
+
+def _check_speed(speed: float) -> None:
+    from .gait import MAX_SPEED
+
+    if not abs(speed) <= MAX_SPEED:
+        raise UsageError(
+            f"--speed: expected a forward speed of at most {MAX_SPEED:g} m/s in size, got {speed:g}"
+        )
 
 
 def _workers(requested: int | None) -> int:
@@ -337,8 +347,7 @@ def _find_gait(args: argparse.Namespace) -> int:
         raise UsageError(f"--max-iter: expected a whole number >= 0, got {args.max_iter}")
     if not (args.max_speed_mismatch >= 0 and np.isfinite(args.max_speed_mismatch)):
         raise UsageError(f"--max-speed-mismatch: expected a number >= 0 (m/s), got {args.max_speed_mismatch}")
-    if not np.isfinite(args.speed):
-        raise UsageError(f"--speed: expected a finite number, got {args.speed}")
+    _check_speed(args.speed)
     workers = _workers(args.workers)
     hopper = _load(args, args.default_model)
     layout = hopper.layout
@@ -490,6 +499,7 @@ def _view(args: argparse.Namespace) -> int:
             f"got {args.cycles}, {args.loops}, {args.wait:g}"
         )
     _check_common(args)
+    _check_speed(args.speed)
     hopper, apex = _gait_source(args)
     dyn = PinocchioDynamics(hopper)
     open_loop = args.open_loop or bool(args.apex)
@@ -576,6 +586,7 @@ def _plot(args: argparse.Namespace) -> int:
     )
 
     _check_common(args)
+    _check_speed(args.speed)
     formats = [f.strip() for f in args.formats.split(",") if f.strip()]
     if not formats or any(f not in ("png", "pdf", "svg") for f in formats):
         raise UsageError(f"--formats {args.formats!r}: expected a comma-separated list of png, pdf, svg")

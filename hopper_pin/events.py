@@ -53,6 +53,8 @@ class FallReason(Name):
     """A state that is not finite."""
     INTEGRATION_FAILED = "integration_failed"
     """solve_ivp gave up (step size too small)."""
+    WORK_LIMIT = "work_limit"
+    """A phase needed more right-hand side evaluations than ``max_phase_evaluations``."""
 
 
 @dataclass(frozen=True)

@@ -19,6 +19,8 @@ from .poincare import DEFAULT_EPS, DEFAULT_FD_ATOL, DEFAULT_FD_RTOL, ApexMap, Mo
 from .search import GaitProblem, NewtonResult, newton, newton_free_parameter
 
 SURVIVAL_CAP = 50
+MAX_SPEED = 100.0
+"""m/s: the largest forward speed searched (a hopper of the paper's size runs at 3.5-8 m/s)."""
 DEFAULT_MAX_SPEED_MISMATCH = 1e-3
 """m/s: a fixed point is a passive cycle only if ``xdot`` comes back to within this."""
 ANALYSES = ("fixed_point", "stability", "full")
@@ -169,8 +171,8 @@ def find_gait(
     points are all reported: passive cycles (``|speed mismatch| <= max_speed_mismatch``, m/s)
     first, then by ``|speed mismatch|``; ``success`` means a passive cycle was found.
     """
-    if not np.isfinite(speed):
-        raise InputError(f"speed must be finite, got {speed}")
+    if not abs(speed) <= MAX_SPEED:
+        raise InputError(f"speed: expected a forward speed of at most {MAX_SPEED:g} m/s in size, got {speed}")
     if not max_speed_mismatch >= 0:
         raise InputError(f"max_speed_mismatch: expected a number >= 0 (m/s), got {max_speed_mismatch}")
     if analysis not in ANALYSES:

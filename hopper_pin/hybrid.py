@@ -19,6 +19,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from .dynamics import Dynamics, energy
+from .errors import InputError
 from .events import Event, EventKind, Fall, FallReason, PhaseName
 from .phases import Phase, PhaseDynamics, hopper_system
 
@@ -26,6 +27,23 @@ FLIGHT, STANCE = 0, 1
 """Phase codes of :attr:`Trajectory.phase`."""
 DEFAULT_RTOL = 1e-8
 DEFAULT_ATOL = 1e-10
+RTOL_MIN = 100 * float(np.finfo(float).eps)
+"""solve_ivp raises anything tighter to this (with a warning)."""
+TOL_MAX = 1e-3
+"""Looser tolerances misplace the events and the results mean nothing."""
+MAX_PHASE_EVALUATIONS = 100_000
+"""Right-hand side evaluations one phase may take (a normal phase takes a few hundred)."""
+
+
+def check_tolerances(rtol: float, atol: float, names: tuple[str, str] = ("rtol", "atol")) -> None:
+    """InputError unless ``RTOL_MIN <= rtol <= TOL_MAX`` and ``0 < atol <= TOL_MAX``."""
+    if not RTOL_MIN <= rtol <= TOL_MAX:
+        raise InputError(
+            f"{names[0]}: expected {RTOL_MIN:.1e} <= {names[0]} <= {TOL_MAX:g} (solve_ivp honours nothing "
+            f"tighter; looser misplaces the events), got {rtol:g}"
+        )
+    if not 0 < atol <= TOL_MAX:
+        raise InputError(f"{names[1]}: expected 0 < {names[1]} <= {TOL_MAX:g}, got {atol:g}")
 
 
 @dataclass(frozen=True)
@@ -134,6 +152,10 @@ at the start) with the section state; the registry parameters it returns hold fr
 (until it returns them again), i.e. for step ``k + 1`` and after."""
 
 
+class _WorkLimit(Exception):
+    """Internal: a phase exceeded its right-hand side evaluations."""
+
+
 class _Fell(Exception):
     """Internal: a phase ended in a fall (carried to :func:`simulate`, which returns it)."""
 
@@ -159,6 +181,7 @@ def simulate(
     min_leg_length: float | None = None,
     x0: float = 0.0,
     controller: Controller | None = None,
+    max_phase_evaluations: int = MAX_PHASE_EVALUATIONS,
 ) -> Simulation:
     """Simulate ``steps`` apex-to-apex steps from the apex section state ``apex``.
 
@@ -170,11 +193,12 @@ def simulate(
     foot-centre distance at rest, ``0.2 l0`` for the paper's models). ``controller`` (see
     :data:`Controller`) changes parameters between steps; the dynamics for the new values are
     built with ``type(dyn)(hopper)``, and the held joints move to their (new) rest at that apex.
+    A phase that needs more than ``max_phase_evaluations`` right-hand side evaluations ends in the
+    fall ``work_limit`` (absurd states: the work per call is bounded).
     """
     if steps < 1:
-        raise ValueError(f"steps must be >= 1, got {steps}")
-    if not (rtol > 0 and atol > 0):
-        raise ValueError(f"rtol and atol must be positive, got rtol={rtol}, atol={atol}")
+        raise InputError(f"steps must be >= 1, got {steps}")
+    check_tolerances(rtol, atol)
     rest_leg = dyn.hopper.rest_leg_length
     leg_min = 0.2 * rest_leg if min_leg_length is None else min_leg_length
     system = hopper_system(dyn, leg_min)
@@ -190,16 +214,30 @@ def simulate(
     def run(phase: Phase, y0: np.ndarray, t0: float) -> tuple[float, np.ndarray, object]:
         """Integrate one phase to its transition: ``(t, y, solution)``, or raise _Fell."""
         nonlocal nfev
-        sol = solve_ivp(
-            phase.flow,
-            (t0, t0 + max_phase_time),
-            y0,
-            method=method,
-            rtol=rtol,
-            atol=atol,
-            events=phase.guards,
-            dense_output=record,
-        )
+        calls = 0
+
+        def flow(t: float, y: np.ndarray) -> np.ndarray:
+            nonlocal calls
+            calls += 1
+            if calls > max_phase_evaluations:
+                raise _WorkLimit
+            return phase.flow(t, y)
+
+        try:
+            sol = solve_ivp(
+                flow,
+                (t0, t0 + max_phase_time),
+                y0,
+                method=method,
+                rtol=rtol,
+                atol=atol,
+                events=phase.guards,
+                dense_output=record,
+            )
+        except _WorkLimit:
+            nfev += calls
+            message = f"more than {max_phase_evaluations} right-hand side evaluations in {phase.name}"
+            raise _Fell(Fall(FallReason.WORK_LIMIT, t0, phase.mode, message, y0)) from None
         nfev += sol.nfev
         if rec is not None:
             rec.add(STANCE if phase.mode is PhaseName.STANCE else FLIGHT, sol)

@@ -1,13 +1,20 @@
 """A Meshcat server bound to 127.0.0.1 only: ``python -m hopper_pin.meshcat_server``.
 
 Meshcat's own server binds its web port on all interfaces; this one passes ``address`` to
-tornado. It prints ``zmq_url=...`` and ``web_url=...`` like Meshcat's and serves until killed.
+tornado. It prints ``zmq_url=...`` and ``web_url=...`` like Meshcat's and serves until killed,
+or until its parent process ends, however it ends (SIGKILL included): Linux sends it SIGTERM
+when the parent dies (``prctl(PR_SET_PDEATHSIG)``), and a watchdog thread on every system ends
+it when it is re-parented.
 """
 
 from __future__ import annotations
 
+import ctypes
+import os
 import signal
 import sys
+import threading
+import time
 
 from meshcat.servers.zmqserver import ZMQWebSocketBridge
 
@@ -28,11 +35,35 @@ class LoopbackBridge(ZMQWebSocketBridge):
         return app
 
 
+PR_SET_PDEATHSIG = 1
+WATCHDOG_PERIOD = 0.25
+
+
+def die_with_parent(parent: int) -> None:
+    """SIGTERM to this process as soon as ``parent`` is no longer its parent."""
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(WATCHDOG_PERIOD)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    threading.Thread(target=watch, name="parent-watchdog", daemon=True).start()
+    if os.getppid() != parent:  # the parent died before the guard was in place
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
 def main() -> int:
+    parent = int(os.environ.get("HOPPER_MESHCAT_PARENT", os.getppid()))
     bridge = LoopbackBridge(host=HOST)
     print(f"zmq_url={bridge.zmq_url}", flush=True)
     print(f"web_url={bridge.web_url}", flush=True)
     signal.signal(signal.SIGTERM, lambda *_: bridge.ioloop.add_callback_from_signal(bridge.ioloop.stop))
+    die_with_parent(parent)
     try:
         bridge.run()
     except KeyboardInterrupt:

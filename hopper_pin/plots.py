@@ -131,7 +131,11 @@ def energy_figure(sim: Simulation, dyn: Dynamics, title: str) -> Figure:
         top.plot(traj.t, [e.springs[k][1] for e in parts], lw=1.0, label=f"{joint} spring")
     top.set_ylabel("energy (J)")
     top.legend(fontsize=8, ncol=2)
-    what = "one period of the cycle" if len(sim.steps) == 1 and sim.fall is None else f"{len(sim.steps)} cycle(s)"
+    what = (
+        "one period of the cycle"
+        if len(sim.steps) == 1 and sim.fall is None
+        else f"{len(sim.steps)} cycle(s)"
+    )
     top.set_title(f"{title}: {what}{'' if sim.fall is None else ', then ' + str(sim.fall.reason)}")
     d = traj.energy - traj.energy[0]
     for phase, color, label in ((0, "tab:blue", "flight"), (STANCE, "tab:orange", "stance")):

@@ -279,6 +279,20 @@ def test_hopper_view_stops_its_server_on_ctrl_c():
         assert _session_pids(proc.pid) == []
 
 
+def test_the_meshcat_server_ends_when_hopper_view_is_killed():
+    """SIGKILL cannot be caught: the server notices its parent is gone and ends by itself."""
+    with _hopper_view("--wait", "60") as (proc, url):
+        assert url is not None
+        assert len(_session_pids(proc.pid)) >= 2
+        os.kill(proc.pid, 9)
+        proc.wait(timeout=10)
+        deadline = time.monotonic() + 10
+        while _session_pids(proc.pid) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert _session_pids(proc.pid) == []
+        assert time.monotonic() < deadline
+
+
 def test_hopper_view_shows_a_saved_result(tmp_path, capsys):
     from hopper_pin.cli import find_gait_main, view_main
 
