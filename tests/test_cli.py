@@ -83,3 +83,36 @@ def test_view_speed_is_the_forward_speed(tmp_path):
     assert (tmp_path / "v.html").stat().st_size > 100_000
     bad = run_cli("view", "--model", "chls", "--playback", "0")
     assert bad.returncode == 2 and "--playback" in bad.stderr
+
+
+def test_ctrl_c_ends_a_search_and_its_worker_pool_promptly():
+    """SIGINT to the whole foreground process group, as a terminal's Ctrl-C sends it, during the scan
+    on two worker processes: exit 130, one line, no traceback, no process left."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "hopper_pin.cli", "find-gait", "--model", "chcs", "--workers", "2"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        time.sleep(4.0)
+        assert proc.poll() is None  # still searching
+        sent = time.monotonic()
+        os.killpg(proc.pid, signal.SIGINT)
+        assert proc.wait(timeout=30) == 130
+        assert time.monotonic() - sent < 3.0  # 0.1 s here; the margin is for a loaded machine
+        err = proc.stderr.read()
+        assert err.strip().splitlines() == ["hopper find-gait: interrupted"], err
+        time.sleep(0.5)
+        left = subprocess.run(["pgrep", "-s", str(proc.pid)], capture_output=True, text=True).stdout.split()
+        assert left == []
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
