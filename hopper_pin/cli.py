@@ -149,15 +149,16 @@ def _check_speed(speed: float) -> None:
         )
 
 
-def _workers(requested: int | None) -> int:
+def _workers(requested: int | None) -> tuple[int, str]:
+    """Worker processes for ``--workers``, capped at the machine's cores, and a note if capped."""
     cores = os.cpu_count() or 1
     if requested is None:
-        return min(cores, 2)
+        return min(cores, 2), ""
     if requested < 1:
         raise UsageError(f"--workers: expected a whole number >= 1, got {requested}")
     if requested > cores:
-        print(f"note: --workers {requested} capped at the {cores} cores of this machine", file=sys.stderr)
-    return min(requested, cores)
+        return cores, f"note: --workers {requested} capped at the {cores} cores of this machine"
+    return requested, ""
 
 
 def _ignore_sigint() -> None:
@@ -238,6 +239,8 @@ def _simulate(args: argparse.Namespace) -> int:
         apex = hopper.guess
     else:
         raise UsageError(f"--apex: required, {hopper.source} stores no guess")
+    if args.dry_run:
+        return 0
     dyn = PinocchioDynamics(hopper)
     sim = simulate(dyn, apex, args.steps, rtol=args.rtol, atol=args.atol)
     print(f"model {hopper.name} ({hopper.source}); rtol {args.rtol:g}, atol {args.atol:g}")
@@ -348,7 +351,7 @@ def _find_gait(args: argparse.Namespace) -> int:
     if not (args.max_speed_mismatch >= 0 and np.isfinite(args.max_speed_mismatch)):
         raise UsageError(f"--max-speed-mismatch: expected a number >= 0 (m/s), got {args.max_speed_mismatch}")
     _check_speed(args.speed)
-    workers = _workers(args.workers)
+    workers, note = _workers(args.workers)
     hopper = _load(args, args.default_model)
     layout = hopper.layout
     guess = _guess(args.guess, hopper) if args.guess else None
@@ -364,6 +367,10 @@ def _find_gait(args: argparse.Namespace) -> int:
             ) from None
         if not sep or name.strip() == "xdot":
             raise UsageError(f"--fix {item!r}: expected NAME=VALUE; fix xdot with --speed")
+    if args.dry_run:
+        return 0
+    if note:
+        print(note, file=sys.stderr)
     with _pool(workers) as pool, _bar(args.quiet, "scan") as progress:
         result = find_gait(
             hopper,
@@ -471,6 +478,8 @@ def _gait_source(args: argparse.Namespace) -> tuple[Hopper, np.ndarray]:
     hopper = _load(args, args.default_model)
     if args.apex:
         return hopper, hopper.layout.parse(args.apex)
+    if args.dry_run:
+        return hopper, None
     from .gait import find_gait
 
     with _bar(args.quiet, "scan") as progress:
@@ -501,6 +510,8 @@ def _view(args: argparse.Namespace) -> int:
     _check_common(args)
     _check_speed(args.speed)
     hopper, apex = _gait_source(args)
+    if args.dry_run:
+        return 0
     dyn = PinocchioDynamics(hopper)
     open_loop = args.open_loop or bool(args.apex)
     steps = args.cycles if open_loop else 1
@@ -591,6 +602,10 @@ def _plot(args: argparse.Namespace) -> int:
     if not formats or any(f not in ("png", "pdf", "svg") for f in formats):
         raise UsageError(f"--formats {args.formats!r}: expected a comma-separated list of png, pdf, svg")
     overrides = _overrides(args.set)
+    if args.dry_run:
+        for name in args.models:
+            load(name, overrides=overrides)
+        return 0
     written: list[Path] = []
     grfs = []
     for name in args.models:
@@ -639,8 +654,9 @@ def _parser() -> _Parser:
     return p
 
 
-def main(argv: Sequence[str] | None = None, prog: str = "hopper") -> int:
-    """Entry point of ``hopper SUBCOMMAND [options]``; returns the exit status."""
+def main(argv: Sequence[str] | None = None, prog: str = "hopper", dry_run: bool = False) -> int:
+    """Entry point of ``hopper SUBCOMMAND [options]``; returns the exit status. ``dry_run`` stops
+    after the arguments, robot and result files are read and checked (for tests)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     name = prog if prog != "hopper" or not argv or argv[0] not in SUBCOMMANDS else f"hopper {argv[0]}"
     debug = "--debug" in argv
@@ -652,16 +668,17 @@ def main(argv: Sequence[str] | None = None, prog: str = "hopper") -> int:
         args = parser.parse_args(argv)
         if getattr(args, "run", None) is None:
             raise UsageError(f"expected a subcommand: {', '.join(SUBCOMMANDS)}")
+        args.dry_run = dry_run
         return args.run(args)
     except (UsageError, HopperModelError, InputError) as exc:
-        print(f"{name}: error: {exc}", file=sys.stderr)
+        print(f"{name}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except NoResult as exc:
-        print(f"{name}: {exc}", file=sys.stderr)
+        print(f"{name}: {_one_line(exc)}", file=sys.stderr)
         return 1
     except OSError as exc:
         where = f"{exc.filename}: " if exc.filename else ""
-        print(f"{name}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        print(f"{name}: error: {_one_line(where)}{_one_line(exc.strerror or exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"{name}: interrupted", file=sys.stderr)
@@ -669,12 +686,17 @@ def main(argv: Sequence[str] | None = None, prog: str = "hopper") -> int:
     except Exception as exc:
         if debug:
             raise
-        first = (str(exc).splitlines() or [""])[0][:200]
+        first = _one_line(exc)[:200]
         print(
             f"{name}: internal error: {type(exc).__name__}: {first} (a bug: rerun with --debug for the traceback)",
             file=sys.stderr,
         )
         return 3
+
+
+def _one_line(text: object) -> str:
+    """``text`` on one printable line (user input echoed in a message may hold control characters)."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(text))
 
 
 def _alias(sub: str) -> Callable[[Sequence[str] | None], int]:

@@ -256,7 +256,7 @@ def test_cli_simulate_reports_a_fall_with_status_1():
         (["--set", "mass=3"], "unknown parameter 'mass'"),
         (["--model", "xyz"], "invalid choice"),
         (["--urdf", "/nonexistent.urdf"], "/nonexistent.urdf: no such robot file"),
-        (["--rtol", "-1", "--apex", "0.56,0,0,5,-1.84,11"], "--rtol: expected a positive number"),
+        (["--rtol", "-1", "--apex", "0.56,0,0,5,-1.84,11"], "--rtol: expected 2.2e-14 <= --rtol <= 0.001"),
     ],
 )
 def test_cli_bad_arguments_exit_2_with_one_line(args, expected):

@@ -100,6 +100,7 @@ class _Singular(PinocchioDynamics):
         ("chls", [0.5001, 0, 0, 5, 0, 0], {"max_phase_time": 0.03}, "no_apex", "flight"),
         ("chls", [np.nan, 0, 0, 5, 0, 0], {}, "not_finite", "flight"),
         ("singular", [0.6, 0, 0, 5, 0, 0], {}, "integration_failed", "flight"),
+        ("chls", [0.6, 0, 0, 5, 0, 0], {"max_phase_evaluations": 50}, "work_limit", "flight"),
     ],
 )
 def test_each_fall_reason_is_reached(model, apex, options, reason, phase):
@@ -107,7 +108,7 @@ def test_each_fall_reason_is_reached(model, apex, options, reason, phase):
     sim = hp.simulate(dyn, np.array(apex, dtype=float), 3, **options)
     assert not sim.success and sim.fall.reason is FallReason(reason), sim.message
     assert sim.fall.phase == phase and sim.fall.message in sim.message
-    if reason not in ("not_finite", "integration_failed"):
+    if reason not in ("not_finite", "integration_failed", "work_limit"):
         assert np.all(np.isfinite(sim.fall.state))
 
 
