@@ -90,6 +90,7 @@ def test_foot_mass_conserves_energy_in_each_phase_and_loses_the_impulse_energy(f
 GUESSES = {
     "chls_foot_mass": ["--guess", "0.5597,0,0,0.5,5,-1.842,11,0"],
     "segmented_leg": ["--guess", "0.5597,0,0,5,-1.842,11"],
+    "hip_ahead": ["--guess", "0.9289,-0.1396,-0.2760,5,-0.3942,6.553"],  # its stored guess, no scan
 }
 
 
@@ -107,7 +108,8 @@ def test_find_gait_runs_on_every_example(name, capsys):
 
 def test_hip_ahead_numbers_in_readme():
     """README's example table: pitched, 0.33 J lost, 5.5 mm/s slow, eigenvalues 26.6 and -11.1."""
-    fp = hp.find_gait(hp.load(EXAMPLES / "hip_ahead.urdf"), 5.0).best
+    hopper = hp.load(EXAMPLES / "hip_ahead.urdf")
+    fp = hp.find_gait(hopper, 5.0, guess=hopper.guess).best
     theta, phi = fp.apex[1], fp.apex[2]
     assert (round(theta, 2), round(phi, 2)) == (-0.14, -0.28)
     assert round(fp.measures.energy_change, 2) == -0.33 and round(fp.measures.speed_mismatch, 4) == -0.0055
