@@ -116,3 +116,54 @@ def test_ctrl_c_ends_a_search_and_its_worker_pool_promptly():
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
+
+
+def test_huge_and_long_robot_files_are_refused_before_parsing(tmp_path):
+    """A 50 MB URDF took Pinocchio minutes and gigabytes: refused by size before parsing."""
+    big = tmp_path / "big.urdf"
+    with big.open("w") as f:
+        f.write('<robot name="x">' + "<!-- padding -->" * 200_000 + "</robot>")
+    out = run_cli("simulate", "--urdf", str(big))
+    assert out.returncode == 2 and "robot files are limited to 2000000 bytes" in out.stderr
+    links = "".join(f'<link name="l{i}"/>' for i in range(300))
+    long = tmp_path / "long.urdf"
+    long.write_text(f'<robot name="x">{links}</robot>')
+    out = run_cli("simulate", "--urdf", str(long))
+    assert out.returncode == 2 and "at most 200" in out.stderr
+
+
+def test_a_result_file_is_self_contained_and_never_runs_xacro(tmp_path, monkeypatch):
+    """A result names its source file, but only the URDF embedded in it (checked against its
+    hash) is read: from another directory, with the source replaced by a xacro that would run
+    code, the view shows the saved gait and the xacro never runs."""
+    result = tmp_path / "gait.json"
+    assert (
+        run_cli(
+            "find-gait", "--model", "chls", "--quiet", "--analysis", "fixed_point", "--json", str(result)
+        ).returncode
+        == 0
+    )
+    marker = tmp_path / "ran.txt"
+    evil = tmp_path / "evil.urdf.xacro"
+    evil.write_text(
+        '<robot xmlns:xacro="http://www.ros.org/wiki/xacro" name="x">'
+        f"<xacro:property name=\"p\" value=\"${{open('{marker}', 'w').write('x')}}\"/></robot>"
+    )
+    data = json.loads(result.read_text())
+    data["source"] = str(evil)
+    data["robot"]["source"] = str(evil)
+    result.write_text(json.dumps(data))
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    out = run_cli("view", "--result", str(result), "--cycles", "1", "--html", "v.html")
+    assert out.returncode == 0, out.stderr
+    assert "chls: the periodic orbit" in out.stdout and (elsewhere / "v.html").is_file()
+    assert not marker.exists()
+    evil.unlink()  # the source is not needed at all
+    assert run_cli("view", "--result", str(result), "--cycles", "1", "--html", "w.html").returncode == 0
+    # a tampered URDF no longer matches its hash
+    data["robot"]["urdf"] = data["robot"]["urdf"].replace('<mass value="12.0"/>', '<mass value="99"/>')
+    result.write_text(json.dumps(data))
+    out = run_cli("view", "--result", str(result), "--html", "v.html")
+    assert out.returncode == 2 and "sha256" in out.stderr
