@@ -2,11 +2,26 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from .gait import DEFAULT_MAX_SPEED_MISMATCH, SURVIVAL_CAP, FixedPoint, GaitResult
 
 
 def _num(v: float) -> str:
     return f"{v:.6g}"
+
+
+STATE_RESOLUTION = 1e-9
+"""Absolute resolution of a fixed point's coordinates (the Newton tolerance is 1e-10)."""
+
+
+def _state(v: float, resolution: float = STATE_RESOLUTION) -> str:
+    """At most 6 significant digits, and none below ``resolution``: each digit printed is
+    reproducible (a coordinate below the resolution prints as 0)."""
+    if abs(v) < resolution:
+        return "0"
+    digits = int(np.floor(np.log10(abs(v)) - np.log10(resolution))) + 1
+    return f"{v:.{max(1, min(6, digits))}g}"
 
 
 def _eig(v: complex) -> str:
@@ -25,16 +40,24 @@ def _verdict(fp: FixedPoint, bound: float) -> str:
 
 
 def fixed_point_table(
-    fp: FixedPoint, bound: float = DEFAULT_MAX_SPEED_MISMATCH, units: dict | None = None
+    fp: FixedPoint,
+    bound: float = DEFAULT_MAX_SPEED_MISMATCH,
+    units: dict | None = None,
+    parameter_units: dict | None = None,
 ) -> str:
-    """Table II (full apex state), Table III (eigenvalues) and the cycle's measures."""
-    units = units or {}
+    """Table II (full apex state, ``units`` by coordinate, to the digits that are reproducible),
+    the free parameters, the passive-cycle verdict, Table III (eigenvalues) and the cycle's
+    measures."""
+    units, parameter_units = units or {}, parameter_units or {}
     lines = ["fixed point at apex (Table II layout)"]
     lines += [
-        f"  {n:>9} = {_num(v)} {units.get(n, '')}".rstrip() for n, v in zip(fp.state_names, fp.full_state)
+        f"  {n:>9} = {_state(v)} {units.get(n, '')}".rstrip() for n, v in zip(fp.state_names, fp.full_state)
     ]
     for name, value in fp.parameters.items():
-        lines.append(f"  {name:>9} = {_num(value)} {units.get(name, '')}  (free parameter)")
+        lines.append(
+            f"  {name:>9} = {value:.5g} {parameter_units.get(name, '')}  (free parameter; reproducible to "
+            "1e-6 relative across tolerances 1e-10..1e-12)"
+        )
     lines.append(
         f"  residual max|P(x*) - x*| = {fp.residual_check:.2e} ({fp.newton.status}, {fp.newton.nit} Newton iterations)"
     )
@@ -123,5 +146,5 @@ def gait_table(result: GaitResult) -> str:
         if len(result.fixed_points) > 1:
             body.append(f"--- fixed point {i} of {len(result.fixed_points)} ---")
         bound = result.settings.get("max_speed_mismatch", DEFAULT_MAX_SPEED_MISMATCH)
-        body.append(fixed_point_table(fp, bound, result.state_units))
+        body.append(fixed_point_table(fp, bound, result.state_units, result.units))
     return "\n".join(head + body)
