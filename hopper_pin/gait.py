@@ -15,7 +15,7 @@ from .events import FallReason
 from .guesses import Progress, ScanGrid, scan
 from .hybrid import DEFAULT_ATOL, DEFAULT_RTOL, simulate
 from .model import Hopper
-from .poincare import DEFAULT_EPS, DEFAULT_FD_ATOL, DEFAULT_FD_RTOL, ApexMap, Monodromy
+from .poincare import DEFAULT_EPS, DEFAULT_FD_ATOL, DEFAULT_FD_RTOL, METHODS, ApexMap, Monodromy
 from .search import GaitProblem, NewtonResult, newton, newton_free_parameter
 
 SURVIVAL_CAP = 50
@@ -157,6 +157,7 @@ def find_gait(
     scan_candidates: int = 6,
     analysis: Analysis = "full",
     max_speed_mismatch: float = DEFAULT_MAX_SPEED_MISMATCH,
+    monodromy: str = "variational",
     executor: Executor | None = None,
     progress: Progress | None = None,
 ) -> GaitResult:
@@ -167,7 +168,9 @@ def find_gait(
     states (on ``executor`` if given, reporting to ``progress(done, total)``). ``free`` lists
     parameters added to the unknowns (each puts the ``xdot`` equation back). ``fix`` holds apex
     coordinates fixed besides ``xdot`` (name -> value); the starts are set to those values.
-    ``analysis`` (see :data:`Analysis`) says how much to compute per fixed point. Distinct fixed
+    ``analysis`` (see :data:`Analysis`) says how much to compute per fixed point; ``monodromy``
+    how Newton's Jacobian and ``DP`` are computed (``"variational"``: exact, the default for the
+    Pinocchio backend; ``"fd"``: central differences). Distinct fixed
     points are all reported: passive cycles (``|speed mismatch| <= max_speed_mismatch``, m/s)
     first, then by ``|speed mismatch|``; ``success`` means a passive cycle was found.
     """
@@ -175,10 +178,14 @@ def find_gait(
         raise InputError(f"speed: expected a forward speed of at most {MAX_SPEED:g} m/s in size, got {speed}")
     if not max_speed_mismatch >= 0:
         raise InputError(f"max_speed_mismatch: expected a number >= 0 (m/s), got {max_speed_mismatch}")
+    if monodromy not in METHODS:
+        raise InputError(f"monodromy: expected one of {', '.join(METHODS)}, got {monodromy!r}")
     if analysis not in ANALYSES:
         raise InputError(f"analysis: expected one of {', '.join(ANALYSES)}, got {analysis!r}")
     fixed = {"xdot": float(speed), **{k: float(v) for k, v in (fix or {}).items() if k != "xdot"}}
-    problem = GaitProblem(hopper, tuple(fixed.items()), tuple(free), rtol, atol, fd_rtol, fd_atol)
+    problem = GaitProblem(
+        hopper, tuple(fixed.items()), tuple(free), rtol, atol, fd_rtol, fd_atol, monodromy=monodromy
+    )
     settings = {
         "speed": speed,
         "fixed": fixed,
@@ -193,6 +200,7 @@ def find_gait(
         "fd_atol": fd_atol,
         "analysis": analysis,
         "max_speed_mismatch": max_speed_mismatch,
+        "monodromy": monodromy,
     }
     starts: list[tuple[str, np.ndarray]] = []
     if guess is not None:
@@ -310,7 +318,13 @@ def analyse(
     if analysis == "fixed_point":
         return fp
     fd_map = ApexMap.of(
-        dyn, rtol=problem.rtol, atol=problem.atol, fd_rtol=problem.fd_rtol, fd_atol=problem.fd_atol, eps=eps
+        dyn,
+        rtol=problem.rtol,
+        atol=problem.atol,
+        fd_rtol=problem.fd_rtol,
+        fd_atol=problem.fd_atol,
+        eps=eps,
+        method=problem.monodromy,
     )
     mono = fd_map.jacobian(apex, check=True)
     eig = eigen_analysis(mono.matrix, mono.check, energy_gradient(dyn, apex)) if mono.success else None

@@ -17,12 +17,13 @@ stiffness of 3000 N/m gets a step of 3e-3).
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from .dynamics import Dynamics, PinocchioDynamics
+from .errors import InputError
 from .events import Fall
 from .hybrid import DEFAULT_ATOL, DEFAULT_RTOL, Simulation, simulate
 from .model import Hopper
@@ -31,6 +32,9 @@ from .state import StateLayout
 DEFAULT_FD_RTOL = 1e-10
 DEFAULT_FD_ATOL = 1e-12
 DEFAULT_EPS = 1e-6
+METHODS = ("variational", "fd")
+"""How a Monodromy's ``DP`` is computed: the variational equations with saltation matrices
+(``variational.py``; Pinocchio backends only) or central differences of the map."""
 CHECK_FACTOR = 10.0
 """The error estimate of a finite-difference monodromy compares steps ``eps`` and ``10 eps``."""
 
@@ -143,7 +147,15 @@ class ApexMap:
         eps: float = DEFAULT_EPS,
         steps: int = 1,
         dynamics: Dynamics | None = None,
+        method: str = "fd",
     ) -> None:
+        if method not in METHODS:
+            raise InputError(f"monodromy method: expected one of {', '.join(METHODS)}, got {method!r}")
+        if method == "variational" and not (
+            isinstance(backend, type) and issubclass(backend, PinocchioDynamics)
+        ):
+            raise InputError("monodromy method variational: needs the Pinocchio backend; use fd")
+        self.method = method
         if steps < 1:
             raise ValueError(f"steps: expected a whole number >= 1, got {steps}")
         if not eps > 0:
@@ -192,9 +204,14 @@ class ApexMap:
         *,
         check: bool = False,
         eps: float | None = None,
+        method: str | None = None,
     ) -> Monodromy:
-        """Central differences at ``fd_rtol``/``fd_atol``; with ``check`` also at ten times the
-        steps, for the error estimate."""
+        """``method`` (default the map's): ``"fd"``, central differences at ``fd_rtol``/``fd_atol``,
+        with ``check`` also at ten times the steps for the error estimate; ``"variational"``, the
+        variational equations at 1e-12 (parameter columns still by central differences), with
+        ``check`` the central differences as the error estimate (the distance between the two)."""
+        if (method or self.method) == "variational":
+            return self._variational(np.asarray(x, dtype=float), parameters, tuple(wrt), check, eps)
         x = np.asarray(x, dtype=float)
         base = dict(parameters or {})
         wrt = tuple(wrt)
@@ -224,15 +241,38 @@ class ApexMap:
                     f"the point {names[j]} +- {scale * steps[j]:.1e} falls ({fall.reason}); use a smaller eps"
                 )
                 return Monodromy(
-                    None, None, wrt, "central differences", None, evaluations, tuple(steps),
+                    None, None, wrt, "fd", None, evaluations, tuple(steps),
                     status="falls", message=message, fall=fall,
                 )  # fmt: skip
             matrices.append(d)
         d = matrices[0]
         error = float(np.abs(d - matrices[1]).max()) if check else None
         return Monodromy(
-            d[:, :n], d[:, n:], wrt, "central differences", error, evaluations, tuple(steps),
+            d[:, :n], d[:, n:], wrt, "fd", error, evaluations, tuple(steps),
             check=matrices[1][:, :n] if check else None,
+        )  # fmt: skip
+
+    def _variational(self, x, parameters, wrt, check, eps) -> Monodromy:
+        from .variational import variational_monodromy
+
+        var = variational_monodromy(self.dynamics(parameters), x, steps=self.steps)
+        if var.matrix is None:
+            message = f"the variational integration falls ({var.fall.reason})"
+            return Monodromy(
+                None, None, wrt, "variational", None, 1, status="falls", message=message, fall=var.fall
+            )
+        pj, evaluations, fd = None, 1, None
+        if wrt or check:
+            fd = self.jacobian(x, parameters, wrt, eps=eps, method="fd")
+            evaluations += fd.evaluations
+            if not fd.success:
+                return replace(fd, method="variational (fd parameters)", evaluations=evaluations)
+            pj = fd.parameter_jacobian
+        error = float(np.abs(var.matrix - fd.matrix).max()) if check else None
+        name = "variational" if not wrt else "variational (fd parameters)"
+        return Monodromy(
+            var.matrix, pj if wrt else np.zeros((len(x), 0)), wrt, name, error, evaluations,
+            fd.steps if fd is not None else (), check=fd.matrix if check else None,
         )  # fmt: skip
 
 

@@ -75,7 +75,12 @@ def fixed_point_table(
 def _eigen_lines(fp: FixedPoint) -> list[str]:
     """Table III layout: eigenvalues with error estimates, the energy one, the verdict."""
     lines = []
-    lines.append("eigenvalues of the monodromy matrix DP (Table III layout, largest magnitude first)")
+    method = "fd" if fp.monodromy is None else fp.monodromy.method
+    ref = "the same with 10 eps" if method == "fd" else "central differences"
+    lines.append(
+        f"eigenvalues of the monodromy matrix DP by {method} (Table III layout, largest magnitude first; "
+        f"+- distance to {ref})"
+    )
     for i, (v, e) in enumerate(zip(fp.eigen.values, fp.eigen.errors)):
         tag = (
             f"  <- energy direction (alignment {fp.eigen.energy_alignment:.6f})"

@@ -91,7 +91,7 @@ def _monodromy_from(d) -> Monodromy | None:
     if d is None:
         return None
     if isinstance(d, list):  # version 0.2: the bare matrix
-        return Monodromy(np.array(d, dtype=float), None, (), "central differences", None, 0)
+        return Monodromy(np.array(d, dtype=float), None, (), "fd", None, 0)
     return Monodromy(
         _matrix(d["matrix"]),
         _matrix(d["parameter_jacobian"]),

@@ -69,6 +69,9 @@ class GaitProblem:
     """Builds the dynamics of a hopper; :class:`~hopper_pin.reference.ClosedFormDynamics` for comparisons."""
     steps: int = 1
     """Apex-to-apex steps of one map evaluation (``k`` for a period-k orbit)."""
+    monodromy: str = "fd"
+    """How Newton's Jacobian is computed: ``"fd"`` (central differences of the residual) or
+    ``"variational"`` (the exact ``DP``; parameter columns by central differences)."""
     map: ApexMap = field(init=False, compare=False, repr=False)
     """The return map the problem evaluates."""
 
@@ -84,6 +87,7 @@ class GaitProblem:
                 fd_rtol=self.fd_rtol,
                 fd_atol=self.fd_atol,
                 steps=self.steps,
+                method=self.monodromy,
             ),
         )
         layout = self.hopper.layout
@@ -142,6 +146,28 @@ class GaitProblem:
         index = self.hopper.layout.index
         return np.array([value[index(n)] - x[index(n)] for n in self.equation_names])
 
+    def jacobian(self, u: np.ndarray, eps: float) -> tuple[np.ndarray | None, int]:
+        """``d(P(x) - x)/du`` on the equations and the return-map evaluations it took (None when
+        a point falls)."""
+        if self.monodromy == "fd":
+            count = 0
+
+            def residual(w: np.ndarray) -> np.ndarray | None:
+                nonlocal count
+                count += 1
+                return self.residual(w, fd=True)
+
+            D, _ = central_jacobian(residual, u, self.steps_for(u, eps))
+            return D, count
+        mono = self.map.jacobian(self.apex(u), self.parameters(u), self.free_parameters, eps=eps)
+        if not mono.success:
+            return None, mono.evaluations
+        index = self.hopper.layout.index
+        rows = [index(n) for n in self.equation_names]
+        cols = [index(n) for n in self.free_coordinates]
+        D = mono.matrix[np.ix_(rows, cols)] - np.eye(self.hopper.layout.section_size)[np.ix_(rows, cols)]
+        return np.hstack((D, mono.parameter_jacobian[rows])), mono.evaluations
+
     def steps_for(self, u: np.ndarray, eps: float) -> np.ndarray:
         """Finite-difference steps of the unknowns: ``eps`` for coordinates, scaled for parameters."""
         n = len(self.free_coordinates)
@@ -177,8 +203,9 @@ def newton(
 ) -> NewtonResult:
     """Find ``u`` with ``max|P(x(u)) - x(u)| < tol`` on the problem's equations.
 
-    The Jacobian is central differences of the residual at the problem's finite-difference
-    tolerances, with steps ``problem.steps_for(u, eps)``. ``status`` is a :class:`NewtonStatus`.
+    The Jacobian is ``problem.jacobian(u, eps)``: central differences of the residual at the
+    problem's finite-difference tolerances with steps ``problem.steps_for(u, eps)``, or the
+    variational ``DP`` (``problem.monodromy``). ``status`` is a :class:`NewtonStatus`.
     """
     if not 0 < rho <= 1:
         raise InputError(f"rho must be in (0, 1], got {rho}")
@@ -211,7 +238,8 @@ def newton(
             return result(NewtonStatus.CONVERGED, _converged_message(norms, tol, it), it)
         if it == max_iter:
             break
-        D, _ = central_jacobian(lambda w: F(w, fd=True), u, problem.steps_for(u, eps))
+        D, count = problem.jacobian(u, eps)
+        nfev += count
         if D is None:
             msg = "a finite-difference point falls (eps too large or at the edge of the basin)"
             return result(NewtonStatus.FALLS, msg, it)

@@ -18,7 +18,7 @@ def test_paper_model_numbers_do_not_move(case):
     ref = DATA[case]
     name, radius = case.split("_r")
     hopper = hp.load(name, overrides={"foot.radius": float(radius)})
-    result = hp.find_gait(hopper, 5.0, guess=np.array(ref["start"]))
+    result = hp.find_gait(hopper, 5.0, guess=np.array(ref["start"]), monodromy="fd")
     assert result.success, result.message
     fp = result.best
     np.testing.assert_allclose(fp.apex, ref["apex"], rtol=0, atol=1e-9)
@@ -31,3 +31,17 @@ def test_paper_model_numbers_do_not_move(case):
         assert getattr(m, key) == pytest.approx(ref[key], rel=1e-9, abs=1e-9), key
     assert fp.steps_survived == ref["steps_survived"]
     assert fp.fall_reason == ref["fall_reason"]
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_exact_multipliers_agree_with_the_stored_ones(case):
+    """The variational DP (the default) against the stored central differences: within the
+    differences' own accuracy (the leading two about 1e-8 relative, the small ones 1e-6)."""
+    ref = DATA[case]
+    name, radius = case.split("_r")
+    hopper = hp.load(name, overrides={"foot.radius": float(radius)})
+    fp = hp.find_gait(hopper, 5.0, guess=np.array(ref["start"]), analysis="stability").best
+    np.testing.assert_allclose(fp.apex, ref["apex"], rtol=0, atol=1e-9)
+    values = np.array([complex(re, im) for re, im in ref["eigenvalues"]])
+    np.testing.assert_allclose(fp.eigen.values[:2], values[:2], rtol=5e-8, atol=0)
+    np.testing.assert_allclose(fp.eigen.values, values, rtol=0, atol=2e-6)

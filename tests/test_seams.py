@@ -171,11 +171,13 @@ def test_monodromy_result_and_parameter_columns(chls):
     hopper, fp = chls
     m = ApexMap(hopper)
     mono = m.jacobian(fp.apex, wrt=("leg.stiffness", "hip.stiffness"), check=True)
-    assert mono.success and mono.method == "central differences"
+    assert mono.success and mono.method == "fd"
     assert mono.matrix.shape == (6, 6) and mono.parameter_jacobian.shape == (6, 2)
     assert mono.evaluations == 2 * 2 * 8
     assert mono.steps[-2:] == pytest.approx((3000e-6, 10e-6))  # eps * max(1, |p|) per parameter
-    np.testing.assert_allclose(mono.matrix, fp.monodromy.matrix, atol=0)
+    np.testing.assert_allclose(
+        mono.matrix, fp.monodromy.matrix, rtol=0, atol=1e-7 * np.abs(mono.matrix).max()
+    )
     assert 0 < mono.error < 1e-3 * np.abs(mono.matrix).max()
     # the parameter column against a plain difference with a much larger step
     h = 1.0
@@ -230,6 +232,9 @@ class _Toy:
 
     def steps_for(self, u, eps):
         return np.full(len(u), eps)
+
+    def jacobian(self, u, eps):
+        return np.array([[(self.f(u + eps)[0] - self.f(u - eps)[0]) / (2 * eps)]]), 2
 
 
 def test_newton_statuses(models):
