@@ -88,6 +88,16 @@ def _common(models: bool = True, json_output: bool = True, progress: bool = Fals
     return p
 
 
+def _monodromy_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--monodromy",
+        choices=("variational", "fd"),
+        default="variational",
+        help="how Newton's Jacobian and DP are computed: the variational equations with saltation "
+        "matrices (exact, default) or central differences",
+    )
+
+
 def _speed_option(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--speed",
@@ -311,6 +321,7 @@ def _find_gait_parser(sub) -> None:
         default="full",
         help="fixed point only, with stability (eigenvalues), or full report (default full)",
     )
+    _monodromy_option(p)
     p.add_argument(
         "--max-speed-mismatch",
         type=float,
@@ -386,6 +397,7 @@ def _find_gait(args: argparse.Namespace) -> int:
             atol=args.atol,
             analysis=args.analysis,
             max_speed_mismatch=args.max_speed_mismatch,
+            monodromy=args.monodromy,
             executor=pool,
             progress=progress,
         )
@@ -408,6 +420,7 @@ def _view_parser(sub) -> None:
     p.add_argument("--result", metavar="FILE", help="a find-gait --json result to show")
     p.add_argument("--apex", help="simulate from this apex state z,theta,phi,xdot,thetadot,phidot")
     _speed_option(p)
+    _monodromy_option(p)
     p.add_argument(
         "--cycles",
         type=int,
@@ -484,7 +497,13 @@ def _gait_source(args: argparse.Namespace) -> tuple[Hopper, np.ndarray]:
 
     with _bar(args.quiet, "scan") as progress:
         result = find_gait(
-            hopper, args.speed, rtol=args.rtol, atol=args.atol, analysis="fixed_point", progress=progress
+            hopper,
+            args.speed,
+            rtol=args.rtol,
+            atol=args.atol,
+            analysis="fixed_point",
+            monodromy=args.monodromy,
+            progress=progress,
         )
     if not result.success:
         raise NoResult(f"no gait found for {hopper.name} ({result.message}); give --apex or --result")
@@ -571,6 +590,7 @@ def _plot_parser(sub) -> None:
         help="models (default: all five)",
     )
     _speed_option(p)
+    _monodromy_option(p)
     p.add_argument(
         "--open-loop",
         action="store_true",
@@ -612,7 +632,13 @@ def _plot(args: argparse.Namespace) -> int:
         hopper = load(name, overrides=overrides)
         with _bar(args.quiet, f"{name} scan") as progress:
             result = find_gait(
-                hopper, args.speed, rtol=args.rtol, atol=args.atol, analysis="fixed_point", progress=progress
+                hopper,
+                args.speed,
+                rtol=args.rtol,
+                atol=args.atol,
+                analysis="fixed_point",
+                monodromy=args.monodromy,
+                progress=progress,
             )
         if not result.success:
             print(f"{name}: no cycle ({result.message}); no figures")

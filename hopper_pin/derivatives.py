@@ -32,6 +32,13 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _WORLD = pin.ReferenceFrame.WORLD
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` over the last axis, broadcast (numpy.cross without its axis bookkeeping)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
+
+
 class _Order(dict):
     """``(min(i, j), max(i, j))`` index arrays per size, built on first use."""
 
@@ -47,7 +54,7 @@ _ORDER = _Order()
 def _hessian(jlin: np.ndarray, axes: np.ndarray) -> np.ndarray:
     """``T[i, j] = d2 p / dq_i dq_j = w_min(i,j) x J_max(i,j)`` (n, n, 3)."""
     lo, hi = _ORDER[jlin.shape[1]]
-    cross = np.cross(axes.T[:, None, :], jlin.T[None, :, :])  # w_a x J_b
+    cross = _cross(axes.T[:, None, :], jlin.T[None, :, :])  # w_a x J_b
     return cross[lo, hi]
 
 
@@ -98,9 +105,9 @@ class Derivatives:
         """``U[i, j, k] = d3 p / dq_i dq_j dq_k`` (n, n, n, 3) from ``d T_ij / dq_k``."""
         n = self.n
         lo, hi = _ORDER[n]
-        first = np.cross(axes.T[:, None, None, :], T[None, :, :, :])[lo, hi]  # w_lo x T[hi, k]
-        turn = np.cross(axes.T[:, None, :], axes.T[None, :, :])  # w_k x w_a
-        second = np.cross(turn[:, :, None, :], jlin.T[None, None, :, :])[:, lo, hi]  # (k, i, j, 3)
+        first = _cross(axes.T[:, None, None, :], T[None, :, :, :])[lo, hi]  # w_lo x T[hi, k]
+        turn = _cross(axes.T[:, None, :], axes.T[None, :, :])  # w_k x w_a
+        second = _cross(turn[:, :, None, :], jlin.T[None, None, :, :])[:, lo, hi]  # (k, i, j, 3)
         below = np.arange(n)[:, None, None] < lo[None, :, :]
         return first + np.where(below[..., None], second, 0.0).transpose(1, 2, 0, 3)
 

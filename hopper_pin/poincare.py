@@ -205,13 +205,17 @@ class ApexMap:
         check: bool = False,
         eps: float | None = None,
         method: str | None = None,
+        tolerances: tuple[float, float] | None = None,
     ) -> Monodromy:
         """``method`` (default the map's): ``"fd"``, central differences at ``fd_rtol``/``fd_atol``,
         with ``check`` also at ten times the steps for the error estimate; ``"variational"``, the
         variational equations at 1e-12 (parameter columns still by central differences), with
-        ``check`` the central differences as the error estimate (the distance between the two)."""
+        ``check`` the central differences as the error estimate (the distance between the two);
+        ``tolerances`` ``(rtol, atol)`` override the variational integration's 1e-12/1e-14."""
         if (method or self.method) == "variational":
-            return self._variational(np.asarray(x, dtype=float), parameters, tuple(wrt), check, eps)
+            return self._variational(
+                np.asarray(x, dtype=float), parameters, tuple(wrt), check, eps, tolerances
+            )
         x = np.asarray(x, dtype=float)
         base = dict(parameters or {})
         wrt = tuple(wrt)
@@ -252,10 +256,11 @@ class ApexMap:
             check=matrices[1][:, :n] if check else None,
         )  # fmt: skip
 
-    def _variational(self, x, parameters, wrt, check, eps) -> Monodromy:
-        from .variational import variational_monodromy
+    def _variational(self, x, parameters, wrt, check, eps, tolerances) -> Monodromy:
+        from .variational import DEFAULT_ATOL, DEFAULT_RTOL, variational_monodromy
 
-        var = variational_monodromy(self.dynamics(parameters), x, steps=self.steps)
+        rtol, atol = tolerances or (DEFAULT_RTOL, DEFAULT_ATOL)
+        var = variational_monodromy(self.dynamics(parameters), x, rtol, atol, steps=self.steps)
         if var.matrix is None:
             message = f"the variational integration falls ({var.fall.reason})"
             return Monodromy(
@@ -292,13 +297,12 @@ def monodromy(
     *,
     check: bool = False,
     steps: int = 1,
+    method: str = "fd",
 ) -> Monodromy:
-    """The monodromy ``DP`` at ``apex`` by central differences with step ``eps``, integrated at
-    ``rtol``/``atol``; ``check`` adds the error estimate."""
+    """The monodromy ``DP`` at ``apex``: by central differences with step ``eps`` integrated at
+    ``rtol``/``atol``, or by the variational equations (``method="variational"``, at 1e-12);
+    ``check`` adds the error estimate."""
+    options = {"fd_rtol": rtol, "fd_atol": atol, "eps": eps, "steps": steps, "method": method}
     if isinstance(hopper_or_dyn, Hopper):
-        return ApexMap(hopper_or_dyn, fd_rtol=rtol, fd_atol=atol, eps=eps, steps=steps).jacobian(
-            apex, check=check
-        )
-    return ApexMap.of(hopper_or_dyn, fd_rtol=rtol, fd_atol=atol, eps=eps, steps=steps).jacobian(
-        apex, check=check
-    )
+        return ApexMap(hopper_or_dyn, **options).jacobian(apex, check=check)
+    return ApexMap.of(hopper_or_dyn, **options).jacobian(apex, check=check)

@@ -159,7 +159,10 @@ class GaitProblem:
 
             D, _ = central_jacobian(residual, u, self.steps_for(u, eps))
             return D, count
-        mono = self.map.jacobian(self.apex(u), self.parameters(u), self.free_parameters, eps=eps)
+        tolerances = (self.fd_rtol, self.fd_atol)
+        mono = self.map.jacobian(
+            self.apex(u), self.parameters(u), self.free_parameters, eps=eps, tolerances=tolerances
+        )
         if not mono.success:
             return None, mono.evaluations
         index = self.hopper.layout.index

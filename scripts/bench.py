@@ -1,10 +1,11 @@
 #!/usr/bin/env python3
 """Benchmark: return map, monodromy matrix and a whole Newton search, Pinocchio vs hand-derived;
-and the cost of one parameter change applied to the model in place.
+the exact (variational) monodromy against finite differences; and the cost of one parameter
+change applied to the model in place.
 
-For CHLS and UTCS at the paper's tolerances (rtol 1e-8, atol 1e-10; the monodromy at the
-search's finite-difference tolerances), each timed as the best of ``--repeat`` runs, for the
-Pinocchio dynamics and the closed-form numpy dynamics (hopper_pin.reference) side by side.
+For CHLS and UTCS at the paper's tolerances (rtol 1e-8, atol 1e-10; the finite-difference
+monodromy at the search's finite-difference tolerances 1e-10/1e-12, the variational one at
+1e-12/1e-14), each timed as the best of ``--repeat`` runs.
 """
 
 from __future__ import annotations
@@ -46,17 +47,19 @@ def machine() -> str:
     return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}, pin {__import__('pinocchio').__version__}"
 
 
-def bench_one(hopper, backend, repeat: int) -> tuple[float, float, float, int]:
-    """Seconds for one return map, one monodromy matrix and one search; Newton iterations."""
+def bench_one(hopper, backend, repeat: int, method: str = "fd") -> tuple[float, float, float, int]:
+    """Seconds for one return map, one monodromy matrix and one search (Newton with that
+    method's Jacobian); Newton iterations."""
     dyn = backend(hopper)
-    problem = GaitProblem(hopper, (("xdot", 5.0),), backend=backend)
+    problem = GaitProblem(hopper, (("xdot", 5.0),), backend=backend, monodromy=method)
     u0 = problem.unknowns(hopper.guess)
     result = newton(problem, u0)
     x = problem.apex(result.u)
     t_map = best_of(lambda: return_map(dyn, x), repeat)
-    t_dp = best_of(lambda: monodromy(dyn, x, 1e-6, DEFAULT_FD_RTOL, DEFAULT_FD_ATOL), repeat)
+    t_dp = best_of(lambda: monodromy(dyn, x, 1e-6, DEFAULT_FD_RTOL, DEFAULT_FD_ATOL, method=method), repeat)
     t_search = best_of(
-        lambda: newton(GaitProblem(hopper, (("xdot", 5.0),), backend=backend), u0), max(1, repeat // 2)
+        lambda: newton(GaitProblem(hopper, (("xdot", 5.0),), backend=backend, monodromy=method), u0),
+        max(1, repeat // 2),
     )
     return t_map, t_dp, t_search, result.nit
 
@@ -66,13 +69,21 @@ def main() -> int:
     p.add_argument("--repeat", type=int, default=5)
     args = p.parse_args()
     print(f"machine: {machine()}")
-    print(f"{'model':<6} {'backend':<12} {'return map':>12} {'monodromy':>12} {'search':>10} {'iters':>6}")
+    print(
+        f"{'model':<6} {'backend':<12} {'DP by':<12} {'return map':>12} {'monodromy':>12} {'search':>10} {'iters':>6}"
+    )
+    runs = (
+        ("pinocchio", PinocchioDynamics, "fd"),
+        ("pinocchio", PinocchioDynamics, "variational"),
+        ("closed-form", ClosedFormDynamics, "fd"),
+    )
     for name in ("chls", "utcs"):
         hopper = hp.load(name)
-        for label, backend in (("pinocchio", PinocchioDynamics), ("closed-form", ClosedFormDynamics)):
-            t_map, t_dp, t_search, nit = bench_one(hopper, backend, args.repeat)
+        for label, backend, method in runs:
+            t_map, t_dp, t_search, nit = bench_one(hopper, backend, args.repeat, method)
             print(
-                f"{name:<6} {label:<12} {t_map * 1e3:>9.1f} ms {t_dp * 1e3:>9.1f} ms {t_search:>8.2f} s {nit:>6}"
+                f"{name:<6} {label:<12} {method:<12} {t_map * 1e3:>9.1f} ms {t_dp * 1e3:>9.1f} ms "
+                f"{t_search:>8.2f} s {nit:>6}"
             )
     print(f"{'change':<34} {'with_parameters':>16} {'load (parse the file)':>22}")
     hopper = hp.load("chls")

@@ -87,6 +87,7 @@ OPTION_VALUES = {
     "--max-iter": texts,
     "--eps": numbers,
     "--analysis": st.sampled_from(["full", "stability", "fixed_point", "all"]),
+    "--monodromy": st.sampled_from(["variational", "fd", "exact"]),
     "--max-speed-mismatch": numbers,
     "--workers": texts,
     "--result": st.sampled_from(["/no/such.json", str(ROOT / "README.md")]),
