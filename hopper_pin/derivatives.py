@@ -114,9 +114,12 @@ class Derivatives:
     # ------------------------------------------------------------ flows
 
     def flight_jacobian(self, y: np.ndarray) -> np.ndarray:
-        """``d f / dy`` of the flight flow ``[v (held: 0); qdd]`` (2n, 2n)."""
+        """``d f / dy`` of the flight flow ``[v (held: 0); qdd]`` (2n, 2n). The held joints are
+        locked at their rest in flight, so the flow does not depend on their coordinates: those
+        columns are zero."""
         n, f = self.n, self.free
-        q, v = y[:n], y[n:]
+        q, v = y[:n].copy(), y[n:]
+        q[self.held] = self.dyn.hopper.layout.rest
         qdd = self.dyn.flight_qdd(q, v, spring_forces(self.dyn, q))
         dq, dv = self._rnea(q, v, qdd)
         M = self._crba(q)
@@ -124,6 +127,7 @@ class Derivatives:
         out = np.zeros((2 * n, 2 * n))
         out[f, n + f] = 1.0
         out[n + f] = -np.linalg.solve(M[np.ix_(f, f)], rhs)
+        out[:, self.held] = 0.0
         return out
 
     def stance(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -81,6 +81,7 @@ class PinocchioDynamics:
         free = hopper.layout.free
         self._free = slice(0, len(free)) if free == tuple(range(len(free))) else np.array(free)
         self._flight_model, self._flight_data = _locked_model(hopper)
+        self._held, self._rest = list(hopper.layout.held), np.array(hopper.layout.rest)
         probe = pin.crba(self._model, self._data, np.linspace(0.1, 0.5, hopper.model.nq))
         self._crba_full = bool(np.allclose(probe, probe.T))
 
@@ -109,6 +110,9 @@ class PinocchioDynamics:
     def flight_qdd(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Pinocchio's ABA on the model with the leg joint locked at ``l0``."""
         if self._flight_model is None:
+            if self._held:  # locked at rest, as in the reduced model
+                q = q.copy()
+                q[self._held] = self._rest
             return flight_accelerations(
                 self._crba(q), pin.nonLinearEffects(self._model, self._data, q, v), tau, self._free
             )

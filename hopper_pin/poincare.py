@@ -23,7 +23,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from .dynamics import Dynamics, PinocchioDynamics
-from .errors import InputError
+from .errors import HopperModelError, InputError
 from .events import Fall
 from .hybrid import DEFAULT_ATOL, DEFAULT_RTOL, Simulation, simulate
 from .model import Hopper
@@ -32,6 +32,8 @@ from .state import StateLayout
 DEFAULT_FD_RTOL = 1e-10
 DEFAULT_FD_ATOL = 1e-12
 DEFAULT_EPS = 1e-6
+VARIATIONAL_PARAMETER_STEP = 1e-5
+"""Relative step of the models at ``p +- h`` whose difference gives the explicit ``df/dp``."""
 METHODS = ("variational", "fd")
 """How a Monodromy's ``DP`` is computed: the variational equations with saltation matrices
 (``variational.py``; Pinocchio backends only) or central differences of the map."""
@@ -209,16 +211,26 @@ class ApexMap:
     ) -> Monodromy:
         """``method`` (default the map's): ``"fd"``, central differences at ``fd_rtol``/``fd_atol``,
         with ``check`` also at ten times the steps for the error estimate; ``"variational"``, the
-        variational equations at 1e-12 (parameter columns still by central differences), with
+        variational equations at 1e-12 (parameter columns from the same integration), with
         ``check`` the central differences as the error estimate (the distance between the two);
-        ``tolerances`` ``(rtol, atol)`` override the variational integration's 1e-12/1e-14."""
-        if (method or self.method) == "variational":
-            return self._variational(
-                np.asarray(x, dtype=float), parameters, tuple(wrt), check, eps, tolerances
+        ``tolerances`` ``(rtol, atol)`` override the variational integration's 1e-12/1e-14.
+        ``"speed"`` in ``wrt`` is the forward speed of the section: its column is ``DP``'s ``xdot``."""
+        wrt = tuple(wrt)
+        if "speed" in wrt:
+            rest = tuple(p for p in wrt if p != "speed")
+            mono = self.jacobian(
+                x, parameters, rest, check=check, eps=eps, method=method, tolerances=tolerances
             )
+            if not mono.success:
+                return replace(mono, parameters=wrt)
+            columns = iter(mono.parameter_jacobian.T)
+            k = self.layout.index("xdot")
+            pj = np.column_stack([mono.matrix[:, k] if p == "speed" else next(columns) for p in wrt])
+            return replace(mono, parameters=wrt, parameter_jacobian=pj)
+        if (method or self.method) == "variational":
+            return self._variational(np.asarray(x, dtype=float), parameters, wrt, check, eps, tolerances)
         x = np.asarray(x, dtype=float)
         base = dict(parameters or {})
-        wrt = tuple(wrt)
         p0 = np.array([float(base.get(p, self.hopper.value(p))) for p in wrt])
         u0 = np.concatenate((x, p0))
         n = len(x)
@@ -257,27 +269,36 @@ class ApexMap:
         )  # fmt: skip
 
     def _variational(self, x, parameters, wrt, check, eps, tolerances) -> Monodromy:
-        from .variational import DEFAULT_ATOL, DEFAULT_RTOL, variational_monodromy
+        from .variational import DEFAULT_ATOL, DEFAULT_RTOL, Perturbed, variational_monodromy
 
         rtol, atol = tolerances or (DEFAULT_RTOL, DEFAULT_ATOL)
-        var = variational_monodromy(self.dynamics(parameters), x, rtol, atol, steps=self.steps)
+        base = dict(parameters or {})
+        around = []
+        for name in wrt:
+            p = float(base.get(name, self.hopper.value(name)))
+            h = VARIATIONAL_PARAMETER_STEP * max(1.0, abs(p))
+            try:
+                models = (self.dynamics({**base, name: p + h}), self.dynamics({**base, name: p - h}))
+                weights = (0.5, -0.5)
+            except HopperModelError:  # p at a bound (a radius or a mass of 0): one-sided
+                models = tuple(self.dynamics({**base, name: p + k * h}) for k in (0, 1, 2))
+                weights = (-1.5, 2.0, -0.5)
+            around.append(Perturbed(name, models, weights, h))
+        var = variational_monodromy(
+            self.dynamics(parameters), x, rtol, atol, steps=self.steps, parameters=around
+        )
         if var.matrix is None:
             message = f"the variational integration falls ({var.fall.reason})"
             return Monodromy(
                 None, None, wrt, "variational", None, 1, status="falls", message=message, fall=var.fall
             )
-        pj, evaluations, fd = None, 1, None
-        if wrt or check:
-            fd = self.jacobian(x, parameters, wrt, eps=eps, method="fd")
-            evaluations += fd.evaluations
-            if not fd.success:
-                return replace(fd, method="variational (fd parameters)", evaluations=evaluations)
-            pj = fd.parameter_jacobian
-        error = float(np.abs(var.matrix - fd.matrix).max()) if check else None
-        name = "variational" if not wrt else "variational (fd parameters)"
+        fd = self.jacobian(x, parameters, wrt, eps=eps, method="fd") if check else None
+        if fd is not None and not fd.success:
+            return replace(fd, method="variational", evaluations=fd.evaluations + 1)
+        error = None if fd is None else float(np.abs(var.matrix - fd.matrix).max())
         return Monodromy(
-            var.matrix, pj if wrt else np.zeros((len(x), 0)), wrt, name, error, evaluations,
-            fd.steps if fd is not None else (), check=fd.matrix if check else None,
+            var.matrix, var.parameter_jacobian, wrt, "variational", error, 1 + (fd.evaluations if fd else 0),
+            tuple(a.h for a in around), check=None if fd is None else fd.matrix,
         )  # fmt: skip
 
 

@@ -8,10 +8,18 @@ held joints' reset and the vertical-force guard, a KKT multiplier), apex (no res
 the point along the flow onto ``zdot = 0``). Then ``DP = project_jacobian Y`` and
 ``DP`` starts from ``Y = embed_jacobian`` at the apex. One integration replaces the twelve
 return maps of central differences; the integrator's error control covers ``Y`` as well.
+
+Parameter sensitivities ride along as more columns ``Y_p = dy/dp``: ``dY_p/dt = (df/dy) Y_p +
+df/dp``, ``Y_p+ = S Y_p- + dR/dp + (f+ - DR f-) (dg/dp) / (grad g . f-)``, starting from
+``d embed/dp`` (a rest length moves the held leg at the apex). The explicit ``df/dp``, ``dR/dp``,
+``dg/dp`` and ``d embed/dp`` are central differences between the models at ``p +- h`` evaluated
+at the same state (smooth functions of ``p``: about ten digits), so ``dP/dp`` comes from the same
+integration as ``DP``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,6 +45,20 @@ class VariationalResult:
     apex: np.ndarray | None
     fall: Fall | None
     nfev: int
+    parameter_jacobian: np.ndarray | None = None
+    """``dP/dp`` (section size x parameters), in the order given."""
+
+
+@dataclass(frozen=True)
+class Perturbed:
+    """A parameter's models near ``p`` (same backend) and the weights of a difference formula:
+    ``df/dp = sum(w_i f(model_i)) / h`` (central: ``p +- h`` with ``+-1/2``; at a bound such as a
+    radius of 0, one-sided: ``p, p + h, p + 2h`` with ``-3/2, 2, -1/2``)."""
+
+    name: str
+    models: tuple[PinocchioDynamics, ...]
+    weights: tuple[float, ...]
+    h: float
 
 
 class _Guard:
@@ -60,26 +82,43 @@ def variational_monodromy(
     max_phase_time: float = 5.0,
     min_leg_length: float | None = None,
     steps: int = 1,
+    parameters: Sequence[Perturbed] = (),
 ) -> VariationalResult:
-    """``DP`` at the apex section state ``apex`` from one integration of the variational
-    equations over ``steps`` apex-to-apex steps (tolerances for state and sensitivities alike)."""
+    """``DP`` at the apex section state ``apex`` (and ``dP/dp`` for ``parameters``) from one
+    integration of the variational equations over ``steps`` apex-to-apex steps (tolerances for
+    state and sensitivities alike)."""
     der = Derivatives(dyn)
     leg_min = 0.2 * dyn.hopper.rest_leg_length if min_leg_length is None else min_leg_length
     system = hopper_system(dyn, leg_min)
     section = system.section
     size = 2 * dyn.layout.nq
-    cols = dyn.layout.section_size
+    m = dyn.layout.section_size
+    cols = m + len(parameters)
+    around = [([hopper_system(d, leg_min) for d in p.models], p.weights, p.h) for p in parameters]
+
+    def d_dp(pick) -> np.ndarray:
+        """(size, len(parameters)): the difference formula of ``pick(system)`` over the models."""
+        out = np.zeros((size, len(around)))
+        for k, (systems, weights, h) in enumerate(around):
+            out[:, k] = sum(w * pick(s) for s, w in zip(systems, weights)) / h
+        return out
+
     y = section.embed(apex)
-    Y = section.embed_jacobian.copy()
+    Y = np.hstack((section.embed_jacobian, d_dp(lambda s: s.section.embed(apex))))
     t, nfev = 0.0, 0
     descent, stance, ascent = system.phases
     jacobians = {PhaseName.FLIGHT: der.flight_jacobian, PhaseName.STANCE: der.stance_jacobian}
     for phase in [p for _ in range(steps) for p in system.phases]:
         jac = jacobians[phase.mode]
 
-        def rhs(t: float, z: np.ndarray, flow=phase.flow, jac=jac) -> np.ndarray:
+        index = system.phases.index(phase)
+
+        def rhs(t: float, z: np.ndarray, flow=phase.flow, jac=jac, index=index) -> np.ndarray:
             yy = np.ascontiguousarray(z[:size])
-            return np.concatenate((flow(t, yy), (jac(yy) @ z[size:].reshape(size, cols)).ravel()))
+            dY = jac(yy) @ z[size:].reshape(size, cols)
+            if around:
+                dY[:, m:] += d_dp(lambda s: s.phases[index].flow(t, yy))
+            return np.concatenate((flow(t, yy), dY.ravel()))
 
         sol = solve_ivp(
             rhs,
@@ -113,17 +152,26 @@ def variational_monodromy(
         z = sol.y_events[hit[0]][0]
         y_minus, Y_minus = z[:size].copy(), z[size:].reshape(size, cols)
         f_minus = phase.flow(t, y_minus)
+        index = system.phases.index(phase)
         if phase is descent:
             y, _ = descent.transition.reset.apply(y_minus)
-            S = saltation(
-                der.impact_jacobian(y_minus), f_minus, stance.flow(t, y), der.touchdown_gradient(y_minus)
+            DR, f_plus, grad = (
+                der.impact_jacobian(y_minus),
+                stance.flow(t, y),
+                der.touchdown_gradient(y_minus),
             )
         elif phase is stance:
             y, _ = stance.transition.reset.apply(y_minus)
-            reset = stance.transition.reset.jacobian(y_minus)
-            S = saltation(reset, f_minus, ascent.flow(t, y), der.liftoff_gradient(y_minus))
+            DR, grad = stance.transition.reset.jacobian(y_minus), der.liftoff_gradient(y_minus)
+            f_plus = ascent.flow(t, y)
         else:
-            y = y_minus
-            S = saltation(np.eye(size), f_minus, np.zeros(size), der.apex_gradient())
-        Y = S @ Y_minus
-    return VariationalResult(section.project_jacobian @ Y, section.project(y), None, nfev)
+            y, DR, f_plus, grad = y_minus, np.eye(size), np.zeros(size), der.apex_gradient()
+        Y = saltation(DR, f_minus, f_plus, grad) @ Y_minus
+        if around and phase is not ascent:  # the reset and the guard depend on p too
+            reset_p = d_dp(lambda s, i=index, ym=y_minus: s.phases[i].transition.reset(ym))
+            guard_p = d_dp(
+                lambda s, i=index, ym=y_minus: np.full(size, s.phases[i].transition.guard.value(ym))
+            )[0]
+            Y[:, m:] += reset_p + np.outer(f_plus - DR @ f_minus, guard_p) / (grad @ f_minus)
+    DY = section.project_jacobian @ Y
+    return VariationalResult(DY[:, :m], section.project(y), None, nfev, DY[:, m:])

@@ -151,3 +151,33 @@ def test_variational_needs_the_pinocchio_backend():
 
     with pytest.raises(hp.InputError, match="needs the Pinocchio backend"):
         hp.ApexMap(hp.load("chls"), backend=ClosedFormDynamics, method="variational")
+
+
+PARAMETERS = (
+    "leg.stiffness",
+    "hip.stiffness",
+    "trunk.mass",
+    "d",
+    "foot.radius",
+    "leg.rest",
+    "hip.rest",
+    "gravity",
+)
+
+
+@pytest.mark.parametrize("name", ["chls", "utcs"])
+def test_parameter_sensitivities_against_central_differences(fixed_points, name):
+    """dP/dp from the variational integration against differences of the map at rtol 1e-12."""
+    hopper, x = fixed_points[name]
+    exact = hp.ApexMap(hopper, method="variational").jacobian(x, wrt=PARAMETERS + ("speed",))
+    assert exact.method == "variational" and exact.parameter_jacobian.shape == (6, 9)
+    np.testing.assert_array_equal(exact.parameter_jacobian[:, -1], exact.matrix[:, 3])  # speed is xdot
+    tight = hp.ApexMap(hopper, fd_rtol=1e-12, fd_atol=1e-14)
+    for eps_errors in zip(*(
+        [np.abs(col - ref).max() / np.abs(ref).max() for col, ref in zip(
+            tight.jacobian(x, wrt=PARAMETERS, eps=eps).parameter_jacobian.T, exact.parameter_jacobian.T)]
+        for eps in (1e-3, 1e-5, 1e-9)
+    )):  # fmt: skip
+        assert eps_errors[1] < 1e-6 and eps_errors[0] > eps_errors[1] and eps_errors[2] > eps_errors[1], (
+            eps_errors
+        )
