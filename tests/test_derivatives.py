@@ -83,8 +83,7 @@ def test_each_piece_against_central_differences(robot, rng):
         "touchdown guard",
     )
     yf = _state(hopper, rng, stance=False)
-    moving = [j for j in range(len(yf)) if j not in hopper.layout.held]  # held joints stay at rest in flight
-    _assert_v(_sweep(lambda z: flows.flight_flow(0, z), der.flight_jacobian(yf), yf, moving), "flight flow")
+    _assert_v(_sweep(lambda z: flows.flight_flow(0, z), der.flight_jacobian(yf), yf), "flight flow")
 
 
 @pytest.fixture(scope="module")
@@ -181,3 +180,73 @@ def test_parameter_sensitivities_against_central_differences(fixed_points, name)
         assert eps_errors[1] < 1e-6 and eps_errors[0] > eps_errors[1] and eps_errors[2] > eps_errors[1], (
             eps_errors
         )
+
+
+def _flow_for(phase, der, size, until, y0, t0, with_jacobian):
+    """Integrate a phase from (t0, y0) until its transition or time ``until`` (with Y = dy/dy0)."""
+    from scipy.integrate import solve_ivp
+
+    jac = der.flight_jacobian if phase.mode == "flight" else der.stance_jacobian
+
+    def rhs(t, z):
+        y = np.ascontiguousarray(z[:size])
+        out = [phase.flow(t, y)]
+        if with_jacobian:
+            out.append((jac(y) @ z[size:].reshape(size, size)).ravel())
+        return np.concatenate(out)
+
+    guard = phase.transition.guard
+
+    def event(t, z):
+        return guard.value(np.ascontiguousarray(z[:size]))
+
+    event.terminal, event.direction = True, guard.direction
+    z0 = np.concatenate((y0, np.eye(size).ravel())) if with_jacobian else y0
+    sol = solve_ivp(rhs, (t0, until), z0, method="DOP853", rtol=1e-13, atol=1e-15, events=[event])
+    z = sol.y_events[0][0] if sol.t_events[0].size else sol.y[:, -1]
+    t = float(sol.t_events[0][0]) if sol.t_events[0].size else until
+    return t, z[:size], (z[size:].reshape(size, size) if with_jacobian else None)
+
+
+@pytest.mark.parametrize("name", ["chls", "utes"])
+@pytest.mark.parametrize("event", ["touchdown", "liftoff"])
+def test_saltation_matrix_through_an_event(fixed_points, name, event):
+    """The map from a state 2 ms before an event to the time 2 ms after it: its Jacobian is
+    Phi_after S Phi_before; central differences of the map over a sweep of steps show the V."""
+    from hopper_pin.derivatives import saltation
+
+    hopper, x = fixed_points[name]
+    dyn = PinocchioDynamics(hopper)
+    der = Derivatives(dyn)
+    system = hopper_system(dyn, 0.2 * hopper.rest_leg_length)
+    size = 2 * hopper.model.nv
+    before, after = system.phases[:2] if event == "touchdown" else system.phases[1:]
+    start = system.section.embed(x)
+    t_event, _, _ = _flow_for(system.phases[0], der, size, 5.0, start, 0.0, False)
+    t0, y0 = 0.0, start
+    if event == "liftoff":
+        y_td = _flow_for(system.phases[0], der, size, 5.0, start, 0.0, False)[1]
+        t0, y0 = t_event, system.phases[0].transition.reset(y_td)
+        t_event = _flow_for(before, der, size, t0 + 5.0, y0, t0, False)[0]
+    t_a, y_a, _ = _flow_for(before, der, size, t_event - 2e-3, y0, t0, False)
+    t_b = t_event + 2e-3
+
+    def through(y, jacobian=False):
+        t_e, y_minus, phi1 = _flow_for(before, der, size, t_b, y, t_a, jacobian)
+        y_plus = before.transition.reset(y_minus)
+        _, y_end, phi2 = _flow_for(after, der, size, t_b, y_plus, t_e, jacobian)
+        if not jacobian:
+            return y_end
+        DR = (
+            der.impact_jacobian(y_minus)
+            if event == "touchdown"
+            else before.transition.reset.jacobian(y_minus)
+        )
+        grad = der.touchdown_gradient(y_minus) if event == "touchdown" else der.liftoff_gradient(y_minus)
+        S = saltation(DR, before.flow(t_e, y_minus), after.flow(t_e, y_plus), grad)
+        return phi2 @ S @ phi1
+
+    exact = through(y_a, jacobian=True)
+    errors = _sweep(through, exact, y_a)
+    k = int(np.argmin(errors))
+    assert errors[k] < 1e-7 and errors[-1] > 10 * errors[k], errors
