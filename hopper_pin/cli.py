@@ -1,4 +1,4 @@
-"""The ``hopper`` command: ``hopper simulate``, ``hopper find-gait``, ``hopper view``, ``hopper plot``.
+"""The ``hopper`` command: ``simulate``, ``find-gait``, ``view``, ``plot``, ``continue``.
 
 ``hopper-simulate``, ``hopper-find-gait``, ``hopper-view`` and ``hopper-plot`` are aliases.
 The commands own the process pools and the progress bars; the library is silent and serial.
@@ -666,16 +666,139 @@ def _plot(args: argparse.Namespace) -> int:
     return 0 if grfs else 1
 
 
+# ---------------------------------------------------------------- hopper continue
+
+
+def _continue_parser(sub) -> None:
+    p = sub.add_parser(
+        "continue",
+        parents=[_common(json_output=False, progress=True)],
+        help="follow a gait through a parameter (pseudo-arclength continuation)",
+        description="Follow a passive gait through a parameter by pseudo-arclength continuation, with "
+        "folds (LP), period doublings (PD), Neimark-Sacker points (NS), branch points (BP) and "
+        "stability changes (SC) located.",
+    )
+    p.add_argument(
+        "--param", required=True, help="the parameter: speed or a registry name (e.g. hip.stiffness)"
+    )
+    _speed_option(p)
+    p.add_argument("--guess", help="start apex state, or a find-gait --json result FILE (default: a search)")
+    p.add_argument("--direction", choices=("both", "up", "down"), default="both", help="default both")
+    p.add_argument("--ds", type=float, default=0.05, help="first arclength step (default 0.05)")
+    p.add_argument("--ds-min", type=float, default=1e-5, help="smallest step (default 1e-5)")
+    p.add_argument("--ds-max", type=float, default=0.5, help="largest step (default 0.5)")
+    p.add_argument("--max-points", type=int, default=50, help="points per direction (default 50)")
+    p.add_argument("--from", dest="lower", type=float, default=-np.inf, help="lowest parameter value")
+    p.add_argument("--to", dest="upper", type=float, default=np.inf, help="highest parameter value")
+    p.add_argument(
+        "--out",
+        default="branch",
+        help="output folder: branch.csv, branch.json, branch.png (default ./branch)",
+    )
+    p.set_defaults(run=_continue, default_model="utcs")
+
+
+def _continue(args: argparse.Namespace) -> int:
+    from .continuation import GaitBranch, both_ways, branch_rows, continue_branch
+
+    _check_common(args)
+    _check_speed(args.speed)
+    if not 0 < args.ds_min <= args.ds <= args.ds_max <= 10:
+        raise UsageError(
+            f"--ds-min, --ds, --ds-max: expected 0 < ds-min <= ds <= ds-max <= 10, got {args.ds_min:g}, {args.ds:g}, {args.ds_max:g}"
+        )
+    if not 1 <= args.max_points <= 10_000:
+        raise UsageError(f"--max-points: expected 1..10000, got {args.max_points}")
+    if not args.lower < args.upper:
+        raise UsageError(f"--from, --to: expected from < to, got {args.lower:g}, {args.upper:g}")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"--out {out}: exists and is not a folder")
+    hopper = _load(args, args.default_model)
+    problem = GaitBranch(hopper, args.param, args.speed, rtol=args.rtol, atol=args.atol)
+    guess = _guess(args.guess, hopper) if args.guess else None
+    if args.dry_run:
+        return 0
+    from .gait import find_gait
+
+    with _bar(args.quiet, "search") as progress:
+        start = find_gait(hopper, args.speed, guess=guess, analysis="fixed_point", progress=progress)
+    if not start.success:
+        raise NoResult(f"no passive cycle to start from ({start.message})")
+    options = {"ds": args.ds, "ds_min": args.ds_min, "ds_max": args.ds_max, "max_points": args.max_points,
+               "bounds": (args.lower, args.upper)}  # fmt: skip
+    u0 = problem.start(start.x)
+    with _bar(args.quiet, "continue") as progress:
+        if args.direction == "both":
+            branch = both_ways(problem, u0, progress=progress, **options)
+        else:
+            branch = continue_branch(
+                problem, u0, direction=1.0 if args.direction == "up" else -1.0, progress=progress, **options
+            )
+    rows = branch_rows(problem, branch)
+    written = _write_branch(out, rows, branch.message, problem, hopper)
+    values = [r["value"] for r in rows]
+    print(
+        f"{hopper.name}: {len(rows)} points, {args.param} from {min(values):.6g} to {max(values):.6g} ({branch.message})"
+    )
+    for r in rows:
+        if r["label"]:
+            print(
+                f"  {r['label']:>2} at {args.param} = {r['value']:.10g}: {r['unstable']} multiplier(s) outside the unit circle"
+            )
+    for path in written:
+        print(f"wrote {path}")
+    return 0
+
+
+def _write_branch(out: Path, rows: list[dict], message: str, problem, hopper: Hopper) -> list[Path]:
+    """branch.csv (one row per point), branch.json (the rows, the robot, the message) and the
+    branch diagram (apex height against the parameter, unstable dashed, labels marked)."""
+    import csv
+
+    from .results import strict_json, write
+
+    out.mkdir(parents=True, exist_ok=True)
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    with (out / "branch.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+    payload = {"kind": "branch", "version": __version__, "model": hopper.name, "robot": hopper.spec.to_json(),
+               "parameter": problem.parameter, "speed": problem.speed, "message": message, "points": rows}  # fmt: skip
+    write(out / "branch.json", strict_json(payload))
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.0, 4.0), layout="constrained")
+    ax = fig.subplots()
+    v = np.array([r["value"] for r in rows])
+    z = np.array([r["z"] for r in rows])
+    stable = np.array([r["stable"] for r in rows])
+    ax.plot(v, np.where(stable, z, np.nan), "-", color="tab:blue", label="stable")
+    ax.plot(v, np.where(~stable, z, np.nan), "--", color="tab:blue", label="unstable")
+    for r in rows:
+        if r["label"]:
+            ax.plot(r["value"], r["z"], "o", color="tab:red")
+            ax.annotate(r["label"], (r["value"], r["z"]), textcoords="offset points", xytext=(4, 4))
+    ax.set_xlabel(problem.parameter)
+    ax.set_ylabel("apex height z (m)")
+    ax.set_title(f"{hopper.name.upper()}: branch in {problem.parameter}")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.savefig(out / "branch.png", dpi=120)
+    return [out / "branch.csv", out / "branch.json", out / "branch.png"]
+
+
 # ---------------------------------------------------------------- the command and its aliases
 
-SUBCOMMANDS = ("simulate", "find-gait", "view", "plot")
+SUBCOMMANDS = ("simulate", "find-gait", "view", "plot", "continue")
 
 
 def _parser() -> _Parser:
     p = _Parser(prog="hopper", description="Passive gaits of one-legged hopping robots (hopper-pin).")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = p.add_subparsers(dest="command", metavar="SUBCOMMAND", parser_class=_Parser)
-    for add in (_simulate_parser, _find_gait_parser, _view_parser, _plot_parser):
+    for add in (_simulate_parser, _find_gait_parser, _view_parser, _plot_parser, _continue_parser):
         add(sub)
     return p
 

@@ -45,18 +45,18 @@ def complex_from_json(items) -> np.ndarray:
     return np.array([complex(*v) if isinstance(v, list) else complex(v) for v in items])
 
 
-def _finite(x: Any) -> Any:
+def strict_json(x: Any) -> Any:
     """``x`` with every non-finite float replaced by None (strict JSON)."""
     if isinstance(x, float):
         return x if math.isfinite(x) else None
     if isinstance(x, dict):
-        return {k: _finite(v) for k, v in x.items()}
+        return {k: strict_json(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
-        return [_finite(v) for v in x]
+        return [strict_json(v) for v in x]
     if isinstance(x, np.ndarray):
-        return _finite(x.tolist())
+        return strict_json(x.tolist())
     if isinstance(x, np.generic):
-        return _finite(x.item())
+        return strict_json(x.item())
     return x
 
 
@@ -188,7 +188,7 @@ def _fixed_point_from(d: dict, names: tuple[str, ...], state_names: tuple[str, .
 def gait_result_to_json(result: GaitResult) -> dict:
     """The JSON object of a :class:`GaitResult` (schema ``gait_result.schema.json``)."""
     best = result.best
-    return _finite(
+    return strict_json(
         {
             "kind": "gait_result",
             "version": result.version or __version__,
@@ -328,7 +328,7 @@ def simulation_to_json(sim: Simulation, hopper=None, settings: dict | None = Non
         events=[_event_json(e) for e in sim.events],
         fall=None if sim.fall is None else _fall_json(sim.fall),
     )
-    return _finite(out)
+    return strict_json(out)
 
 
 def simulation_from_json(data: dict) -> Simulation:

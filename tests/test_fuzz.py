@@ -88,6 +88,12 @@ OPTION_VALUES = {
     "--eps": numbers,
     "--analysis": st.sampled_from(["full", "stability", "fixed_point", "all"]),
     "--monodromy": st.sampled_from(["variational", "fd", "exact"]),
+    "--param": st.sampled_from(["speed", "hip.stiffness", "hip.law", "nope", ""]),
+    "--direction": st.sampled_from(["both", "up", "sideways"]),
+    "--ds": numbers,
+    "--max-points": texts,
+    "--from": numbers,
+    "--to": numbers,
     "--max-speed-mismatch": numbers,
     "--workers": texts,
     "--result": st.sampled_from(["/no/such.json", str(ROOT / "README.md")]),
@@ -104,7 +110,7 @@ FLAGS = ["--quiet", "--open-loop", "--debug"]
 
 @st.composite
 def argvs(draw):
-    argv = [draw(st.sampled_from(["simulate", "find-gait", "view", "plot"]))]
+    argv = [draw(st.sampled_from(["simulate", "find-gait", "view", "plot", "continue"]))]
     for _ in range(draw(st.integers(min_value=0, max_value=5))):
         if draw(st.booleans()):
             name = draw(st.sampled_from(sorted(OPTION_VALUES)))

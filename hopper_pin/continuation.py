@@ -1,0 +1,358 @@
+"""Pseudo-arclength continuation of fixed points in one parameter, with special points located.
+
+The problem is ``F(z, lam) = 0`` with ``z`` (n,) the unknowns and ``lam`` the parameter; ``u =
+(z, lam)``. From a converged point the tangent ``t`` (a unit null vector of ``[F_z | F_lam]``,
+oriented along the branch) predicts ``u + ds t``; the corrector is Newton's method on
+``[F(w); t . (w - u - ds t)] = 0``. The step grows after easy corrections and halves after
+failed ones, within ``[ds_min, ds_max]``.
+
+Special points (AUTO's labels) are detected by a sign change of a test function between two
+consecutive points and located by the Illinois method on the arclength, each corrector solve a
+point of the branch: ``LP`` (fold: the ``lam`` component of the tangent), ``BP`` (branch point:
+the determinant of the augmented Jacobian ``[[F_z, F_lam], [t^T]]``), ``PD`` (period doubling:
+``det(DP + I)``, a multiplier through -1), ``NS`` (Neimark-Sacker: ``prod(|mu|^2 - 1)`` over the
+complex pairs, compared only between points with as many pairs). A change in the number of
+multipliers outside the unit circle that none of those explains is ``SC`` (stability change).
+
+The interface is small so that maps with known answers test it: a :class:`BranchProblem` gives
+``residual(u)``, ``jacobian(u) -> (n, n+1)`` and ``multipliers(u)`` (or None when the map fails).
+:class:`GaitBranch` is the apex map of a hopper in any registry parameter or the forward speed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from typing import Protocol
+
+import numpy as np
+
+from .analysis import eigen_analysis, energy_gradient
+from .errors import InputError
+from .model import Hopper
+from .poincare import ApexMap
+
+LABELS = ("EP", "LP", "BP", "PD", "NS", "SC")
+
+
+class BranchProblem(Protocol):
+    """``F(z, lam) = 0``: its residual, Jacobian ``[F_z | F_lam]`` and the multipliers of ``DP``."""
+
+    size: int
+    """Number of unknowns ``z``."""
+
+    def residual(self, u: np.ndarray) -> np.ndarray | None: ...
+
+    def jacobian(self, u: np.ndarray) -> np.ndarray | None: ...
+
+    def multipliers(self, u: np.ndarray) -> np.ndarray | None: ...
+
+
+@dataclass(frozen=True)
+class BranchPoint:
+    """One point of a branch: ``u = (z, lam)``, its multipliers (largest magnitude first), the
+    test functions there, Newton iterations of its corrector and its residual ``max|F|``."""
+
+    u: np.ndarray
+    multipliers: np.ndarray
+    tangent: np.ndarray
+    tests: dict
+    nit: int
+    residual: float
+    label: str = ""
+    """"" for a regular point, or one of LABELS."""
+
+    @property
+    def parameter(self) -> float:
+        return float(self.u[-1])
+
+    @property
+    def unstable(self) -> int:
+        """Multipliers outside the unit circle."""
+        return int(np.sum(np.abs(self.multipliers) > 1.0))
+
+
+@dataclass
+class Branch:
+    """A continued branch, in the order computed (both directions: the backward part first,
+    reversed, so that the points run along the branch)."""
+
+    points: list[BranchPoint] = field(default_factory=list)
+    message: str = ""
+
+    @property
+    def special(self) -> list[BranchPoint]:
+        return [p for p in self.points if p.label and p.label != "EP"]
+
+
+def _null_vector(J: np.ndarray, previous: np.ndarray | None, direction: float) -> np.ndarray:
+    """Unit null vector of ``J`` (n, n+1), oriented along ``previous`` (or ``direction`` in lam)."""
+    _, _, vt = np.linalg.svd(J)
+    t = vt[-1]
+    if previous is not None:
+        return t if t @ previous >= 0 else -t
+    return t if t[-1] * direction >= 0 else -t
+
+
+def _tests(J: np.ndarray, t: np.ndarray, mu: np.ndarray) -> dict:
+    pairs = mu[mu.imag > 1e-12]
+    return {
+        "LP": float(t[-1]),
+        "BP": float(np.linalg.det(np.vstack((J, t)))),
+        "PD": float(np.real(np.prod(mu + 1.0))),
+        "NS": float(np.prod(np.abs(pairs) ** 2 - 1.0)) if len(pairs) else None,
+        "pairs": len(pairs),
+    }
+
+
+def _crossed(a: dict, b: dict) -> list[str]:
+    found = [k for k in ("LP", "BP", "PD") if a[k] * b[k] < 0]
+    if a["pairs"] == b["pairs"] and a["NS"] is not None and a["NS"] * b["NS"] < 0:
+        found.append("NS")
+    return found
+
+
+def continue_branch(
+    problem: BranchProblem,
+    u0: np.ndarray,
+    *,
+    direction: float = 1.0,
+    ds: float = 0.05,
+    ds_min: float = 1e-6,
+    ds_max: float = 0.5,
+    max_points: int = 100,
+    bounds: tuple[float, float] = (-np.inf, np.inf),
+    tol: float = 1e-10,
+    max_corrector: int = 8,
+    locate: bool = True,
+    progress: Callable[[int, int], None] | None = None,
+) -> Branch:
+    """Follow the branch through ``u0`` (a converged point) in the direction of increasing
+    ``lam`` (``direction=1``) or decreasing (``-1``) for up to ``max_points`` points, while
+    ``lam`` stays within ``bounds``. Special points are located to ``1e-8`` relative in ``lam``
+    (``locate``) and inserted with their label; the last point is labelled ``EP`` with the reason
+    in ``message``."""
+    if not ds_min <= ds <= ds_max:
+        raise InputError(f"ds: expected ds_min <= ds <= ds_max, got {ds_min:g}, {ds:g}, {ds_max:g}")
+    u = np.asarray(u0, dtype=float)
+    first = _point(problem, u, None, direction, 0, tol)
+    if first is None:
+        return Branch([], "the start point is not a fixed point (or its map fails)")
+    branch = Branch([first])
+    step = ds
+    message = f"{max_points} points"
+    while len(branch.points) < max_points:
+        prev = branch.points[-1]
+        new = _corrector(problem, prev, step, tol, max_corrector)
+        if new is None:
+            step /= 2
+            if step < ds_min:
+                message = f"the corrector failed down to ds = {ds_min:g} (a fall, a grazing event or the branch's end)"
+                break
+            continue
+        if not bounds[0] <= new.parameter <= bounds[1]:
+            message = f"the parameter left [{bounds[0]:g}, {bounds[1]:g}]"
+            break
+        for label in _crossed(prev.tests, new.tests) if locate else []:
+            located = _locate(problem, prev, step, label, tol, max_corrector)
+            if located is not None:
+                branch.points.append(located)
+        if prev.unstable != new.unstable and not _crossed(prev.tests, new.tests):
+            new = _relabel(new, "SC")
+        branch.points.append(new)
+        if progress is not None:
+            progress(len(branch.points), max_points)
+        step = min(ds_max, step * 1.5) if new.nit <= 3 else max(ds_min, step * 0.5) if new.nit >= 6 else step
+    branch.points[-1] = _relabel(branch.points[-1], "EP")
+    branch.message = message
+    return branch
+
+
+def _relabel(p: BranchPoint, label: str) -> BranchPoint:
+    return p if p.label and label == "EP" else replace(p, label=label)
+
+
+def _point(problem, u, previous_tangent, direction, nit, tol, label="") -> BranchPoint | None:
+    r = problem.residual(u)
+    J = problem.jacobian(u)
+    mu = problem.multipliers(u)
+    if r is None or J is None or mu is None or not np.abs(r).max() < 100 * tol:
+        return None
+    t = _null_vector(J, previous_tangent, direction)
+    mu = mu[np.argsort(-np.abs(mu), kind="stable")]
+    return BranchPoint(u.copy(), mu, t, _tests(J, t, mu), nit, float(np.abs(r).max()), label)
+
+
+def _corrector(
+    problem, prev: BranchPoint, s: float, tol: float, max_iter: int, label: str = ""
+) -> BranchPoint | None:
+    """The branch point at arclength ``s`` along ``prev``'s tangent (None if Newton fails)."""
+    t = prev.tangent
+    target = prev.u + s * t
+    w = target.copy()
+    for it in range(1, max_iter + 1):
+        r = problem.residual(w)
+        J = problem.jacobian(w)
+        if r is None or J is None:
+            return None
+        G = np.append(r, t @ (w - target))
+        try:
+            dw = np.linalg.solve(np.vstack((J, t)), -G)
+        except np.linalg.LinAlgError:
+            return None
+        w = w + dw
+        if np.abs(dw).max() < 1e-12 * max(1.0, np.abs(w).max()) or (
+            np.abs(r).max() < tol and np.abs(dw).max() < 1e-9
+        ):
+            return _point(problem, w, t, 1.0, it, tol, label)
+    return None
+
+
+def _locate(
+    problem, prev: BranchPoint, ds: float, label: str, tol: float, max_iter: int
+) -> BranchPoint | None:
+    """The special point ``label`` between ``prev`` (s = 0) and s = ``ds``: the Illinois method
+    on the test function, until the bracket spans less than ``1e-8`` relative in the parameter."""
+    end = _corrector(problem, prev, ds, tol, max_iter)
+    if end is None:
+        return None
+    (a, fa, pa), (b, fb, pb) = (0.0, prev.tests[label], prev), (ds, end.tests[label], end)
+    for _ in range(60):
+        s = b - fb * (b - a) / (fb - fa)
+        p = _corrector(problem, prev, s, tol, max_iter, label)
+        if p is None:
+            return None
+        f = p.tests[label]
+        if f == 0.0:
+            return p
+        if f * fb < 0:
+            a, fa, pa = b, fb, pb
+        else:
+            fa /= 2.0
+        b, fb, pb = s, f, p
+        if abs(pb.parameter - pa.parameter) <= 1e-8 * max(1.0, abs(pb.parameter)):
+            return pb if abs(fb) <= abs(fa) else replace(pa, label=label)
+    return pb
+
+
+# ---------------------------------------------------------------- hoppers
+
+
+class GaitBranch:
+    """The apex map of a hopper as a branch problem in ``parameter`` (a registry name, or
+    ``speed`` for the forward speed ``xdot``): ``z`` the free apex coordinates (all but ``xdot``),
+    ``F = P(x)[z] - z``, the Jacobian and multipliers from the variational equations."""
+
+    def __init__(self, hopper: Hopper, parameter: str, speed: float = 5.0, **map_options) -> None:
+        if parameter != "speed":
+            p = hopper.registry.get(parameter)
+            if p is None or not p.numeric:
+                numeric = [k for k, v in hopper.registry.items() if v.numeric]
+                raise InputError(
+                    f"--param {parameter}: expected a numeric parameter, one of {', '.join(numeric)}"
+                )
+        self.hopper, self.parameter, self.speed = hopper, parameter, float(speed)
+        self.map = ApexMap(hopper, method="variational", **map_options)
+        layout = hopper.layout
+        self.k = layout.index("xdot")
+        self.free = [i for i in range(layout.section_size) if i != self.k]
+        self.size = len(self.free)
+        self._last: tuple[bytes, object] | None = None
+
+    def apex(self, u: np.ndarray) -> np.ndarray:
+        x = np.empty(self.size + 1)
+        x[self.free] = u[:-1]
+        x[self.k] = u[-1] if self.parameter == "speed" else self.speed
+        return x
+
+    def start(self, apex: np.ndarray) -> np.ndarray:
+        """``u`` of an apex section state at the current parameter value."""
+        lam = apex[self.k] if self.parameter == "speed" else self.hopper.value(self.parameter)
+        return np.append(np.asarray(apex, dtype=float)[self.free], float(lam))
+
+    def _values(self, u: np.ndarray) -> dict:
+        return {} if self.parameter == "speed" else {self.parameter: float(u[-1])}
+
+    def _jac(self, u: np.ndarray):
+        key = u.tobytes()
+        if self._last is None or self._last[0] != key:
+            try:
+                mono = self.map.jacobian(self.apex(u), self._values(u), (self.parameter,))
+            except ValueError:  # a parameter value the model refuses
+                mono = None
+            self._last = (key, mono if mono is not None and mono.success else None)
+        return self._last[1]
+
+    def residual(self, u: np.ndarray) -> np.ndarray | None:
+        try:
+            value = self.map(self.apex(u), self._values(u)).apex
+        except ValueError:
+            return None
+        return None if value is None else value[self.free] - u[:-1]
+
+    def jacobian(self, u: np.ndarray) -> np.ndarray | None:
+        mono = self._jac(u)
+        if mono is None:
+            return None
+        Fz = mono.matrix[np.ix_(self.free, self.free)] - np.eye(self.size)
+        return np.hstack((Fz, mono.parameter_jacobian[self.free]))
+
+    def multipliers(self, u: np.ndarray) -> np.ndarray | None:
+        """The multipliers of ``DP`` without the energy one (the eigenvalue whose left
+        eigenvector is the energy gradient's direction, ~1; ``analysis.eigen_analysis``)."""
+        mono = self._jac(u)
+        if mono is None:
+            return None
+        eig = eigen_analysis(
+            mono.matrix, mono.matrix, energy_gradient(self.map.dynamics(self._values(u)), self.apex(u))
+        )
+        return np.delete(eig.values, eig.energy_index)
+
+
+def both_ways(problem: BranchProblem, u0: np.ndarray, **options) -> Branch:
+    """The branch through ``u0`` continued in both directions, ordered by increasing ``lam`` at
+    the start (the backward part reversed, the start point once)."""
+    down = continue_branch(problem, u0, direction=-1.0, **options)
+    up = continue_branch(problem, u0, direction=1.0, **options)
+    points = list(reversed(down.points[1:])) + up.points
+    if down.points:
+        points[0] = _relabel(points[0], "EP")
+    message = f"decreasing: {down.message}; increasing: {up.message}"
+    return Branch(points, message)
+
+
+def branch_rows(problem: GaitBranch, branch: Branch) -> list[dict]:
+    """A tidy table of a hopper branch, one row per point: the parameter, the apex state by name,
+    the multipliers (magnitude, real and imaginary parts; the energy one left out), the number
+    outside the unit circle, the cycle's period, stance time, energy change and minimum vertical
+    ground force (one recorded cycle), the label, Newton iterations and the residual."""
+    from .analysis import cycle_measures
+    from .hybrid import simulate
+
+    layout = problem.hopper.layout
+    rows = []
+    for p in branch.points:
+        x = problem.apex(p.u)
+        dyn = problem.map.dynamics(problem._values(p.u))
+        sim = simulate(dyn, x, 1, record=True)
+        m = cycle_measures(dyn, sim) if sim.steps else None
+        row = {"parameter": problem.parameter, "value": p.parameter, "label": p.label}
+        row.update({name: float(v) for name, v in zip(layout.section_names, x)})
+        for i, mu in enumerate(p.multipliers):
+            row[f"mu{i}_abs"], row[f"mu{i}_re"], row[f"mu{i}_im"] = (
+                float(abs(mu)),
+                float(mu.real),
+                float(mu.imag),
+            )
+        row.update(
+            unstable=p.unstable,
+            stable=p.unstable == 0,
+            period=m.period if m else float("nan"),
+            stance_time=m.stance_time if m else float("nan"),
+            energy_change=m.energy_change if m else float("nan"),
+            min_grf_z=m.min_grf_z if m else float("nan"),
+            nit=p.nit,
+            residual=p.residual,
+        )
+        rows.append(row)
+    return rows

@@ -1,0 +1,107 @@
+"""Continuation: maps with known answers (a fold, the logistic map's period doubling, a
+Neimark-Sacker point), and a hopper branch whose points agree with Newton alone."""
+
+import numpy as np
+import pytest
+
+import hopper_pin as hp
+from hopper_pin.continuation import GaitBranch, continue_branch
+
+
+class _Map:
+    """A map ``P(z; lam)`` given in closed form: ``F = P(z) - z`` and ``DP``."""
+
+    def __init__(self, P, DP, DPdlam):
+        self.P, self.DP, self.DPdlam = P, DP, DPdlam
+        self.size = len(P(np.zeros(2), 0.0)) if callable(P) else 1
+
+    def residual(self, u):
+        return self.P(u[:-1], u[-1]) - u[:-1]
+
+    def jacobian(self, u):
+        n = len(u) - 1
+        return np.hstack((self.DP(u[:-1], u[-1]) - np.eye(n), self.DPdlam(u[:-1], u[-1]).reshape(n, 1)))
+
+    def multipliers(self, u):
+        return np.linalg.eigvals(self.DP(u[:-1], u[-1]))
+
+
+def test_fold_is_found_at_its_parameter():
+    # P(z) = z + lam - z^2: fixed points z = +-sqrt(lam), a fold at lam = 0
+    fold = _Map(
+        lambda z, lam: z + lam - z**2, lambda z, lam: np.array([[1 - 2 * z[0]]]), lambda z, lam: np.ones(1)
+    )
+    branch = continue_branch(fold, np.array([1.0, 1.0]), direction=-1, ds=0.1, max_points=40)
+    lp = [p for p in branch.points if p.label == "LP"]
+    assert len(lp) == 1 and abs(lp[0].parameter) < 1e-8
+    assert max(abs(np.abs(p.u[0]) - np.sqrt(p.parameter)) for p in branch.points if p.parameter > 0) < 1e-9
+    assert branch.points[-1].u[0] < 0  # round the fold onto the other half
+
+
+def test_logistic_period_doubling_at_three():
+    logistic = _Map(
+        lambda z, r: r * z * (1 - z), lambda z, r: np.array([[r * (1 - 2 * z[0])]]), lambda z, r: z * (1 - z)
+    )
+    r0 = 2.5
+    branch = continue_branch(logistic, np.array([1 - 1 / r0, r0]), ds=0.05, max_points=30, bounds=(0, 3.5))
+    pd = [p for p in branch.points if p.label == "PD"]
+    assert len(pd) == 1 and abs(pd[0].parameter - 3.0) < 1e-8 * 3
+    assert pd[0].multipliers[0] == pytest.approx(-1.0, abs=1e-7)
+    assert branch.points[-1].unstable == 1
+
+
+def test_neimark_sacker_point():
+    theta = 0.7
+
+    def P(z, lam):
+        c, s = np.cos(theta), np.sin(theta)
+        return lam * np.array([c * z[0] - s * z[1], s * z[0] + c * z[1]]) + z**3
+
+    def DP(z, lam):
+        c, s = np.cos(theta), np.sin(theta)
+        return lam * np.array([[c, -s], [s, c]]) + np.diag(3 * z**2)
+
+    def dlam(z, lam):
+        c, s = np.cos(theta), np.sin(theta)
+        return np.array([c * z[0] - s * z[1], s * z[0] + c * z[1]])
+
+    ns_map = _Map(P, DP, dlam)
+    branch = continue_branch(ns_map, np.array([0.0, 0.0, 0.8]), ds=0.05, max_points=20, bounds=(0, 1.3))
+    ns = [p for p in branch.points if p.label == "NS"]
+    assert len(ns) == 1 and abs(ns[0].parameter - 1.0) < 1e-8
+    assert np.abs(np.abs(ns[0].multipliers) - 1).max() < 1e-7
+
+
+def test_hopper_branch_points_are_fixed_points_newton_agrees():
+    hopper = hp.load("utcs")
+    gait = hp.find_gait(hopper, 5.0, analysis="fixed_point")
+    problem = GaitBranch(hopper, "speed")
+    branch = continue_branch(problem, problem.start(gait.x), ds=0.1, ds_max=0.25, max_points=4)
+    assert len(branch.points) == 4
+    for p in branch.points:
+        assert p.residual < 1e-10
+    last = branch.points[-1]
+    assert last.parameter > 5.2
+    again = hp.find_gait(hopper, last.parameter, guess=problem.apex(last.u) + 1e-4, analysis="fixed_point")
+    np.testing.assert_allclose(again.x, problem.apex(last.u), atol=1e-8)
+
+
+def test_hopper_continue_writes_the_branch(tmp_path):
+    import csv
+    import json
+
+    from conftest import run_cli
+
+    out = run_cli("continue", "--model", "chls", "--param", "hip.stiffness", "--max-points", "3", "--ds", "0.2",
+                  "--out", str(tmp_path / "b"), "--quiet")  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    rows = list(csv.DictReader((tmp_path / "b" / "branch.csv").open()))
+    assert len(rows) == 5 and rows[0]["label"] == "EP" and rows[-1]["label"] == "EP"
+    values = [float(r["value"]) for r in rows]
+    assert values == sorted(values) and min(values) < 10.0 < max(values)
+    assert all(float(r["residual"]) < 1e-10 for r in rows)
+    data = json.loads((tmp_path / "b" / "branch.json").read_text())
+    assert data["kind"] == "branch" and len(data["points"]) == 5
+    assert (tmp_path / "b" / "branch.png").stat().st_size > 5000
+    bad = run_cli("continue", "--model", "chls", "--param", "hip.law")
+    assert bad.returncode == 2 and "--param hip.law: expected a numeric parameter" in bad.stderr
