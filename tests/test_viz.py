@@ -61,12 +61,13 @@ def test_virtual_pivot_point_least_squares_matches_brute_force(rng):
 
 
 def test_figures_for_every_model_with_a_cycle(tmp_path, capsys):
-    status = plot_main(["--out", str(tmp_path), "--quiet"])
+    # CHCS with the point foot has no cycle (README) and would only add a scan
+    status = plot_main(["--models", "chls", "utls", "utcs", "utes", "--out", str(tmp_path), "--quiet"])
     out = capsys.readouterr().out
     assert status == 0
     assert "chls: one period of the cycle; virtual pivot point 0.0400 m below" in out
-    with_cycle = [m for m in ("chls", "chcs", "utls", "utcs", "utes") if f"{m}: no cycle" not in out]
-    assert {"chls", "utcs"} <= set(with_cycle)
+    with_cycle = [m for m in ("chls", "utls", "utcs", "utes") if f"{m}: no cycle" not in out]
+    assert with_cycle == ["chls", "utls", "utcs", "utes"]
     for model in with_cycle:
         for kind in ("phase", "energy", "trajectories"):
             for fmt in ("png", "pdf"):
