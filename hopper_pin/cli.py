@@ -482,6 +482,23 @@ def _read_result(path: str, option: str, hopper: Hopper | None = None) -> tuple[
     return result.x, hopper
 
 
+def _cycle(hopper: Hopper, args: argparse.Namespace, desc: str, guess: np.ndarray | None = None):
+    """The passive cycle at ``--speed`` (fixed point only) that view, plot and continue start from."""
+    from .gait import find_gait
+
+    with _bar(args.quiet, desc) as progress:
+        return find_gait(
+            hopper,
+            args.speed,
+            guess=guess,
+            rtol=args.rtol,
+            atol=args.atol,
+            analysis="fixed_point",
+            monodromy=getattr(args, "monodromy", "variational"),
+            progress=progress,
+        )
+
+
 def _gait_source(args: argparse.Namespace) -> tuple[Hopper, np.ndarray]:
     """The hopper and apex state to show: ``--result FILE``, ``--apex STATE`` or a new search."""
     if args.result:
@@ -493,18 +510,7 @@ def _gait_source(args: argparse.Namespace) -> tuple[Hopper, np.ndarray]:
         return hopper, hopper.layout.parse(args.apex)
     if args.dry_run:
         return hopper, None
-    from .gait import find_gait
-
-    with _bar(args.quiet, "scan") as progress:
-        result = find_gait(
-            hopper,
-            args.speed,
-            rtol=args.rtol,
-            atol=args.atol,
-            analysis="fixed_point",
-            monodromy=args.monodromy,
-            progress=progress,
-        )
+    result = _cycle(hopper, args, "scan")
     if not result.success:
         raise NoResult(f"no gait found for {hopper.name} ({result.message}); give --apex or --result")
     return hopper, result.x
@@ -604,7 +610,7 @@ def _plot_parser(sub) -> None:
 
 def _plot(args: argparse.Namespace) -> int:
     from .dynamics import PinocchioDynamics
-    from .gait import SURVIVAL_CAP, find_gait
+    from .gait import SURVIVAL_CAP
     from .hybrid import simulate
     from .plots import (
         energy_figure,
@@ -630,16 +636,7 @@ def _plot(args: argparse.Namespace) -> int:
     grfs = []
     for name in args.models:
         hopper = load(name, overrides=overrides)
-        with _bar(args.quiet, f"{name} scan") as progress:
-            result = find_gait(
-                hopper,
-                args.speed,
-                rtol=args.rtol,
-                atol=args.atol,
-                analysis="fixed_point",
-                monodromy=args.monodromy,
-                progress=progress,
-            )
+        result = _cycle(hopper, args, f"{name} scan")
         if not result.success:
             print(f"{name}: no cycle ({result.message}); no figures")
             continue
@@ -719,10 +716,7 @@ def _continue(args: argparse.Namespace) -> int:
     guess = _guess(args.guess, hopper) if args.guess else None
     if args.dry_run:
         return 0
-    from .gait import find_gait
-
-    with _bar(args.quiet, "search") as progress:
-        start = find_gait(hopper, args.speed, guess=guess, analysis="fixed_point", progress=progress)
+    start = _cycle(hopper, args, "search", guess)
     if not start.success:
         raise NoResult(f"no passive cycle to start from ({start.message})")
     options = {"ds": args.ds, "ds_min": args.ds_min, "ds_max": args.ds_max, "max_points": args.max_points,
