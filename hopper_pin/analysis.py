@@ -53,11 +53,6 @@ def eigen_analysis(dp: np.ndarray, dp_check: np.ndarray, grad_energy: np.ndarray
     return Eigenvalues(values, errors, k, float(align[k]))
 
 
-def values_for_json(values: np.ndarray) -> list:
-    """Real eigenvalues as floats, complex ones as [re, im]."""
-    return [float(v.real) if abs(v.imag) < 1e-14 else [float(v.real), float(v.imag)] for v in values]
-
-
 @dataclass(frozen=True)
 class CycleMeasures:
     """Measures of one cycle simulated from the fixed point (units: s, rad, m, N, J)."""
