@@ -293,6 +293,18 @@ def _inertial(link: ET.Element, where: str) -> Inertial | None:
     return Inertial(m, xyz, rpy, tuple(tuple(float(c) for c in row) for row in matrix))
 
 
+MAX_NAME = 100
+
+
+def _check_name(name: str, where: str) -> None:
+    """A link or joint name: at most MAX_NAME printable characters without spaces (URDF parsers
+    disagree on names with whitespace or control characters)."""
+    if len(name) > MAX_NAME or not all(c.isprintable() and not c.isspace() for c in name):
+        raise HopperModelError(
+            f"{where}: expected a name of at most {MAX_NAME} printable characters without spaces"
+        )
+
+
 def parse(text: str, source: str, name: str) -> Description:
     """Check a URDF text with hopper elements; every problem is one line naming file and element."""
     _check_size(len(text.encode()), source)
@@ -313,6 +325,7 @@ def parse(text: str, source: str, name: str) -> Description:
         where = f"{source}: link {lname!r}"
         if not lname:
             raise HopperModelError(f"{source}: a <link> without a name")
+        _check_name(lname, where)
         if lname in links:
             raise HopperModelError(f"{where}: defined twice")
         links[lname] = _inertial(link, where)
@@ -324,6 +337,7 @@ def parse(text: str, source: str, name: str) -> Description:
         if not jname or jname in seen:
             raise HopperModelError(f"{where}: {'defined twice' if jname else 'a <joint> without a name'}")
         seen.add(jname)
+        _check_name(jname, where)
         parent, child = el.find("parent"), el.find("child")
         plink = parent.get("link", "") if parent is not None else ""
         clink = child.get("link", "") if child is not None else ""

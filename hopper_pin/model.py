@@ -233,6 +233,9 @@ def _base(desc: Description) -> _Base:
         if f.type == pin.FrameType.BODY:
             body[f.name] = (int(f.parentJoint), f.placement.copy())
     joint_child = {j.name: j.child for j in desc.joints}
+    unknown = [n for n in names if n not in joint_child]
+    if unknown:  # Pinocchio read the file differently from the checks
+        raise HopperModelError(f"{source}: Pinocchio names a joint {unknown[0]!r} that the file does not")
     trunk = joint_child[names[2]]
     for jid in (1, 2):
         link = joint_child[names[jid - 1]]

@@ -19,7 +19,10 @@ from hopper_pin.model import from_urdf
 ROOT = Path(__file__).resolve().parent.parent
 CHLS = (ROOT / "robots" / "chls.urdf").read_text()
 ATTRIBUTES = [m.span(2) for m in re.finditer(r'(\w+)="([^"]*)"', CHLS)]
+# CI runs a fixed sample (derandomized: a run cannot fail by luck); HOPPER_FUZZ_EXAMPLES=N runs N
+# fresh random inputs per test.
 FUZZ = settings(
+    derandomize="HOPPER_FUZZ_EXAMPLES" not in os.environ,
     max_examples=int(os.environ.get("HOPPER_FUZZ_EXAMPLES", "1000")),
     deadline=3000,
     suppress_health_check=[HealthCheck.too_slow],

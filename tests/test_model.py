@@ -167,6 +167,10 @@ BAD_FILES = {
         "base joint 'pitch' must be the theta coordinate",
     ),
     "no_foot": (lambda t: t.replace("<hopper:foot", "<hopper:shoe"), "no <hopper:foot"),
+    "joint_name_with_a_control_character": (  # found by the fuzz test: the parsers read it apart
+        lambda t: t.replace('<joint name="base_z"', '<joint name="&#13;"'),
+        "printable characters without spaces",
+    ),
     "bad_stiffness": (
         lambda t: t.replace('stiffness="3000.0"', 'stiffness="stiff"'),
         "joint=\"leg\" stiffness='stiff'",
