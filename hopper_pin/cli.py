@@ -23,11 +23,11 @@ import numpy as np
 
 from ._version import __version__
 from .errors import HopperModelError, InputError
+from .gait import DEFAULT_SPEED
 from .hybrid import DEFAULT_ATOL, DEFAULT_RTOL
 from .model import MODEL_NAMES, Hopper, load
 from .poincare import DEFAULT_EPS
 
-DEFAULT_SPEED = 5.0
 MAX_FPS = 240.0
 MAX_FRAMES = 50_000
 MAX_CYCLES = 200

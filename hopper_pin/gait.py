@@ -19,6 +19,8 @@ from .poincare import DEFAULT_EPS, DEFAULT_FD_ATOL, DEFAULT_FD_RTOL, METHODS, Ap
 from .search import GaitProblem, NewtonResult, newton, newton_free_parameter
 
 SURVIVAL_CAP = 50
+DEFAULT_SPEED = 5.0
+"""m/s, the paper's forward speed."""
 MAX_SPEED = 100.0
 """m/s: the largest forward speed searched (a hopper of the paper's size runs at 3.5-8 m/s)."""
 DEFAULT_MAX_SPEED_MISMATCH = 1e-3
@@ -140,7 +142,7 @@ class GaitResult:
 
 def find_gait(
     hopper: Hopper,
-    speed: float = 5.0,
+    speed: float = DEFAULT_SPEED,
     *,
     guess: np.ndarray | None = None,
     free: tuple[str, ...] = (),

@@ -12,6 +12,7 @@ feedback). Times in s, energies in J, forces in N, impulses in N s.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
@@ -182,6 +183,7 @@ def simulate(
     x0: float = 0.0,
     controller: Controller | None = None,
     max_phase_evaluations: int = MAX_PHASE_EVALUATIONS,
+    max_phase_seconds: float | None = None,
 ) -> Simulation:
     """Simulate ``steps`` apex-to-apex steps from the apex section state ``apex``.
 
@@ -194,7 +196,9 @@ def simulate(
     :data:`Controller`) changes parameters between steps; the dynamics for the new values are
     built with ``type(dyn)(hopper)``, and the held joints move to their (new) rest at that apex.
     A phase that needs more than ``max_phase_evaluations`` right-hand side evaluations ends in the
-    fall ``work_limit`` (absurd states: the work per call is bounded).
+    fall ``work_limit`` (absurd states: the work per call is bounded); so does one that takes more
+    than ``max_phase_seconds`` of wall time, a bound that is off by default because it makes the
+    result depend on the machine.
     """
     if steps < 1:
         raise InputError(f"steps must be >= 1, got {steps}")
@@ -215,11 +219,12 @@ def simulate(
         """Integrate one phase to its transition: ``(t, y, solution)``, or raise _Fell."""
         nonlocal nfev
         calls = 0
+        deadline = None if max_phase_seconds is None else time.monotonic() + max_phase_seconds
 
         def flow(t: float, y: np.ndarray) -> np.ndarray:
             nonlocal calls
             calls += 1
-            if calls > max_phase_evaluations:
+            if calls > max_phase_evaluations or (deadline is not None and time.monotonic() > deadline):
                 raise _WorkLimit
             return phase.flow(t, y)
 
@@ -237,6 +242,8 @@ def simulate(
         except _WorkLimit:
             nfev += calls
             message = f"more than {max_phase_evaluations} right-hand side evaluations in {phase.name}"
+            if calls <= max_phase_evaluations:
+                message = f"more than {max_phase_seconds:g} s of wall time in {phase.name}"
             raise _Fell(Fall(FallReason.WORK_LIMIT, t0, phase.mode, message, y0)) from None
         nfev += sol.nfev
         if rec is not None:

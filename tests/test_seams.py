@@ -101,6 +101,7 @@ class _Singular(PinocchioDynamics):
         ("chls", [np.nan, 0, 0, 5, 0, 0], {}, "not_finite", "flight"),
         ("singular", [0.6, 0, 0, 5, 0, 0], {}, "integration_failed", "flight"),
         ("chls", [0.6, 0, 0, 5, 0, 0], {"max_phase_evaluations": 50}, "work_limit", "flight"),
+        ("chls", [0.6, 0, 0, 5, 0, 0], {"max_phase_seconds": 0.0}, "work_limit", "flight"),
     ],
 )
 def test_each_fall_reason_is_reached(model, apex, options, reason, phase):
