@@ -32,7 +32,15 @@ from .errors import InputError
 from .model import Hopper
 from .poincare import ApexMap
 
-LABELS = ("EP", "LP", "BP", "PD", "NS", "SC")
+LABELS = ("EP", "LP", "BP", "PD", "NS", "SC", "NG")
+MONITORS = {
+    "NG": "the minimum vertical ground force in stance changes sign (the onset of a pulling ground)",
+    "GR": "the foot's clearance at the apex (0: the foot grazes the ground)",
+    "LC": "the minimum leg length above the collapse threshold (0: the leg collapses)",
+}
+"""Hybrid events a hopper branch monitors: a sign change of ``NG`` is located like the other
+special points; ``GR`` and ``LC`` cannot change sign on a branch (beyond them the map falls), so
+they explain where a branch ends."""
 
 
 class BranchProblem(Protocol):
@@ -46,6 +54,8 @@ class BranchProblem(Protocol):
     def jacobian(self, u: np.ndarray) -> np.ndarray | None: ...
 
     def multipliers(self, u: np.ndarray) -> np.ndarray | None: ...
+
+    # optional: monitors(u) -> {name: value}, hybrid events whose sign changes are special points
 
 
 @dataclass(frozen=True)
@@ -94,9 +104,9 @@ def _null_vector(J: np.ndarray, previous: np.ndarray | None, direction: float) -
     return t if t[-1] * direction >= 0 else -t
 
 
-def _tests(J: np.ndarray, t: np.ndarray, mu: np.ndarray) -> dict:
+def _tests(J: np.ndarray, t: np.ndarray, mu: np.ndarray, monitors: dict) -> dict:
     pairs = mu[mu.imag > 1e-12]
-    return {
+    return monitors | {
         "LP": float(t[-1]),
         "BP": float(np.linalg.det(np.vstack((J, t)))),
         "PD": float(np.real(np.prod(mu + 1.0))),
@@ -106,7 +116,7 @@ def _tests(J: np.ndarray, t: np.ndarray, mu: np.ndarray) -> dict:
 
 
 def _crossed(a: dict, b: dict) -> list[str]:
-    found = [k for k in ("LP", "BP", "PD") if a[k] * b[k] < 0]
+    found = [k for k in ("LP", "BP", "PD", "NG") if k in a and a[k] * b[k] < 0]
     if a["pairs"] == b["pairs"] and a["NS"] is not None and a["NS"] * b["NS"] < 0:
         found.append("NS")
     return found
@@ -163,7 +173,13 @@ def continue_branch(
         if progress is not None:
             progress(len(branch.points), max_points)
         step = min(ds_max, step * 1.5) if new.nit <= 3 else max(ds_min, step * 0.5) if new.nit >= 6 else step
-    branch.points[-1] = _relabel(branch.points[-1], "EP")
+    last = branch.points[-1]
+    branch.points[-1] = _relabel(last, "EP")
+    near = [k for k in ("GR", "LC") if k in last.tests and last.tests[k] < 2e-3]
+    if near and "corrector failed" in message:
+        message += "; at the last point " + ", ".join(
+            f"{k} = {last.tests[k]:.2e} ({MONITORS[k]})" for k in near
+        )
     branch.message = message
     return branch
 
@@ -180,7 +196,8 @@ def _point(problem, u, previous_tangent, direction, nit, tol, label="") -> Branc
         return None
     t = _null_vector(J, previous_tangent, direction)
     mu = mu[np.argsort(-np.abs(mu), kind="stable")]
-    return BranchPoint(u.copy(), mu, t, _tests(J, t, mu), nit, float(np.abs(r).max()), label)
+    monitors = problem.monitors(u) if hasattr(problem, "monitors") else {}
+    return BranchPoint(u.copy(), mu, t, _tests(J, t, mu, monitors), nit, float(np.abs(r).max()), label)
 
 
 def _corrector(
@@ -297,6 +314,25 @@ class GaitBranch:
         Fz = mono.matrix[np.ix_(self.free, self.free)] - np.eye(self.size)
         return np.hstack((Fz, mono.parameter_jacobian[self.free]))
 
+    def monitors(self, u: np.ndarray) -> dict:
+        """MONITORS at ``u`` from one recorded cycle (m, N)."""
+        from .hybrid import simulate
+        from .phases import hopper_system
+
+        dyn = self.map.dynamics(self._values(u))
+        x = self.apex(u)
+        sim = simulate(dyn, x, 1, rtol=self.map.rtol, atol=self.map.atol, record=True)
+        collapse = 0.2 * dyn.hopper.rest_leg_length
+        clearance = hopper_system(dyn, collapse).touchdown.value(dyn.layout.full(x))
+        if not sim.steps:
+            return {"GR": float(clearance)}
+        step = sim.steps[0]
+        return {
+            "NG": float(step.min_grf_z),
+            "GR": float(clearance),
+            "LC": float(step.min_leg_length - collapse),
+        }
+
     def multipliers(self, u: np.ndarray) -> np.ndarray | None:
         """The multipliers of ``DP`` without the energy one (the eigenvalue whose left
         eigenvector is the energy gradient's direction, ~1; ``analysis.eigen_analysis``)."""
@@ -325,7 +361,8 @@ def branch_rows(problem: GaitBranch, branch: Branch) -> list[dict]:
     """A tidy table of a hopper branch, one row per point: the parameter, the apex state by name,
     the multipliers (magnitude, real and imaginary parts; the energy one left out), the number
     outside the unit circle, the cycle's period, stance time, energy change and minimum vertical
-    ground force (one recorded cycle), the label, Newton iterations and the residual."""
+    ground force (one recorded cycle), the foot's clearance at the apex and the leg's margin to
+    collapse (m), the label, Newton iterations and the residual."""
     from .analysis import cycle_measures
     from .hybrid import simulate
 
@@ -351,6 +388,8 @@ def branch_rows(problem: GaitBranch, branch: Branch) -> list[dict]:
             stance_time=m.stance_time if m else float("nan"),
             energy_change=m.energy_change if m else float("nan"),
             min_grf_z=m.min_grf_z if m else float("nan"),
+            apex_clearance=p.tests.get("GR", float("nan")),
+            collapse_margin=p.tests.get("LC", float("nan")),
             nit=p.nit,
             residual=p.residual,
         )

@@ -105,3 +105,18 @@ def test_hopper_continue_writes_the_branch(tmp_path):
     assert (tmp_path / "b" / "branch.png").stat().st_size > 5000
     bad = run_cli("continue", "--model", "chls", "--param", "hip.law")
     assert bad.returncode == 2 and "--param hip.law: expected a numeric parameter" in bad.stderr
+
+
+def test_a_monitored_event_is_located():
+    """A problem's monitors (a hopper's minimum ground force) are located like the other labels."""
+
+    class Monitored(_Map):
+        def monitors(self, u):
+            return {"NG": u[-1] - 0.5, "GR": 1.0}
+
+    fold = Monitored(
+        lambda z, lam: z + lam - z**2, lambda z, lam: np.array([[1 - 2 * z[0]]]), lambda z, lam: np.ones(1)
+    )
+    branch = continue_branch(fold, np.array([1.0, 1.0]), direction=-1, ds=0.1, max_points=10)
+    ng = [p for p in branch.points if p.label == "NG"]
+    assert len(ng) == 1 and abs(ng[0].parameter - 0.5) < 1e-8
