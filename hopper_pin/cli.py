@@ -746,8 +746,8 @@ def _continue(args: argparse.Namespace) -> int:
 
 
 def _write_branch(out: Path, rows: list[dict], message: str, problem, hopper: Hopper) -> list[Path]:
-    """branch.csv (one row per point), branch.json (the rows, the robot, the message) and the
-    branch diagram (apex height against the parameter, unstable dashed, labels marked)."""
+    """branch.csv (one row per point), branch.json (the rows, the robot, the message), the branch
+    diagram and the multipliers against the parameter (PNG and PDF)."""
     import csv
 
     from .results import strict_json, write
@@ -761,26 +761,13 @@ def _write_branch(out: Path, rows: list[dict], message: str, problem, hopper: Ho
     payload = {"kind": "branch", "version": __version__, "model": hopper.name, "robot": hopper.spec.to_json(),
                "parameter": problem.parameter, "speed": problem.speed, "message": message, "points": rows}  # fmt: skip
     write(out / "branch.json", strict_json(payload))
-    from matplotlib.figure import Figure
+    from .plots import branch_figure, multipliers_figure, save
 
-    fig = Figure(figsize=(6.0, 4.0), layout="constrained")
-    ax = fig.subplots()
-    v = np.array([r["value"] for r in rows])
-    z = np.array([r["z"] for r in rows])
-    stable = np.array([r["stable"] for r in rows])
-    ax.plot(v, np.where(stable, z, np.nan), "-", color="tab:blue", label="stable")
-    ax.plot(v, np.where(~stable, z, np.nan), "--", color="tab:blue", label="unstable")
-    for r in rows:
-        if r["label"]:
-            ax.plot(r["value"], r["z"], "o", color="tab:red")
-            ax.annotate(r["label"], (r["value"], r["z"]), textcoords="offset points", xytext=(4, 4))
-    ax.set_xlabel(problem.parameter)
-    ax.set_ylabel("apex height z (m)")
-    ax.set_title(f"{hopper.name.upper()}: branch in {problem.parameter}")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    fig.savefig(out / "branch.png", dpi=120)
-    return [out / "branch.csv", out / "branch.json", out / "branch.png"]
+    title = f"{hopper.name.upper()}: branch in {problem.parameter}"
+    written = [out / "branch.csv", out / "branch.json"]
+    written += save(branch_figure(rows, problem.parameter, title), out / "branch", ["png", "pdf"])
+    written += save(multipliers_figure(rows, problem.parameter, title), out / "multipliers", ["png", "pdf"])
+    return written
 
 
 # ---------------------------------------------------------------- the command and its aliases

@@ -184,3 +184,49 @@ def save(fig: Figure, base: str | Path, formats: Sequence[str] = ("png", "pdf"))
         fig.savefig(path, dpi=150)
         out.append(path)
     return out
+
+
+def branch_figure(rows: Sequence[dict], parameter: str, title: str) -> Figure:
+    """A continued branch: apex height against the parameter, stable solid, unstable dashed,
+    special points marked with their labels (rows of ``continuation.branch_rows``)."""
+    fig = Figure(figsize=(6.0, 4.0), layout="constrained")
+    ax = fig.subplots()
+    v = np.array([r["value"] for r in rows])
+    z = np.array([r["z"] for r in rows])
+    stable = np.array([bool(r["stable"]) for r in rows])
+    ax.plot(v, np.where(stable, z, np.nan), "-", color="tab:blue", label="stable")
+    ax.plot(v, np.where(~stable, z, np.nan), "--", color="tab:blue", label="unstable")
+    for r in rows:
+        if r["label"]:
+            ax.plot(r["value"], r["z"], "o", color="tab:red")
+            ax.annotate(r["label"], (r["value"], r["z"]), textcoords="offset points", xytext=(4, 4))
+    ax.set_xlabel(parameter)
+    ax.set_ylabel("apex height z (m)")
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return fig
+
+
+def multipliers_figure(rows: Sequence[dict], parameter: str, title: str) -> Figure:
+    """The magnitudes of the multipliers (the energy one left out) against the parameter, on a
+    log scale, with the unit circle's radius and the special points."""
+    fig = Figure(figsize=(6.0, 4.0), layout="constrained")
+    ax = fig.subplots()
+    v = np.array([r["value"] for r in rows])
+    k = 0
+    while f"mu{k}_abs" in rows[0]:
+        ax.semilogy(v, [max(r[f"mu{k}_abs"], 1e-16) for r in rows], ".-", ms=3, lw=0.8, label=f"|mu{k}|")
+        k += 1
+    ax.axhline(1.0, color="k", lw=0.8)
+    for r in rows:
+        if r["label"]:
+            ax.axvline(r["value"], color="tab:red", lw=0.5)
+            ax.annotate(r["label"], (r["value"], 1.0), textcoords="offset points", xytext=(2, 4), fontsize=8)
+    ax.set_ylim(1e-6, None)
+    ax.set_xlabel(parameter)
+    ax.set_ylabel("|multiplier|")
+    ax.set_title(title)
+    ax.legend(fontsize=7, ncol=3)
+    ax.grid(alpha=0.3, which="both")
+    return fig

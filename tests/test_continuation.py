@@ -102,7 +102,8 @@ def test_hopper_continue_writes_the_branch(tmp_path):
     assert all(float(r["residual"]) < 1e-10 for r in rows)
     data = json.loads((tmp_path / "b" / "branch.json").read_text())
     assert data["kind"] == "branch" and len(data["points"]) == 5
-    assert (tmp_path / "b" / "branch.png").stat().st_size > 5000
+    for f in ("branch.png", "branch.pdf", "multipliers.png", "multipliers.pdf"):
+        assert (tmp_path / "b" / f).stat().st_size > 5000, f
     bad = run_cli("continue", "--model", "chls", "--param", "hip.law")
     assert bad.returncode == 2 and "--param hip.law: expected a numeric parameter" in bad.stderr
 

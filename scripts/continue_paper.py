@@ -1,0 +1,79 @@
+#!/usr/bin/env python3
+"""The paper's range claims by continuation: the speed branch of every model from 5 m/s in both
+directions (both feet), and the UTLS branch in hip stiffness over 1..100 Nm/rad.
+
+Writes ``OUT/continuation.md`` (one row per branch: the range covered, the special points and why
+each end is an end) and the branch tables ``OUT/<model>_r<radius>_<parameter>/branch.csv``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+import hopper_pin as hp
+from hopper_pin.continuation import GaitBranch, both_ways, branch_rows
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def run(name: str, radius: float, parameter: str, bounds: tuple[float, float], max_points: int) -> dict:
+    hopper = hp.load(name, overrides={"foot.radius": radius})
+    start = hp.find_gait(hopper, 5.0, analysis="fixed_point")
+    row = {"model": name, "foot_radius": radius, "parameter": parameter}
+    if not start.success:
+        return row | {"summary": f"no passive cycle at 5 m/s ({start.status})"}
+    problem = GaitBranch(hopper, parameter)
+    branch = both_ways(
+        problem, problem.start(start.x), ds=0.1, ds_max=0.5, max_points=max_points, bounds=bounds
+    )
+    rows = branch_rows(problem, branch)
+    values = [r["value"] for r in rows]
+    special = [f"{r['label']} {r['value']:.6g}" for r in rows if r["label"] and r["label"] != "EP"]
+    row.update(
+        low=min(values), high=max(values), special=", ".join(special) or "-", ends=branch.message, rows=rows
+    )
+    return row
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", default=str(ROOT / "out" / "continuation"))
+    p.add_argument("--models", nargs="+", default=["chls", "chcs", "utls", "utcs", "utes"])
+    p.add_argument("--radii", nargs="+", type=float, default=[0.0, 0.05])
+    p.add_argument("--max-points", type=int, default=60)
+    args = p.parse_args(argv)
+    out = Path(args.out)
+    jobs = [(m, r, "speed", (0.5, 12.0)) for m in args.models for r in args.radii]
+    if "utls" in args.models:
+        jobs += [("utls", r, "hip.stiffness", (1.0, 100.0)) for r in args.radii]
+    lines = [
+        "| model | foot r (m) | parameter | from | to | special points | why the ends |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, radius, parameter, bounds in jobs:
+        row = run(name, radius, parameter, bounds, args.max_points)
+        if "rows" not in row:
+            lines.append(f"| {name} | {radius:g} | {parameter} | - | - | - | {row['summary']} |")
+            continue
+        folder = out / f"{name}_r{radius:g}_{parameter}"
+        folder.mkdir(parents=True, exist_ok=True)
+        with (folder / "branch.csv").open("w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(dict.fromkeys(k for r in row["rows"] for k in r)))
+            writer.writeheader()
+            writer.writerows(row["rows"])
+        lines.append(
+            f"| {name} | {radius:g} | {parameter} | {row['low']:.5g} | {row['high']:.5g} | {row['special']} "
+            f"| {row['ends']} |"
+        )
+        print(lines[-1], flush=True)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "continuation.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
