@@ -361,9 +361,11 @@ def branch_rows(problem: GaitBranch, branch: Branch) -> list[dict]:
     """A tidy table of a hopper branch, one row per point: the parameter, the apex state by name,
     the multipliers (magnitude, real and imaginary parts; the energy one left out), the number
     outside the unit circle, the cycle's period, stance time, energy change and minimum vertical
-    ground force (one recorded cycle), the foot's clearance at the apex and the leg's margin to
-    collapse (m), the label, Newton iterations and the residual."""
+    ground force (one recorded cycle), the speed mismatch and the passive-cycle verdict (as in
+    ``find_gait``), the foot's clearance at the apex and the leg's margin to collapse (m), the
+    label, Newton iterations and the residual."""
     from .analysis import cycle_measures
+    from .gait import DEFAULT_MAX_SPEED_MISMATCH
     from .hybrid import simulate
 
     layout = problem.hopper.layout
@@ -387,6 +389,8 @@ def branch_rows(problem: GaitBranch, branch: Branch) -> list[dict]:
             period=m.period if m else float("nan"),
             stance_time=m.stance_time if m else float("nan"),
             energy_change=m.energy_change if m else float("nan"),
+            speed_mismatch=m.speed_mismatch if m else float("nan"),
+            passive=bool(m is not None and abs(m.speed_mismatch) <= DEFAULT_MAX_SPEED_MISMATCH),
             min_grf_z=m.min_grf_z if m else float("nan"),
             apex_clearance=p.tests.get("GR", float("nan")),
             collapse_margin=p.tests.get("LC", float("nan")),

@@ -32,8 +32,14 @@ def run(name: str, radius: float, parameter: str, bounds: tuple[float, float], m
     rows = branch_rows(problem, branch)
     values = [r["value"] for r in rows]
     special = [f"{r['label']} {r['value']:.6g}" for r in rows if r["label"] and r["label"] != "EP"]
+    passive = [r["value"] for r in rows if r["passive"]]
     row.update(
-        low=min(values), high=max(values), special=", ".join(special) or "-", ends=branch.message, rows=rows
+        low=min(values),
+        high=max(values),
+        passive=f"{min(passive):.5g}-{max(passive):.5g}" if passive else "none",
+        special=", ".join(special) or "-",
+        ends=branch.message,
+        rows=rows,
     )
     return row
 
@@ -50,13 +56,14 @@ def main(argv: list[str] | None = None) -> int:
     if "utls" in args.models:
         jobs += [("utls", r, "hip.stiffness", (1.0, 100.0)) for r in args.radii]
     lines = [
-        "| model | foot r (m) | parameter | from | to | special points | why the ends |",
-        "|---|---|---|---|---|---|---|",
+        "| model | foot r (m) | parameter | from | to | passive (mismatch <= 1e-3 m/s) | special points | why the ends |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for name, radius, parameter, bounds in jobs:
         row = run(name, radius, parameter, bounds, args.max_points)
         if "rows" not in row:
-            lines.append(f"| {name} | {radius:g} | {parameter} | - | - | - | {row['summary']} |")
+            lines.append(f"| {name} | {radius:g} | {parameter} | - | - | - | - | {row['summary']} |")
+            print(lines[-1], flush=True)
             continue
         folder = out / f"{name}_r{radius:g}_{parameter}"
         folder.mkdir(parents=True, exist_ok=True)
@@ -65,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
             writer.writeheader()
             writer.writerows(row["rows"])
         lines.append(
-            f"| {name} | {radius:g} | {parameter} | {row['low']:.5g} | {row['high']:.5g} | {row['special']} "
+            f"| {name} | {radius:g} | {parameter} | {row['low']:.5g} | {row['high']:.5g} | {row['passive']} | {row['special']} "
             f"| {row['ends']} |"
         )
         print(lines[-1], flush=True)
