@@ -675,8 +675,11 @@ def _continue_parser(sub) -> None:
         "folds (LP), period doublings (PD), Neimark-Sacker points (NS), branch points (BP) and "
         "stability changes (SC) located.",
     )
+    p.add_argument("--param", help="the parameter: speed or a registry name (e.g. hip.stiffness)")
     p.add_argument(
-        "--param", required=True, help="the parameter: speed or a registry name (e.g. hip.stiffness)"
+        "--restart",
+        metavar="FILE",
+        help="continue from a restart_*.json point an earlier run wrote (robot, parameter, point)",
     )
     _speed_option(p)
     p.add_argument("--guess", help="start apex state, or a find-gait --json result FILE (default: a search)")
@@ -711,17 +714,23 @@ def _continue(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out}: exists and is not a folder")
-    hopper = _load(args, args.default_model)
-    problem = GaitBranch(hopper, args.param, args.speed, rtol=args.rtol, atol=args.atol)
+    if args.restart:
+        hopper, param, speed, u0 = _read_restart(args.restart, args.param)
+    else:
+        if not args.param:
+            raise UsageError("--param: required (or --restart FILE)")
+        hopper, param, speed, u0 = _load(args, args.default_model), args.param, args.speed, None
+    problem = GaitBranch(hopper, param, speed, rtol=args.rtol, atol=args.atol)
     guess = _guess(args.guess, hopper) if args.guess else None
     if args.dry_run:
         return 0
-    start = _cycle(hopper, args, "search", guess)
-    if not start.success:
-        raise NoResult(f"no passive cycle to start from ({start.message})")
+    if u0 is None:
+        start = _cycle(hopper, args, "search", guess)
+        if not start.success:
+            raise NoResult(f"no passive cycle to start from ({start.message})")
+        u0 = problem.start(start.x)
     options = {"ds": args.ds, "ds_min": args.ds_min, "ds_max": args.ds_max, "max_points": args.max_points,
                "bounds": (args.lower, args.upper)}  # fmt: skip
-    u0 = problem.start(start.x)
     with _bar(args.quiet, "continue") as progress:
         if args.direction == "both":
             branch = both_ways(problem, u0, progress=progress, **options)
@@ -729,20 +738,74 @@ def _continue(args: argparse.Namespace) -> int:
             branch = continue_branch(
                 problem, u0, direction=1.0 if args.direction == "up" else -1.0, progress=progress, **options
             )
+    if not branch.points:
+        raise NoResult(f"nothing to continue: {branch.message}")
     rows = branch_rows(problem, branch)
     written = _write_branch(out, rows, branch.message, problem, hopper)
+    written += _write_restarts(out, branch, problem, hopper)
     values = [r["value"] for r in rows]
     print(
-        f"{hopper.name}: {len(rows)} points, {args.param} from {min(values):.6g} to {max(values):.6g} ({branch.message})"
+        f"{hopper.name}: {len(rows)} points, {param} from {min(values):.6g} to {max(values):.6g} ({branch.message})"
     )
     for r in rows:
         if r["label"]:
             print(
-                f"  {r['label']:>2} at {args.param} = {r['value']:.10g}: {r['unstable']} multiplier(s) outside the unit circle"
+                f"  {r['label']:>2} at {param} = {r['value']:.10g}: {r['unstable']} multiplier(s) outside the unit circle"
             )
     for path in written:
         print(f"wrote {path}")
     return 0
+
+
+def _write_restarts(out: Path, branch, problem, hopper: Hopper) -> list[Path]:
+    """``restart_<k>_<label>.json`` for every labelled point: the robot, the parameter and the
+    point, for ``--restart``."""
+    from .results import write
+
+    written = []
+    for k, p in enumerate(branch.points):
+        if not p.label:
+            continue
+        payload = {
+            "kind": "branch_point",
+            "version": __version__,
+            "robot": hopper.spec.to_json(),
+            "parameter": problem.parameter,
+            "speed": problem.speed,
+            "label": p.label,
+            "value": p.parameter,
+            "u": [float(v) for v in p.u],
+            "apex": dict(zip(hopper.layout.section_names, map(float, problem.apex(p.u)))),
+        }
+        written.append(write(out / f"restart_{k:03d}_{p.label}.json", payload))
+    return written
+
+
+def _read_restart(path: str, param: str | None) -> tuple[Hopper, str, float, np.ndarray]:
+    """The hopper (from the embedded robot), parameter, speed and point of a restart file."""
+    from .results import read_json
+    from .spec import HopperSpec
+
+    data = read_json(path, "--restart")
+    try:
+        if data.get("kind") != "branch_point":
+            raise ValueError("kind is not branch_point")
+        hopper = HopperSpec.from_json(data["robot"]).load()
+        name, speed = str(data["parameter"]), float(data["speed"])
+        u = np.array(data["u"], dtype=float)
+        if u.shape != (hopper.layout.section_size,) or not np.all(np.isfinite(u)):
+            raise ValueError(f"u must hold {hopper.layout.section_size} finite numbers")
+    except HopperModelError as exc:
+        raise InputError(f"--restart {path}: {exc}") from None
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise InputError(
+            f"--restart {path}: not a restart file ({type(exc).__name__}: {str(exc)[:80]})"
+        ) from None
+    if param and param != name:
+        raise UsageError(f"--param {param}: the restart file continues {name}")
+    if name != "speed":
+        hopper = hopper.with_parameters({name: float(u[-1])})
+    return hopper, name, speed, u
 
 
 def _write_branch(out: Path, rows: list[dict], message: str, problem, hopper: Hopper) -> list[Path]:

@@ -31,7 +31,7 @@ from .poincare import Monodromy
 from .search import NewtonResult, NewtonStatus
 
 MAX_RESULT_BYTES = 50_000_000
-KINDS = ("gait_result", "simulation")
+KINDS = ("gait_result", "simulation", "branch", "branch_point")
 SCHEMAS = Path(__file__).parent / "schemas"
 
 

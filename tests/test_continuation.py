@@ -121,3 +121,25 @@ def test_a_monitored_event_is_located():
     branch = continue_branch(fold, np.array([1.0, 1.0]), direction=-1, ds=0.1, max_points=10)
     ng = [p for p in branch.points if p.label == "NG"]
     assert len(ng) == 1 and abs(ng[0].parameter - 0.5) < 1e-8
+
+
+def test_a_restart_from_a_label_continues_the_same_branch(tmp_path):
+    from conftest import run_cli
+
+    first = run_cli("continue", "--model", "chls", "--param", "hip.stiffness", "--direction", "up",
+                    "--max-points", "3", "--ds", "0.2", "--out", str(tmp_path / "a"), "--quiet")  # fmt: skip
+    assert first.returncode == 0, first.stderr
+    restarts = sorted((tmp_path / "a").glob("restart_*_EP.json"))
+    assert len(restarts) == 1
+    again = run_cli("continue", "--restart", str(restarts[0]), "--direction", "up", "--max-points", "2",
+                    "--ds", "0.2", "--out", str(tmp_path / "b"), "--quiet")  # fmt: skip
+    assert again.returncode == 0, again.stderr
+    import csv
+
+    a = list(csv.DictReader((tmp_path / "a" / "branch.csv").open()))
+    b = list(csv.DictReader((tmp_path / "b" / "branch.csv").open()))
+    assert float(b[0]["value"]) == pytest.approx(float(a[-1]["value"]), abs=1e-12)
+    assert float(b[0]["z"]) == pytest.approx(float(a[-1]["z"]), abs=1e-12)
+    assert float(b[1]["value"]) > float(b[0]["value"])
+    wrong = run_cli("continue", "--restart", str(restarts[0]), "--param", "speed")
+    assert wrong.returncode == 2 and "continues hip.stiffness" in wrong.stderr

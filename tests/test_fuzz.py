@@ -92,6 +92,9 @@ OPTION_VALUES = {
     "--analysis": st.sampled_from(["full", "stability", "fixed_point", "all"]),
     "--monodromy": st.sampled_from(["variational", "fd", "exact"]),
     "--param": st.sampled_from(["speed", "hip.stiffness", "hip.law", "nope", ""]),
+    "--restart": st.sampled_from(
+        ["/no/such.json", str(ROOT / "README.md"), str(ROOT / "robots" / "chls.urdf")]
+    ),
     "--direction": st.sampled_from(["both", "up", "sideways"]),
     "--ds": numbers,
     "--max-points": texts,
