@@ -67,6 +67,13 @@ def bench_one(hopper, backend, repeat: int, method: str = "fd") -> tuple[float, 
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeat", type=int, default=5)
+    p.add_argument(
+        "--branch",
+        type=int,
+        default=0,
+        metavar="N",
+        help="also time an N-point UTCS speed branch (continuation)",
+    )
     args = p.parse_args()
     print(f"machine: {machine()}")
     print(
@@ -85,6 +92,19 @@ def main() -> int:
                 f"{name:<6} {label:<12} {method:<12} {t_map * 1e3:>9.1f} ms {t_dp * 1e3:>9.1f} ms "
                 f"{t_search:>8.2f} s {nit:>6}"
             )
+    if args.branch:
+        from hopper_pin.continuation import GaitBranch, both_ways
+
+        hopper = hp.load("utcs")
+        problem = GaitBranch(hopper, "speed")
+        u0 = problem.start(hp.find_gait(hopper, 5.0, analysis="fixed_point").x)
+        t0 = time.perf_counter()
+        branch = both_ways(problem, u0, ds=0.02, ds_max=0.02, max_points=args.branch // 2 + 1, locate=True)
+        elapsed = time.perf_counter() - t0
+        n = len(branch.points)
+        print(
+            f"UTCS speed branch: {n} points in {elapsed:.1f} s ({elapsed / n:.2f} s per point), {branch.message}"
+        )
     print(f"{'change':<34} {'with_parameters':>16} {'load (parse the file)':>22}")
     hopper = hp.load("chls")
     t_load = best_of(lambda: hp.load("chls"), args.repeat)
