@@ -809,8 +809,9 @@ def _read_restart(path: str, param: str | None) -> tuple[Hopper, str, float, np.
 
 
 def _write_branch(out: Path, rows: list[dict], message: str, problem, hopper: Hopper) -> list[Path]:
-    """branch.csv (one row per point), branch.json (the rows, the robot, the message), the branch
-    diagram and the multipliers against the parameter (PNG and PDF)."""
+    """branch.csv and branch.parquet (one row per point; Parquet with pyarrow installed),
+    branch.json (the rows, the robot, the message), the branch diagram and the multipliers against
+    the parameter (PNG and PDF)."""
     import csv
 
     from .results import strict_json, write
@@ -828,6 +829,14 @@ def _write_branch(out: Path, rows: list[dict], message: str, problem, hopper: Ho
 
     title = f"{hopper.name.upper()}: branch in {problem.parameter}"
     written = [out / "branch.csv", out / "branch.json"]
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        print("note: no branch.parquet (pip install 'hopper-pin[tables]' for pyarrow)", file=sys.stderr)
+    else:
+        pq.write_table(pa.Table.from_pylist(rows), out / "branch.parquet")
+        written.append(out / "branch.parquet")
     written += save(branch_figure(rows, problem.parameter, title), out / "branch", ["png", "pdf"])
     written += save(multipliers_figure(rows, problem.parameter, title), out / "multipliers", ["png", "pdf"])
     return written

@@ -100,6 +100,10 @@ def test_hopper_continue_writes_the_branch(tmp_path):
     values = [float(r["value"]) for r in rows]
     assert values == sorted(values) and min(values) < 10.0 < max(values)
     assert all(float(r["residual"]) < 1e-10 for r in rows)
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(tmp_path / "b" / "branch.parquet").to_pylist()
+    assert [t["value"] for t in table] == values and [t["label"] for t in table] == [r["label"] for r in rows]
     data = json.loads((tmp_path / "b" / "branch.json").read_text())
     assert data["kind"] == "branch" and len(data["points"]) == 5
     for f in ("branch.png", "branch.pdf", "multipliers.png", "multipliers.pdf"):
