@@ -275,6 +275,7 @@ class GaitBranch:
         self.free = [i for i in range(layout.section_size) if i != self.k]
         self.size = len(self.free)
         self._last: tuple[bytes, object] | None = None
+        self._cycles: dict[bytes, object] = {}
 
     def apex(self, u: np.ndarray) -> np.ndarray:
         x = np.empty(self.size + 1)
@@ -314,24 +315,31 @@ class GaitBranch:
         Fz = mono.matrix[np.ix_(self.free, self.free)] - np.eye(self.size)
         return np.hstack((Fz, mono.parameter_jacobian[self.free]))
 
-    def monitors(self, u: np.ndarray) -> dict:
-        """MONITORS at ``u`` from one recorded cycle (m, N)."""
+    def cycle(self, u: np.ndarray):
+        """The :class:`~hopper_pin.analysis.CycleMeasures` of one recorded cycle at ``u`` (None if
+        it falls), computed once per point (the monitors and the table share it)."""
+        from .analysis import cycle_measures
         from .hybrid import simulate
-        from .phases import hopper_system
 
+        key = u.tobytes()
+        if key not in self._cycles:
+            if len(self._cycles) > 10_000:
+                self._cycles.clear()
+            dyn = self.map.dynamics(self._values(u))
+            sim = simulate(dyn, self.apex(u), 1, rtol=self.map.rtol, atol=self.map.atol, record=True)
+            self._cycles[key] = cycle_measures(dyn, sim) if sim.steps else None
+        return self._cycles[key]
+
+    def monitors(self, u: np.ndarray) -> dict:
+        """MONITORS at ``u`` (m, N): the foot's height above the ground at the apex, and from one
+        recorded cycle the minimum vertical ground force and the leg's margin to collapse."""
         dyn = self.map.dynamics(self._values(u))
-        x = self.apex(u)
-        sim = simulate(dyn, x, 1, rtol=self.map.rtol, atol=self.map.atol, record=True)
-        collapse = 0.2 * dyn.hopper.rest_leg_length
-        clearance = hopper_system(dyn, collapse).touchdown.value(dyn.layout.full(x))
-        if not sim.steps:
-            return {"GR": float(clearance)}
-        step = sim.steps[0]
-        return {
-            "NG": float(step.min_grf_z),
-            "GR": float(clearance),
-            "LC": float(step.min_leg_length - collapse),
-        }
+        q = dyn.layout.full(self.apex(u))[: dyn.layout.nq]
+        out = {"GR": float(dyn.foot_position(q)[1] - dyn.hopper.foot.radius)}
+        m = self.cycle(u)
+        if m is not None:
+            out.update(NG=float(m.min_grf_z), LC=float(m.min_leg_length - 0.2 * dyn.hopper.rest_leg_length))
+        return out
 
     def multipliers(self, u: np.ndarray) -> np.ndarray | None:
         """The multipliers of ``DP`` without the energy one (the eigenvalue whose left
@@ -364,17 +372,13 @@ def branch_rows(problem: GaitBranch, branch: Branch) -> list[dict]:
     ground force (one recorded cycle), the speed mismatch and the passive-cycle verdict (as in
     ``find_gait``), the foot's clearance at the apex and the leg's margin to collapse (m), the
     label, Newton iterations and the residual."""
-    from .analysis import cycle_measures
     from .gait import DEFAULT_MAX_SPEED_MISMATCH
-    from .hybrid import simulate
 
     layout = problem.hopper.layout
     rows = []
     for p in branch.points:
         x = problem.apex(p.u)
-        dyn = problem.map.dynamics(problem._values(p.u))
-        sim = simulate(dyn, x, 1, record=True)
-        m = cycle_measures(dyn, sim) if sim.steps else None
+        m = problem.cycle(p.u)
         row = {"parameter": problem.parameter, "value": p.parameter, "label": p.label}
         row.update({name: float(v) for name, v in zip(layout.section_names, x)})
         for i, mu in enumerate(p.multipliers):
