@@ -337,13 +337,7 @@ def _find_gait_parser(sub) -> None:
 def _guess(text: str, hopper: Hopper) -> np.ndarray:
     """``--guess``: a result file (anything that names a file or ends in .json) or a state."""
     if Path(text).is_file() or text.endswith(".json") or os.sep in text:
-        from .results import gait_result_from_json, read_json
-
-        data = read_json(text, "--guess")
-        result = gait_result_from_json(data, hopper)
-        if result.x is None:
-            raise InputError(f"--guess {text}: the result holds no fixed point")
-        return result.x
+        return _read_result(text, "--guess", hopper)[0]
     return hopper.layout.parse(text, "--guess")
 
 
@@ -469,9 +463,7 @@ def _read_result(path: str, option: str, hopper: Hopper | None = None) -> tuple[
             spec = HopperSpec.from_json(data["robot"]).with_overrides(fp.get("free_parameters", {}))
             hopper = spec.load()
         result = gait_result_from_json(data, hopper)
-    except HopperModelError as exc:
-        raise InputError(f"{option} {path}: {exc}") from None
-    except InputError as exc:
+    except (HopperModelError, InputError) as exc:
         raise InputError(f"{option} {path}: {exc}") from None
     except (KeyError, IndexError, TypeError, AttributeError, ValueError) as exc:
         raise InputError(

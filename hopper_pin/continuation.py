@@ -172,7 +172,10 @@ def continue_branch(
         branch.points.append(new)
         if progress is not None:
             progress(len(branch.points), max_points)
-        step = min(ds_max, step * 1.5) if new.nit <= 3 else max(ds_min, step * 0.5) if new.nit >= 6 else step
+        if new.nit <= 3:  # an easy correction: a longer step
+            step = min(ds_max, step * 1.5)
+        elif new.nit >= 6:
+            step = max(ds_min, step * 0.5)
     last = branch.points[-1]
     branch.points[-1] = _relabel(last, "EP")
     near = [k for k in ("GR", "LC") if k in last.tests and last.tests[k] < 2e-3]

@@ -39,21 +39,9 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
 
 
-class _Order(dict):
-    """``(min(i, j), max(i, j))`` index arrays per size, built on first use."""
-
-    def __missing__(self, n: int) -> tuple[np.ndarray, np.ndarray]:
-        r = np.arange(n)
-        self[n] = (np.minimum.outer(r, r), np.maximum.outer(r, r))
-        return self[n]
-
-
-_ORDER = _Order()
-
-
-def _hessian(jlin: np.ndarray, axes: np.ndarray) -> np.ndarray:
-    """``T[i, j] = d2 p / dq_i dq_j = w_min(i,j) x J_max(i,j)`` (n, n, 3)."""
-    lo, hi = _ORDER[jlin.shape[1]]
+def _hessian(jlin: np.ndarray, axes: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``T[i, j] = d2 p / dq_i dq_j = w_min(i,j) x J_max(i,j)`` (n, n, 3); ``lo``, ``hi`` are the
+    index arrays ``min(i, j)``, ``max(i, j)``."""
     cross = _cross(axes.T[:, None, :], jlin.T[None, :, :])  # w_a x J_b
     return cross[lo, hi]
 
@@ -71,7 +59,8 @@ class Derivatives:
         self.n = hopper.model.nv
         self.contact = hopper.foot.contact_frame
         self.foot = hopper.foot.centre_frame
-        self.radius = hopper.foot.radius
+        r = np.arange(self.n)
+        self._lo, self._hi = np.minimum.outer(r, r), np.maximum.outer(r, r)
         self.free = np.array(hopper.layout.free)
         self.held = list(hopper.layout.held)
 
@@ -99,12 +88,11 @@ class Derivatives:
         pin.updateFramePlacements(m, d)
         jlin = pin.getFrameJacobian(m, d, self.contact, _LWA)[:3].copy()
         axes = pin.getFrameJacobian(m, d, self.contact, _WORLD)[3:].copy()
-        return jlin, axes, _hessian(jlin, axes)
+        return jlin, axes, _hessian(jlin, axes, self._lo, self._hi)
 
     def _third(self, jlin: np.ndarray, axes: np.ndarray, T: np.ndarray) -> np.ndarray:
         """``U[i, j, k] = d3 p / dq_i dq_j dq_k`` (n, n, n, 3) from ``d T_ij / dq_k``."""
-        n = self.n
-        lo, hi = _ORDER[n]
+        n, lo, hi = self.n, self._lo, self._hi
         first = _cross(axes.T[:, None, None, :], T[None, :, :, :])[lo, hi]  # w_lo x T[hi, k]
         turn = _cross(axes.T[:, None, :], axes.T[None, :, :])  # w_k x w_a
         second = _cross(turn[:, :, None, :], jlin.T[None, None, :, :])[:, lo, hi]  # (k, i, j, 3)

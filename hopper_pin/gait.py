@@ -15,7 +15,7 @@ from .events import FallReason
 from .guesses import Progress, ScanGrid, scan
 from .hybrid import DEFAULT_ATOL, DEFAULT_RTOL, simulate
 from .model import Hopper
-from .poincare import DEFAULT_EPS, DEFAULT_FD_ATOL, DEFAULT_FD_RTOL, METHODS, ApexMap, Monodromy
+from .poincare import DEFAULT_EPS, DEFAULT_FD_ATOL, DEFAULT_FD_RTOL, METHODS, Monodromy
 from .search import GaitProblem, NewtonResult, newton, newton_free_parameter
 
 SURVIVAL_CAP = 50
@@ -299,9 +299,7 @@ def analyse(
     if check.apex is None:
         residual = mismatch = change = float("inf")
     else:
-        residual = float(
-            max(abs(check.apex[layout.index(n)] - apex[layout.index(n)]) for n in problem.equation_names)
-        )
+        residual = float(np.abs(problem.equations(apex, check.apex)).max())
         k = layout.index("xdot")
         mismatch = float(check.apex[k] - apex[k])
         change = float(check.simulation.steps[-1].apex.energy_after - apex_energy(dyn, apex))
@@ -319,16 +317,7 @@ def analyse(
     )
     if analysis == "fixed_point":
         return fp
-    fd_map = ApexMap.of(
-        dyn,
-        rtol=problem.rtol,
-        atol=problem.atol,
-        fd_rtol=problem.fd_rtol,
-        fd_atol=problem.fd_atol,
-        eps=eps,
-        method=problem.monodromy,
-    )
-    mono = fd_map.jacobian(apex, check=True)
+    mono = problem.map.jacobian(apex, params, check=True, eps=eps)
     eig = eigen_analysis(mono.matrix, mono.check, energy_gradient(dyn, apex)) if mono.success else None
     if analysis == "stability":
         return replace(fp, monodromy=mono, eigen=eig)

@@ -276,7 +276,7 @@ class ApexMap:
         around = []
         for name in wrt:
             p = float(base.get(name, self.hopper.value(name)))
-            h = VARIATIONAL_PARAMETER_STEP * max(1.0, abs(p))
+            h = float(parameter_steps([p], VARIATIONAL_PARAMETER_STEP)[0])
             try:
                 models = (self.dynamics({**base, name: p + h}), self.dynamics({**base, name: p - h}))
                 weights = (0.5, -0.5)
@@ -292,9 +292,9 @@ class ApexMap:
             return Monodromy(
                 None, None, wrt, "variational", None, 1, status="falls", message=message, fall=var.fall
             )
-        fd = self.jacobian(x, parameters, wrt, eps=eps, method="fd") if check else None
+        fd = self.jacobian(x, parameters, eps=eps, method="fd") if check else None  # DP only
         if fd is not None and not fd.success:
-            return replace(fd, method="variational", evaluations=fd.evaluations + 1)
+            return replace(fd, method="variational", parameters=wrt, evaluations=fd.evaluations + 1)
         error = None if fd is None else float(np.abs(var.matrix - fd.matrix).max())
         return Monodromy(
             var.matrix, var.parameter_jacobian, wrt, "variational", error, 1 + (fd.evaluations if fd else 0),

@@ -141,8 +141,10 @@ class GaitProblem:
         x = self.apex(u)
         rtol, atol = (self.fd_rtol, self.fd_atol) if fd else (self.rtol, self.atol)
         value = self.map(x, self.parameters(u), rtol=rtol, atol=atol).apex
-        if value is None:
-            return None
+        return None if value is None else self.equations(x, value)
+
+    def equations(self, x: np.ndarray, value: np.ndarray) -> np.ndarray:
+        """``P(x) - x`` on the equations, from the section state ``x`` and ``value = P(x)``."""
         index = self.hopper.layout.index
         return np.array([value[index(n)] - x[index(n)] for n in self.equation_names])
 

@@ -110,7 +110,6 @@ def variational_monodromy(
     jacobians = {PhaseName.FLIGHT: der.flight_jacobian, PhaseName.STANCE: der.stance_jacobian}
     for phase in [p for _ in range(steps) for p in system.phases]:
         jac = jacobians[phase.mode]
-
         index = system.phases.index(phase)
 
         def rhs(t: float, z: np.ndarray, flow=phase.flow, jac=jac, index=index) -> np.ndarray:
@@ -132,14 +131,10 @@ def variational_monodromy(
         nfev += sol.nfev
         hit = [k for k, te in enumerate(sol.t_events) if len(te)]
         if sol.status == -1 or not hit or phase.exits[hit[0]].fall is not None:
-            way = phase.exits[hit[0]] if hit else None
-            reason = (
-                way.fall
-                if way is not None
-                else FallReason.INTEGRATION_FAILED
-                if sol.status == -1
-                else phase.timeout
-            )
+            if sol.status == -1:
+                reason = FallReason.INTEGRATION_FAILED
+            else:
+                reason = phase.exits[hit[0]].fall if hit else phase.timeout
             fall = Fall(
                 reason,
                 float(sol.t[-1]),
@@ -152,7 +147,6 @@ def variational_monodromy(
         z = sol.y_events[hit[0]][0]
         y_minus, Y_minus = z[:size].copy(), z[size:].reshape(size, cols)
         f_minus = phase.flow(t, y_minus)
-        index = system.phases.index(phase)
         if phase is descent:
             y, _ = descent.transition.reset.apply(y_minus)
             DR, f_plus, grad = (
