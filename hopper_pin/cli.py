@@ -1,4 +1,4 @@
-"""The ``hopper`` command: ``simulate``, ``find-gait``, ``view``, ``plot``, ``continue``.
+"""The ``hopper`` command: ``simulate``, ``find-gait``, ``view``, ``plot``, ``continue``, ``atlas``.
 
 ``hopper-simulate``, ``hopper-find-gait``, ``hopper-view`` and ``hopper-plot`` are aliases.
 The commands own the process pools and the progress bars; the library is silent and serial.
@@ -27,6 +27,7 @@ from .gait import DEFAULT_SPEED
 from .hybrid import DEFAULT_ATOL, DEFAULT_RTOL
 from .model import MODEL_NAMES, Hopper, load
 from .poincare import DEFAULT_EPS
+from .processes import pool_worker
 
 MAX_FPS = 240.0
 MAX_FRAMES = 50_000
@@ -171,18 +172,14 @@ def _workers(requested: int | None) -> tuple[int, str]:
     return requested, ""
 
 
-def _ignore_sigint() -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 @contextmanager
 def _pool(workers: int) -> Iterator[Executor | None]:
     """A process pool for ``workers > 1`` (None otherwise); on Ctrl-C its queued work is
-    cancelled and the workers (which ignore SIGINT) end with it."""
+    cancelled and the workers (which ignore SIGINT) end with it; they end with this process."""
     if workers <= 1:
         yield None
         return
-    pool = ProcessPoolExecutor(workers, initializer=_ignore_sigint)
+    pool = ProcessPoolExecutor(workers, initializer=pool_worker)
     try:
         yield pool
     except BaseException:
@@ -804,31 +801,15 @@ def _write_branch(out: Path, rows: list[dict], message: str, problem, hopper: Ho
     """branch.csv and branch.parquet (one row per point; Parquet with pyarrow installed),
     branch.json (the rows, the robot, the message), the branch diagram and the multipliers against
     the parameter (PNG and PDF)."""
-    import csv
-
-    from .results import strict_json, write
+    from .plots import branch_figure, multipliers_figure, save
+    from .results import strict_json, write, write_table
 
     out.mkdir(parents=True, exist_ok=True)
-    keys = list(dict.fromkeys(k for r in rows for k in r))
-    with (out / "branch.csv").open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=keys)
-        w.writeheader()
-        w.writerows(rows)
+    written = write_table(rows, out / "branch")
     payload = {"kind": "branch", "version": __version__, "model": hopper.name, "robot": hopper.spec.to_json(),
                "parameter": problem.parameter, "speed": problem.speed, "message": message, "points": rows}  # fmt: skip
-    write(out / "branch.json", strict_json(payload))
-    from .plots import branch_figure, multipliers_figure, save
-
+    written.append(write(out / "branch.json", strict_json(payload)))
     title = f"{hopper.name.upper()}: branch in {problem.parameter}"
-    written = [out / "branch.csv", out / "branch.json"]
-    try:
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-    except ImportError:
-        print("note: no branch.parquet (pip install 'hopper-pin[tables]' for pyarrow)", file=sys.stderr)
-    else:
-        pq.write_table(pa.Table.from_pylist(rows), out / "branch.parquet")
-        written.append(out / "branch.parquet")
     written += save(branch_figure(rows, problem.parameter, title), out / "branch", ["png", "pdf"])
     written += save(multipliers_figure(rows, problem.parameter, title), out / "multipliers", ["png", "pdf"])
     return written
@@ -836,7 +817,7 @@ def _write_branch(out: Path, rows: list[dict], message: str, problem, hopper: Ho
 
 # ---------------------------------------------------------------- the command and its aliases
 
-SUBCOMMANDS = ("simulate", "find-gait", "view", "plot", "continue")
+SUBCOMMANDS = ("simulate", "find-gait", "view", "plot", "continue", "atlas")
 
 
 def _parser() -> _Parser:
@@ -845,6 +826,9 @@ def _parser() -> _Parser:
     sub = p.add_subparsers(dest="command", metavar="SUBCOMMAND", parser_class=_Parser)
     for add in (_simulate_parser, _find_gait_parser, _view_parser, _plot_parser, _continue_parser):
         add(sub)
+    from .atlas_cli import add_parser
+
+    add_parser(sub, _common)
     return p
 
 

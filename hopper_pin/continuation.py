@@ -372,7 +372,8 @@ def branch_rows(problem: GaitBranch, branch: Branch) -> list[dict]:
     """A tidy table of a hopper branch, one row per point: the parameter, the apex state by name,
     the multipliers (magnitude, real and imaginary parts; the energy one left out), the number
     outside the unit circle, the cycle's period, stance time, energy change and minimum vertical
-    ground force (one recorded cycle), the speed mismatch and the passive-cycle verdict (as in
+    ground force with the time it is negative and the impact and liftoff losses (one recorded
+    cycle), the speed mismatch and the passive-cycle verdict (as in
     ``find_gait``), the foot's clearance at the apex and the leg's margin to collapse (m), the
     label, Newton iterations and the residual."""
     from .gait import DEFAULT_MAX_SPEED_MISMATCH
@@ -399,6 +400,9 @@ def branch_rows(problem: GaitBranch, branch: Branch) -> list[dict]:
             speed_mismatch=m.speed_mismatch if m else float("nan"),
             passive=bool(m is not None and abs(m.speed_mismatch) <= DEFAULT_MAX_SPEED_MISMATCH),
             min_grf_z=m.min_grf_z if m else float("nan"),
+            negative_grf_time=m.negative_grf_time if m else float("nan"),
+            impact_loss=m.impact_loss if m else float("nan"),
+            liftoff_loss=m.liftoff_loss if m else float("nan"),
             apex_clearance=p.tests.get("GR", float("nan")),
             collapse_margin=p.tests.get("LC", float("nan")),
             nit=p.nit,

@@ -9,14 +9,13 @@ it when it is re-parented.
 
 from __future__ import annotations
 
-import ctypes
 import os
 import signal
 import sys
-import threading
-import time
 
 from meshcat.servers.zmqserver import ZMQWebSocketBridge
+
+from .processes import die_with_parent
 
 HOST = "127.0.0.1"
 
@@ -33,28 +32,6 @@ class LoopbackBridge(ZMQWebSocketBridge):
 
         app.listen = listen_on_loopback
         return app
-
-
-PR_SET_PDEATHSIG = 1
-WATCHDOG_PERIOD = 0.25
-
-
-def die_with_parent(parent: int) -> None:
-    """SIGTERM to this process as soon as ``parent`` is no longer its parent."""
-    if sys.platform.startswith("linux"):
-        try:
-            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
-        except (OSError, AttributeError):
-            pass
-
-    def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(WATCHDOG_PERIOD)
-        os.kill(os.getpid(), signal.SIGTERM)
-
-    threading.Thread(target=watch, name="parent-watchdog", daemon=True).start()
-    if os.getppid() != parent:  # the parent died before the guard was in place
-        os.kill(os.getpid(), signal.SIGTERM)
 
 
 def main() -> int:

@@ -414,3 +414,32 @@ def read_json(path: str | Path, option: str = "--result") -> dict:
             f"{option} {path}: not a hopper-pin result (expected an object with kind in {KINDS})"
         )
     return data
+
+
+def write_table(rows: list[dict], base: str | Path, formats: tuple[str, ...] = ("csv", "parquet")) -> list[Path]:
+    """A tidy table, one row per dict (the columns: every key, in order of appearance), as
+    ``base.csv`` and ``base.parquet`` (Parquet needs pyarrow: ``pip install 'hopper-pin[tables]'``;
+    without it a note goes to stderr and no Parquet file is written)."""
+    import csv
+    import sys
+
+    written = []
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    if "csv" in formats:
+        path = Path(f"{base}.csv")
+        with path.open("w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=keys)
+            w.writeheader()
+            w.writerows(rows)
+        written.append(path)
+    if "parquet" in formats:
+        try:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+        except ImportError:
+            print(f"note: no {base}.parquet (pip install 'hopper-pin[tables]' for pyarrow)", file=sys.stderr)
+        else:
+            path = Path(f"{base}.parquet")
+            pq.write_table(pa.Table.from_pylist([{k: r.get(k) for k in keys} for r in rows]), path)
+            written.append(path)
+    return written
