@@ -239,7 +239,9 @@ def solve_slice(task: AtlasTask) -> list[dict]:
             for j, point in _crossings(problem, branch, values, s.tol):
                 if not _known(cells[j], point.u):
                     cells[j].append((point.u, point, branches))
-            specials += [(p, branches) for p in branch.points if p.label and values[0] <= p.parameter <= values[-1]]
+            specials += [
+                (p, branches) for p in branch.points if p.label and values[0] <= p.parameter <= values[-1]
+            ]
             branches += 1
     rows = []
     base = {"task": task.index, **others}
@@ -249,10 +251,14 @@ def solve_slice(task: AtlasTask) -> list[dict]:
             rows.append(base | {"kind": "empty", "cell": i, axis.name: float(lam), "solution": -1})
         for n, (_, point, b) in enumerate(found):
             (row,) = branch_rows(problem, Branch([point]))
-            rows.append(base | _tidy(row, axis.name) | {"kind": "cell", "cell": i, "solution": n, "branch": b})
+            rows.append(
+                base | _tidy(row, axis.name) | {"kind": "cell", "cell": i, "solution": n, "branch": b}
+            )
     for point, b in sorted(specials, key=lambda pb: (pb[0].parameter, pb[1])):
         (row,) = branch_rows(problem, Branch([point]))
-        rows.append(base | _tidy(row, axis.name) | {"kind": "special", "cell": -1, "solution": -1, "branch": b})
+        rows.append(
+            base | _tidy(row, axis.name) | {"kind": "special", "cell": -1, "solution": -1, "branch": b}
+        )
     return rows
 
 
@@ -281,7 +287,9 @@ def _known(found: list, u: np.ndarray, tol: float = 1e-6) -> bool:
     return any(np.abs(v - u).max() < tol for v, _, _ in found)
 
 
-def _crossings(problem: GaitBranch, branch: Branch, values: np.ndarray, tol: float) -> Iterator[tuple[int, object]]:
+def _crossings(
+    problem: GaitBranch, branch: Branch, values: np.ndarray, tol: float
+) -> Iterator[tuple[int, object]]:
     """``(grid index, BranchPoint)`` wherever the branch passes a grid value: the point there,
     corrected at that value from the linear interpolation of the two branch points around it."""
     pts = branch.points

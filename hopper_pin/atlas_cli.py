@@ -18,7 +18,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from ._version import __version__
-from .atlas import Axis, AtlasGrid, AtlasSettings, AtlasTask, fingerprint, run
+from .atlas import AtlasGrid, AtlasSettings, AtlasTask, Axis, fingerprint, run
 from .atlas_store import AtlasStore
 from .guesses import ScanGrid
 from .processes import pool_worker
@@ -61,8 +61,12 @@ def add_parser(sub, common) -> None:
         f"(dashboard on http://{LOCAL_DASHBOARD} when free)",
     )
     p.add_argument("--tol", type=float, default=1e-10, help="fixed-point residual tolerance (default 1e-10)")
-    p.add_argument("--scan", choices=tuple(SCANS), default="default", help="scan grid where no branch reached")
-    p.add_argument("--max-points", type=int, default=200, help="continuation points per direction (default 200)")
+    p.add_argument(
+        "--scan", choices=tuple(SCANS), default="default", help="scan grid where no branch reached"
+    )
+    p.add_argument(
+        "--max-points", type=int, default=200, help="continuation points per direction (default 200)"
+    )
     p.add_argument(
         "--export",
         default="parquet,csv",
@@ -72,7 +76,7 @@ def add_parser(sub, common) -> None:
 
 
 def _atlas(args: argparse.Namespace) -> int:
-    from .cli import UsageError, _bar, _check_common, _load, _positive
+    from .cli import UsageError, _check_common, _load, _positive
 
     _check_common(args)
     _positive("--tol", args.tol)
@@ -84,7 +88,9 @@ def _atlas(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers: expected a whole number >= 1, got {args.workers}")
     if not args.grid:
-        raise UsageError("--grid: expected 2 or 3 axes, e.g. --grid speed=2:10:33 --grid hip.stiffness=1:100:25:log")
+        raise UsageError(
+            "--grid: expected 2 or 3 axes, e.g. --grid speed=2:10:33 --grid hip.stiffness=1:100:25:log"
+        )
     grid = AtlasGrid(tuple(Axis.parse(g) for g in args.grid))
     out = Path(args.out)
     if out.exists() and not out.is_dir():
@@ -168,7 +174,9 @@ def _executor(args: argparse.Namespace) -> Iterator[tuple[Executor | None, int]]
         else:
             address = args.scheduler
             if not address.startswith(("tcp://", "tls://")):
-                raise UsageError(f"--scheduler {address!r}: expected tcp://HOST:PORT, tls://HOST:PORT or local")
+                raise UsageError(
+                    f"--scheduler {address!r}: expected tcp://HOST:PORT, tls://HOST:PORT or local"
+                )
         try:
             client = Client(address, timeout="15s")
         except (OSError, TimeoutError) as exc:
@@ -220,7 +228,9 @@ def _atlas_bar(quiet: bool):
         bar.close()
 
 
-def _write_outputs(out: Path, rows: list[dict], grid: AtlasGrid, meta: dict, formats: tuple[str, ...]) -> list[Path]:
+def _write_outputs(
+    out: Path, rows: list[dict], grid: AtlasGrid, meta: dict, formats: tuple[str, ...]
+) -> list[Path]:
     from .atlas_plots import atlas_html, map_figures
     from .plots import save
     from .results import write_table

@@ -136,7 +136,9 @@ def atlas_html(rows: Sequence[dict], grid: AtlasGrid, title: str, units: dict[st
             kk = key[2] if len(key) > 2 else 0
             if kk == k:
                 text[key[1]][key[0]] = _hover(r, names, section)
-        z = np.where(np.isfinite(radius[k]), np.log10(np.where(np.isfinite(radius[k]), radius[k], 1.0)), np.nan)
+        z = np.where(
+            np.isfinite(radius[k]), np.log10(np.where(np.isfinite(radius[k]), radius[k], 1.0)), np.nan
+        )
         fig.add_trace(go.Heatmap(x=x, y=y, z=z, text=text, hoverinfo="text", zmin=lo, zmax=max(hi, lo + 1e-9),
                                  colorscale="Viridis", visible=k == 0, customdata=np.full(z.shape, k),
                                  colorbar={"title": "log10 radius", "len": 0.6, "y": 0.75}),

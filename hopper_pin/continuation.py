@@ -26,12 +26,17 @@ from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 import numpy as np
+import scipy.linalg
 
 from .analysis import eigen_analysis, energy_gradient
 from .errors import InputError
 from .model import Hopper
 from .poincare import ApexMap
 
+CHORD_RATE = 0.5
+"""The corrector recomputes the Jacobian when a chord step shrinks by less than this factor."""
+CHORD_ITERATIONS = 3
+"""Chord iterations allowed per Newton iteration of ``max_corrector``."""
 LABELS = ("EP", "LP", "BP", "PD", "NS", "SC", "NG")
 MONITORS = {
     "NG": "the minimum vertical ground force in stance changes sign (the onset of a pulling ground)",
@@ -71,6 +76,8 @@ class BranchPoint:
     residual: float
     label: str = ""
     """"" for a regular point, or one of LABELS."""
+    jacobian: np.ndarray | None = field(default=None, repr=False, compare=False)
+    """``[F_z | F_lam]`` at ``u``: the corrector's chord matrix for the next point."""
 
     @property
     def parameter(self) -> float:
@@ -172,9 +179,9 @@ def continue_branch(
         branch.points.append(new)
         if progress is not None:
             progress(len(branch.points), max_points)
-        if new.nit <= 3:  # an easy correction: a longer step
+        if new.nit <= 2 * CHORD_ITERATIONS:  # an easy correction: a longer step
             step = min(ds_max, step * 1.5)
-        elif new.nit >= 6:
+        elif new.nit >= 4 * CHORD_ITERATIONS:
             step = max(ds_min, step * 0.5)
     last = branch.points[-1]
     branch.points[-1] = _relabel(last, "EP")
@@ -200,31 +207,60 @@ def _point(problem, u, previous_tangent, direction, nit, tol, label="") -> Branc
     t = _null_vector(J, previous_tangent, direction)
     mu = mu[np.argsort(-np.abs(mu), kind="stable")]
     monitors = problem.monitors(u) if hasattr(problem, "monitors") else {}
-    return BranchPoint(u.copy(), mu, t, _tests(J, t, mu, monitors), nit, float(np.abs(r).max()), label)
+    return BranchPoint(u.copy(), mu, t, _tests(J, t, mu, monitors), nit, float(np.abs(r).max()), label, J)
 
 
 def _corrector(
     problem, prev: BranchPoint, s: float, tol: float, max_iter: int, label: str = ""
 ) -> BranchPoint | None:
-    """The branch point at arclength ``s`` along ``prev``'s tangent (None if Newton fails)."""
+    """The branch point at arclength ``s`` along ``prev``'s tangent (None if it fails).
+
+    A chord method: the augmented matrix ``[[J], [t^T]]`` is factored once, from ``prev``'s
+    Jacobian, and each iteration costs one residual; where the iterates contract slowly (ratio
+    above CHORD_RATE) the Jacobian is recomputed at the iterate (a Newton step). The point must
+    still reach ``|F| < tol``; only the work to get there changes."""
     t = prev.tangent
     target = prev.u + s * t
     w = target.copy()
-    for it in range(1, max_iter + 1):
+    J = prev.jacobian if prev.jacobian is not None else problem.jacobian(prev.u)
+    if J is None:
+        return None
+    try:
+        lu = scipy.linalg.lu_factor(np.vstack((J, t)), check_finite=True)
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+    last, fresh, error = np.inf, False, np.inf
+    for it in range(CHORD_ITERATIONS * max_iter + 1):
         r = problem.residual(w)
-        J = problem.jacobian(w)
-        if r is None or J is None:
+        if r is None:
             return None
+        if np.abs(r).max() < tol and error < 1e-9:
+            return _point(problem, w, t, 1.0, it, tol, label)
         G = np.append(r, t @ (w - target))
-        try:
-            dw = np.linalg.solve(np.vstack((J, t)), -G)
-        except np.linalg.LinAlgError:
+        dw = -scipy.linalg.lu_solve(lu, G)
+        size = np.abs(dw).max()
+        if not np.isfinite(size):
             return None
         w = w + dw
-        if np.abs(dw).max() < 1e-12 * max(1.0, np.abs(w).max()) or (
-            np.abs(r).max() < tol and np.abs(dw).max() < 1e-9
-        ):
-            return _point(problem, w, t, 1.0, it, tol, label)
+        # the error left after the step: the step itself after a Newton step, else the step
+        # times rho / (1 - rho) for the observed contraction rho (linear convergence)
+        rho = size / last if size > 0.0 else 0.0
+        if size == 0.0 or fresh:
+            error = size
+        else:
+            error = size * rho / (1.0 - rho) if 0.0 < rho < 1.0 else np.inf
+        fresh = False
+        if rho > CHORD_RATE:  # slow contraction: a fresh Jacobian at the iterate
+            J = problem.jacobian(w)
+            if J is None:
+                return None
+            try:
+                lu = scipy.linalg.lu_factor(np.vstack((J, t)))
+            except (ValueError, np.linalg.LinAlgError):
+                return None
+            last, fresh = np.inf, True
+        else:
+            last = size
     return None
 
 

@@ -416,7 +416,9 @@ def read_json(path: str | Path, option: str = "--result") -> dict:
     return data
 
 
-def write_table(rows: list[dict], base: str | Path, formats: tuple[str, ...] = ("csv", "parquet")) -> list[Path]:
+def write_table(
+    rows: list[dict], base: str | Path, formats: tuple[str, ...] = ("csv", "parquet")
+) -> list[Path]:
     """A tidy table, one row per dict (the columns: every key, in order of appearance), as
     ``base.csv`` and ``base.parquet`` (Parquet needs pyarrow: ``pip install 'hopper-pin[tables]'``;
     without it a note goes to stderr and no Parquet file is written)."""

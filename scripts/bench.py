@@ -64,6 +64,54 @@ def bench_one(hopper, backend, repeat: int, method: str = "fd") -> tuple[float, 
     return t_map, t_dp, t_search, result.nit
 
 
+def _no_work(task) -> list[dict]:
+    return []
+
+
+def bench_atlas() -> None:
+    """Grid points per second of a 4 x 4 CHLS atlas (speed x hip stiffness, the default
+    settings) serial and on a 2-worker process pool, and the peak memory of the driving process
+    (the queue, the store) for a 1e5-point dry run whose tasks do nothing."""
+    import resource
+    import tempfile
+    from concurrent.futures import ProcessPoolExecutor
+
+    from hopper_pin.atlas import AtlasGrid, AtlasSettings, AtlasTask, Axis, run
+    from hopper_pin.atlas_store import AtlasStore
+
+    spec = hp.load("chls").spec
+    grid = AtlasGrid((Axis.parse("speed=4.6:5.4:4"), Axis.parse("hip.stiffness=8:12:4")))
+    tasks = [AtlasTask(spec, grid, AtlasSettings(), t) for t in range(grid.tasks)]
+    rates = {}
+    for label, workers in (("serial", 1), ("2-worker pool", 2)):
+        with tempfile.TemporaryDirectory() as tmp, AtlasStore(tmp, label) as store:
+            t0 = time.perf_counter()
+            if workers == 1:
+                run(tasks, lambda t, rows: store.put(t.index, rows))
+            else:
+                with ProcessPoolExecutor(workers) as pool:
+                    run(tasks, lambda t, rows: store.put(t.index, rows), pool, in_flight=2 * workers)
+            elapsed = time.perf_counter() - t0
+        rates[label] = grid.size / elapsed
+        print(
+            f"atlas {grid.size} points ({grid.tasks} slices), {label}: {elapsed:.1f} s, {rates[label]:.2f} points/s"
+        )
+    print(f"speed-up on the pool: {rates['2-worker pool'] / rates['serial']:.2f}x")
+    big = AtlasGrid((Axis.parse("speed=2:10:10"), Axis.parse("hip.stiffness=1:100:10000:log")))
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    with tempfile.TemporaryDirectory() as tmp, AtlasStore(tmp, "dry") as store:
+        dry = (AtlasTask(spec, big, AtlasSettings(), t) for t in range(big.tasks))
+        t0 = time.perf_counter()
+        with ProcessPoolExecutor(2) as pool:
+            run(list(dry), lambda t, rows: store.put(t.index, rows), pool, in_flight=4, work=_no_work)
+        elapsed = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    print(
+        f"dry run, {big.size} points in {big.tasks} tasks: {elapsed:.1f} s; driver peak RSS "
+        f"{after / 1024:.0f} MB ({(after - before) / 1024:.0f} MB more than before it)"
+    )
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeat", type=int, default=5)
@@ -74,8 +122,17 @@ def main() -> int:
         metavar="N",
         help="also time an N-point UTCS speed branch (continuation)",
     )
+    p.add_argument(
+        "--atlas",
+        action="store_true",
+        help="also time a small CHLS atlas serial and on a 2-worker pool, and the driver's memory "
+        "for a 1e5-point dry run",
+    )
     args = p.parse_args()
     print(f"machine: {machine()}")
+    if args.atlas:
+        bench_atlas()
+        return 0
     print(
         f"{'model':<6} {'backend':<12} {'DP by':<12} {'return map':>12} {'monodromy':>12} {'search':>10} {'iters':>6}"
     )

@@ -34,7 +34,9 @@ def test_fold_is_found_at_its_parameter():
     branch = continue_branch(fold, np.array([1.0, 1.0]), direction=-1, ds=0.1, max_points=40)
     lp = [p for p in branch.points if p.label == "LP"]
     assert len(lp) == 1 and abs(lp[0].parameter) < 1e-8
-    assert max(abs(np.abs(p.u[0]) - np.sqrt(p.parameter)) for p in branch.points if p.parameter > 0) < 1e-9
+    # distance of each point to the curve lam = z^2 (the z error at fixed lam is ill-conditioned
+    # at the fold, where dz/dlam is infinite)
+    assert max(abs(p.parameter - p.u[0] ** 2) / np.hypot(2 * p.u[0], 1.0) for p in branch.points) < 1e-9
     assert branch.points[-1].u[0] < 0  # round the fold onto the other half
 
 

@@ -1,0 +1,203 @@
+"""The atlas: its physics (cells are fixed points, a special point sits where its monitor changes
+sign), the same table serial, on a process pool and on a real Dask cluster, a run killed with
+SIGKILL and resumed, a store of another run refused, and bounded in-flight tasks."""
+
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import run_cli
+
+import hopper_pin as hp
+from hopper_pin.atlas import AtlasGrid, AtlasSettings, AtlasTask, Axis, run
+from hopper_pin.errors import InputError
+
+# CHLS at looser tolerances and a coarse scan: the same code paths as a full atlas, cheaply
+GRID = ["--grid", "speed=4.9:5.1:2", "--grid", "hip.stiffness=9:11:2"]
+FAST = ["--model", "chls", "--rtol", "1e-9", "--atol", "1e-11", "--tol", "1e-8", "--scan", "coarse",
+        "--max-points", "5", "--quiet"]  # fmt: skip
+
+
+def _rows(out: Path) -> list[dict]:
+    import pyarrow.parquet as pq
+
+    return pq.read_table(out / "atlas.parquet").to_pylist()
+
+
+@pytest.fixture(scope="module")
+def serial(tmp_path_factory):
+    out = tmp_path_factory.mktemp("serial")
+    r = run_cli("atlas", *FAST, *GRID, "--workers", "1", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    return out, _rows(out)
+
+
+def test_axis_parse():
+    a = Axis.parse("hip.stiffness=1:100:3:log")
+    np.testing.assert_allclose(a.values, [1.0, 10.0, 100.0])
+    np.testing.assert_allclose(Axis.parse("speed=2:10:5").values, [2, 4, 6, 8, 10])
+    assert Axis.parse("d=0.1").values.tolist() == [0.1]
+    for bad in ("speed", "speed=2:10", "speed=2:10:0", "speed=10:2:3", "speed=a:b:3", "k=0:1:3:log",
+                "speed=1:2:3:lin", "speed=nan:2:3"):  # fmt: skip
+        with pytest.raises(InputError, match="--grid"):
+            Axis.parse(bad)
+    with pytest.raises(InputError, match="2 or 3 axes"):
+        AtlasGrid((Axis.parse("speed=2:3:2"),))
+    with pytest.raises(InputError, match="each parameter once"):
+        AtlasGrid((Axis.parse("speed=2:3:2"), Axis.parse("speed=4")))
+    with pytest.raises(InputError, match="count >= 2"):
+        AtlasGrid((Axis.parse("speed=2"), Axis.parse("d=0.1:0.2:2")))
+
+
+def test_bad_command_lines_are_one_line_errors(tmp_path):
+    out = str(tmp_path / "a")
+    cases = {
+        ("--grid", "speed=4:5:2"): "2 or 3 axes",
+        ("--grid", "speed=4:5:2", "--grid", "hip.stifness=1:2:2"): "hip.stifness",
+        ("--grid", "speed=4:500:2", "--grid", "d=0.1"): "speed",
+        ("--grid", "speed=4:5:2", "--grid", "d=0.1", "--export", "xlsx"): "--export",
+        ("--grid", "speed=4:5:2", "--grid", "d=0.1", "--scheduler", "http://x"): "--scheduler",
+    }
+    for args, needle in cases.items():
+        r = run_cli("atlas", "--model", "chls", *args, "--out", out, "--quiet")
+        assert r.returncode == 2 and needle in r.stderr and r.stderr.count("\n") == 1, r.stderr
+
+
+def test_cells_are_fixed_points_and_the_special_point_is_where_the_force_changes_sign(serial):
+    out, rows = serial
+    cells = [r for r in rows if r["kind"] == "cell"]
+    assert {(r["speed"], r["hip.stiffness"]) for r in cells} == {
+        (s, k) for s in (4.9, 5.1) for k in (9.0, 11.0)
+    }
+    assert all(r["residual"] < 1e-8 and r["passive"] for r in cells)
+    # an independent check: find_gait at one cell from the stored guess finds the same apex
+    r = next(c for c in cells if c["speed"] == 5.1 and c["hip.stiffness"] == 11.0)
+    hopper = hp.load("chls").with_parameters({"hip.stiffness": 11.0})
+    gait = hp.find_gait(hopper, 5.1, rtol=1e-9, atol=1e-11, tol=1e-8, analysis="fixed_point")
+    names = hopper.layout.section_names
+    np.testing.assert_allclose(gait.x, [r[n] for n in names], atol=1e-6)
+    # the NG point of the K_h = 9 slice: the minimum vertical force changes sign across it
+    (ng,) = [r for r in rows if r["kind"] == "special" and r["label"] == "NG"]
+    assert ng["hip.stiffness"] == 9.0 and 4.9 < ng["speed"] < 5.1 and abs(ng["min_grf_z"]) < 1e-3
+    forces = [c["min_grf_z"] for c in cells if c["hip.stiffness"] == 9.0]
+    assert forces[0] * forces[1] < 0
+    for name in ("atlas.csv", "atlas.html", "map.png", "map.pdf"):
+        assert (out / name).stat().st_size > 0
+    html = (out / "atlas.html").read_text()
+    assert "<script src=" not in html and "Plotly.restyle" in html  # self-contained, slice view
+
+
+def test_process_pool_gives_the_same_table(serial, tmp_path):
+    r = run_cli("atlas", *FAST, *GRID, "--workers", "2", "--out", str(tmp_path / "pool"))
+    assert r.returncode == 0, r.stderr
+    assert _rows(tmp_path / "pool") == serial[1]
+
+
+def _dask(*args, cwd):
+    return subprocess.Popen([str(Path(sys.executable).parent / "dask"), *args], cwd=cwd,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+
+
+def test_a_real_dask_cluster_gives_the_same_table(serial, tmp_path):
+    pytest.importorskip("distributed")
+    import json
+
+    sched_file = tmp_path / "scheduler.json"
+    procs = [_dask("scheduler", "--host", "127.0.0.1", "--port", "0", "--dashboard-address", "127.0.0.1:0",
+                   "--scheduler-file", str(sched_file), cwd=tmp_path)]  # fmt: skip
+    try:
+        deadline = time.monotonic() + 60
+        while not sched_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        address = json.loads(sched_file.read_text())["address"]
+        assert address.startswith("tcp://127.0.0.1:")
+        for _ in range(2):
+            procs.append(_dask("worker", "--scheduler-file", str(sched_file), "--nthreads", "1", "--no-nanny",
+                               "--host", "127.0.0.1", "--dashboard-address", "127.0.0.1:0", cwd=tmp_path))  # fmt: skip
+        from distributed import Client
+
+        with Client(address, timeout="30s") as client:
+            client.wait_for_workers(2, timeout=60)
+        r = run_cli("atlas", *FAST, *GRID, "--scheduler", address, "--out", str(tmp_path / "dask"))
+        assert r.returncode == 0, r.stderr
+        assert "2 worker(s)" in r.stdout
+        assert _rows(tmp_path / "dask") == serial[1]
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+    assert all(p.poll() is not None for p in procs)
+
+
+def test_killed_with_sigkill_then_resumed_gives_the_same_table(serial, tmp_path):
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "hopper_pin.cli", "atlas", *FAST, *GRID, "--workers", "1", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    db = out / "atlas.sqlite"
+    done = 0
+    deadline = time.monotonic() + 120
+    while proc.poll() is None and time.monotonic() < deadline:
+        if db.exists():
+            try:
+                with sqlite3.connect(f"file:{db}?mode=ro", uri=True) as con:
+                    done = con.execute("SELECT COUNT(*) FROM tasks").fetchone()[0]
+            except sqlite3.OperationalError:  # the schema is not written yet
+                done = 0
+            if done >= 1:
+                break
+        time.sleep(0.02)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert done == 1, "the kill should land between the first and the second slice"
+    r = run_cli("atlas", *FAST, *GRID, "--workers", "1", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert "resuming" in r.stdout and "1 of 2 slices stored" in r.stdout
+    assert _rows(out) == serial[1]
+
+
+def test_a_store_of_another_run_is_refused(serial, tmp_path):
+    import shutil
+
+    out = tmp_path / "copy"
+    shutil.copytree(serial[0], out)
+    r = run_cli(
+        "atlas", *[a if a != "1e-8" else "1e-9" for a in FAST], *GRID, "--workers", "1", "--out", str(out)
+    )
+    assert r.returncode == 2 and "atlas.sqlite" in r.stderr and "another --out folder" in r.stderr
+
+
+def test_in_flight_tasks_are_bounded():
+    """However many tasks, at most ``in_flight`` are submitted and not yet consumed."""
+    grid = AtlasGrid((Axis.parse("speed=4:5:2"), Axis.parse("d=0.1:0.2:200")))
+    spec = hp.load("chls").spec
+    tasks = [AtlasTask(spec, grid, AtlasSettings(), t) for t in range(grid.tasks)]
+    lock, outstanding, peak, seen = threading.Lock(), [0], [0], []
+
+    class Counting(ThreadPoolExecutor):
+        def submit(self, fn, *args):
+            with lock:
+                outstanding[0] += 1
+                peak[0] = max(peak[0], outstanding[0])
+            return super().submit(fn, *args)
+
+    def consume(task, rows):
+        with lock:
+            outstanding[0] -= 1
+        seen.append(task.index)
+
+    with Counting(3) as pool:
+        run(tasks, consume, pool, in_flight=5, work=lambda task: [])
+    assert sorted(seen) == list(range(200)) and peak[0] <= 5
