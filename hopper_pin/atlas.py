@@ -162,6 +162,9 @@ class AtlasSettings:
     """Continuation points per direction and branch."""
     scan: ScanGrid = field(default_factory=ScanGrid)
     scan_candidates: int = 6
+    max_iter: int = 15
+    """Newton iterations per search start (quadratic convergence: a start that has not
+    converged in 15 is not followed further)."""
     max_speed_mismatch: float = DEFAULT_MAX_SPEED_MISMATCH
 
     def to_json(self) -> dict:
@@ -278,7 +281,7 @@ def _search(hopper: Hopper, name: str, lam: float, speed: float, s: AtlasSetting
         hopper = hopper.with_parameters({name: lam})
     result = find_gait(
         hopper, speed, rtol=s.rtol, atol=s.atol, tol=s.tol, scan_grid=s.scan,
-        scan_candidates=s.scan_candidates, analysis="fixed_point", max_speed_mismatch=s.max_speed_mismatch,
+        scan_candidates=s.scan_candidates, max_iter=s.max_iter, analysis="fixed_point", max_speed_mismatch=s.max_speed_mismatch,
     )  # fmt: skip
     return [fp.apex for fp in result.fixed_points]
 
