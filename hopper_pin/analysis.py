@@ -72,25 +72,29 @@ class CycleMeasures:
     """``xdot`` after one cycle minus ``xdot`` at the fixed point (m/s): 0 for a periodic gait."""
 
 
-def cycle_measures(dyn: Dynamics, sim: Simulation) -> CycleMeasures:
-    """Measures of the first step of a recorded simulation (``record=True``)."""
-    step = sim.steps[0]
+def cycle_measures(dyn: Dynamics, sim: Simulation, steps: int = 1) -> CycleMeasures:
+    """Measures of the first ``steps`` steps of a recorded simulation (``record=True``): one
+    cycle of a period-``steps`` orbit. Times and losses are summed over the steps, the extremes
+    taken over them, the angles are those of the first step, and the energy change and speed
+    mismatch compare the apex ``steps`` steps later with the first."""
+    first, part = sim.steps[0], sim.steps[:steps]
+    last = part[-1]
     k = dyn.layout.index("xdot")
-    e0 = apex_energy(dyn, step.apex_before)
-    e1 = step.apex.energy_after
+    e0 = apex_energy(dyn, first.apex_before)
+    e1 = last.apex.energy_after
     return CycleMeasures(
-        period=step.period,
-        stance_time=step.stance_time,
-        flight_time=step.flight_time,
-        touchdown_leg_angle=leg_angle(dyn, step.touchdown.before),
-        liftoff_leg_angle=leg_angle(dyn, step.liftoff.before),
-        min_leg_length=step.min_leg_length,
-        min_grf_z=float(step.min_grf_z),
-        negative_grf_time=float(step.negative_grf_time),
+        period=sum(s.period for s in part),
+        stance_time=sum(s.stance_time for s in part),
+        flight_time=sum(s.flight_time for s in part),
+        touchdown_leg_angle=leg_angle(dyn, first.touchdown.before),
+        liftoff_leg_angle=leg_angle(dyn, first.liftoff.before),
+        min_leg_length=min(s.min_leg_length for s in part),
+        min_grf_z=float(min(s.min_grf_z for s in part)),
+        negative_grf_time=float(sum(s.negative_grf_time for s in part)),
         energy_change=float(e1 - e0),
-        impact_loss=step.impact_loss,
-        liftoff_loss=step.liftoff_loss,
-        speed_mismatch=float(step.apex_after[k] - step.apex_before[k]),
+        impact_loss=sum(s.impact_loss for s in part),
+        liftoff_loss=sum(s.liftoff_loss for s in part),
+        speed_mismatch=float(last.apex_after[k] - first.apex_before[k]),
     )
 
 

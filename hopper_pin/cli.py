@@ -670,6 +670,12 @@ def _continue_parser(sub) -> None:
         metavar="FILE",
         help="continue from a restart_*.json point an earlier run wrote (robot, parameter, point)",
     )
+    p.add_argument(
+        "--switch",
+        action="store_true",
+        help="with --restart at a BP or PD point: follow the crossing branch (BP) or the period-2 "
+        "branch (PD) instead",
+    )
     _speed_option(p)
     p.add_argument("--guess", help="start apex state, or a find-gait --json result FILE (default: a search)")
     p.add_argument("--direction", choices=("both", "up", "down"), default="both", help="default both")
@@ -703,13 +709,21 @@ def _continue(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {out}: exists and is not a folder")
+    label, steps = "", 1
     if args.restart:
-        hopper, param, speed, u0 = _read_restart(args.restart, args.param)
+        hopper, param, speed, u0, label, steps = _read_restart(args.restart, args.param)
+        if args.switch and (label not in ("BP", "PD") or steps != 1):
+            raise UsageError(
+                f"--switch: the restart point is {label or 'a regular point'} of a period-{steps} branch, "
+                "expected BP or PD of a period-1 branch"
+            )
+    elif args.switch:
+        raise UsageError("--switch: needs --restart FILE of a BP or PD point")
     else:
         if not args.param:
             raise UsageError("--param: required (or --restart FILE)")
         hopper, param, speed, u0 = _load(args, args.default_model), args.param, args.speed, None
-    problem = GaitBranch(hopper, param, speed, rtol=args.rtol, atol=args.atol)
+    problem = GaitBranch(hopper, param, speed, rtol=args.rtol, atol=args.atol, steps=steps)
     guess = _guess(args.guess, hopper) if args.guess else None
     if args.dry_run:
         return 0
@@ -721,7 +735,14 @@ def _continue(args: argparse.Namespace) -> int:
     options = {"ds": args.ds, "ds_min": args.ds_min, "ds_max": args.ds_max, "max_points": args.max_points,
                "bounds": (args.lower, args.upper)}  # fmt: skip
     with _bar(args.quiet, "continue") as progress:
-        if args.direction == "both":
+        if args.switch:
+            from .continuation import switch_gait_branch
+
+            problem, branch = switch_gait_branch(
+                hopper, param, speed, u0, label, map_options={"rtol": args.rtol, "atol": args.atol},
+                progress=progress, **options,
+            )  # fmt: skip
+        elif args.direction == "both":
             branch = both_ways(problem, u0, progress=progress, **options)
         else:
             branch = continue_branch(
@@ -734,7 +755,9 @@ def _continue(args: argparse.Namespace) -> int:
     written += _write_restarts(out, branch, problem, hopper)
     values = [r["value"] for r in rows]
     print(
-        f"{hopper.name}: {len(rows)} points, {param} from {min(values):.6g} to {max(values):.6g} ({branch.message})"
+        f"{hopper.name}: {len(rows)} points"
+        + (" of a period-2 branch" if problem.map.steps == 2 else "")
+        + f", {param} from {min(values):.6g} to {max(values):.6g} ({branch.message})"
     )
     for r in rows:
         if r["label"]:
@@ -762,6 +785,7 @@ def _write_restarts(out: Path, branch, problem, hopper: Hopper) -> list[Path]:
             "parameter": problem.parameter,
             "speed": problem.speed,
             "label": p.label,
+            "steps": problem.map.steps,
             "value": p.parameter,
             "u": [float(v) for v in p.u],
             "apex": dict(zip(hopper.layout.section_names, map(float, problem.apex(p.u)))),
@@ -770,8 +794,9 @@ def _write_restarts(out: Path, branch, problem, hopper: Hopper) -> list[Path]:
     return written
 
 
-def _read_restart(path: str, param: str | None) -> tuple[Hopper, str, float, np.ndarray]:
-    """The hopper (from the embedded robot), parameter, speed and point of a restart file."""
+def _read_restart(path: str, param: str | None) -> tuple[Hopper, str, float, np.ndarray, str, int]:
+    """The hopper (from the embedded robot), parameter, speed, point, label and map steps (2 on
+    a period-2 branch) of a restart file."""
     from .results import read_json
     from .spec import HopperSpec
 
@@ -780,7 +805,10 @@ def _read_restart(path: str, param: str | None) -> tuple[Hopper, str, float, np.
         if data.get("kind") != "branch_point":
             raise ValueError("kind is not branch_point")
         hopper = HopperSpec.from_json(data["robot"]).load()
-        name, speed = str(data["parameter"]), float(data["speed"])
+        name, speed, label = str(data["parameter"]), float(data["speed"]), str(data.get("label", ""))
+        steps = int(data.get("steps", 1))
+        if steps not in (1, 2):
+            raise ValueError(f"steps must be 1 or 2, got {steps}")
         u = np.array(data["u"], dtype=float)
         if u.shape != (hopper.layout.section_size,) or not np.all(np.isfinite(u)):
             raise ValueError(f"u must hold {hopper.layout.section_size} finite numbers")
@@ -794,7 +822,7 @@ def _read_restart(path: str, param: str | None) -> tuple[Hopper, str, float, np.
         raise UsageError(f"--param {param}: the restart file continues {name}")
     if name != "speed":
         hopper = hopper.with_parameters({name: float(u[-1])})
-    return hopper, name, speed, u
+    return hopper, name, speed, u, label, steps
 
 
 def _write_branch(out: Path, rows: list[dict], message: str, problem, hopper: Hopper) -> list[Path]:

@@ -143,16 +143,18 @@ def continue_branch(
     max_corrector: int = 8,
     locate: bool = True,
     progress: Callable[[int, int], None] | None = None,
+    along: np.ndarray | None = None,
 ) -> Branch:
     """Follow the branch through ``u0`` (a converged point) in the direction of increasing
     ``lam`` (``direction=1``) or decreasing (``-1``) for up to ``max_points`` points, while
     ``lam`` stays within ``bounds``. Special points are located to ``1e-8`` relative in ``lam``
     (``locate``) and inserted with their label; the last point is labelled ``EP`` with the reason
-    in ``message``."""
+    in ``message``. ``along`` (a vector in ``u``) orients the first tangent instead of
+    ``direction`` (a branch leaving a branch point)."""
     if not ds_min <= ds <= ds_max:
         raise InputError(f"ds: expected ds_min <= ds <= ds_max, got {ds_min:g}, {ds:g}, {ds_max:g}")
     u = np.asarray(u0, dtype=float)
-    first = _point(problem, u, None, direction, 0, tol)
+    first = _point(problem, u, along, direction, 0, tol)
     if first is None:
         return Branch([], "the start point is not a fixed point (or its map fails)")
     branch = Branch([first])
@@ -291,6 +293,61 @@ def _locate(
     return pb
 
 
+# ---------------------------------------------------------------- branch switching
+
+
+def crossing_tangent(point: BranchPoint) -> np.ndarray:
+    """At a branch point: the unit null vector of ``[F_z | F_lam]`` orthogonal to the branch's
+    own tangent (the null space is two-dimensional there), the crossing branch's direction."""
+    _, _, vt = np.linalg.svd(point.jacobian)
+    null = vt[-2:]
+    c = null @ point.tangent
+    v = null.T @ np.array([-c[1], c[0]])
+    return v / np.linalg.norm(v)
+
+
+def doubling_tangent(point: BranchPoint) -> np.ndarray:
+    """At a period doubling: ``(v, 0)`` with ``v`` the eigenvector of ``DP`` (on the unknowns)
+    for the multiplier nearest -1, the direction of the period-2 branch from the period-1 point
+    (a branch point of the doubled map)."""
+    n = point.jacobian.shape[0]
+    values, vectors = np.linalg.eig(point.jacobian[:, :n] + np.eye(n))
+    v = np.real(vectors[:, int(np.argmin(np.abs(values + 1.0)))])
+    return np.append(v, 0.0) / np.linalg.norm(v)
+
+
+def switch_branch(
+    problem: BranchProblem, point: BranchPoint, tangent: np.ndarray, *, ds: float = 0.05, tol: float = 1e-10,
+    max_corrector: int = 8, both: bool = True, **options,
+) -> Branch:  # fmt: skip
+    """The branch through ``point`` (a BP of ``problem``, or a PD point with ``problem`` the
+    doubled map) along ``tangent``: the first point is corrected on the hyperplane orthogonal to
+    ``tangent`` at ``ds`` from ``point``, then continued (``options`` as for
+    :func:`continue_branch`); ``both`` also follows ``-tangent`` (the two halves of a crossing
+    branch; the halves of a period-2 branch are the same orbit's two apexes, so PD needs one).
+    ``point`` itself is on the returned branch, where the halves meet."""
+    halves = []
+    for sign in (1.0, -1.0) if both else (1.0,):
+        t = sign * tangent / np.linalg.norm(tangent)
+        J = problem.jacobian(point.u + ds * t)  # the chord matrix off the (singular) branch point
+        if J is None:
+            halves.append(Branch([], f"the map fails at ds = {ds:g} along the new branch"))
+            continue
+        start = replace(point, tangent=t, jacobian=J)
+        first = _corrector(problem, start, ds, tol, max_corrector)
+        if first is None:
+            halves.append(Branch([], f"no point at ds = {ds:g} along the new branch"))
+            continue
+        halves.append(
+            continue_branch(problem, first.u, ds=ds, tol=tol, max_corrector=max_corrector, along=t, **options)
+        )
+    if len(halves) == 1:
+        return Branch([point, *halves[0].points], halves[0].message)
+    down, up = halves[1], halves[0]
+    points = list(reversed(down.points)) + [point] + up.points
+    return Branch(points, f"along -t: {down.message}; along +t: {up.message}")
+
+
 # ---------------------------------------------------------------- hoppers
 
 
@@ -355,8 +412,9 @@ class GaitBranch:
         return np.hstack((Fz, mono.parameter_jacobian[self.free]))
 
     def cycle(self, u: np.ndarray):
-        """The :class:`~hopper_pin.analysis.CycleMeasures` of one recorded cycle at ``u`` (None if
-        it falls), computed once per point (the monitors and the table share it)."""
+        """The :class:`~hopper_pin.analysis.CycleMeasures` of one recorded cycle at ``u`` (the
+        map's ``steps`` steps; None if it falls), computed once per point (the monitors and the
+        table share it)."""
         from .analysis import cycle_measures
         from .hybrid import simulate
 
@@ -365,8 +423,9 @@ class GaitBranch:
             if len(self._cycles) > 10_000:
                 self._cycles.clear()
             dyn = self.map.dynamics(self._values(u))
-            sim = simulate(dyn, self.apex(u), 1, rtol=self.map.rtol, atol=self.map.atol, record=True)
-            self._cycles[key] = cycle_measures(dyn, sim) if sim.steps else None
+            k = self.map.steps
+            sim = simulate(dyn, self.apex(u), k, rtol=self.map.rtol, atol=self.map.atol, record=True)
+            self._cycles[key] = cycle_measures(dyn, sim, k) if len(sim.steps) == k else None
         return self._cycles[key]
 
     def monitors(self, u: np.ndarray) -> dict:
@@ -390,6 +449,38 @@ class GaitBranch:
             mono.matrix, mono.matrix, energy_gradient(self.map.dynamics(self._values(u)), self.apex(u))
         )
         return np.delete(eig.values, eig.energy_index)
+
+
+def switch_gait_branch(
+    hopper: Hopper, parameter: str, speed: float, u: np.ndarray, label: str, *, tol: float = 1e-10,
+    map_options: dict | None = None, **options,
+) -> tuple[GaitBranch, Branch]:  # fmt: skip
+    """The branch leaving the special point ``u`` of a hopper branch in ``parameter``: at a
+    ``BP`` the crossing branch (both halves), at a ``PD`` the period-2 branch (the doubled map,
+    ``steps=2``). Returns the problem the new branch solves and the branch; ``options`` go to
+    :func:`switch_branch`."""
+    if label not in ("BP", "PD"):
+        raise InputError(f"branch switching: expected a BP or PD point, got {label or 'a regular point'}")
+    map_options = map_options or {}
+    problem = GaitBranch(hopper, parameter, speed, **map_options)
+    point = _point(problem, np.asarray(u, dtype=float), None, 1.0, 0, tol)
+    if point is None:
+        raise InputError(f"branch switching: the {label} point is not a fixed point (or its map fails)")
+    if label == "BP":
+        return problem, switch_branch(problem, point, crossing_tangent(point), tol=tol, **options)
+    doubled = GaitBranch(hopper, parameter, speed, steps=2, **map_options)
+    start = _point(doubled, point.u, None, 1.0, 0, tol)
+    if start is None:
+        r = doubled.residual(point.u)
+        m = problem.cycle(point.u)
+        raise InputError(
+            "branch switching: the PD point is not a fixed point of the two-step map "
+            f"(max|P(P(x)) - x| = {np.abs(r).max() if r is not None else float('inf'):.2g}, above {100 * tol:g}): "
+            f"the branch holds xdot at the parameter, and this cycle's speed comes back off by "
+            f"{m.speed_mismatch if m else float('nan'):.2g} m/s, which the second step amplifies; "
+            "only a cycle whose whole state comes back has a period-2 branch to switch to"
+        )
+    return doubled, switch_branch(doubled, start, doubling_tangent(point), tol=tol, both=False, **options)
 
 
 def both_ways(problem: BranchProblem, u0: np.ndarray, **options) -> Branch:
@@ -419,7 +510,12 @@ def branch_rows(problem: GaitBranch, branch: Branch) -> list[dict]:
     for p in branch.points:
         x = problem.apex(p.u)
         m = problem.cycle(p.u)
-        row = {"parameter": problem.parameter, "value": p.parameter, "label": p.label}
+        row = {
+            "parameter": problem.parameter,
+            "value": p.parameter,
+            "label": p.label,
+            "steps": problem.map.steps,
+        }
         row.update({name: float(v) for name, v in zip(layout.section_names, x)})
         for i, mu in enumerate(p.multipliers):
             row[f"mu{i}_abs"], row[f"mu{i}_re"], row[f"mu{i}_im"] = (

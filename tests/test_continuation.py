@@ -149,3 +149,51 @@ def test_a_restart_from_a_label_continues_the_same_branch(tmp_path):
     assert float(b[1]["value"]) > float(b[0]["value"])
     wrong = run_cli("continue", "--restart", str(restarts[0]), "--param", "speed")
     assert wrong.returncode == 2 and "continues hip.stiffness" in wrong.stderr
+
+
+def test_branch_switching_at_a_transcritical_branch_point():
+    from hopper_pin.continuation import crossing_tangent, switch_branch
+
+    # P(z) = z + z (lam - z) / 2: the branches z = 0 and z = lam cross at (0, 0)
+    trans = _Map(
+        lambda z, lam: z + z * (lam - z) / 2,
+        lambda z, lam: np.array([[1 + (lam - 2 * z[0]) / 2]]),
+        lambda z, lam: z / 2,
+    )
+    branch = continue_branch(trans, np.array([0.0, -1.0]), ds=0.1, max_points=30, bounds=(-1, 1))
+    (bp,) = [p for p in branch.points if p.label == "BP"]
+    assert abs(bp.parameter) < 1e-8 and abs(bp.u[0]) < 1e-12
+    other = switch_branch(trans, bp, crossing_tangent(bp), ds=0.1, max_points=10, bounds=(-1, 1))
+    assert len(other.points) > 10
+    assert all(abs(p.u[0] - p.parameter) < 1e-9 for p in other.points)  # on z = lam
+    assert min(p.parameter for p in other.points) < -0.5 < 0.5 < max(p.parameter for p in other.points)
+
+
+def test_branch_switching_at_period_doubling_onto_the_period_two_branch():
+    from hopper_pin.continuation import doubling_tangent, switch_branch
+
+    def f(z, r):
+        return r * z * (1 - z)
+
+    def df(z, r):
+        return r * (1 - 2 * z)
+
+    logistic = _Map(lambda z, r: f(z, r), lambda z, r: np.array([[df(z[0], r)]]), lambda z, r: z * (1 - z))
+    twice = _Map(
+        lambda z, r: f(f(z, r), r),
+        lambda z, r: np.array([[df(f(z[0], r), r) * df(z[0], r)]]),
+        lambda z, r: f(z, r) * (1 - f(z, r)) + df(f(z, r), r) * z * (1 - z),
+    )
+    branch = continue_branch(logistic, np.array([0.6, 2.5]), ds=0.05, max_points=30, bounds=(0, 3.5))
+    (pd,) = [p for p in branch.points if p.label == "PD"]
+    pd2 = continue_branch(twice, pd.u, max_points=1).points[0]  # the same point on the doubled map
+    two = switch_branch(twice, pd2, doubling_tangent(pd), ds=0.02, both=False, max_points=60, bounds=(0, 3.5))
+    assert two.points[-1].parameter > 3.45
+    # the period-2 orbit doubles again (period 4) at r = 1 + sqrt(6)
+    (pd4,) = [p for p in two.points if p.label == "PD"]
+    assert abs(pd4.parameter - (1 + np.sqrt(6))) < 1e-8 * 3.45
+    for p in two.points[1:]:
+        r, z = p.parameter, p.u[0]
+        roots = (r + 1 + np.array([-1, 1]) * np.sqrt((r - 3) * (r + 1))) / (2 * r)
+        assert np.min(np.abs(roots - z)) < 1e-9  # a period-2 point of the logistic map
+        assert abs(f(z, r) - z) > 1e-3  # and not a fixed point
