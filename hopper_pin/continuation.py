@@ -2,7 +2,7 @@
 
 The problem is ``F(z, lam) = 0`` with ``z`` (n,) the unknowns and ``lam`` the parameter; ``u =
 (z, lam)``. From a converged point the tangent ``t`` (a unit null vector of ``[F_z | F_lam]``,
-oriented along the branch) predicts ``u + ds t``; the corrector is Newton's method on
+oriented along the branch) predicts ``u + ds t``; the corrector is a chord method on
 ``[F(w); t . (w - u - ds t)] = 0``. The step grows after easy corrections and halves after
 failed ones, within ``[ds_min, ds_max]``.
 
@@ -11,8 +11,11 @@ consecutive points and located by the Illinois method on the arclength, each cor
 point of the branch: ``LP`` (fold: the ``lam`` component of the tangent), ``BP`` (branch point:
 the determinant of the augmented Jacobian ``[[F_z, F_lam], [t^T]]``), ``PD`` (period doubling:
 ``det(DP + I)``, a multiplier through -1), ``NS`` (Neimark-Sacker: ``prod(|mu|^2 - 1)`` over the
-complex pairs, compared only between points with as many pairs). A change in the number of
-multipliers outside the unit circle that none of those explains is ``SC`` (stability change).
+complex pairs, compared only between points with as many pairs), ``SC`` (stability change:
+``det(DP - I)``, a multiplier through +1 where neither LP nor BP explains it: for a hopper the
+multipliers are those of the whole section map, whose ``xdot`` the branch's ``F`` holds fixed).
+A change in the number of multipliers outside the unit circle that none of those explains is
+labelled ``SC`` too, at the first point after it (not located).
 
 The interface is small so that maps with known answers test it: a :class:`BranchProblem` gives
 ``residual(u)``, ``jacobian(u) -> (n, n+1)`` and ``multipliers(u)`` (or None when the map fails).
@@ -117,6 +120,7 @@ def _tests(J: np.ndarray, t: np.ndarray, mu: np.ndarray, monitors: dict) -> dict
         "LP": float(t[-1]),
         "BP": float(np.linalg.det(np.vstack((J, t)))),
         "PD": float(np.real(np.prod(mu + 1.0))),
+        "SC": float(np.real(np.prod(mu - 1.0))),
         "NS": float(np.prod(np.abs(pairs) ** 2 - 1.0)) if len(pairs) else None,
         "pairs": len(pairs),
     }
@@ -124,6 +128,8 @@ def _tests(J: np.ndarray, t: np.ndarray, mu: np.ndarray, monitors: dict) -> dict
 
 def _crossed(a: dict, b: dict) -> list[str]:
     found = [k for k in ("LP", "BP", "PD", "NG") if k in a and a[k] * b[k] < 0]
+    if a["SC"] * b["SC"] < 0 and "LP" not in found and "BP" not in found:
+        found.append("SC")  # a multiplier through +1 that is no fold or branch point of F
     if a["pairs"] == b["pairs"] and a["NS"] is not None and a["NS"] * b["NS"] < 0:
         found.append("NS")
     return found

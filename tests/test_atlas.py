@@ -201,3 +201,30 @@ def test_in_flight_tasks_are_bounded():
     with Counting(3) as pool:
         run(tasks, consume, pool, in_flight=5, work=lambda task: [])
     assert sorted(seen) == list(range(200)) and peak[0] <= 5
+
+
+def test_pictures_of_a_three_axis_grid(tmp_path):
+    """One static map per value of the third axis, and a slider over it in the page; a cell is
+    coloured by its most stable passive cycle and hatched when that cycle needs a pulling ground."""
+    from hopper_pin.atlas_plots import _maps, atlas_html, map_figures
+
+    grid = AtlasGrid((Axis.parse("speed=2:4:3"), Axis.parse("d=0.1:0.2:2"), Axis.parse("trunk.mass=8:10:2")))
+    rows = []
+    for t in range(grid.tasks):
+        others = grid.others(t)
+        for i, v in enumerate(grid.axes[0].values):
+            for n, (radius, force, passive) in enumerate(
+                ((3.0 + i, -1.0, True), (2.0 + i, 1.0, others["d"] == 0.1))
+            ):
+                rows.append({"kind": "cell", "task": t, "cell": i, "solution": n, "branch": n, "speed": float(v),
+                             **others, "z": 1.0, "mu0_abs": radius, "mu0_re": -radius, "mu0_im": 0.0,
+                             "passive": passive, "min_grf_z": force, "period": 0.5})  # fmt: skip
+    radius, pulling = _maps(rows, grid)
+    assert radius.shape == (2, 2, 3)  # (third, second, first axis)
+    # at d = 0.1 the stabler cycle (which pushes) is passive and chosen; at d = 0.2 only the pulling one
+    np.testing.assert_array_equal(radius[:, 0, :], [[2.0, 3.0, 4.0]] * 2)
+    np.testing.assert_array_equal(pulling[:, 1, :], np.ones((2, 3), bool))
+    assert not pulling[:, 0, :].any()
+    assert len(map_figures(rows, grid, "test", {"speed": "m/s"})) == 2
+    page = atlas_html(rows, grid, "test", {"speed": "m/s"}, ["z"], tmp_path / "a.html").read_text()
+    assert "trunk.mass = " in page and page.count('"method":"restyle"') == 2

@@ -197,3 +197,10 @@ def test_branch_switching_at_period_doubling_onto_the_period_two_branch():
         roots = (r + 1 + np.array([-1, 1]) * np.sqrt((r - 3) * (r + 1))) / (2 * r)
         assert np.min(np.abs(roots - z)) < 1e-9  # a period-2 point of the logistic map
         assert abs(f(z, r) - z) > 1e-3  # and not a fixed point
+
+
+def test_switch_needs_a_branch_point_restart(tmp_path):
+    from conftest import run_cli
+
+    r = run_cli("continue", "--model", "chls", "--param", "speed", "--switch", "--out", str(tmp_path))
+    assert r.returncode == 2 and "--switch: needs --restart" in r.stderr
