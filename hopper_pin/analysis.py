@@ -70,6 +70,19 @@ class CycleMeasures:
     liftoff_loss: float
     speed_mismatch: float
     """``xdot`` after one cycle minus ``xdot`` at the fixed point (m/s): 0 for a periodic gait."""
+    touchdown_slip: float = float("nan")
+    """The foot's velocity across the hip-foot line just before touchdown, ``d x v`` with ``d``
+    the unit vector from hip to foot (m/s, counter-clockwise about ``-y`` positive): the part
+    of the foot's motion the impact stops on a massless leg, whose square the impact loses."""
+    liftoff_stretch: float = float("nan")
+    """The hip-foot distance at liftoff minus its value with every joint at rest (m; ``l - l0``
+    for the paper's models): what the liftoff reset of a massless leg takes back, whose square
+    (times the spring's stiffness) the liftoff loses. Its root along a branch is the
+    energy-neutral cycle."""
+    touchdown_zdot: float = float("nan")
+    """The base's vertical velocity at touchdown (m/s; < 0: touchdown while descending)."""
+    liftoff_zdot: float = float("nan")
+    """The base's vertical velocity at liftoff (m/s; > 0: the lowest point was in stance)."""
 
 
 def cycle_measures(dyn: Dynamics, sim: Simulation, steps: int = 1) -> CycleMeasures:
@@ -95,7 +108,26 @@ def cycle_measures(dyn: Dynamics, sim: Simulation, steps: int = 1) -> CycleMeasu
         impact_loss=sum(s.impact_loss for s in part),
         liftoff_loss=sum(s.liftoff_loss for s in part),
         speed_mismatch=float(last.apex_after[k] - first.apex_before[k]),
+        touchdown_slip=touchdown_slip(dyn, first.touchdown.before),
+        liftoff_stretch=leg_length(dyn, first.liftoff.before) - dyn.hopper.rest_leg_length,
+        touchdown_zdot=float(first.touchdown.before[dyn.layout.nq + 1]),
+        liftoff_zdot=float(first.liftoff.before[dyn.layout.nq + 1]),
     )
+
+
+def leg_length(dyn: Dynamics, y: np.ndarray) -> float:
+    """The hip-foot distance at state ``y`` (m)."""
+    hip, foot = dyn.hip_and_foot(y[: dyn.layout.nq])
+    return float(np.linalg.norm(foot - hip))
+
+
+def touchdown_slip(dyn: Dynamics, y: np.ndarray) -> float:
+    """The foot's velocity across the hip-foot line at state ``y`` (m/s; CycleMeasures)."""
+    q, v = y[: dyn.layout.nq], y[dyn.layout.nq :]
+    hip, foot = dyn.hip_and_foot(q)
+    d = (foot - hip) / np.linalg.norm(foot - hip)
+    vel = dyn.contact_jacobian(q) @ v
+    return float(d[0] * vel[1] - d[1] * vel[0])
 
 
 def leg_angle(dyn: Dynamics, y: np.ndarray) -> float:

@@ -40,14 +40,17 @@ CHORD_RATE = 0.5
 """The corrector recomputes the Jacobian when a chord step shrinks by less than this factor."""
 CHORD_ITERATIONS = 3
 """Chord iterations allowed per Newton iteration of ``max_corrector``."""
-LABELS = ("EP", "LP", "BP", "PD", "NS", "SC", "NG")
+LABELS = ("EP", "LP", "BP", "PD", "NS", "SC", "NG", "EN", "ET", "EL")
 MONITORS = {
     "NG": "the minimum vertical ground force in stance changes sign (the onset of a pulling ground)",
+    "EN": "the leg's stretch at liftoff changes sign: the energy-neutral cycle (no liftoff loss)",
+    "ET": "the base's vertical velocity at touchdown changes sign (touchdown and the apex change order)",
+    "EL": "the base's vertical velocity at liftoff changes sign (liftoff and the lowest point change order)",
     "GR": "the foot's clearance at the apex (0: the foot grazes the ground)",
     "LC": "the minimum leg length above the collapse threshold (0: the leg collapses)",
 }
-"""Hybrid events a hopper branch monitors: a sign change of ``NG`` is located like the other
-special points; ``GR`` and ``LC`` cannot change sign on a branch (beyond them the map falls), so
+"""Hybrid events a hopper branch monitors: a sign change of ``NG``, ``EN``, ``ET`` or ``EL`` is
+located like the other special points; ``GR`` and ``LC`` cannot change sign on a branch (beyond them the map falls), so
 they explain where a branch ends."""
 
 
@@ -127,7 +130,7 @@ def _tests(J: np.ndarray, t: np.ndarray, mu: np.ndarray, monitors: dict) -> dict
 
 
 def _crossed(a: dict, b: dict) -> list[str]:
-    found = [k for k in ("LP", "BP", "PD", "NG") if k in a and a[k] * b[k] < 0]
+    found = [k for k in ("LP", "BP", "PD", "NG", "EN", "ET", "EL") if k in a and k in b and a[k] * b[k] < 0]
     if a["SC"] * b["SC"] < 0 and "LP" not in found and "BP" not in found:
         found.append("SC")  # a multiplier through +1 that is no fold or branch point of F
     if a["pairs"] == b["pairs"] and a["NS"] is not None and a["NS"] * b["NS"] < 0:
@@ -435,14 +438,21 @@ class GaitBranch:
         return self._cycles[key]
 
     def monitors(self, u: np.ndarray) -> dict:
-        """MONITORS at ``u`` (m, N): the foot's height above the ground at the apex, and from one
-        recorded cycle the minimum vertical ground force and the leg's margin to collapse."""
+        """MONITORS at ``u`` (m, N, m/s): the foot's height above the ground at the apex, and from
+        one recorded cycle the minimum vertical ground force, the leg's margin to collapse, its
+        stretch at liftoff and the base's vertical velocity at touchdown and liftoff."""
         dyn = self.map.dynamics(self._values(u))
         q = dyn.layout.full(self.apex(u))[: dyn.layout.nq]
         out = {"GR": float(dyn.foot_position(q)[1] - dyn.hopper.foot.radius)}
         m = self.cycle(u)
         if m is not None:
-            out.update(NG=float(m.min_grf_z), LC=float(m.min_leg_length - 0.2 * dyn.hopper.rest_leg_length))
+            out.update(
+                NG=float(m.min_grf_z),
+                LC=float(m.min_leg_length - 0.2 * dyn.hopper.rest_leg_length),
+                EN=float(m.liftoff_stretch),
+                ET=float(m.touchdown_zdot),
+                EL=float(m.liftoff_zdot),
+            )
         return out
 
     def multipliers(self, u: np.ndarray) -> np.ndarray | None:
@@ -541,6 +551,8 @@ def branch_rows(problem: GaitBranch, branch: Branch) -> list[dict]:
             negative_grf_time=m.negative_grf_time if m else float("nan"),
             impact_loss=m.impact_loss if m else float("nan"),
             liftoff_loss=m.liftoff_loss if m else float("nan"),
+            liftoff_stretch=m.liftoff_stretch if m else float("nan"),
+            touchdown_slip=m.touchdown_slip if m else float("nan"),
             apex_clearance=p.tests.get("GR", float("nan")),
             collapse_margin=p.tests.get("LC", float("nan")),
             nit=p.nit,

@@ -179,7 +179,7 @@ def _fixed_point_from(d: dict, names: tuple[str, ...], state_names: tuple[str, .
         state_names=state_names,
         monodromy=_monodromy_from(d.get("monodromy")),
         eigen=eigen,
-        measures=None if cycle is None else CycleMeasures(**{k: float(v) for k, v in cycle.items()}),
+        measures=None if cycle is None else CycleMeasures(**{k: _number(v) for k, v in cycle.items()}),
         steps_survived=None if d.get("steps_survived") is None else int(d["steps_survived"]),
         fall_reason=None if d.get("fall_reason") is None else FallReason(d["fall_reason"]),
     )

@@ -214,3 +214,20 @@ def test_points_whose_speed_does_not_come_back_are_not_cycles():
     assert not strict.success and strict.status == "not_passive" and not strict.best.passive
     out = _cli("--model", "chls", "--set", "trunk.mass=15", "--guess", ",".join(map(str, other.apex)))
     assert out.returncode == 1 and "NOT A CYCLE" in out.stdout and "no passive cycle" in out.stdout
+
+
+def test_energy_neutral_cycle_is_the_root_of_the_liftoff_stretch_along_a_branch(free_stiffness):
+    """Two formulations of the energy-neutral CHLS cycle agree: the vertex of the speed balance
+    (the free-parameter search) and the located sign change of the leg's stretch at liftoff on
+    the branch in K_h (continuation, label EN), where both losses vanish."""
+    from hopper_pin.continuation import GaitBranch, branch_rows, continue_branch
+
+    hopper = hp.load("chls")
+    start = hp.find_gait(hopper, 5.0, rtol=1e-10, atol=1e-11, analysis="fixed_point")
+    problem = GaitBranch(hopper, "hip.stiffness", 5.0, rtol=1e-10, atol=1e-11)
+    branch = continue_branch(problem, problem.start(start.x), direction=-1, ds=0.2, max_points=6)
+    (en,) = [r for r in branch_rows(problem, branch) if r["label"] == "EN"]
+    k = free_stiffness[1e-10].best.parameters["hip.stiffness"]
+    assert abs(en["value"] - k) < 1e-6 * k
+    assert abs(en["impact_loss"]) < 1e-9 and abs(en["liftoff_loss"]) < 1e-9
+    assert abs(en["speed_mismatch"]) < 1e-9 and abs(en["liftoff_stretch"]) < 1e-9
