@@ -169,6 +169,7 @@ def continue_branch(
     branch = Branch([first])
     step = ds
     message = f"{max_points} points"
+    withheld: list[str] = []
     while len(branch.points) < max_points:
         prev = branch.points[-1]
         new = _corrector(problem, prev, step, tol, max_corrector)
@@ -182,6 +183,12 @@ def continue_branch(
             message = f"the parameter left [{bounds[0]:g}, {bounds[1]:g}]"
             break
         for label in _crossed(prev.tests, new.tests) if locate else []:
+            why = _undecidable(label, prev, new)
+            if why:
+                withheld.append(
+                    f"{label} between {prev.parameter:.6g} and {new.parameter:.6g} withheld ({why})"
+                )
+                continue
             located = _locate(problem, prev, step, label, tol, max_corrector)
             if located is not None:
                 branch.points.append(located)
@@ -201,8 +208,30 @@ def continue_branch(
         message += "; at the last point " + ", ".join(
             f"{k} = {last.tests[k]:.2e} ({MONITORS[k]})" for k in near
         )
-    branch.message = message
+    branch.message = "; ".join([message, *withheld])
     return branch
+
+
+def _undecidable(label: str, a: BranchPoint, b: BranchPoint) -> str:
+    """Why the crossing ``label`` between ``a`` and ``b`` cannot be decided ("" if it can): for
+    PD and NS, when the multipliers' accuracy (the test ``EM``, the energy multiplier's distance
+    from 1, where the problem reports one) is not below the crossing multiplier's distance from
+    the unit circle at both ends."""
+    if label not in ("PD", "NS") or "EM" not in a.tests or "EM" not in b.tests:
+        return ""
+    accuracy = max(a.tests["EM"], b.tests["EM"])
+
+    def distance(p: BranchPoint) -> float:
+        mu = p.multipliers
+        if label == "PD":
+            return float(np.min(np.abs(mu + 1.0)))
+        pairs = mu[np.abs(mu.imag) > 1e-12]
+        return float(np.min(np.abs(np.abs(pairs) - 1.0))) if len(pairs) else np.inf
+
+    d = min(distance(a), distance(b))
+    if accuracy < d:
+        return ""
+    return f"multipliers accurate to {accuracy:.1e} by the energy multiplier, the crossing one {d:.1e} from the unit circle"
 
 
 def _relabel(p: BranchPoint, label: str) -> BranchPoint:
@@ -218,6 +247,10 @@ def _point(problem, u, previous_tangent, direction, nit, tol, label="") -> Branc
     t = _null_vector(J, previous_tangent, direction)
     mu = mu[np.argsort(-np.abs(mu), kind="stable")]
     monitors = problem.monitors(u) if hasattr(problem, "monitors") else {}
+    if hasattr(problem, "energy_multiplier"):
+        e = problem.energy_multiplier(u)
+        if e is not None:
+            monitors = monitors | {"EM": float(abs(e - 1.0))}
     return BranchPoint(u.copy(), mu, t, _tests(J, t, mu, monitors), nit, float(np.abs(r).max()), label, J)
 
 
@@ -380,6 +413,7 @@ class GaitBranch:
         self.free = [i for i in range(layout.section_size) if i != self.k]
         self.size = len(self.free)
         self._last: tuple[bytes, object] | None = None
+        self._eig: tuple[bytes, object] | None = None
         self._cycles: dict[bytes, object] = {}
 
     def apex(self, u: np.ndarray) -> np.ndarray:
@@ -455,16 +489,29 @@ class GaitBranch:
             )
         return out
 
+    def _eigen(self, u: np.ndarray):
+        key = u.tobytes()
+        if self._eig is None or self._eig[0] != key:
+            mono = self._jac(u)
+            eig = None
+            if mono is not None:
+                grad = energy_gradient(self.map.dynamics(self._values(u)), self.apex(u))
+                eig = eigen_analysis(mono.matrix, mono.matrix, grad)
+            self._eig = (key, eig)
+        return self._eig[1]
+
     def multipliers(self, u: np.ndarray) -> np.ndarray | None:
         """The multipliers of ``DP`` without the energy one (the eigenvalue whose left
         eigenvector is the energy gradient's direction, ~1; ``analysis.eigen_analysis``)."""
-        mono = self._jac(u)
-        if mono is None:
-            return None
-        eig = eigen_analysis(
-            mono.matrix, mono.matrix, energy_gradient(self.map.dynamics(self._values(u)), self.apex(u))
-        )
-        return np.delete(eig.values, eig.energy_index)
+        eig = self._eigen(u)
+        return None if eig is None else np.delete(eig.values, eig.energy_index)
+
+    def energy_multiplier(self, u: np.ndarray) -> complex | None:
+        """The energy multiplier: exactly 1 for a map that conserves energy to first order (a
+        passive cycle), so its distance from 1 bounds the multipliers' error there (for a lossy
+        cycle it also holds the loss, and the bound is conservative)."""
+        eig = self._eigen(u)
+        return None if eig is None else complex(eig.values[eig.energy_index])
 
 
 def switch_gait_branch(
@@ -553,6 +600,7 @@ def branch_rows(problem: GaitBranch, branch: Branch) -> list[dict]:
             liftoff_loss=m.liftoff_loss if m else float("nan"),
             liftoff_stretch=m.liftoff_stretch if m else float("nan"),
             touchdown_slip=m.touchdown_slip if m else float("nan"),
+            energy_multiplier_error=p.tests.get("EM", float("nan")),
             apex_clearance=p.tests.get("GR", float("nan")),
             collapse_margin=p.tests.get("LC", float("nan")),
             nit=p.nit,

@@ -204,3 +204,25 @@ def test_switch_needs_a_branch_point_restart(tmp_path):
 
     r = run_cli("continue", "--model", "chls", "--param", "speed", "--switch", "--out", str(tmp_path))
     assert r.returncode == 2 and "--switch: needs --restart" in r.stderr
+
+
+def test_period_doubling_is_withheld_where_the_multipliers_are_not_accurate():
+    """The energy multiplier's distance from 1 bounds the multipliers' error; a PD crossing
+    closer to -1 than that is not labelled, and the branch's message says so."""
+
+    class Logistic(_Map):
+        error = 0.0
+
+        def energy_multiplier(self, u):
+            return 1.0 + self.error
+
+    logistic = Logistic(
+        lambda z, r: r * z * (1 - z), lambda z, r: np.array([[r * (1 - 2 * z[0])]]), lambda z, r: z * (1 - z)
+    )
+    options = {"ds": 0.05, "max_points": 30, "bounds": (0, 3.5)}
+    accurate = continue_branch(logistic, np.array([0.6, 2.5]), **options)
+    assert [p.label for p in accurate.points].count("PD") == 1
+    logistic.error = 0.5  # the multipliers are known to 0.5 only
+    vague = continue_branch(logistic, np.array([0.6, 2.5]), **options)
+    assert "PD" not in [p.label for p in vague.points] and "PD between" in vague.message
+    assert "withheld" in vague.message
