@@ -69,7 +69,7 @@ def _no_work(task) -> list[dict]:
 
 
 def bench_atlas() -> None:
-    """Grid points per second of a 4 x 4 CHLS atlas (speed x hip stiffness, the default
+    """Grid points per second of a 4 x 8 CHLS atlas (speed x hip stiffness, the default
     settings) serial and on a 2-worker process pool, and the peak memory of the driving process
     (the queue, the store) for a 1e5-point dry run whose tasks do nothing."""
     import resource
@@ -80,7 +80,7 @@ def bench_atlas() -> None:
     from hopper_pin.atlas_store import AtlasStore
 
     spec = hp.load("chls").spec
-    grid = AtlasGrid((Axis.parse("speed=4.6:5.4:4"), Axis.parse("hip.stiffness=8:12:4")))
+    grid = AtlasGrid((Axis.parse("speed=4.6:5.4:4"), Axis.parse("hip.stiffness=8:12:8")))
     tasks = [AtlasTask(spec, grid, AtlasSettings(), t) for t in range(grid.tasks)]
     rates = {}
     for label, workers in (("serial", 1), ("2-worker pool", 2)):
@@ -107,8 +107,31 @@ def bench_atlas() -> None:
         elapsed = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     print(
-        f"dry run, {big.size} points in {big.tasks} tasks: {elapsed:.1f} s; driver peak RSS "
+        f"dry run, {big.size} points in {big.tasks} tasks, process pool: {elapsed:.1f} s; driver peak RSS "
         f"{after / 1024:.0f} MB ({(after - before) / 1024:.0f} MB more than before it)"
+    )
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        return
+    with LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None,
+                      silence_logs=40) as cluster, Client(cluster) as client:  # fmt: skip
+        before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+        with tempfile.TemporaryDirectory() as tmp, AtlasStore(tmp, "dry") as store:
+            dry = [AtlasTask(spec, big, AtlasSettings(), t) for t in range(big.tasks)]
+            t0 = time.perf_counter()
+            run(
+                dry,
+                lambda t, rows: store.put(t.index, rows),
+                client.get_executor(),
+                in_flight=4,
+                work=_no_work,
+            )
+            elapsed = time.perf_counter() - t0
+        after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    print(
+        f"dry run, {big.size} points in {big.tasks} tasks, Dask LocalCluster (its scheduler in this process): "
+        f"{elapsed:.1f} s; peak RSS {after / 1024:.0f} MB ({(after - before) / 1024:.0f} MB more than before it)"
     )
 
 
