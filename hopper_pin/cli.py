@@ -1,4 +1,5 @@
-"""The ``hopper`` command: ``simulate``, ``find-gait``, ``view``, ``plot``, ``continue``, ``atlas``.
+"""The ``hopper`` command: ``simulate``, ``find-gait``, ``view``, ``plot``, ``continue``, ``atlas``,
+``stabilize``.
 
 ``hopper-simulate``, ``hopper-find-gait``, ``hopper-view`` and ``hopper-plot`` are aliases.
 The commands own the process pools and the progress bars; the library is silent and serial.
@@ -845,7 +846,7 @@ def _write_branch(out: Path, rows: list[dict], message: str, problem, hopper: Ho
 
 # ---------------------------------------------------------------- the command and its aliases
 
-SUBCOMMANDS = ("simulate", "find-gait", "view", "plot", "continue", "atlas")
+SUBCOMMANDS = ("simulate", "find-gait", "view", "plot", "continue", "atlas", "stabilize")
 
 
 def _parser() -> _Parser:
@@ -854,9 +855,10 @@ def _parser() -> _Parser:
     sub = p.add_subparsers(dest="command", metavar="SUBCOMMAND", parser_class=_Parser)
     for add in (_simulate_parser, _find_gait_parser, _view_parser, _plot_parser, _continue_parser):
         add(sub)
-    from .atlas_cli import add_parser
+    from . import atlas_cli, stabilize_cli
 
-    add_parser(sub, _common)
+    atlas_cli.add_parser(sub, _common)
+    stabilize_cli.add_parser(sub, _common)
     return p
 
 

@@ -67,6 +67,9 @@ class Step:
     """Time in stance with ``f_z < 0`` (s); only with ``record=True``."""
     inputs: dict[str, float] = field(default_factory=dict)
     """Parameters a controller set for this step (registry names); empty in open loop."""
+    injected: float = 0.0
+    """Energy added by parameters changed at touchdown (J): the total energy just after the
+    change minus just before it."""
 
     @property
     def impact_loss(self) -> float:
@@ -150,7 +153,15 @@ class Simulation:
 Controller = Callable[[int, np.ndarray], Mapping[str, float]]
 """``controller(k, apex) -> {parameter: value}``: called at the ``k``-th apex crossing (``k = 0``
 at the start) with the section state; the registry parameters it returns hold from then on
-(until it returns them again), i.e. for step ``k + 1`` and after."""
+(until it returns them again), i.e. for step ``k + 1`` and after.
+
+A controller may also have a method ``at_touchdown(k, y) -> {parameter: value}``, called in
+step ``k`` right after the touchdown impact with the full state ``y``: the parameters it returns
+hold from there on (stance, the following flight, until changed). A spring's rest changed there
+changes the stored energy at once, by an amount linear in the change where the spring is loaded
+(a hip spring at touchdown): that is an input that can hold the speed against the losses, which
+no parameter held over a whole step from apex can (``control.py``). The energy it adds is
+``Step.injected``."""
 
 
 class _WorkLimit(Exception):
@@ -297,6 +308,19 @@ def simulate(
                 impulse,
             )
             log(td, STANCE)
+            injected = 0.0
+            at_touchdown = getattr(controller, "at_touchdown", None)
+            if at_touchdown is not None:
+                new = {**inputs, **{name: float(v) for name, v in at_touchdown(k, y_plus).items()}}
+                if new != inputs:
+                    before = _energy(dyn, y_plus)
+                    inputs = new
+                    dyn = type(dyn)(base.with_parameters(inputs))
+                    system = hopper_system(dyn, leg_min)
+                    descent, stance, ascent = system.phases
+                    injected = _energy(dyn, y_plus) - before
+                    if rec is not None:
+                        rec.flows = system.flows
             t_lo, y_lo, stance_sol = run(stance, y_plus, t_td)
             y_reset, _ = stance.transition.reset.apply(y_lo)
             lo = Event(EventKind.LIFTOFF, t_lo, y_lo, y_reset, _energy(dyn, y_lo), _energy(dyn, y_reset))
@@ -319,6 +343,7 @@ def simulate(
                     min_grf_z=stats[0],
                     negative_grf_time=stats[1],
                     inputs=dict(inputs),
+                    injected=injected,
                 )
             )
             apexes.append(system.section.project(y))

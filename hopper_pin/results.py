@@ -303,6 +303,7 @@ def simulation_to_json(sim: Simulation, hopper=None, settings: dict | None = Non
             "min_grf_z": s.min_grf_z,
             "negative_grf_time": s.negative_grf_time,
             "inputs": s.inputs,
+            "injected": s.injected,
         }
         for s in sim.steps
     ]
@@ -351,6 +352,7 @@ def simulation_from_json(data: dict) -> Simulation:
                     None if s["min_grf_z"] is None else float(s["min_grf_z"]),
                     None if s["negative_grf_time"] is None else float(s["negative_grf_time"]),
                     {k: float(v) for k, v in s["inputs"].items()},
+                    float(s.get("injected", 0.0)),
                 )
             )
         return Simulation(

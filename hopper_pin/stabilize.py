@@ -1,0 +1,408 @@
+"""Keeping an unstable gait hopping: step-to-step feedback with an energy input at touchdown.
+
+Inputs are registry parameters set once per step, at apex (``hip.rest``) or right after the
+touchdown impact (``hip.rest@touchdown``); the latter changes the hip spring's stored energy by
+``-K_h (phi - phi0) delta`` while the spring is loaded, so it can hold the speed against the
+losses (a parameter held from apex over a whole step does no work to first order).
+
+The *controlled cycle* is the gait whose whole state comes back, ``xdot`` included, with the
+first touchdown input as the unknown that balances the energy (Newton's method). At it the step
+map ``x_{k+1} = P(x_k; u_k)`` is linearized by Richardson-extrapolated central differences
+(``A``, ``B``; a touchdown input is outside the variational equations), a gain ``K`` comes from
+discrete LQR or deadbeat pole placement, and ``u_k = u* - K (x_k - x*)`` (clipped to bounds) runs
+the hopper over uneven ground: the ground under touchdown ``k`` is ``h_k`` above the first, which
+by the translation symmetry of the dynamics is the apex height shifted by ``h_{k-1} - h_k``.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+import scipy.signal
+
+from .control import Controllability, closed_loop_multipliers, controllability, dlqr
+from .dynamics import PinocchioDynamics
+from .errors import HopperModelError, InputError
+from .hybrid import simulate
+from .model import Hopper
+
+AT_TOUCHDOWN = "@touchdown"
+DEFAULT_INPUTS = ("hip.rest", "leg.rest", "hip.rest@touchdown")
+RTOL, ATOL = 1e-11, 1e-13
+"""Integration tolerances of the controlled cycle and its linearization."""
+
+
+@dataclass(frozen=True)
+class StepInputs:
+    """Input names (``NAME`` at apex or ``NAME@touchdown``) and their bounds (low, high)."""
+
+    names: tuple[str, ...]
+    bounds: tuple[tuple[float, float], ...]
+
+    @classmethod
+    def parse(
+        cls, hopper: Hopper, names: Sequence[str], bounds: Mapping[str, tuple[float, float]] | None = None
+    ) -> StepInputs:
+        numeric = [k for k, p in hopper.registry.items() if p.numeric and p.field != "speed"]
+        out = []
+        for name in names:
+            base = name.removesuffix(AT_TOUCHDOWN)
+            if base not in numeric:
+                raise InputError(
+                    f"--inputs {name}: expected NAME or NAME@touchdown with NAME one of {', '.join(numeric)}"
+                )
+            out.append(name)
+        if len(set(out)) != len(out) or not out:
+            raise InputError(f"--inputs: expected distinct names, got {', '.join(names) or 'none'}")
+        b = bounds or {}
+        return cls(tuple(out), tuple(b.get(n, (-np.inf, np.inf)) for n in out))
+
+    def split(self, u: np.ndarray) -> tuple[dict[str, float], dict[str, float]]:
+        """``(at apex, at touchdown)`` parameter values of the input vector ``u``."""
+        apex, touchdown = {}, {}
+        for name, value in zip(self.names, u):
+            if name.endswith(AT_TOUCHDOWN):
+                touchdown[name.removesuffix(AT_TOUCHDOWN)] = float(value)
+            else:
+                apex[name] = float(value)
+        return apex, touchdown
+
+    def clip(self, u: np.ndarray) -> np.ndarray:
+        low, high = np.array(self.bounds).T
+        return np.clip(u, low, high)
+
+
+class _Fixed:
+    """A controller that sets the same inputs every step (the step map at fixed ``u``)."""
+
+    def __init__(self, inputs: StepInputs, u: np.ndarray) -> None:
+        self.apex, self.touchdown = inputs.split(u)
+
+    def __call__(self, k: int, apex: np.ndarray) -> dict[str, float]:
+        return self.apex
+
+    def at_touchdown(self, k: int, y: np.ndarray) -> dict[str, float]:
+        return self.touchdown
+
+
+@dataclass
+class StepFeedback:
+    """``u_k = clip(u* - K (x_k - x*))`` computed at each apex; its touchdown part is applied at
+    that step's touchdown. ``history`` keeps each step's inputs."""
+
+    inputs: StepInputs
+    x: np.ndarray
+    u: np.ndarray
+    K: np.ndarray
+    history: list[np.ndarray] = field(default_factory=list)
+
+    def __call__(self, k: int, apex: np.ndarray) -> dict[str, float]:
+        u = self.inputs.clip(self.u - self.K @ (np.asarray(apex, dtype=float) - self.x))
+        self.history.append(u)
+        self._touchdown = self.inputs.split(u)[1]
+        return self.inputs.split(u)[0]
+
+    def at_touchdown(self, k: int, y: np.ndarray) -> dict[str, float]:
+        return self._touchdown
+
+
+def step_map(hopper: Hopper, inputs: StepInputs, x: np.ndarray, u: np.ndarray, rtol: float = RTOL,
+             atol: float = ATOL) -> np.ndarray | None:  # fmt: skip
+    """``P(x; u)``: the apex section state one step later with the inputs ``u`` (None: a fall)."""
+    try:
+        sim = simulate(PinocchioDynamics(hopper), x, 1, rtol=rtol, atol=atol, controller=_Fixed(inputs, u))
+    except HopperModelError:  # an input value the model refuses (a leg too short, ...)
+        return None
+    return sim.apexes[-1] if sim.success else None
+
+
+@dataclass(frozen=True)
+class ControlledCycle:
+    """The gait whose whole state comes back under the inputs ``u`` (``x`` section state)."""
+
+    x: np.ndarray
+    u: np.ndarray
+    residual: float
+    """``max|P(x; u) - x|`` over every section coordinate."""
+    nit: int
+
+
+def controlled_cycle(hopper: Hopper, x0: np.ndarray, inputs: StepInputs, tol: float = 1e-10,
+                     max_iter: int = 20) -> ControlledCycle:  # fmt: skip
+    """Newton's method for ``P(x; u) = x`` with ``xdot`` held at ``x0``'s, the other section
+    coordinates and the first touchdown input unknown (every other input at the model's value).
+    InputError if there is no touchdown input or Newton fails."""
+    layout = hopper.layout
+    k = layout.index("xdot")
+    free = [i for i in range(layout.section_size) if i != k]
+    td = [i for i, n in enumerate(inputs.names) if n.endswith(AT_TOUCHDOWN)]
+    if not td:
+        raise InputError(
+            "--inputs: the controlled cycle needs an input at touchdown (e.g. hip.rest@touchdown)"
+        )
+    u0 = np.array([float(hopper.value(n.removesuffix(AT_TOUCHDOWN))) for n in inputs.names])
+    j = td[0]
+
+    def unpack(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x = np.array(x0, dtype=float)
+        x[free] = w[:-1]
+        u = u0.copy()
+        u[j] = w[-1]
+        return x, u
+
+    def residual(w: np.ndarray) -> np.ndarray | None:
+        x, u = unpack(w)
+        value = step_map(hopper, inputs, x, u)
+        return None if value is None else value - x
+
+    w = np.append(np.asarray(x0, dtype=float)[free], u0[j])
+    for it in range(max_iter + 1):
+        r = residual(w)
+        if r is None:
+            raise InputError("controlled cycle: the hopper falls from the start (no cycle nearby)")
+        if np.abs(r).max() < tol:
+            x, u = unpack(w)
+            return ControlledCycle(x, u, float(np.abs(r).max()), it)
+        if it == max_iter:
+            break
+        J = _central(residual, w, 1e-6)
+        if J is None:
+            raise InputError("controlled cycle: a finite-difference point falls")
+        w = w - np.linalg.lstsq(J, r, rcond=None)[0]
+    raise InputError(
+        f"controlled cycle: Newton did not converge in {max_iter} iterations (residual {np.abs(r).max():.1e})"
+    )
+
+
+def _central(f, w: np.ndarray, h: float) -> np.ndarray | None:
+    cols = []
+    for i in range(len(w)):
+        e = np.zeros_like(w)
+        e[i] = h
+        a, b = f(w + e), f(w - e)
+        if a is None or b is None:
+            return None
+        cols.append((a - b) / (2 * h))
+    return np.array(cols).T
+
+
+def _richardson(f, w: np.ndarray, h: float) -> np.ndarray | None:
+    fine, coarse = _central(f, w, h), _central(f, w, 2 * h)
+    return None if fine is None or coarse is None else (4 * fine - coarse) / 3
+
+
+@dataclass(frozen=True)
+class StepLinearization:
+    """``x_{k+1} - x* = A (x_k - x*) + B (u_k - u*)`` at the controlled cycle."""
+
+    cycle: ControlledCycle
+    inputs: StepInputs
+    A: np.ndarray
+    B: np.ndarray
+
+
+def linearize_step(
+    hopper: Hopper, cycle: ControlledCycle, inputs: StepInputs, h: float = 1e-5
+) -> StepLinearization:
+    """``A`` and ``B`` by Richardson-extrapolated central differences (steps ``h`` and ``2h``)."""
+    A = _richardson(lambda x: step_map(hopper, inputs, x, cycle.u), cycle.x, h)
+    B = _richardson(lambda u: step_map(hopper, inputs, cycle.x, u), cycle.u, h)
+    if A is None or B is None:
+        raise InputError("linearization: a finite-difference point falls; the cycle is too close to a fall")
+    return StepLinearization(cycle, inputs, A, B)
+
+
+@dataclass(frozen=True)
+class Design:
+    """A gain and what it does: ``K``, the closed-loop multipliers of ``A - B K``, the Hautus test."""
+
+    kind: str
+    K: np.ndarray
+    multipliers: np.ndarray
+    controllability: Controllability
+
+    @property
+    def spectral_radius(self) -> float:
+        return float(np.abs(self.multipliers).max())
+
+
+def design(
+    lin: StepLinearization, kind: str = "lqr", Q: np.ndarray | None = None, R: np.ndarray | None = None
+) -> Design:
+    """``lqr`` (``scipy.linalg.solve_discrete_are``; ``Q`` default identity, ``R`` default 10 I)
+    or ``deadbeat`` (every closed-loop multiplier placed within 1e-4 of 0)."""
+    A, B = lin.A, lin.B
+    n, m = B.shape
+    c = controllability(A, B)
+    if kind == "lqr":
+        if not c.stabilizable:
+            raise InputError(f"lqr: {c.message}")
+        K, _ = dlqr(A, B, np.eye(n) if Q is None else Q, 10.0 * np.eye(m) if R is None else R)
+    elif kind == "deadbeat":
+        if not c.controllable:
+            raise InputError(f"deadbeat: {c.message}")
+        poles = 1e-5 * np.arange(1, n + 1)
+        with warnings.catch_warnings():  # YT's robustness iteration, not the placement, may stop early
+            warnings.simplefilter("ignore", UserWarning)
+            K = scipy.signal.place_poles(A, B, poles, method="YT").gain_matrix
+    else:
+        raise InputError(f"--controller {kind!r}: expected lqr or deadbeat")
+    return Design(kind, K, closed_loop_multipliers(A, B, K), c)
+
+
+def gait_sensitivity_norm(lin: StepLinearization, K: np.ndarray, hopper: Hopper) -> float:
+    """The gait sensitivity norm (Hobbelen and Wisse 2007) of the closed loop to the ground height:
+    the 2-norm over all later steps of the apex height's and the speed's responses to a unit
+    step down (m per m, m/s per m), ``sqrt(sum_k |C A_cl^k e_z|^2)`` by the discrete Lyapunov
+    equation (infinite for an unstable closed loop)."""
+    Acl = lin.A - lin.B @ K
+    if np.abs(np.linalg.eigvals(Acl)).max() >= 1:
+        return float("inf")
+    layout = hopper.layout
+    e = np.zeros((Acl.shape[0], 1))
+    e[layout.index("z")] = 1.0
+    C = np.zeros((2, Acl.shape[0]))
+    C[0, layout.index("z")] = C[1, layout.index("xdot")] = 1.0
+    W = scipy.linalg.solve_discrete_lyapunov(Acl, e @ e.T)
+    return float(np.sqrt(np.trace(C @ W @ C.T)))
+
+
+@dataclass(frozen=True)
+class ClosedLoopRun:
+    """A closed-loop run over uneven ground: hops survived of those asked, the fall (None if it
+    kept hopping), RMS deviation of the apex from the cycle (section units, every coordinate),
+    RMS input change per hop, mean energy injected at touchdown per hop (J) and the cycle's
+    mechanical energy (J)."""
+
+    hops: int
+    survived: int
+    fall: str | None
+    rms_deviation: float
+    rms_input: float
+    injected_per_hop: float
+    cycle_energy: float
+    ground: np.ndarray
+    apexes: np.ndarray
+
+
+def run_closed_loop(hopper: Hopper, lin: StepLinearization, K: np.ndarray, ground: Sequence[float],
+                    start: np.ndarray | None = None) -> ClosedLoopRun:  # fmt: skip
+    """Hop over the ground heights ``ground`` (m, one per touchdown; len = hops) under
+    ``u = u* - K (x - x*)`` from the apex ``start`` (default the cycle's), one simulated step per
+    hop with the ground shift at each apex."""
+    from .analysis import apex_energy
+
+    cycle, inputs = lin.cycle, lin.inputs
+    dyn = PinocchioDynamics(hopper)
+    iz = hopper.layout.index("z")
+    ground = np.asarray(ground, dtype=float)
+    law = StepFeedback(inputs, cycle.x, cycle.u, K)
+    x = (cycle.x if start is None else np.asarray(start, dtype=float)).copy()
+    apexes, injected, fall = [x.copy()], [], None
+    for k, h in enumerate(ground):
+        x = x.copy()
+        x[iz] += (ground[k - 1] if k else 0.0) - h  # the same apex above a ground h higher
+        try:
+            sim = simulate(dyn, x, 1, rtol=1e-9, atol=1e-11, controller=_Once(law, k))
+        except HopperModelError as exc:  # the law asked for an input the model refuses
+            fall = f"input out of the model's range ({exc})"
+            break
+        if not sim.success:
+            fall = str(sim.fall.reason)
+            break
+        injected.append(sim.steps[0].injected)
+        x = sim.apexes[-1]
+        apexes.append(x.copy())
+    apexes = np.array(apexes)
+    dev = apexes - cycle.x
+    used = np.array(law.history[: len(injected)]) - cycle.u if injected else np.zeros((0, len(cycle.u)))
+    return ClosedLoopRun(
+        hops=len(ground),
+        survived=len(injected),
+        fall=fall,
+        rms_deviation=float(np.sqrt(np.mean(dev**2))) if len(dev) else 0.0,
+        rms_input=float(np.sqrt(np.mean(used**2))) if used.size else 0.0,
+        injected_per_hop=float(np.mean(injected)) if injected else 0.0,
+        cycle_energy=float(apex_energy(dyn, cycle.x)),
+        ground=ground,
+        apexes=apexes,
+    )
+
+
+class _Once:
+    """``law`` for one simulated step numbered ``k`` (keeps the history in step order)."""
+
+    def __init__(self, law: StepFeedback, k: int) -> None:
+        self.law, self.k = law, k
+
+    def __call__(self, _: int, apex: np.ndarray) -> dict[str, float]:
+        return self.law(self.k, apex)
+
+    def at_touchdown(self, _: int, y: np.ndarray) -> dict[str, float]:
+        return self.law.at_touchdown(self.k, y)
+
+
+def ground_profile(hops: int, noise: float = 0.0, step_down: float = 0.0, at: int = 10,
+                   seed: int = 0) -> np.ndarray:  # fmt: skip
+    """Ground heights under each touchdown (m): independent normal heights of standard deviation
+    ``noise`` about a level that drops by ``step_down`` from touchdown ``at`` on."""
+    rng = np.random.default_rng(seed)
+    h = rng.normal(0.0, noise, hops) if noise > 0 else np.zeros(hops)
+    h[at:] -= step_down
+    return h
+
+
+def recovers(
+    hopper: Hopper, lin: StepLinearization, K: np.ndarray, ground: np.ndarray, tol: float = 1e-2
+) -> bool:
+    """The hopper keeps hopping over ``ground`` and ends within ``tol`` of the cycle (every
+    section coordinate, in its own unit; the apex height measured from the last ground)."""
+    run = run_closed_loop(hopper, lin, K, ground)
+    return run.fall is None and bool(np.abs(run.apexes[-1] - lin.cycle.x).max() < tol)
+
+
+def largest_step(hopper: Hopper, lin: StepLinearization, K: np.ndarray, up: bool = False, hops: int = 150,
+                 high: float = 0.25, resolution: float = 1e-3) -> float:  # fmt: skip
+    """The largest single step down (or up) of the ground, at the 10th touchdown, from which the
+    hopper recovers (``recovers``: still hopping after ``hops`` hops, within 1e-2 of the cycle);
+    bisection to ``resolution`` m, 0 if not even that, ``high`` if that too."""
+    sign = -1.0 if up else 1.0
+
+    def ok(h: float) -> bool:
+        return recovers(hopper, lin, K, ground_profile(hops, step_down=sign * h))
+
+    if not ok(resolution):
+        return 0.0
+    lo, hi = resolution, high
+    if ok(hi):
+        return hi
+    while hi - lo > resolution:
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return lo
+
+
+def _basin_point(args) -> bool:
+    spec, lin, K, dx, hops = args
+    run = run_closed_loop(spec.load(), lin, K, np.zeros(hops), start=lin.cycle.x + dx)
+    return run.fall is None and bool(np.abs(run.apexes[-1] - lin.cycle.x).max() < 1e-2)
+
+
+def basin(hopper: Hopper, lin: StepLinearization, K: np.ndarray, dz: float = 0.02, dxdot: float = 0.2,
+          points: int = 5, hops: int = 150, executor=None) -> float:  # fmt: skip
+    """The fraction of a ``points x points`` grid of apex perturbations (height +-``dz`` m,
+    forward speed +-``dxdot`` m/s) from which the closed loop returns within 1e-2 of the cycle in
+    ``hops`` hops; on ``executor`` (any concurrent.futures Executor) when given."""
+    layout = hopper.layout
+    tasks = []
+    for a in np.linspace(-dz, dz, points):
+        for b in np.linspace(-dxdot, dxdot, points):
+            dx = np.zeros(layout.section_size)
+            dx[layout.index("z")], dx[layout.index("xdot")] = a, b
+            tasks.append((hopper.spec, lin, K, dx, hops))
+    results = list(executor.map(_basin_point, tasks)) if executor else [_basin_point(t) for t in tasks]
+    return float(np.mean(results))

@@ -1,0 +1,175 @@
+"""``hopper stabilize``: keep an unstable gait hopping over uneven ground with step-to-step
+feedback (``stabilize.py``), and report what it took."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from .stabilize import DEFAULT_INPUTS
+
+MAX_HOPS = 100_000
+
+
+def add_parser(sub, common) -> None:
+    p = sub.add_parser(
+        "stabilize",
+        parents=[common(progress=False)],
+        help="keep a gait hopping over uneven ground with step-to-step feedback (LQR or deadbeat)",
+        description="Find the gait whose whole state comes back with an energy input at touchdown, "
+        "linearize the step map there, design a gain and run the closed loop over uneven ground.",
+    )
+    p.add_argument("--speed", type=float, default=5.0, help="forward speed at apex, m/s (default 5)")
+    p.add_argument("--controller", choices=("lqr", "deadbeat", "passive"), default="lqr", help="default lqr")
+    p.add_argument(
+        "--inputs",
+        default=",".join(DEFAULT_INPUTS),
+        help=f"inputs, NAME (set at apex) or NAME@touchdown, comma-separated (default {','.join(DEFAULT_INPUTS)})",
+    )
+    p.add_argument(
+        "--bound",
+        action="append",
+        default=[],
+        metavar="INPUT=LOW:HIGH",
+        help="bounds of an input (default: rest angles within 0.3 rad of the model's, the leg's rest "
+        "length within 10%%)",
+    )
+    p.add_argument("--q", type=float, default=1.0, help="LQR state weight (times the identity; default 1)")
+    p.add_argument("--r", type=float, default=10.0, help="LQR input weight (times the identity; default 10)")
+    p.add_argument("--hops", type=int, default=1000, help="hops to run (default 1000)")
+    p.add_argument(
+        "--ground-noise", type=float, default=0.0, help="std of the ground height per touchdown, m"
+    )
+    p.add_argument(
+        "--step-down", type=float, default=0.0, help="a drop of the ground at the 10th touchdown, m"
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the ground noise (default 0)")
+    p.add_argument(
+        "--robustness", action="store_true", help="also the largest step down and up recovered and the basin"
+    )
+    p.set_defaults(run=_stabilize, default_model="chls")
+
+
+def _bounds(hopper, items, names) -> dict[str, tuple[float, float]]:
+    """Each input's bounds: ``--bound`` where given, else a rest angle within 0.3 rad of the
+    model's value, a rest length within 10 %, anything else within a factor 2."""
+    from .cli import UsageError
+
+    out = {}
+    for name in names:
+        base = name.removesuffix("@touchdown")
+        v = float(hopper.value(base))
+        unit = hopper.units.get(base, "")
+        if base.endswith(".rest") and unit == "rad":
+            out[name] = (v - 0.3, v + 0.3)
+        elif base.endswith(".rest"):
+            out[name] = (0.9 * v, 1.1 * v)
+        else:
+            out[name] = tuple(sorted((0.5 * v, 2.0 * v)))
+    for item in items:
+        name, sep, rng = item.partition("=")
+        low, sep2, high = rng.partition(":")
+        try:
+            lo, hi = float(low), float(high)
+        except ValueError:
+            lo = hi = float("nan")
+        if not sep or not sep2 or name not in names or not lo < hi:
+            raise UsageError(
+                f"--bound {item!r}: expected INPUT=LOW:HIGH, LOW < HIGH, INPUT one of {', '.join(names)}"
+            )
+        out[name] = (lo, hi)
+    return out
+
+
+def _stabilize(args: argparse.Namespace) -> int:
+    from .cli import NoResult, UsageError, _check_common, _check_speed, _load
+    from .gait import find_gait
+    from .results import strict_json, write
+    from .stabilize import (
+        ControlledCycle,
+        StepInputs,
+        StepLinearization,
+        basin,
+        controlled_cycle,
+        design,
+        gait_sensitivity_norm,
+        ground_profile,
+        largest_step,
+        linearize_step,
+        run_closed_loop,
+    )
+
+    _check_common(args)
+    _check_speed(args.speed)
+    if not 1 <= args.hops <= MAX_HOPS:
+        raise UsageError(f"--hops: expected 1..{MAX_HOPS}, got {args.hops}")
+    for name in ("ground_noise", "step_down"):
+        v = getattr(args, name)
+        if not (np.isfinite(v) and 0 <= abs(v) <= 1.0) or (name == "ground_noise" and v < 0):
+            raise UsageError(f"--{name.replace('_', '-')}: expected 0..1 m, got {v}")
+    if not (args.q > 0 and args.r > 0 and np.isfinite(args.q) and np.isfinite(args.r)):
+        raise UsageError(f"--q, --r: expected positive weights, got {args.q}, {args.r}")
+    hopper = _load(args, args.default_model)
+    names = tuple(n.strip() for n in args.inputs.split(",") if n.strip())
+    StepInputs.parse(hopper, names)  # the names, before their bounds read the model's values
+    inputs = StepInputs.parse(hopper, names, _bounds(hopper, args.bound, names))
+    if args.dry_run:
+        return 0
+    gait = find_gait(hopper, args.speed, analysis="fixed_point")
+    if not gait.fixed_points:
+        raise NoResult(f"no fixed point at {args.speed:g} m/s to stabilize ({gait.message})")
+    n = hopper.layout.section_size
+    u0 = np.array([float(hopper.value(x.removesuffix("@touchdown"))) for x in inputs.names])
+    if args.controller == "passive":
+        lin = StepLinearization(
+            ControlledCycle(gait.x, u0, float("nan"), 0), inputs, np.eye(n), np.zeros((n, len(u0)))
+        )
+        K = np.zeros((len(u0), n))
+        print(f"{hopper.name}: the passive gait at {args.speed:g} m/s, no feedback")
+    else:
+        cycle = controlled_cycle(hopper, gait.x, inputs)
+        lin = linearize_step(hopper, cycle, inputs)
+        d = design(lin, args.controller, args.q * np.eye(n), args.r * np.eye(len(u0)))
+        K = d.K
+        open_loop = np.abs(np.linalg.eigvals(lin.A))
+        print(
+            f"{hopper.name}: the cycle at {args.speed:g} m/s whose whole state comes back (residual {cycle.residual:.1e})"
+        )
+        print("  inputs at the cycle: " + ", ".join(f"{a} = {b:.6g}" for a, b in zip(inputs.names, cycle.u)))
+        print(
+            f"  open-loop multipliers |mu|: {', '.join(f'{m:.4g}' for m in sorted(open_loop, reverse=True))}"
+        )
+        print(f"  {d.controllability.message}")
+        print(f"  {args.controller}: closed-loop spectral radius {d.spectral_radius:.4g} "
+              f"(|mu|: {', '.join(f'{abs(m):.3g}' for m in d.multipliers)}); "
+              f"gait sensitivity norm {gait_sensitivity_norm(lin, K, hopper):.4g}")  # fmt: skip
+    ground = ground_profile(args.hops, args.ground_noise, args.step_down, seed=args.seed)
+    run = run_closed_loop(hopper, lin, K, ground)
+    print(
+        f"  {run.survived} of {run.hops} hops (ground noise {args.ground_noise:g} m, step down {args.step_down:g} m, "
+        f"seed {args.seed})" + (f"; fell: {run.fall}" if run.fall else "")
+    )
+    print(
+        f"  RMS deviation from the cycle {run.rms_deviation:.3g}; RMS input change per hop {run.rms_input:.3g}; "
+        f"energy injected per hop {run.injected_per_hop:.4g} J (the cycle's energy {run.cycle_energy:.4g} J)"
+    )
+    extra = {}
+    if args.robustness and args.controller != "passive":
+        extra = {
+            "largest_step_down": largest_step(hopper, lin, K),
+            "largest_step_up": largest_step(hopper, lin, K, up=True),
+            "basin_fraction": basin(hopper, lin, K),
+        }
+        print("  largest step down {largest_step_down:.3g} m, up {largest_step_up:.3g} m recovered; "
+              "basin fraction {basin_fraction:.2f} (z +-2 cm x xdot +-0.2 m/s, 5 x 5)".format(**extra))  # fmt: skip
+    if args.json:
+        payload = {
+            "kind": "stabilize", "model": hopper.name, "robot": hopper.spec.to_json(), "controller": args.controller,
+            "inputs": list(inputs.names), "cycle": {"apex": lin.cycle.x.tolist(), "u": lin.cycle.u.tolist()},
+            "K": K.tolist(), "survived": run.survived, "hops": run.hops, "fall": run.fall,
+            "rms_deviation": run.rms_deviation, "rms_input": run.rms_input, "injected_per_hop": run.injected_per_hop,
+            "cycle_energy": run.cycle_energy, "ground": run.ground.tolist(), "apexes": run.apexes.tolist(), **extra,
+        }  # fmt: skip
+        write(args.json, strict_json(payload))
+    return 0 if run.fall is None else 1

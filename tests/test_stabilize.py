@@ -1,0 +1,128 @@
+"""Step-to-step feedback with an energy input at touchdown: the energy the input adds (against
+the spring law), the controlled cycle, the closed-loop multipliers (predicted against the
+simulated closed-loop map), holding the energy, a run over uneven ground, the command."""
+
+import numpy as np
+import pytest
+from conftest import run_cli
+
+import hopper_pin as hp
+from hopper_pin.analysis import apex_energy
+from hopper_pin.dynamics import PinocchioDynamics
+from hopper_pin.stabilize import (
+    DEFAULT_INPUTS,
+    StepFeedback,
+    StepInputs,
+    controlled_cycle,
+    design,
+    ground_profile,
+    linearize_step,
+    run_closed_loop,
+    step_map,
+)
+
+
+@pytest.fixture(scope="module")
+def chls():
+    hopper = hp.load("chls")
+    gait = hp.find_gait(hopper, 5.0, analysis="fixed_point")
+    inputs = StepInputs.parse(hopper, DEFAULT_INPUTS, {"hip.rest": (-0.3, 0.3), "leg.rest": (0.45, 0.55),
+                                                        "hip.rest@touchdown": (-0.3, 0.3)})  # fmt: skip
+    cycle = controlled_cycle(hopper, gait.x, inputs)
+    lin = linearize_step(hopper, cycle, inputs)
+    return hopper, gait, inputs, lin
+
+
+class _AtTouchdown:
+    def __init__(self, value):
+        self.value = value
+
+    def __call__(self, k, apex):
+        return {}
+
+    def at_touchdown(self, k, y):
+        return {"hip.rest": self.value}
+
+
+def test_a_rest_angle_changed_at_touchdown_adds_the_spring_energy(chls):
+    """Linear hip spring: the stored energy changes by 1/2 K ((phi - d)^2 - phi^2) at once."""
+    hopper, gait, _, _ = chls
+    dyn = PinocchioDynamics(hopper)
+    K = hopper.value("hip.stiffness")
+    iphi = hopper.layout.names.index("phi")
+    for delta in (-1e-3, 2e-4):
+        step = hp.simulate(dyn, gait.x, 1, controller=_AtTouchdown(delta)).steps[0]
+        phi = step.touchdown.after[iphi]
+        assert step.injected == pytest.approx(0.5 * K * ((phi - delta) ** 2 - phi**2), abs=1e-12)
+    assert hp.simulate(dyn, gait.x, 1).steps[0].injected == 0.0
+
+
+def test_the_controlled_cycle_comes_back_whole(chls):
+    hopper, gait, inputs, lin = chls
+    cycle = lin.cycle
+    assert cycle.residual < 1e-10
+    again = step_map(hopper, inputs, cycle.x, cycle.u)
+    assert np.abs(again - cycle.x).max() < 1e-10  # xdot included
+    assert cycle.x[hopper.layout.index("xdot")] == gait.x[hopper.layout.index("xdot")]
+    assert cycle.u[2] != 0.0  # the touchdown input balances the losses of the passive cycle
+
+
+def test_closed_loop_multipliers_match_the_simulated_closed_loop_map(chls):
+    hopper, _, inputs, lin = chls
+    d = design(lin, "lqr")
+    assert d.controllability.controllable and d.spectral_radius < 1
+    law = StepFeedback(inputs, lin.cycle.x, lin.cycle.u, d.K)
+
+    def closed(x):
+        return step_map(hopper, inputs, x, law.u - law.K @ (x - law.x))
+
+    def central(h):
+        cols = []
+        for i in range(len(lin.cycle.x)):
+            e = np.zeros(len(lin.cycle.x))
+            e[i] = h
+            cols.append((closed(lin.cycle.x + e) - closed(lin.cycle.x - e)) / (2 * h))
+        return np.array(cols).T
+
+    DP = (4 * central(3e-5) - central(6e-5)) / 3  # other steps than the linearization's
+    simulated = np.sort(np.abs(np.linalg.eigvals(DP)))[::-1]
+    predicted = np.sort(np.abs(d.multipliers))[::-1]
+    assert abs(simulated[0] - predicted[0]) < 1e-6
+
+
+def test_the_controller_holds_the_energy_the_passive_gait_loses(chls):
+    hopper, gait, inputs, lin = chls
+    dyn = PinocchioDynamics(hopper)
+    d = design(lin, "lqr")
+    start = lin.cycle.x.copy()
+    start[hopper.layout.index("z")] += 0.002
+    run = run_closed_loop(hopper, lin, d.K, np.zeros(300), start=start)
+    assert run.fall is None
+    energies = [apex_energy(dyn, x) for x in run.apexes[-50:]]
+    assert abs(np.mean(energies) - apex_energy(dyn, lin.cycle.x)) < 1e-6 * run.cycle_energy
+    assert np.abs(run.apexes[-1] - lin.cycle.x).max() < 1e-4
+    passive = hp.simulate(dyn, gait.x, 10)  # the passive gait loses energy at every hop
+    assert passive.steps[-1].apex.energy_after < apex_energy(dyn, gait.x) - 1e-3
+
+
+def test_lqr_keeps_chls_hopping_over_one_centimetre_ground_noise(chls):
+    hopper, _, _, lin = chls
+    run = run_closed_loop(hopper, lin, design(lin, "lqr").K, ground_profile(200, 0.01, seed=0))
+    assert run.fall is None and run.survived == 200
+    assert run.injected_per_hop > 0  # it pays for the losses
+
+
+def test_deadbeat_places_every_multiplier_near_zero(chls):
+    _, _, _, lin = chls
+    assert design(lin, "deadbeat").spectral_radius < 1e-3
+
+
+def test_stabilize_command(tmp_path):
+    r = run_cli("stabilize", "--model", "chls", "--hops", "20", "--ground-noise", "0.005", "--json",
+                str(tmp_path / "s.json"))  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert "20 of 20 hops" in r.stdout and "controllable" in r.stdout
+    for args, needle in ((("--inputs", "hip.rset"), "--inputs hip.rset"), (("--hops", "0"), "--hops"),
+                         (("--bound", "hip.rest=1:0"), "--bound")):  # fmt: skip
+        bad = run_cli("stabilize", "--model", "chls", *args)
+        assert bad.returncode == 2 and needle in bad.stderr and bad.stderr.count("\n") == 1, bad.stderr
