@@ -1,0 +1,109 @@
+#!/usr/bin/env python3
+"""Passive, LQR and deadbeat on the paper's five models, point foot and 5 cm foot, at 5 m/s.
+
+Per model and controller: the closed-loop spectral radius (passive: the open-loop one without the
+energy multiplier), the seeds that survive all hops with 1 cm and 2 cm of ground-height noise and
+the mean hops survived, the largest single step down and up recovered, the basin fraction and the
+RMS input change per hop (1 cm noise). Inputs: hip.rest and leg.rest at apex, hip.rest at
+touchdown (the energy input), with the default bounds of ``hopper stabilize``. Writes a Markdown
+table to stdout and ``OUT/stabilize.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+import hopper_pin as hp
+from hopper_pin.errors import InputError
+from hopper_pin.stabilize import (
+    DEFAULT_INPUTS,
+    ControlledCycle,
+    StepInputs,
+    StepLinearization,
+    basin,
+    controlled_cycle,
+    design,
+    ground_profile,
+    largest_step,
+    linearize_step,
+    run_closed_loop,
+)
+from hopper_pin.stabilize_cli import _bounds
+
+MODELS = ("chls", "chcs", "utls", "utcs", "utes")
+
+
+def row(model: str, radius: float, kind: str, seeds: int, hops: int, robustness: bool) -> str:
+    hopper = hp.load(model, overrides={"foot.radius": radius})
+    gait = hp.find_gait(hopper, 5.0, analysis="stability")
+    head = f"| {model} | {radius:g} | {kind} |"
+    if not gait.fixed_points or gait.best.eigen is None:
+        return head + " no fixed point at 5 m/s | | | | | | |"
+    inputs = StepInputs.parse(hopper, DEFAULT_INPUTS, _bounds(hopper, [], DEFAULT_INPUTS))
+    n, m = hopper.layout.section_size, len(DEFAULT_INPUTS)
+    try:
+        if kind == "passive":
+            u0 = np.array([float(hopper.value(x.removesuffix("@touchdown"))) for x in inputs.names])
+            lin = StepLinearization(
+                ControlledCycle(gait.x, u0, float("nan"), 0), inputs, np.eye(n), np.zeros((n, m))
+            )
+            K = np.zeros((m, n))
+            e = gait.best.eigen
+            rho = float(np.abs(np.delete(e.values, e.energy_index)).max())
+        else:
+            lin = linearize_step(hopper, controlled_cycle(hopper, gait.x, inputs), inputs)
+            d = design(lin, kind)
+            K, rho = d.K, d.spectral_radius
+    except InputError as exc:
+        return head + f" {exc} | | | | | | |"
+    cells = [f"{rho:.3g}"]
+    effort = []
+    for noise in (0.01, 0.02):
+        runs = [run_closed_loop(hopper, lin, K, ground_profile(hops, noise, seed=s)) for s in range(seeds)]
+        whole = sum(r.fall is None for r in runs)
+        cells.append(f"{whole}/{seeds} (mean {np.mean([r.survived for r in runs]):.0f})")
+        if noise == 0.01:
+            effort = [r.rms_input for r in runs]
+    if robustness and kind != "passive":
+        cells += [f"{largest_step(hopper, lin, K):.3g}", f"{largest_step(hopper, lin, K, up=True):.3g}",
+                  f"{basin(hopper, lin, K):.2f}"]  # fmt: skip
+    else:
+        cells += ["-", "-", "-"]
+    cells.append(f"{np.mean(effort):.2g}")
+    return head + " " + " | ".join(cells) + " |"
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", default="stabilize")
+    p.add_argument("--seeds", type=int, default=20)
+    p.add_argument("--hops", type=int, default=200)
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--models", default=",".join(MODELS))
+    p.add_argument("--no-robustness", action="store_true")
+    args = p.parse_args()
+    jobs = [(m, r, k, args.seeds, args.hops, not args.no_robustness)
+            for m in args.models.split(",") for r in (0.0, 0.05) for k in ("passive", "lqr", "deadbeat")]  # fmt: skip
+    lines = [
+        f"| model | foot r (m) | controller | spectral radius | 1 cm noise: seeds surviving {args.hops} hops "
+        "(mean hops) | 2 cm noise | largest step down (m) | largest step up (m) | basin fraction | RMS input per hop |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    with ProcessPoolExecutor(args.workers) as pool:
+        for line in pool.map(row, *zip(*jobs)):
+            print(line, flush=True)
+            lines.append(line)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "stabilize.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
