@@ -2,7 +2,8 @@
 """Reproduce the paper's Tables II and III for every model, point foot and 5 cm foot.
 
 Writes ``out/reproduction.json`` and ``out/reproduction.md`` (a Markdown table with the paper's
-numbers beside ours). ``--models chls`` limits the run; ``--radii 0.05`` likewise.
+numbers beside ours, then the tables given with ``--beyond``: the continuation, atlas and
+stabilization summaries of the scripts beside this one). ``--models chls`` limits the run; ``--radii 0.05`` likewise.
 Starts: the paper's Table II state for the 5 cm foot (UTES's theta, phi read as 3.34e-06,
 3.32e-06), the model's stored guess for the point foot, else the scan.
 """
@@ -88,6 +89,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--models", nargs="+", default=list(TABLE_I), choices=list(TABLE_I))
     p.add_argument("--radii", nargs="+", type=float, default=[0.0, 0.05])
     p.add_argument("--out", default=str(ROOT / "out"))
+    p.add_argument(
+        "--beyond",
+        nargs="*",
+        default=[],
+        metavar="FILE",
+        help="Markdown tables to append (continue_paper.py's continuation.md, atlas_paper.py's "
+        "summary.md, stabilize_paper.py's stabilize.md), each under its file's name",
+    )
     args = p.parse_args(argv)
     rows = [run(m, r) for m in args.models for r in args.radii]
     out = Path(args.out)
@@ -98,6 +107,8 @@ def main(argv: list[str] | None = None) -> int:
     ]
     (out / "reproduction.json").write_text(json.dumps(serial, indent=2) + "\n")
     table = markdown(rows)
+    for extra in map(Path, args.beyond):
+        table += f"\n## Beyond the paper: {extra.parent.name}/{extra.name}\n\n{extra.read_text()}"
     (out / "reproduction.md").write_text(table)
     print(table)
     return 0
