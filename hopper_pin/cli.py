@@ -444,6 +444,9 @@ def _view_parser(sub) -> None:
     p.add_argument(
         "--wait", type=float, default=3.0, help="seconds to wait after printing the URL (default 3)"
     )
+    from .stabilize_cli import add_view_options
+
+    add_view_options(p)
     p.set_defaults(run=_view, default_model="utcs")
 
 
@@ -507,11 +510,10 @@ def _gait_source(args: argparse.Namespace) -> tuple[Hopper, np.ndarray]:
 
 
 def _view(args: argparse.Namespace) -> int:
-    import time
 
     from .dynamics import PinocchioDynamics
     from .hybrid import simulate
-    from .viz import HopperScene, MeshcatServer, frames_from, repeat_period, repeat_trace, write_html
+    from .viz import frames_from, repeat_period, repeat_trace
 
     for name in ("playback", "fps"):
         _positive(f"--{name}", getattr(args, name))
@@ -528,6 +530,15 @@ def _view(args: argparse.Namespace) -> int:
     if args.dry_run:
         return 0
     dyn = PinocchioDynamics(hopper)
+    ground = None
+    if args.stabilized:
+        from .stabilize_cli import stabilized_frames
+
+        frames, trace, ground, what = stabilized_frames(hopper, apex, args)
+        if len(frames.t) > MAX_FRAMES:
+            raise UsageError(f"--hops {args.hops}: more than {MAX_FRAMES} frames; lower --fps or --hops")
+        print(f"{what}; {len(frames.t)} frames")
+        return _show(hopper, frames, trace, args, ground)
     open_loop = args.open_loop or bool(args.apex)
     steps = args.cycles if open_loop else 1
     sim = simulate(dyn, apex, steps, rtol=args.rtol, atol=args.atol, record=True)
@@ -553,9 +564,18 @@ def _view(args: argparse.Namespace) -> int:
             f"{hopper.name}: the periodic orbit, one period ({step.period:.4f} s, stride {stride:.4f} m) "
             f"shown {args.cycles} time(s); {len(frames.t)} frames (--open-loop shows the fall)"
         )
+    return _show(hopper, frames, trace, args)
+
+
+def _show(hopper: Hopper, frames, trace: np.ndarray, args: argparse.Namespace, ground=None) -> int:
+    """Serve the frames in Meshcat (127.0.0.1) or write them as an offline HTML page."""
+    import time
+
+    from .viz import HopperScene, MeshcatServer, write_html
+
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
     with MeshcatServer() as server:
-        scene = HopperScene(hopper, server.visualizer(), com_trace=trace)
+        scene = HopperScene(hopper, server.visualizer(), com_trace=trace, ground=ground)
         if args.html:
             path = write_html(scene, frames, args.fps, args.html)
             print(f"wrote {path} (open it in a browser; no server needed)")

@@ -406,3 +406,41 @@ def basin(hopper: Hopper, lin: StepLinearization, K: np.ndarray, dz: float = 0.0
             tasks.append((hopper.spec, lin, K, dx, hops))
     results = list(executor.map(_basin_point, tasks)) if executor else [_basin_point(t) for t in tasks]
     return float(np.mean(results))
+
+
+@dataclass(frozen=True)
+class RecordedRun:
+    """A closed-loop run recorded for display: one recorded simulation per hop with the hopper's
+    own parameters that hop, the ground height under each touchdown (m) and the touchdown x (m)."""
+
+    steps: list
+    """(Simulation, Dynamics, ground height) per hop, in absolute x from 0 (z relative to it)."""
+    touchdown_x: np.ndarray
+    fall: str | None
+
+
+def recorded_run(
+    hopper: Hopper, lin: StepLinearization, K: np.ndarray, ground: Sequence[float]
+) -> RecordedRun:
+    """``run_closed_loop`` with every hop recorded (``record=True``), for ``hopper view --stabilized``."""
+    cycle, inputs = lin.cycle, lin.inputs
+    dyn = PinocchioDynamics(hopper)
+    iz = hopper.layout.index("z")
+    law = StepFeedback(inputs, cycle.x, cycle.u, K)
+    x, x0, out, tds, fall = cycle.x.copy(), 0.0, [], [], None
+    for k, h in enumerate(np.asarray(ground, dtype=float)):
+        x = x.copy()
+        x[iz] += (ground[k - 1] if k else 0.0) - h
+        try:
+            sim = simulate(dyn, x, 1, rtol=1e-9, atol=1e-11, controller=_Once(law, k), record=True, x0=x0)
+        except HopperModelError as exc:
+            fall = f"input out of the model's range ({exc})"
+            break
+        step_dyn = PinocchioDynamics(hopper.with_parameters(sim.steps[0].inputs)) if sim.steps else dyn
+        out.append((sim, step_dyn, float(h)))
+        if not sim.success:
+            fall = str(sim.fall.reason)
+            break
+        tds.append(float(step_dyn.contact_point(sim.steps[0].touchdown.after[: hopper.layout.nq])[0]))
+        x, x0 = sim.apexes[-1], float(sim.steps[0].apex.after[0])
+    return RecordedRun(out, np.array(tds), fall)

@@ -173,3 +173,60 @@ def _stabilize(args: argparse.Namespace) -> int:
         }  # fmt: skip
         write(args.json, strict_json(payload))
     return 0 if run.fall is None else 1
+
+
+def add_view_options(p) -> None:
+    """``hopper view --stabilized`` and its options."""
+    p.add_argument(
+        "--stabilized",
+        action="store_true",
+        help="show a run under step-to-step feedback (LQR, the default inputs) over uneven ground",
+    )
+    p.add_argument("--hops", type=int, default=20, help="with --stabilized: hops to show (default 20)")
+    p.add_argument(
+        "--step-down",
+        type=float,
+        default=0.05,
+        help="with --stabilized: ground drop at the 10th touchdown, m (default 0.05)",
+    )
+    p.add_argument(
+        "--ground-noise", type=float, default=0.0, help="with --stabilized: std of the ground height, m"
+    )
+    p.add_argument("--seed", type=int, default=0, help="with --stabilized: seed of the ground noise")
+
+
+def stabilized_frames(hopper, apex: np.ndarray, args: argparse.Namespace):
+    """The frames, CoM trace, ground pieces and a one-line description of a stabilized run from
+    the gait at ``apex`` (``hopper view --stabilized``)."""
+    from .cli import NoResult, UsageError
+    from .stabilize import StepInputs, controlled_cycle, design, ground_profile, linearize_step, recorded_run
+    from .viz import frames_from, stitch
+
+    if not 1 <= args.hops <= 1000 or not 0 <= args.ground_noise <= 1 or not abs(args.step_down) <= 1:
+        raise UsageError(
+            f"--hops 1..1000, --ground-noise 0..1 m, --step-down -1..1 m; got {args.hops}, {args.ground_noise:g}, {args.step_down:g}"
+        )
+    inputs = StepInputs.parse(hopper, DEFAULT_INPUTS, _bounds(hopper, [], DEFAULT_INPUTS))
+    lin = linearize_step(hopper, controlled_cycle(hopper, apex, inputs), inputs)
+    K = design(lin, "lqr").K
+    ground = ground_profile(args.hops, args.ground_noise, args.step_down, seed=args.seed)
+    run = recorded_run(hopper, lin, K, ground)
+    if not run.steps:
+        raise NoResult(f"nothing to show: {run.fall}")
+    parts = [
+        (frames_from(sim, dyn, args.fps, args.playback), h) for sim, dyn, h in run.steps if sim.trajectory
+    ]
+    frames = stitch(parts)
+    trace = frames.y[:, :2]
+    tds = list(run.touchdown_x)
+    edges = (
+        [tds[0] - 5.0] + [(a + b) / 2 for a, b in zip(tds, tds[1:])] + [tds[-1] + 5.0] if tds else [-5.0, 5.0]
+    )
+    pieces = [(edges[i], edges[i + 1], float(ground[i])) for i in range(len(edges) - 1)]
+    hopped = len(run.touchdown_x)
+    what = (
+        f"{hopper.name}: LQR over the ground ({args.step_down:g} m down at the 10th touchdown, noise "
+        f"{args.ground_noise:g} m): {hopped} of {args.hops} hops"
+        + (f", fell: {run.fall}" if run.fall else "")
+    )
+    return frames, trace, pieces, what

@@ -14,6 +14,7 @@ import os
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -127,6 +128,26 @@ def frames_from(sim: Simulation, dyn, fps: float, slow_motion: float = 1.0) -> F
     return Frames(times, ys, grf, phases == STANCE, contact)
 
 
+def stitch(parts: Sequence[tuple[Frames, float]]) -> Frames:
+    """One animation from consecutive pieces ``(frames, z offset)``: each piece's times follow
+    the last one's, its heights (base and contact) raised by the offset (m)."""
+    t, ys, grf, stance, contact = [], [], [], [], []
+    offset = 0.0
+    for frames, dz in parts:
+        y = frames.y.copy()
+        y[:, 1] += dz
+        c = frames.contact.copy()
+        c[:, 1] += dz
+        t.append(frames.t - frames.t[0] + offset)
+        ys.append(y)
+        grf.append(frames.grf)
+        stance.append(frames.stance)
+        contact.append(c)
+        offset = t[-1][-1] + (frames.t[1] - frames.t[0] if len(frames.t) > 1 else 0.0)
+    return Frames(np.concatenate(t), np.concatenate(ys), np.concatenate(grf), np.concatenate(stance),
+                  np.concatenate(contact))  # fmt: skip
+
+
 def repeat_period(frames: Frames, repeats: int, period: float, stride: float) -> Frames:
     """``repeats`` copies of one period's frames, each ``period`` s later and ``stride`` m further
     forward: the periodic orbit shown as the gait it is (every coordinate but ``x`` comes back)."""
@@ -154,7 +175,14 @@ def repeat_trace(points: np.ndarray, repeats: int, stride: float) -> np.ndarray:
 class HopperScene:
     """The hopper's visuals, ground, GRF arrow and CoM trace in one Meshcat visualizer."""
 
-    def __init__(self, hopper: Hopper, vis: meshcat.Visualizer, com_trace: np.ndarray | None = None) -> None:
+    def __init__(
+        self,
+        hopper: Hopper,
+        vis: meshcat.Visualizer,
+        com_trace: np.ndarray | None = None,
+        ground: Sequence[tuple[float, float, float]] | None = None,
+    ) -> None:
+        """``ground``: uneven ground as ``(x from, x to, height)`` pieces (m) instead of the plane."""
         self.hopper = hopper
         self.vis = vis
         self.model = hopper.model
@@ -171,8 +199,15 @@ class HopperScene:
         vis["/Background"].set_property("bottom_color", [0.80, 0.82, 0.86])
         vis["/Grid"].set_property("visible", False)
         vis["/Axes"].set_property("visible", False)
-        vis[GROUND_PATH].set_object(mg.Box([200.0, 1.0, 0.02]), mg.MeshLambertMaterial(color=0x7A9A6A))
-        self.vis[GROUND_PATH].set_transform(_translation([90.0, 0.0, -0.01]))
+        if ground:
+            for i, (a, b, h) in enumerate(ground):
+                vis[f"{GROUND_PATH}/{i}"].set_object(
+                    mg.Box([b - a, 1.0, 0.02]), mg.MeshLambertMaterial(color=0x7A9A6A if i % 2 else 0x6A8A5A)
+                )
+                vis[f"{GROUND_PATH}/{i}"].set_transform(_translation([(a + b) / 2, 0.0, h - 0.01]))
+        else:
+            vis[GROUND_PATH].set_object(mg.Box([200.0, 1.0, 0.02]), mg.MeshLambertMaterial(color=0x7A9A6A))
+            self.vis[GROUND_PATH].set_transform(_translation([90.0, 0.0, -0.01]))
         vis[ARROW_PATH].set_object(mg.Cylinder(1.0, 0.012), mg.MeshLambertMaterial(color=0xD03020))
         if com_trace is not None and len(com_trace) > 1:
             pts = np.column_stack((com_trace[:, 0], np.full(len(com_trace), -0.05), com_trace[:, 1])).T

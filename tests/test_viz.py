@@ -308,3 +308,25 @@ def test_hopper_view_shows_a_saved_result(tmp_path, capsys):
     assert (tmp_path / "r.html").stat().st_size > 100_000
     (tmp_path / "bad.json").write_text("{}")
     assert view_main(["--result", str(tmp_path / "bad.json")]) == 2
+
+
+def test_stabilized_view_shows_the_run_over_the_ground_step(tmp_path):
+    """``hopper view --stabilized`` writes the closed-loop run over a ground with a 5 cm step
+    down: one ground piece per touchdown, the later ones 5 cm lower, and the hopper's frames."""
+    from conftest import run_cli
+
+    page = tmp_path / "stab.html"
+    r = run_cli("view", "--model", "chls", "--stabilized", "--hops", "14", "--html", str(page))
+    assert r.returncode == 0, r.stderr
+    assert "14 of 14 hops" in r.stdout
+    commands = _commands(page.read_text())
+    heights = {}
+    for c in commands:
+        if c.get("type") == "set_transform" and "/ground/" in c.get("path", ""):
+            heights[int(c["path"].rsplit("/", 1)[1])] = float(
+                np.asarray(c["matrix"]).reshape(4, 4, order="F")[2, 3]
+            )
+    assert len(heights) == 14
+    assert all(abs(heights[i] + 0.01) < 1e-9 for i in range(10))  # the first ten at the level
+    assert all(abs(heights[i] + 0.06) < 1e-9 for i in range(10, 14))  # then 5 cm down
+    assert any(c.get("type") == "set_animation" for c in commands)
