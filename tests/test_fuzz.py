@@ -110,13 +110,30 @@ OPTION_VALUES = {
     "--wait": numbers,
     "--models": st.sampled_from(["chls", "utcs nope", ""]),
     "--formats": st.sampled_from(["png", "png,pdf", "gif", ""]),
+    "--grid": st.one_of(
+        texts, st.sampled_from(["speed=2:8:7", "hip.stiffness=1:100:5:log", "d=0.1", "speed=8:2:3"])
+    ),
+    "--scheduler": st.sampled_from(["tcp://", "http://x", "local:", ""]),
+    "--export": st.sampled_from(["csv", "parquet,csv", "xlsx", ""]),
+    "--scan": st.sampled_from(["coarse", "default", "fine"]),
+    "--inputs": st.sampled_from(["hip.rest", "hip.rest@touchdown", "leg.rest@apex", "", "hip.rest,hip.rest"]),
+    "--bound": st.one_of(texts, st.sampled_from(["hip.rest=-1:1", "hip.rest=1:-1", "leg.rest=a:b"])),
+    "--hops": texts,
+    "--ground-noise": numbers,
+    "--step-down": numbers,
+    "--controller": st.sampled_from(["lqr", "deadbeat", "passive", "pid"]),
+    "--q": numbers,
+    "--r": numbers,
+    "--seed": texts,
 }
-FLAGS = ["--quiet", "--open-loop", "--debug"]
+FLAGS = ["--quiet", "--open-loop", "--debug", "--robustness", "--switch"]
 
 
 @st.composite
 def argvs(draw):
-    argv = [draw(st.sampled_from(["simulate", "find-gait", "view", "plot", "continue"]))]
+    argv = [
+        draw(st.sampled_from(["simulate", "find-gait", "view", "plot", "continue", "atlas", "stabilize"]))
+    ]
     for _ in range(draw(st.integers(min_value=0, max_value=5))):
         if draw(st.booleans()):
             name = draw(st.sampled_from(sorted(OPTION_VALUES)))
