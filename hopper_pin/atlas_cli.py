@@ -201,6 +201,10 @@ def _executor(args: argparse.Namespace) -> Iterator[tuple[Executor | None, int]]
     try:
         yield pool, n
     except BaseException:
+        # a slice can take minutes: end the workers now rather than at their slice's end (the
+        # store has every finished slice; the one in flight is redone on resume)
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            proc.terminate()
         pool.shutdown(wait=False, cancel_futures=True)
         raise
     pool.shutdown()

@@ -228,3 +228,33 @@ def test_pictures_of_a_three_axis_grid(tmp_path):
     assert len(map_figures(rows, grid, "test", {"speed": "m/s"})) == 2
     page = atlas_html(rows, grid, "test", {"speed": "m/s"}, ["z"], tmp_path / "a.html").read_text()
     assert "trunk.mass = " in page and page.count('"method":"restyle"') == 2
+
+
+def test_ctrl_c_ends_the_run_and_its_workers_promptly(tmp_path):
+    """SIGINT to the command's process group (a terminal's Ctrl-C): exit status 130 within
+    seconds, though a slice takes longer, and no worker left behind."""
+    out = tmp_path / "interrupted"
+    cmd = [sys.executable, "-m", "hopper_pin.cli", "atlas", *FAST, *GRID, "--workers", "2", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    deadline = time.monotonic() + 60
+    while not (out / "atlas.sqlite").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(1.0)  # the workers are inside their first slice
+    os.killpg(proc.pid, signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=15)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        raise
+    assert proc.returncode == 130, err
+    assert b"the same command resumes" in err
+    time.sleep(0.5)
+    left = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[3]) == proc.pid:
+            left.append(stat.parent.name)
+    assert not left, f"processes left in the session: {left}"
