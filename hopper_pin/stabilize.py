@@ -444,3 +444,14 @@ def recorded_run(
         tds.append(float(step_dyn.contact_point(sim.steps[0].touchdown.after[: hopper.layout.nq])[0]))
         x, x0 = sim.apexes[-1], float(sim.steps[0].apex.after[0])
     return RecordedRun(out, np.array(tds), fall)
+
+
+def passive_loop(hopper: Hopper, x: np.ndarray, inputs: StepInputs) -> tuple[StepLinearization, np.ndarray]:
+    """No feedback: the passive gait at ``x`` with every input at the model's value and ``K = 0``
+    (``A``, ``B`` are placeholders), for ``run_closed_loop`` to run the hopper open loop."""
+    u0 = np.array([float(hopper.value(n.removesuffix(AT_TOUCHDOWN))) for n in inputs.names])
+    n, m = hopper.layout.section_size, len(u0)
+    lin = StepLinearization(
+        ControlledCycle(np.asarray(x, float), u0, float("nan"), 0), inputs, np.eye(n), np.zeros((n, m))
+    )
+    return lin, np.zeros((m, n))

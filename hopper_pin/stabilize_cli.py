@@ -87,9 +87,7 @@ def _stabilize(args: argparse.Namespace) -> int:
     from .gait import find_gait
     from .results import strict_json, write
     from .stabilize import (
-        ControlledCycle,
         StepInputs,
-        StepLinearization,
         basin,
         controlled_cycle,
         design,
@@ -97,6 +95,7 @@ def _stabilize(args: argparse.Namespace) -> int:
         ground_profile,
         largest_step,
         linearize_step,
+        passive_loop,
         run_closed_loop,
     )
 
@@ -119,18 +118,14 @@ def _stabilize(args: argparse.Namespace) -> int:
     gait = find_gait(hopper, args.speed, analysis="fixed_point")
     if not gait.fixed_points:
         raise NoResult(f"no fixed point at {args.speed:g} m/s to stabilize ({gait.message})")
-    n = hopper.layout.section_size
-    u0 = np.array([float(hopper.value(x.removesuffix("@touchdown"))) for x in inputs.names])
+    n, m = hopper.layout.section_size, len(inputs.names)
     if args.controller == "passive":
-        lin = StepLinearization(
-            ControlledCycle(gait.x, u0, float("nan"), 0), inputs, np.eye(n), np.zeros((n, len(u0)))
-        )
-        K = np.zeros((len(u0), n))
+        lin, K = passive_loop(hopper, gait.x, inputs)
         print(f"{hopper.name}: the passive gait at {args.speed:g} m/s, no feedback")
     else:
         cycle = controlled_cycle(hopper, gait.x, inputs)
         lin = linearize_step(hopper, cycle, inputs)
-        d = design(lin, args.controller, args.q * np.eye(n), args.r * np.eye(len(u0)))
+        d = design(lin, args.controller, args.q * np.eye(n), args.r * np.eye(m))
         K = d.K
         open_loop = np.abs(np.linalg.eigvals(lin.A))
         print(

@@ -22,15 +22,14 @@ import hopper_pin as hp
 from hopper_pin.errors import InputError
 from hopper_pin.stabilize import (
     DEFAULT_INPUTS,
-    ControlledCycle,
     StepInputs,
-    StepLinearization,
     basin,
     controlled_cycle,
     design,
     ground_profile,
     largest_step,
     linearize_step,
+    passive_loop,
     run_closed_loop,
 )
 from hopper_pin.stabilize_cli import _bounds
@@ -45,14 +44,9 @@ def row(model: str, radius: float, kind: str, seeds: int, hops: int, robustness:
     if not gait.fixed_points or gait.best.eigen is None:
         return head + " no fixed point at 5 m/s | | | | | | |"
     inputs = StepInputs.parse(hopper, DEFAULT_INPUTS, _bounds(hopper, [], DEFAULT_INPUTS))
-    n, m = hopper.layout.section_size, len(DEFAULT_INPUTS)
     try:
         if kind == "passive":
-            u0 = np.array([float(hopper.value(x.removesuffix("@touchdown"))) for x in inputs.names])
-            lin = StepLinearization(
-                ControlledCycle(gait.x, u0, float("nan"), 0), inputs, np.eye(n), np.zeros((n, m))
-            )
-            K = np.zeros((m, n))
+            lin, K = passive_loop(hopper, gait.x, inputs)
             e = gait.best.eigen
             rho = float(np.abs(np.delete(e.values, e.energy_index)).max())
         else:
