@@ -3,12 +3,15 @@
 ``meta`` holds the fingerprint (robot, grid, solver settings, package version) and the run's
 description as JSON; ``tasks`` one row per finished task; ``rows`` the task's table rows as
 strict JSON. A task's rows and its ``tasks`` row are written in one transaction, so after a kill
-a task is either wholly there or absent (and redone): nothing is lost or duplicated. Rows are
-data only (JSON numbers, strings, null); nothing in the file is ever executed.
+a task is either wholly there or absent (and redone): nothing is lost or duplicated. One run
+writes a folder at a time (an exclusive lock on ``atlas.sqlite.lock``, released however the
+run ends). Rows are data only (JSON numbers, strings, null); nothing in the file is ever
+executed.
 """
 
 from __future__ import annotations
 
+import fcntl
 import json
 import sqlite3
 import time
@@ -34,18 +37,27 @@ class AtlasStore:
     def __init__(self, folder: str | Path, fingerprint: str, meta: dict | None = None) -> None:
         self.path = Path(folder) / FILENAME
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._lock = open(self.path.with_suffix(".lock"), "w")  # noqa: SIM115 (held while open)
+        try:
+            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            self._lock.close()
+            raise InputError(
+                f"{self.path}: another hopper atlas is writing this folder; wait for it or use another --out"
+            ) from None
         try:
             self._db = sqlite3.connect(self.path, timeout=30)
             self._db.executescript(SCHEMA)
             stored = self._db.execute("SELECT value FROM meta WHERE key = 'fingerprint'").fetchone()
         except sqlite3.DatabaseError as exc:
+            self._lock.close()
             raise InputError(f"{self.path}: not an atlas store ({exc})") from None
         if stored is None:
             with self._db:
                 self._db.execute("INSERT INTO meta VALUES ('fingerprint', ?)", (fingerprint,))
                 self._db.execute("INSERT INTO meta VALUES ('run', ?)", (json.dumps(strict_json(meta or {})),))
         elif stored[0] != fingerprint:
-            self._db.close()
+            self.close()
             raise InputError(
                 f"{self.path}: holds an atlas of another robot, grid, settings or version "
                 f"(fingerprint {stored[0][:12]}, this run {fingerprint[:12]}); use another --out folder"
@@ -53,6 +65,7 @@ class AtlasStore:
 
     def close(self) -> None:
         self._db.close()
+        self._lock.close()
 
     def __enter__(self) -> AtlasStore:
         return self

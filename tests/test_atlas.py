@@ -258,3 +258,13 @@ def test_ctrl_c_ends_the_run_and_its_workers_promptly(tmp_path):
         if int(fields[3]) == proc.pid:
             left.append(stat.parent.name)
     assert not left, f"processes left in the session: {left}"
+
+
+def test_a_second_run_into_the_same_folder_is_refused_while_the_first_writes(tmp_path):
+    from hopper_pin.atlas_store import AtlasStore
+
+    with AtlasStore(tmp_path, "abc"):
+        with pytest.raises(InputError, match="another hopper atlas is writing"):
+            AtlasStore(tmp_path, "abc")
+    with AtlasStore(tmp_path, "abc") as store:  # free again once the first is closed
+        assert store.done() == set()
