@@ -140,7 +140,7 @@ def atlas_html(rows: Sequence[dict], grid: AtlasGrid, title: str, units: dict[st
             np.isfinite(radius[k]), np.log10(np.where(np.isfinite(radius[k]), radius[k], 1.0)), np.nan
         )
         fig.add_trace(go.Heatmap(x=x, y=y, z=z, text=text, hoverinfo="text", zmin=lo, zmax=max(hi, lo + 1e-9),
-                                 colorscale="Viridis", visible=k == 0, customdata=np.full(z.shape, k),
+                                 colorscale="Viridis", visible=k == 0,
                                  colorbar={"title": "log10 radius", "len": 0.6, "y": 0.75}),
                       row=1, col=1)  # fmt: skip
         hx, hy = [], []
@@ -151,10 +151,14 @@ def atlas_html(rows: Sequence[dict], grid: AtlasGrid, title: str, units: dict[st
         fig.add_trace(go.Scatter(x=hx, y=hy, mode="lines", line={"color": "red", "width": 1}, hoverinfo="skip",
                                  name="ground must pull", visible=k == 0, showlegend=k == 0),
                       row=1, col=1)  # fmt: skip
-    fig.add_trace(go.Scatter(x=[], y=[], mode="lines+markers", name="slice", showlegend=False), row=2, col=1)
-    fig.add_trace(go.Scatter(x=[], y=[], mode="markers+text", textposition="top center", name="special",
-                             marker={"symbol": "diamond", "size": 9, "color": "black"}, showlegend=False),
-                  row=2, col=1)  # fmt: skip
+    slices = _slices(rows, grid)
+    first = slices[min(slices, key=lambda key: tuple(map(int, key.split(","))))] if slices else None
+    fig.add_trace(go.Scatter(x=first["x"] if first else [], y=first["y"] if first else [], mode="lines+markers",
+                             name="slice", showlegend=False), row=2, col=1)  # fmt: skip
+    fig.add_trace(go.Scatter(x=first["special"][0] if first else [], y=first["special"][1] if first else [],
+                             text=first["special"][2] if first else [], mode="markers+text",
+                             textposition="top center", name="special", showlegend=False,
+                             marker={"symbol": "diamond", "size": 9, "color": "black"}), row=2, col=1)  # fmt: skip
     ntr = per_k * radius.shape[0]
     if radius.shape[0] > 1:
         a2 = grid.axes[2]
@@ -169,7 +173,12 @@ def atlas_html(rows: Sequence[dict], grid: AtlasGrid, title: str, units: dict[st
     fig.update_yaxes(title_text="spectral radius", type="log", row=2, col=1)
     fig.update_layout(title=f"{title}: blank, no passive cycle; hatched, the ground must pull; "
                             "hover a cell for its cycle and its slice below", height=900)  # fmt: skip
-    post = _SLICE_SCRIPT.replace("__SLICES__", json.dumps(_slices(rows, grid))).replace("__FIRST__", str(ntr))
+    fig.update_layout(legend={"orientation": "h", "x": 0.0, "y": 1.04})
+    post = (
+        _SLICE_SCRIPT.replace("__SLICES__", json.dumps(slices))
+        .replace("__FIRST__", str(ntr))
+        .replace("__PER_K__", str(per_k))
+    )
     path = Path(path)
     fig.write_html(path, include_plotlyjs=True, full_html=True, post_script=post)
     return path
@@ -209,9 +218,10 @@ var gd = document.getElementById('{plot_id}');
 var slices = __SLICES__;
 gd.on('plotly_hover', function (ev) {
   var p = ev.points[0];
-  if (p.data.type !== 'heatmap') { return; }
-  var k = p.data.customdata ? p.data.customdata[0][0] : 0;
-  var s = slices[p.pointIndex[0] + ',' + k];
+  if (!p.data || p.data.type !== 'heatmap') { return; }
+  var k = Math.floor(p.curveNumber / __PER_K__);  // the map of the third axis's k-th value
+  var j = (p.pointIndex || p.pointNumber)[0];  // the heatmap's row: the second axis's index
+  var s = slices[j + ',' + k];
   if (!s) { return; }
   Plotly.restyle(gd, {x: [s.x, s.special[0]], y: [s.y, s.special[1]], text: [[], s.special[2]]},
                  [__FIRST__, __FIRST__ + 1]);

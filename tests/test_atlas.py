@@ -3,6 +3,7 @@ sign), the same table serial, on a process pool and on a real Dask cluster, a ru
 SIGKILL and resumed, a store of another run refused, and bounded in-flight tasks."""
 
 import os
+import shutil
 import signal
 import sqlite3
 import subprocess
@@ -19,6 +20,12 @@ from conftest import run_cli
 import hopper_pin as hp
 from hopper_pin.atlas import AtlasGrid, AtlasSettings, AtlasTask, Axis, run
 from hopper_pin.errors import InputError
+
+needs_browser = pytest.mark.skipif(
+    not (shutil.which("chromium") or shutil.which("chromium-browser"))
+    and not os.environ.get("HOPPER_REQUIRE_BROWSER"),
+    reason="headless Chromium not installed (Debian package chromium; .ci/run installs it)",
+)
 
 # CHLS at looser tolerances and a coarse scan: the same code paths as a full atlas, cheaply
 GRID = ["--grid", "speed=4.9:5.1:2", "--grid", "hip.stiffness=9:11:2"]
@@ -268,3 +275,89 @@ def test_a_second_run_into_the_same_folder_is_refused_while_the_first_writes(tmp
             AtlasStore(tmp_path, "abc")
     with AtlasStore(tmp_path, "abc") as store:  # free again once the first is closed
         assert store.done() == set()
+
+
+def _hover_in_chromium(page: Path, where: tuple[float, float]) -> dict:
+    """Open ``page`` in headless Chromium, move the mouse to the fraction ``where`` (x, y) of the
+    map's plotting area (a real mouse event through the DevTools protocol) and return the slice
+    diagram's data before and after."""
+    import asyncio
+    import json
+    import re
+    import tempfile
+    import urllib.request
+
+    from test_viz import CHROMIUM_FLAGS
+    from tornado.websocket import websocket_connect
+
+    async def session() -> dict:
+        profile = tempfile.mkdtemp()
+        chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+        proc = subprocess.Popen(
+            [chromium, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", "--remote-debugging-port=0",
+             "--remote-debugging-address=127.0.0.1", "about:blank"],
+            stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        try:
+            for line in proc.stderr:
+                found = re.search(r"DevTools listening on ws://127.0.0.1:(\d+)/", line)
+                if found:
+                    break
+            listing = urllib.request.urlopen(f"http://127.0.0.1:{found.group(1)}/json", timeout=10).read()
+            ws = await websocket_connect(
+                next(t["webSocketDebuggerUrl"] for t in json.loads(listing) if t["type"] == "page")
+            )
+            count = 0
+
+            async def call(method, **params):
+                nonlocal count
+                count += 1
+                ws.write_message(json.dumps({"id": count, "method": method, "params": params}))
+                while True:
+                    msg = json.loads(await ws.read_message())
+                    if msg.get("id") == count:
+                        return msg["result"]
+
+            async def value(js):
+                return (await call("Runtime.evaluate", expression=js, returnByValue=True))["result"]["value"]
+
+            await call(
+                "Emulation.setDeviceMetricsOverride",
+                width=1000,
+                height=950,
+                deviceScaleFactor=1,
+                mobile=False,
+            )
+            await call("Page.navigate", url=page.as_uri())
+            for _ in range(100):
+                await asyncio.sleep(0.1)
+                if await value("!!(window.Plotly && document.querySelector('.nsewdrag'))"):
+                    break
+            slice_x = "JSON.stringify((function(){var d=document.querySelector('.plotly-graph-div').data; return [d[d.length-2].x, d[d.length-2].y];})())"
+            before = json.loads(await value(slice_x))
+            box = await value("JSON.stringify(document.querySelector('.nsewdrag').getBoundingClientRect())")
+            box = json.loads(box)
+            x, y = box["left"] + where[0] * box["width"], box["top"] + where[1] * box["height"]
+            for dx in (-2, 0, 1):
+                await call("Input.dispatchMouseEvent", type="mouseMoved", x=x + dx, y=y + dx)
+                await asyncio.sleep(0.3)
+            return {"before": before, "after": json.loads(await value(slice_x))}
+        finally:
+            proc.terminate()
+            proc.wait(timeout=10)
+
+    return asyncio.run(session())
+
+
+@needs_browser
+def test_hovering_a_cell_shows_its_slice_in_chromium(serial):
+    """The page's slice diagram follows the mouse: hovering a cell of the second row of the map
+    replaces the first slice's branch with the second's."""
+    from hopper_pin.atlas_plots import _slices
+
+    out, rows = serial
+    grid = AtlasGrid((Axis.parse(GRID[1]), Axis.parse(GRID[3])))
+    slices = _slices(rows, grid)
+    seen = _hover_in_chromium(out / "atlas.html", (0.25, 0.25))  # the top row: K_h = 11
+    assert seen["before"] == [slices["0,0"]["x"], slices["0,0"]["y"]]
+    assert seen["after"] == [slices["1,0"]["x"], slices["1,0"]["y"]] != seen["before"]
