@@ -52,7 +52,7 @@ def add_parser(sub, common) -> None:
         "--workers",
         type=int,
         default=None,
-        help="local processes (default: the machine's cores; 1 runs in this process)",
+        help="local processes (default and at most: the machine's cores; 1 runs in this process)",
     )
     p.add_argument(
         "--scheduler",
@@ -165,7 +165,7 @@ def _executor(args: argparse.Namespace) -> Iterator[tuple[Executor | None, int]]
             raise UsageError("--scheduler: needs Dask (pip install 'hopper-pin[dask]')") from None
         cluster = None
         if args.scheduler == "local":
-            n = args.workers or os.cpu_count() or 1
+            n = _local_workers(args.workers)
             cluster = LocalCluster(
                 n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
                 dashboard_address=LOCAL_DASHBOARD, silence_logs=40,
@@ -193,7 +193,7 @@ def _executor(args: argparse.Namespace) -> Iterator[tuple[Executor | None, int]]
             if cluster is not None:
                 cluster.close()
         return
-    n = args.workers or os.cpu_count() or 1
+    n = _local_workers(args.workers)
     if n == 1:
         yield None, 1
         return
@@ -208,6 +208,14 @@ def _executor(args: argparse.Namespace) -> Iterator[tuple[Executor | None, int]]
         pool.shutdown(wait=False, cancel_futures=True)
         raise
     pool.shutdown()
+
+
+def _local_workers(requested: int | None) -> int:
+    """Worker processes on this machine: ``--workers``, at most (and by default) its cores."""
+    cores = os.cpu_count() or 1
+    if requested is not None and requested > cores:
+        print(f"note: --workers {requested} capped at the {cores} cores of this machine", file=sys.stderr)
+    return min(requested or cores, cores)
 
 
 @contextmanager
