@@ -28,6 +28,22 @@ class SpringLaw:
     """``du/d(delta)``, the law's tangent stiffness."""
 
 
+def _sinh(d: float) -> float:
+    """``sinh`` that overflows to an infinity of the right sign instead of raising (an absurd
+    state then ends its simulation as ``not_finite`` instead of as an error)."""
+    try:
+        return math.sinh(d)
+    except OverflowError:
+        return math.copysign(math.inf, d)
+
+
+def _cosh(d: float) -> float:
+    try:
+        return math.cosh(d)
+    except OverflowError:
+        return math.inf
+
+
 LAWS = MappingProxyType(
     {
         "linear": SpringLaw(
@@ -35,17 +51,17 @@ LAWS = MappingProxyType(
         ),
         "cubic": SpringLaw(
             "cubic",
-            lambda d, k: k * d**3,
-            lambda d, k: 0.25 * k * d**4,
+            lambda d, k: k * d * d * d,  # products overflow to inf; float ** raises
+            lambda d, k: 0.25 * k * (d * d) * (d * d),
             "u = k (q0 - q)^3",
             lambda d, k: 3.0 * k * d * d,
         ),
         "exponential": SpringLaw(
             "exponential",
-            lambda d, k: 2.0 * k * math.sinh(d),
-            lambda d, k: 2.0 * k * (math.cosh(d) - 1.0),
+            lambda d, k: 2.0 * k * _sinh(d),
+            lambda d, k: 2.0 * k * (_cosh(d) - 1.0),
             "u = k (exp(q0 - q) - exp(-(q0 - q)))",
-            lambda d, k: 2.0 * k * math.cosh(d),
+            lambda d, k: 2.0 * k * _cosh(d),
         ),
     }
 )
