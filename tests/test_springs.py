@@ -1,3 +1,6 @@
+"""The spring laws far from rest."""
+
+
 def test_absurd_deflections_overflow_to_infinity_instead_of_raising():
     """A diverging state must end its simulation (as not_finite or work_limit), not raise: every
     law's force, energy and stiffness are infinite (with the deflection's sign) far out."""
