@@ -141,6 +141,12 @@ class AtlasGrid:
                 raise InputError(
                     f"--grid {a.name}: expected speed or a numeric parameter, one of {', '.join(numeric)}"
                 )
+            else:
+                for v in (a.start, a.stop):
+                    try:
+                        hopper.with_parameters({a.name: v})
+                    except ValueError as exc:
+                        raise InputError(f"--grid {a.name}: the model refuses {v:g} ({exc})") from None
 
     def to_json(self) -> dict:
         return {"axes": [a.to_json() for a in self.axes]}
@@ -203,7 +209,17 @@ def fingerprint(spec: HopperSpec, grid: AtlasGrid, settings: AtlasSettings) -> s
 
 def solve_slice(task: AtlasTask) -> list[dict]:
     """The rows of one slice: one per fixed point of a cell (``kind="cell"``), one per grid value
-    without any (``kind="empty"``), one per special point of its branches (``kind="special"``)."""
+    without any (``kind="empty"``), one per special point of its branches (``kind="special"``).
+    A slice that fails with an unexpected error gives one ``kind="error"`` row naming it, so that
+    one bad slice does not end a long atlas (the command reports it and exits with status 1)."""
+    try:
+        return _solve_slice(task)
+    except Exception as exc:  # noqa: BLE001 (recorded, reported, never hidden)
+        return [{"task": task.index, **task.grid.others(task.index), "kind": "error", "cell": -1,
+                 "solution": -1, "label": f"{type(exc).__name__}: {str(exc)[:300]}"}]  # fmt: skip
+
+
+def _solve_slice(task: AtlasTask) -> list[dict]:
     grid, s = task.grid, task.settings
     axis = grid.axes[0]
     others = grid.others(task.index)

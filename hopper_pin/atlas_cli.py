@@ -149,6 +149,14 @@ def _atlas(args: argparse.Namespace) -> int:
     )
     for path in written:
         print(f"wrote {path}")
+    errors = [r for r in rows if r["kind"] == "error"]
+    if errors:
+        first = errors[0]
+        print(
+            f"{len(errors)} slice(s) failed (kind=error rows), the first, task {first['task']}: {first['label']}",
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 

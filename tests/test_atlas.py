@@ -361,3 +361,14 @@ def test_hovering_a_cell_shows_its_slice_in_chromium(serial):
     seen = _hover_in_chromium(out / "atlas.html", (0.25, 0.25))  # the top row: K_h = 11
     assert seen["before"] == [slices["0,0"]["x"], slices["0,0"]["y"]]
     assert seen["after"] == [slices["1,0"]["x"], slices["1,0"]["y"]] != seen["before"]
+
+
+def test_a_failing_slice_is_a_row_not_the_end_of_the_atlas():
+    from hopper_pin.atlas import solve_slice
+
+    grid = AtlasGrid((Axis.parse("speed=4.9:5.1:2"), Axis.parse("leg.rest=-1")))
+    (row,) = solve_slice(AtlasTask(hp.load("chls").spec, grid, AtlasSettings(), 0))
+    assert row["kind"] == "error" and "leg" in row["label"] and row["leg.rest"] == -1.0
+    # the command refuses such a grid before any work
+    r = run_cli("atlas", "--model", "chls", "--grid", "speed=4.9:5.1:2", "--grid", "leg.rest=-1", "--quiet")
+    assert r.returncode == 2 and "--grid leg.rest: the model refuses -1" in r.stderr
