@@ -63,6 +63,7 @@ def main() -> int:
     p.add_argument("--out", default="atlases", help="output folder (default ./atlases)")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--models", default=",".join(MODELS))
+    p.add_argument("--radii", default="0,0.05", help="foot radii, comma-separated (default 0,0.05)")
     args = p.parse_args()
     out = Path(args.out)
     lines = [
@@ -71,7 +72,7 @@ def main() -> int:
         "|---|---|---|---|---|---|---|---|",
     ]
     for model in args.models.split(","):
-        for radius in (0.0, 0.05):
+        for radius in map(float, args.radii.split(",")):
             folder = run_one(model, radius, out, args.workers)
             lines.append(summary(model, radius, folder))
             print(lines[-1], flush=True)
