@@ -37,6 +37,14 @@ def _sinh(d: float) -> float:
         return math.copysign(math.inf, d)
 
 
+def _power(d: float, n: int) -> float:
+    """``d ** n`` (the same rounding as before), an infinity instead of OverflowError."""
+    try:
+        return d**n
+    except OverflowError:
+        return math.copysign(math.inf, d) if n % 2 else math.inf
+
+
 def _cosh(d: float) -> float:
     try:
         return math.cosh(d)
@@ -51,8 +59,8 @@ LAWS = MappingProxyType(
         ),
         "cubic": SpringLaw(
             "cubic",
-            lambda d, k: k * d * d * d,  # products overflow to inf; float ** raises
-            lambda d, k: 0.25 * k * (d * d) * (d * d),
+            lambda d, k: k * _power(d, 3),
+            lambda d, k: 0.25 * k * _power(d, 4),
             "u = k (q0 - q)^3",
             lambda d, k: 3.0 * k * d * d,
         ),
