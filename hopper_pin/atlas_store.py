@@ -4,7 +4,7 @@
 description as JSON; ``tasks`` one row per finished task; ``rows`` the task's table rows as
 strict JSON. A task's rows and its ``tasks`` row are written in one transaction, so after a kill
 a task is either wholly there or absent (and redone): nothing is lost or duplicated. One run
-writes a folder at a time (an exclusive lock on ``atlas.sqlite.lock``, released however the
+writes a folder at a time (an exclusive lock on ``atlas.lock``, released however the
 run ends). Rows are data only (JSON numbers, strings, null); nothing in the file is ever
 executed.
 """
