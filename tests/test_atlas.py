@@ -256,14 +256,9 @@ def test_ctrl_c_ends_the_run_and_its_workers_promptly(tmp_path):
     assert proc.returncode == 130, err
     assert b"the same command resumes" in err
     time.sleep(0.5)
-    left = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[3]) == proc.pid:
-            left.append(stat.parent.name)
+    from test_viz import _session_pids
+
+    left = _session_pids(proc.pid)
     assert not left, f"processes left in the session: {left}"
 
 
