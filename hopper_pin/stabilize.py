@@ -29,6 +29,7 @@ from .dynamics import PinocchioDynamics
 from .errors import HopperModelError, InputError
 from .hybrid import simulate
 from .model import Hopper
+from .poincare import central_jacobian
 
 AT_TOUCHDOWN = "@touchdown"
 DEFAULT_INPUTS = ("hip.rest", "leg.rest", "hip.rest@touchdown")
@@ -169,7 +170,7 @@ def controlled_cycle(hopper: Hopper, x0: np.ndarray, inputs: StepInputs, tol: fl
             return ControlledCycle(x, u, float(np.abs(r).max()), it)
         if it == max_iter:
             break
-        J = _central(residual, w, 1e-6)
+        J, _ = central_jacobian(residual, w, 1e-6)
         if J is None:
             raise InputError("controlled cycle: a finite-difference point falls")
         w = w - np.linalg.lstsq(J, r, rcond=None)[0]
@@ -178,20 +179,8 @@ def controlled_cycle(hopper: Hopper, x0: np.ndarray, inputs: StepInputs, tol: fl
     )
 
 
-def _central(f, w: np.ndarray, h: float) -> np.ndarray | None:
-    cols = []
-    for i in range(len(w)):
-        e = np.zeros_like(w)
-        e[i] = h
-        a, b = f(w + e), f(w - e)
-        if a is None or b is None:
-            return None
-        cols.append((a - b) / (2 * h))
-    return np.array(cols).T
-
-
 def _richardson(f, w: np.ndarray, h: float) -> np.ndarray | None:
-    fine, coarse = _central(f, w, h), _central(f, w, 2 * h)
+    (fine, _), (coarse, _) = central_jacobian(f, w, h), central_jacobian(f, w, 2 * h)
     return None if fine is None or coarse is None else (4 * fine - coarse) / 3
 
 
