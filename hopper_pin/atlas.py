@@ -351,8 +351,8 @@ def _correct(problem: GaitBranch, u: np.ndarray, tol: float, max_iter: int = 10)
 
 # ---------------------------------------------------------------- running the tasks
 
-Progress = Callable[[int, int, int], None]
-"""``progress(cells done, cells in all, passive cycles found)``."""
+Progress = Callable[..., None]
+"""``progress(cells done, cells in all, cycles=passive cycles found)``."""
 
 
 def cycles_in(rows: Iterable[dict]) -> int:
@@ -384,7 +384,7 @@ def run(
         cells += task.cells
         cycles += cycles_in(rows)
         if progress is not None:
-            progress(cells, total, cycles)
+            progress(cells, total, cycles=cycles)
 
     if executor is None:
         for task in tasks:

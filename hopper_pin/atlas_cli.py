@@ -13,7 +13,7 @@ import os
 import sys
 import time
 from collections.abc import Iterator
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import Executor
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -21,7 +21,6 @@ from ._version import __version__
 from .atlas import AtlasGrid, AtlasSettings, AtlasTask, Axis, fingerprint, run
 from .atlas_store import AtlasStore
 from .guesses import ScanGrid
-from .processes import pool_worker
 
 SCANS = {"default": ScanGrid(), "coarse": ScanGrid((0.02, 0.8, 5), (-3.0, 0.0, 4), (2.0, 14.0, 4))}
 """Scan grids of the gait search where no branch reached: 441 or 80 return maps."""
@@ -76,7 +75,7 @@ def add_parser(sub, common) -> None:
 
 
 def _atlas(args: argparse.Namespace) -> int:
-    from .cli import UsageError, _check_common, _load, _positive
+    from .cli import UsageError, _bar, _check_common, _load, _positive
 
     _check_common(args)
     _positive("--tol", args.tol)
@@ -85,8 +84,7 @@ def _atlas(args: argparse.Namespace) -> int:
     formats = tuple(f.strip() for f in args.export.split(",") if f.strip())
     if not formats or any(f not in ("parquet", "csv") for f in formats):
         raise UsageError(f"--export {args.export!r}: expected parquet, csv or both (comma-separated)")
-    if args.workers is not None and args.workers < 1:
-        raise UsageError(f"--workers: expected a whole number >= 1, got {args.workers}")
+    local = _local_workers(args.workers)
     if not args.grid:
         raise UsageError(
             "--grid: expected 2 or 3 axes, e.g. --grid speed=2:10:33 --grid hip.stiffness=1:100:25:log"
@@ -126,7 +124,10 @@ def _atlas(args: argparse.Namespace) -> int:
             store.put(task.index, rows, time.perf_counter() - started)
 
         try:
-            with _executor(args) as (executor, workers), _atlas_bar(args.quiet) as progress:
+            with (
+                _executor(args, local) as (executor, workers),
+                _bar(args.quiet, "atlas", "point") as progress,
+            ):
                 run(
                     tasks, consume, executor, in_flight=IN_FLIGHT_PER_WORKER * workers, progress=progress,
                     total_cells=grid.size, done_cells=len(done) * cells, done_cycles=store.count(passive=True),
@@ -161,10 +162,11 @@ def _atlas(args: argparse.Namespace) -> int:
 
 
 @contextmanager
-def _executor(args: argparse.Namespace) -> Iterator[tuple[Executor | None, int]]:
-    """The executor and its number of workers: a Dask client's for ``--scheduler``, else a
-    process pool (None, run here, for one worker)."""
-    from .cli import UsageError
+def _executor(args: argparse.Namespace, local: int) -> Iterator[tuple[Executor | None, int]]:
+    """The executor and its number of workers: a Dask client's for ``--scheduler`` (``local``
+    workers for a LocalCluster), else a process pool of ``local`` workers (None, run here, for
+    one)."""
+    from .cli import UsageError, _pool
 
     if args.scheduler:
         try:
@@ -173,9 +175,8 @@ def _executor(args: argparse.Namespace) -> Iterator[tuple[Executor | None, int]]
             raise UsageError("--scheduler: needs Dask (pip install 'hopper-pin[dask]')") from None
         cluster = None
         if args.scheduler == "local":
-            n = _local_workers(args.workers)
             cluster = LocalCluster(
-                n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                n_workers=local, threads_per_worker=1, processes=True, host="127.0.0.1",
                 dashboard_address=LOCAL_DASHBOARD, silence_logs=40,
             )  # fmt: skip
             address = cluster.scheduler_address
@@ -201,51 +202,18 @@ def _executor(args: argparse.Namespace) -> Iterator[tuple[Executor | None, int]]
             if cluster is not None:
                 cluster.close()
         return
-    n = _local_workers(args.workers)
-    if n == 1:
-        yield None, 1
-        return
-    pool = ProcessPoolExecutor(n, initializer=pool_worker)
-    try:
-        yield pool, n
-    except BaseException:
-        # a slice can take minutes: end the workers now rather than at their slice's end (the
-        # store has every finished slice; the one in flight is redone on resume)
-        for proc in list(getattr(pool, "_processes", {}).values()):
-            proc.terminate()
-        pool.shutdown(wait=False, cancel_futures=True)
-        raise
-    pool.shutdown()
+    with _pool(local) as pool:
+        yield pool, local
 
 
 def _local_workers(requested: int | None) -> int:
     """Worker processes on this machine: ``--workers``, at most (and by default) its cores."""
-    cores = os.cpu_count() or 1
-    if requested is not None and requested > cores:
-        print(f"note: --workers {requested} capped at the {cores} cores of this machine", file=sys.stderr)
-    return min(requested or cores, cores)
+    from .cli import _workers
 
-
-@contextmanager
-def _atlas_bar(quiet: bool):
-    """A tqdm bar of grid points done, with the passive cycles found; None if quiet."""
-    if quiet:
-        yield None
-        return
-    from tqdm import tqdm
-
-    bar = tqdm(desc="atlas", unit="point", leave=False, disable=None)
-    try:
-
-        def update(done: int, total: int, cycles: int) -> None:
-            bar.total = total
-            bar.n = done
-            bar.set_postfix(cycles=cycles, refresh=False)
-            bar.refresh()
-
-        yield update
-    finally:
-        bar.close()
+    n, note = _workers(requested, default=os.cpu_count() or 1)
+    if note:
+        print(note, file=sys.stderr)
+    return n
 
 
 def _write_outputs(

@@ -161,11 +161,12 @@ def _check_speed(speed: float) -> None:
         )
 
 
-def _workers(requested: int | None) -> tuple[int, str]:
-    """Worker processes for ``--workers``, capped at the machine's cores, and a note if capped."""
+def _workers(requested: int | None, default: int = 2) -> tuple[int, str]:
+    """Worker processes for ``--workers`` (``default`` if not given), capped at the machine's
+    cores, and a note if capped."""
     cores = os.cpu_count() or 1
     if requested is None:
-        return min(cores, 2), ""
+        return min(cores, default), ""
     if requested < 1:
         raise UsageError(f"--workers: expected a whole number >= 1, got {requested}")
     if requested > cores:
@@ -175,8 +176,9 @@ def _workers(requested: int | None) -> tuple[int, str]:
 
 @contextmanager
 def _pool(workers: int) -> Iterator[Executor | None]:
-    """A process pool for ``workers > 1`` (None otherwise); on Ctrl-C its queued work is
-    cancelled and the workers (which ignore SIGINT) end with it; they end with this process."""
+    """A process pool for ``workers > 1`` (None otherwise); on Ctrl-C (or any error) its queued
+    work is cancelled and the workers (which ignore SIGINT) are ended at once, not at the end of
+    their current task (an atlas slice can take minutes); they end with this process too."""
     if workers <= 1:
         yield None
         return
@@ -184,25 +186,30 @@ def _pool(workers: int) -> Iterator[Executor | None]:
     try:
         yield pool
     except BaseException:
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            proc.terminate()
         pool.shutdown(wait=False, cancel_futures=True)
         raise
     pool.shutdown()
 
 
 @contextmanager
-def _bar(quiet: bool, desc: str) -> Iterator[Callable[[int, int], None] | None]:
-    """A tqdm progress bar on stderr as a ``progress(done, total)`` callback (None if quiet)."""
+def _bar(quiet: bool, desc: str, unit: str = "it") -> Iterator[Callable[..., None] | None]:
+    """A tqdm progress bar on stderr as a ``progress(done, total, **counts)`` callback (None if
+    quiet); ``counts`` (e.g. ``cycles=3``) are shown beside the bar."""
     if quiet:
         yield None
         return
     from tqdm import tqdm
 
-    bar = tqdm(desc=desc, leave=False, disable=None)
+    bar = tqdm(desc=desc, unit=unit, leave=False, disable=None)
     try:
 
-        def update(done: int, total: int) -> None:
+        def update(done: int, total: int, **counts: int) -> None:
             bar.total = total
             bar.n = done
+            if counts:
+                bar.set_postfix(counts, refresh=False)
             bar.refresh()
 
         yield update
