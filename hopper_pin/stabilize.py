@@ -276,13 +276,19 @@ class ClosedLoopRun:
     cycle_energy: float
     ground: np.ndarray
     apexes: np.ndarray
+    recorded: list = field(default_factory=list)
+    """With ``record``: (recorded Simulation, its Dynamics, ground height) per hop, the falling
+    one included, in absolute ``x`` from 0 (``z`` from that hop's ground)."""
+    touchdown_x: np.ndarray | None = None
+    """With ``record``: the contact point's ``x`` at each touchdown (m)."""
 
 
 def run_closed_loop(hopper: Hopper, lin: StepLinearization, K: np.ndarray, ground: Sequence[float],
-                    start: np.ndarray | None = None) -> ClosedLoopRun:  # fmt: skip
+                    start: np.ndarray | None = None, record: bool = False) -> ClosedLoopRun:  # fmt: skip
     """Hop over the ground heights ``ground`` (m, one per touchdown; len = hops) under
     ``u = u* - K (x - x*)`` from the apex ``start`` (default the cycle's), one simulated step per
-    hop with the ground shift at each apex."""
+    hop with the ground shift at each apex; ``record`` keeps every hop's trajectory (``hopper
+    view --stabilized``)."""
     from .analysis import apex_energy
 
     cycle, inputs = lin.cycle, lin.inputs
@@ -292,20 +298,29 @@ def run_closed_loop(hopper: Hopper, lin: StepLinearization, K: np.ndarray, groun
     law = StepFeedback(inputs, cycle.x, cycle.u, K)
     x = (cycle.x if start is None else np.asarray(start, dtype=float)).copy()
     apexes, injected, fall = [x.copy()], [], None
+    recorded, touchdowns, x0 = [], [], 0.0
     for k, h in enumerate(ground):
         x = x.copy()
         x[iz] += (ground[k - 1] if k else 0.0) - h  # the same apex above a ground h higher
         try:
-            sim = simulate(dyn, x, 1, rtol=1e-9, atol=1e-11, controller=_Once(law, k))
+            sim = simulate(dyn, x, 1, rtol=1e-9, atol=1e-11, controller=_Once(law, k), record=record, x0=x0)
         except HopperModelError as exc:  # the law asked for an input the model refuses
             fall = f"input out of the model's range ({exc})"
             break
+        if record:
+            step_dyn = PinocchioDynamics(hopper.with_parameters(sim.steps[0].inputs)) if sim.steps else dyn
+            recorded.append((sim, step_dyn, float(h)))
         if not sim.success:
             fall = str(sim.fall.reason)
             break
         injected.append(sim.steps[0].injected)
         x = sim.apexes[-1]
         apexes.append(x.copy())
+        if record:
+            touchdowns.append(
+                float(step_dyn.contact_point(sim.steps[0].touchdown.after[: hopper.layout.nq])[0])
+            )
+            x0 = float(sim.steps[0].apex.after[0])
     apexes = np.array(apexes)
     dev = apexes - cycle.x
     used = np.array(law.history[: len(injected)]) - cycle.u if injected else np.zeros((0, len(cycle.u)))
@@ -319,6 +334,8 @@ def run_closed_loop(hopper: Hopper, lin: StepLinearization, K: np.ndarray, groun
         cycle_energy=float(apex_energy(dyn, cycle.x)),
         ground=ground,
         apexes=apexes,
+        recorded=recorded,
+        touchdown_x=np.array(touchdowns) if record else None,
     )
 
 
@@ -395,44 +412,6 @@ def basin(hopper: Hopper, lin: StepLinearization, K: np.ndarray, dz: float = 0.0
             tasks.append((hopper.spec, lin, K, dx, hops))
     results = list(executor.map(_basin_point, tasks)) if executor else [_basin_point(t) for t in tasks]
     return float(np.mean(results))
-
-
-@dataclass(frozen=True)
-class RecordedRun:
-    """A closed-loop run recorded for display: one recorded simulation per hop with the hopper's
-    own parameters that hop, the ground height under each touchdown (m) and the touchdown x (m)."""
-
-    steps: list
-    """(Simulation, Dynamics, ground height) per hop, in absolute x from 0 (z relative to it)."""
-    touchdown_x: np.ndarray
-    fall: str | None
-
-
-def recorded_run(
-    hopper: Hopper, lin: StepLinearization, K: np.ndarray, ground: Sequence[float]
-) -> RecordedRun:
-    """``run_closed_loop`` with every hop recorded (``record=True``), for ``hopper view --stabilized``."""
-    cycle, inputs = lin.cycle, lin.inputs
-    dyn = PinocchioDynamics(hopper)
-    iz = hopper.layout.index("z")
-    law = StepFeedback(inputs, cycle.x, cycle.u, K)
-    x, x0, out, tds, fall = cycle.x.copy(), 0.0, [], [], None
-    for k, h in enumerate(np.asarray(ground, dtype=float)):
-        x = x.copy()
-        x[iz] += (ground[k - 1] if k else 0.0) - h
-        try:
-            sim = simulate(dyn, x, 1, rtol=1e-9, atol=1e-11, controller=_Once(law, k), record=True, x0=x0)
-        except HopperModelError as exc:
-            fall = f"input out of the model's range ({exc})"
-            break
-        step_dyn = PinocchioDynamics(hopper.with_parameters(sim.steps[0].inputs)) if sim.steps else dyn
-        out.append((sim, step_dyn, float(h)))
-        if not sim.success:
-            fall = str(sim.fall.reason)
-            break
-        tds.append(float(step_dyn.contact_point(sim.steps[0].touchdown.after[: hopper.layout.nq])[0]))
-        x, x0 = sim.apexes[-1], float(sim.steps[0].apex.after[0])
-    return RecordedRun(out, np.array(tds), fall)
 
 
 def passive_loop(hopper: Hopper, x: np.ndarray, inputs: StepInputs) -> tuple[StepLinearization, np.ndarray]:

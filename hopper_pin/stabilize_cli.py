@@ -194,7 +194,14 @@ def stabilized_frames(hopper, apex: np.ndarray, args: argparse.Namespace):
     """The frames, CoM trace, ground pieces and a one-line description of a stabilized run from
     the gait at ``apex`` (``hopper view --stabilized``)."""
     from .cli import NoResult, UsageError
-    from .stabilize import StepInputs, controlled_cycle, design, ground_profile, linearize_step, recorded_run
+    from .stabilize import (
+        StepInputs,
+        controlled_cycle,
+        design,
+        ground_profile,
+        linearize_step,
+        run_closed_loop,
+    )
     from .viz import frames_from, stitch
 
     if not 1 <= args.hops <= 1000 or not 0 <= args.ground_noise <= 1 or not abs(args.step_down) <= 1:
@@ -205,11 +212,11 @@ def stabilized_frames(hopper, apex: np.ndarray, args: argparse.Namespace):
     lin = linearize_step(hopper, controlled_cycle(hopper, apex, inputs), inputs)
     K = design(lin, "lqr").K
     ground = ground_profile(args.hops, args.ground_noise, args.step_down, seed=args.seed)
-    run = recorded_run(hopper, lin, K, ground)
-    if not run.steps:
+    run = run_closed_loop(hopper, lin, K, ground, record=True)
+    if not run.recorded:
         raise NoResult(f"nothing to show: {run.fall}")
     parts = [
-        (frames_from(sim, dyn, args.fps, args.playback), h) for sim, dyn, h in run.steps if sim.trajectory
+        (frames_from(sim, dyn, args.fps, args.playback), h) for sim, dyn, h in run.recorded if sim.trajectory
     ]
     frames = stitch(parts)
     trace = frames.y[:, :2]
