@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ._version import __version__
+from .compiled import BACKENDS, ENVIRONMENT, backend_name
 from .errors import HopperModelError, InputError
 from .gait import DEFAULT_SPEED
 from .hybrid import DEFAULT_ATOL, DEFAULT_RTOL
@@ -81,6 +82,13 @@ def _common(models: bool = True, json_output: bool = True, progress: bool = Fals
         type=float,
         default=DEFAULT_ATOL,
         help=f"integrator absolute tolerance (default {DEFAULT_ATOL:g})",
+    )
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default=None,
+        help="return maps on the compiled core or the Python reference path (default: "
+        f"${ENVIRONMENT}, else auto: compiled where it is installed)",
     )
     if json_output:
         p.add_argument("--json", metavar="FILE", help="write the result as JSON to FILE")
@@ -240,7 +248,7 @@ def _simulate_parser(sub) -> None:
 
 def _simulate(args: argparse.Namespace) -> int:
     from .analysis import apex_energy
-    from .dynamics import PinocchioDynamics
+    from .compiled import backend as default_backend
     from .hybrid import simulate
     from .results import write
 
@@ -256,7 +264,7 @@ def _simulate(args: argparse.Namespace) -> int:
         raise UsageError(f"--apex: required, {hopper.source} stores no guess")
     if args.dry_run:
         return 0
-    dyn = PinocchioDynamics(hopper)
+    dyn = default_backend()(hopper)
     sim = simulate(dyn, apex, args.steps, rtol=args.rtol, atol=args.atol)
     print(f"model {hopper.name} ({hopper.source}); rtol {args.rtol:g}, atol {args.atol:g}")
     names = hopper.layout.section_names
@@ -904,7 +912,8 @@ def main(argv: Sequence[str] | None = None, prog: str = "hopper", dry_run: bool 
         if getattr(args, "run", None) is None:
             raise UsageError(f"expected a subcommand: {', '.join(SUBCOMMANDS)}")
         args.dry_run = dry_run
-        return args.run(args)
+        with _backend(getattr(args, "backend", None)):
+            return args.run(args)
     except (UsageError, HopperModelError, InputError) as exc:
         print(f"{name}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
@@ -927,6 +936,21 @@ def main(argv: Sequence[str] | None = None, prog: str = "hopper", dry_run: bool 
             file=sys.stderr,
         )
         return 3
+
+
+@contextmanager
+def _backend(name: str | None):
+    """Run with the backend ``name`` (None: as the environment says) in ``HOPPER_PIN_BACKEND``,
+    which every map built in this process and its worker processes reads; restored after."""
+    before = os.environ.get(ENVIRONMENT)
+    os.environ[ENVIRONMENT] = backend_name(name)
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop(ENVIRONMENT, None)
+        else:
+            os.environ[ENVIRONMENT] = before
 
 
 def _one_line(text: object) -> str:

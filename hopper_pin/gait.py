@@ -10,6 +10,8 @@ import numpy as np
 
 from ._version import __version__
 from .analysis import CycleMeasures, Eigenvalues, apex_energy, cycle_measures, eigen_analysis, energy_gradient
+from .compiled import backend as dynamics_class
+from .compiled import backend_name
 from .errors import InputError
 from .events import FallReason
 from .guesses import Progress, ScanGrid, scan
@@ -162,6 +164,7 @@ def find_gait(
     monodromy: str = "variational",
     executor: Executor | None = None,
     progress: Progress | None = None,
+    backend: str | None = None,
 ) -> GaitResult:
     """Find a passive limit cycle at forward speed ``speed`` (m/s) and analyse it.
 
@@ -175,6 +178,8 @@ def find_gait(
     Pinocchio backend; ``"fd"``: central differences). Distinct fixed
     points are all reported: passive cycles (``|speed mismatch| <= max_speed_mismatch``, m/s)
     first, then by ``|speed mismatch|``; ``success`` means a passive cycle was found.
+    ``backend`` (``"python"``, ``"compiled"``, ``"auto"``; None: ``HOPPER_PIN_BACKEND``, else
+    auto) says which implementation evaluates the return maps (``compiled.py``).
     """
     if not abs(speed) <= MAX_SPEED:
         raise InputError(f"speed: expected a forward speed of at most {MAX_SPEED:g} m/s in size, got {speed}")
@@ -185,9 +190,11 @@ def find_gait(
     if analysis not in ANALYSES:
         raise InputError(f"analysis: expected one of {', '.join(ANALYSES)}, got {analysis!r}")
     fixed = {"xdot": float(speed), **{k: float(v) for k, v in (fix or {}).items() if k != "xdot"}}
+    backend = backend_name(backend)
     problem = GaitProblem(
-        hopper, tuple(fixed.items()), tuple(free), rtol, atol, fd_rtol, fd_atol, monodromy=monodromy
-    )
+        hopper, tuple(fixed.items()), tuple(free), rtol, atol, fd_rtol, fd_atol,
+        backend=dynamics_class(backend), monodromy=monodromy,
+    )  # fmt: skip
     settings = {
         "speed": speed,
         "fixed": fixed,
@@ -203,6 +210,7 @@ def find_gait(
         "analysis": analysis,
         "max_speed_mismatch": max_speed_mismatch,
         "monodromy": monodromy,
+        "backend": backend,
     }
     starts: list[tuple[str, np.ndarray]] = []
     if guess is not None:

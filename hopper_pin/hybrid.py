@@ -175,6 +175,49 @@ class _Fell(Exception):
         self.fall = fall
 
 
+APEX_FALLS = {
+    FallReason.NOT_FINITE: "apex state is not finite",
+    FallReason.NO_TOUCHDOWN: "foot at or below the ground at apex",
+}
+
+
+def apex_fall(reason: FallReason, t: float, y: np.ndarray) -> Fall:
+    """A fall found at an apex, before the step's descent (``reason`` in :data:`APEX_FALLS`)."""
+    return Fall(reason, t, PhaseName.FLIGHT, APEX_FALLS[reason], y)
+
+
+def phase_fall(
+    phase: Phase,
+    kind: str,
+    t: float,
+    y: np.ndarray,
+    *,
+    exit: int = 0,
+    max_phase_time: float,
+    max_phase_evaluations: int,
+    message: str | None = None,
+) -> Fall:
+    """How a phase ended in a fall, worded once for the Python and the compiled paths: ``kind``
+    ``"exit"`` (the phase's exit number ``exit`` was met), ``"timeout"``, ``"failed"`` (the solver
+    gave up; ``message`` is its own), ``"work_limit"`` or ``"not_finite"`` (at an event)."""
+    if kind == "exit":
+        way = phase.exits[exit]
+        return Fall(way.fall, t, phase.mode, way.message, y)
+    if kind == "timeout":
+        text = f"{str(phase.timeout).replace('_', ' ')} within {max_phase_time} s"
+        return Fall(phase.timeout, t, phase.mode, text, y)
+    if kind == "failed":
+        return Fall(FallReason.INTEGRATION_FAILED, t, phase.mode, message or TOO_SMALL_STEP, y)
+    if kind == "work_limit":
+        text = message or f"more than {max_phase_evaluations} right-hand side evaluations in {phase.name}"
+        return Fall(FallReason.WORK_LIMIT, t, phase.mode, text, y)
+    return Fall(FallReason.NOT_FINITE, t, phase.mode, "state is not finite", y)
+
+
+TOO_SMALL_STEP = "Required step size is less than spacing between numbers."
+"""solve_ivp's message when its step size underflows (the compiled core's one failure)."""
+
+
 def _energy(dyn: Dynamics, y: np.ndarray) -> float:
     n = dyn.layout.nq
     return energy(dyn, y[:n], y[n:]).total
@@ -216,6 +259,15 @@ def simulate(
     check_tolerances(rtol, atol)
     rest_leg = dyn.hopper.rest_leg_length
     leg_min = 0.2 * rest_leg if min_leg_length is None else min_leg_length
+    compiled = getattr(dyn, "simulate", None)
+    if compiled is not None and not record and controller is None and max_phase_seconds is None:
+        sim = compiled(
+            apex, steps, rtol=rtol, atol=atol, max_phase_time=max_phase_time, leg_min=leg_min, x0=x0,
+            max_calls=max_phase_evaluations,
+        )  # fmt: skip
+        if sim is not None:
+            return sim
+    limits = {"max_phase_time": max_phase_time, "max_phase_evaluations": max_phase_evaluations}
     system = hopper_system(dyn, leg_min)
     base, inputs = dyn.hopper, {}
     y = system.section.embed(apex, x0)
@@ -252,25 +304,24 @@ def simulate(
             )
         except _WorkLimit:
             nfev += calls
-            message = f"more than {max_phase_evaluations} right-hand side evaluations in {phase.name}"
+            message = None
             if calls <= max_phase_evaluations:
                 message = f"more than {max_phase_seconds:g} s of wall time in {phase.name}"
-            raise _Fell(Fall(FallReason.WORK_LIMIT, t0, phase.mode, message, y0)) from None
+            raise _Fell(phase_fall(phase, "work_limit", t0, y0, **limits, message=message)) from None
         nfev += sol.nfev
         if rec is not None:
             rec.add(STANCE if phase.mode is PhaseName.STANCE else FLIGHT, sol)
         if sol.status == -1:
-            raise _Fell(Fall(FallReason.INTEGRATION_FAILED, t0, phase.mode, sol.message, y0))
-        for way, te, ye in zip(phase.exits, sol.t_events, sol.y_events):
+            raise _Fell(phase_fall(phase, "failed", t0, y0, **limits, message=sol.message))
+        for i, (way, te, ye) in enumerate(zip(phase.exits, sol.t_events, sol.y_events)):
             if len(te):
                 t_hit, y_hit = float(te[0]), ye[0].copy()
                 if not np.all(np.isfinite(y_hit)):
-                    raise _Fell(Fall(FallReason.NOT_FINITE, t_hit, phase.mode, "state is not finite", y_hit))
+                    raise _Fell(phase_fall(phase, "not_finite", t_hit, y_hit, **limits))
                 if way.fall is None:
                     return t_hit, y_hit, sol
-                raise _Fell(Fall(way.fall, t_hit, phase.mode, way.message, y_hit))
-        message = f"{str(phase.timeout).replace('_', ' ')} within {max_phase_time} s"
-        raise _Fell(Fall(phase.timeout, float(sol.t[-1]), phase.mode, message, sol.y[:, -1]))
+                raise _Fell(phase_fall(phase, "exit", t_hit, y_hit, exit=i, **limits))
+        raise _Fell(phase_fall(phase, "timeout", float(sol.t[-1]), sol.y[:, -1], **limits))
 
     def log(event: Event, next_phase: int) -> None:
         """Keep an event, and its state after the reset as the next phase's first sample."""
@@ -291,10 +342,9 @@ def simulate(
                         rec.flows = system.flows
             start = t
             if not np.all(np.isfinite(y)):
-                raise _Fell(Fall(FallReason.NOT_FINITE, t, PhaseName.FLIGHT, "apex state is not finite", y))
+                raise _Fell(apex_fall(FallReason.NOT_FINITE, t, y))
             if system.touchdown.value(y) <= 0.0:
-                message = "foot at or below the ground at apex"
-                raise _Fell(Fall(FallReason.NO_TOUCHDOWN, t, PhaseName.FLIGHT, message, y))
+                raise _Fell(apex_fall(FallReason.NO_TOUCHDOWN, t, y))
             descent, stance, ascent = system.phases
             t_td, y_minus, _ = run(descent, y, t)
             y_plus, impulse = descent.transition.reset.apply(y_minus)

@@ -22,6 +22,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from .compiled import backend as default_backend
 from .dynamics import Dynamics, PinocchioDynamics
 from .errors import HopperModelError, InputError
 from .events import Fall
@@ -134,14 +135,15 @@ class ApexMap:
 
     ``steps`` apex-to-apex steps make one map evaluation (``steps=k`` for period-k orbits).
     Dynamics are built once per set of parameter values (``backend(hopper.with_parameters(...))``)
-    and kept for the last 64 sets.
+    and kept for the last 64 sets. ``backend`` None is the default (``compiled.backend()``: the
+    compiled core where it imports, else :class:`PinocchioDynamics`).
     """
 
     def __init__(
         self,
         hopper: Hopper,
         *,
-        backend: Callable[[Hopper], Dynamics] = PinocchioDynamics,
+        backend: Callable[[Hopper], Dynamics] | None = None,
         rtol: float = DEFAULT_RTOL,
         atol: float = DEFAULT_ATOL,
         fd_rtol: float = DEFAULT_FD_RTOL,
@@ -153,6 +155,7 @@ class ApexMap:
     ) -> None:
         if method not in METHODS:
             raise InputError(f"monodromy method: expected one of {', '.join(METHODS)}, got {method!r}")
+        backend = default_backend() if backend is None else backend
         if method == "variational" and not (
             isinstance(backend, type) and issubclass(backend, PinocchioDynamics)
         ):

@@ -19,7 +19,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .dynamics import Dynamics, PinocchioDynamics
+from .compiled import backend as default_backend
+from .dynamics import Dynamics
 from .errors import InputError
 from .events import Name
 from .hybrid import DEFAULT_ATOL, DEFAULT_RTOL
@@ -65,8 +66,10 @@ class GaitProblem:
     atol: float = DEFAULT_ATOL
     fd_rtol: float = DEFAULT_FD_RTOL
     fd_atol: float = DEFAULT_FD_ATOL
-    backend: Callable[[Hopper], Dynamics] = PinocchioDynamics
-    """Builds the dynamics of a hopper; :class:`~hopper_pin.reference.ClosedFormDynamics` for comparisons."""
+    backend: Callable[[Hopper], Dynamics] | None = None
+    """Builds the dynamics of a hopper: None is the default backend (``compiled.backend()``:
+    the compiled core where it imports); :class:`~hopper_pin.reference.ClosedFormDynamics` for
+    comparisons."""
     steps: int = 1
     """Apex-to-apex steps of one map evaluation (``k`` for a period-k orbit)."""
     monodromy: str = "fd"
@@ -76,6 +79,8 @@ class GaitProblem:
     """The return map the problem evaluates."""
 
     def __post_init__(self) -> None:
+        if self.backend is None:
+            object.__setattr__(self, "backend", default_backend())
         object.__setattr__(
             self,
             "map",

@@ -86,9 +86,23 @@ def variational_monodromy(
 ) -> VariationalResult:
     """``DP`` at the apex section state ``apex`` (and ``dP/dp`` for ``parameters``) from one
     integration of the variational equations over ``steps`` apex-to-apex steps (tolerances for
-    state and sensitivities alike)."""
-    der = Derivatives(dyn)
+    state and sensitivities alike). A :class:`~hopper_pin.compiled.CompiledDynamics` runs it on
+    the compiled core (the same equations in C++)."""
     leg_min = 0.2 * dyn.hopper.rest_leg_length if min_leg_length is None else min_leg_length
+    compiled = getattr(dyn, "variational", None)
+    if compiled is not None and method == "DOP853":
+        var = compiled(
+            apex,
+            rtol,
+            atol,
+            max_phase_time=max_phase_time,
+            leg_min=leg_min,
+            steps=steps,
+            parameters=parameters,
+        )
+        if var is not None:
+            return var
+    der = Derivatives(dyn)
     system = hopper_system(dyn, leg_min)
     section = system.section
     size = 2 * dyn.layout.nq

@@ -27,7 +27,7 @@ def test_chls_written_differently_gives_the_chls_cycle(radius):
     kinds = {j.shortname() for j in hopper.model.joints[1:]}
     assert "JointModelRevoluteUnaligned" in kinds and "JointModelPrismaticUnaligned" in kinds
     assert hopper.layout.section_names == ("z", "theta", "phi", "xdot", "thetadot", "phidot")
-    result = hp.find_gait(hopper, 5.0, guess=np.array(ref["start"]), monodromy="fd")
+    result = hp.find_gait(hopper, 5.0, guess=np.array(ref["start"]), monodromy="fd", backend="python")
     fp = result.best
     np.testing.assert_allclose(fp.apex, ref["apex"], rtol=0, atol=1e-9)
     values = np.array([complex(re_, im) for re_, im in ref["eigenvalues"]])

@@ -18,7 +18,7 @@ def test_paper_model_numbers_do_not_move(case):
     ref = DATA[case]
     name, radius = case.split("_r")
     hopper = hp.load(name, overrides={"foot.radius": float(radius)})
-    result = hp.find_gait(hopper, 5.0, guess=np.array(ref["start"]), monodromy="fd")
+    result = hp.find_gait(hopper, 5.0, guess=np.array(ref["start"]), monodromy="fd", backend="python")
     assert result.success, result.message
     fp = result.best
     np.testing.assert_allclose(fp.apex, ref["apex"], rtol=0, atol=1e-9)

@@ -1,0 +1,51 @@
+# The compiled core (hopper_pin/_core), built by scikit-build-core from pyproject.toml against the
+# Pinocchio that the `pin` wheel installs (its cmeel prefix) plus cmeel-eigen and
+# cmeel-urdfdom-headers. Where a dependency is missing, the core is skipped with a warning and
+# hopper-pin runs on its Python path.
+cmake_minimum_required(VERSION 3.18)
+project(hopper_pin_core LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+# The bundled robot files, inside the installed package (hopper_pin.files.robots_dir).
+install(DIRECTORY robots/ DESTINATION hopper_pin/robots)
+
+if(DEFINED ENV{HOPPER_PIN_PYTHON_ONLY} AND NOT "$ENV{HOPPER_PIN_PYTHON_ONLY}" STREQUAL "0")
+  message(WARNING "hopper-pin: HOPPER_PIN_PYTHON_ONLY is set: the compiled core is not built")
+  return()
+endif()
+
+find_package(Python 3.10 COMPONENTS Interpreter Development.Module REQUIRED)
+execute_process(
+  COMMAND "${Python_EXECUTABLE}" -c "import cmeel, sys; sys.stdout.write(cmeel.__path__[0] + '.prefix')"
+  OUTPUT_VARIABLE CMEEL_PREFIX RESULT_VARIABLE CMEEL_RC ERROR_QUIET)
+execute_process(
+  COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
+  OUTPUT_VARIABLE nanobind_ROOT OUTPUT_STRIP_TRAILING_WHITESPACE RESULT_VARIABLE NANOBIND_RC ERROR_QUIET)
+if(NOT CMEEL_RC EQUAL 0 OR NOT NANOBIND_RC EQUAL 0)
+  message(WARNING "hopper-pin: the pin wheel (cmeel) or nanobind is not importable at build time: "
+                  "the compiled core is not built; hopper-pin runs on its Python path")
+  return()
+endif()
+list(APPEND CMAKE_PREFIX_PATH "${CMEEL_PREFIX}")
+find_package(nanobind CONFIG QUIET)
+find_package(pinocchio CONFIG QUIET)
+if(NOT nanobind_FOUND OR NOT pinocchio_FOUND)
+  message(WARNING "hopper-pin: Pinocchio's CMake package (in ${CMEEL_PREFIX}, needs cmeel-eigen and "
+                  "cmeel-urdfdom-headers) or nanobind not found: the compiled core is not built; "
+                  "hopper-pin runs on its Python path")
+  return()
+endif()
+message(STATUS "hopper-pin: compiled core against Pinocchio ${pinocchio_VERSION} in ${CMEEL_PREFIX}")
+
+# NOMINSIZE: nanobind's default -Os makes Pinocchio's calls about 10x slower.
+nanobind_add_module(_core NOMINSIZE hopper_pin/_core/core.cpp)
+target_link_libraries(_core PRIVATE pinocchio::pinocchio_default)
+target_include_directories(_core PRIVATE hopper_pin/_core)
+# The wheel's libraries, found from site-packages/hopper_pin/ at run time.
+set_target_properties(_core PROPERTIES INSTALL_RPATH "$ORIGIN/../cmeel.prefix/lib" BUILD_RPATH "${CMEEL_PREFIX}/lib")
+install(TARGETS _core LIBRARY DESTINATION hopper_pin)

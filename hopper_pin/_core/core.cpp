@@ -1,0 +1,1290 @@
+// The compiled core of hopper-pin: the hybrid step (flight, touchdown impact, stance, liftoff,
+// apex) of a planar hopper on Pinocchio's C++ API, integrated by a DOP853 that follows
+// scipy.integrate.solve_ivp step for step (tables, initial step, error norm, step control, dense
+// output, event location by Brent's method on the dense output), so that it agrees with the
+// Python path (hopper_pin/hybrid.py, the reference) to round-off.
+//
+// Conventions are the Python path's (docs/conventions.md): y = [q, v], M qdd + h = tau + J^T lambda,
+// the stance and impact KKT systems solved directly (the foot is massless), held joints at rest in
+// flight. The model comes from Python (Model::saveToString), already loaded and checked there.
+#include <algorithm>
+#include <array>
+#include <exception>
+#include <functional>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <Eigen/Dense>
+
+#include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/energy.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/algorithm/rnea-derivatives.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
+#include <pinocchio/multibody/data.hpp>
+#include <pinocchio/multibody/model.hpp>
+#include <pinocchio/serialization/model.hpp>
+
+#include <nanobind/eigen/dense.h>
+#include <nanobind/nanobind.h>
+#include <nanobind/stl/string.h>
+#include <nanobind/stl/tuple.h>
+#include <nanobind/stl/vector.h>
+
+#include "dop853_tables.hpp"
+
+namespace nb = nanobind;
+
+namespace hopper {
+
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+using CRef = Eigen::Ref<const VectorXd>;
+constexpr double EPS = std::numeric_limits<double>::epsilon();
+constexpr double INF = std::numeric_limits<double>::infinity();
+
+// Spring laws of springs.py: u = dU/d(delta), delta = rest - q.
+enum Law { LINEAR = 0, CUBIC = 1, EXPONENTIAL = 2 };
+
+struct Spring {
+  int index;
+  int law;
+  double k;
+  double rest;
+
+  double force(double q) const {
+    const double d = rest - q;
+    switch (law) {
+      case LINEAR: return k * d;
+      case CUBIC: return k * std::pow(d, 3.0);
+      default: return 2.0 * k * std::sinh(d);
+    }
+  }
+  double energy(double q) const {
+    const double d = rest - q;
+    switch (law) {
+      case LINEAR: return 0.5 * k * d * d;
+      case CUBIC: return 0.25 * k * std::pow(d, 4.0);
+      default: return 2.0 * k * (std::cosh(d) - 1.0);
+    }
+  }
+};
+
+// Guards of phases.py, each g(y) = 0 crossed going down.
+enum Guard { TOUCHDOWN = 0, LIFTOFF = 1, TRUNK = 2, HIP = 3, COLLAPSE = 4, APEX = 5 };
+enum Mode { FLIGHT = 0, STANCE = 1 };
+
+struct PhaseTable {
+  Mode mode;
+  std::vector<int> guards;  // exits in the order of phases.py: the transition first
+};
+
+const PhaseTable PHASES[3] = {
+    {FLIGHT, {TOUCHDOWN, TRUNK, HIP}},
+    {STANCE, {LIFTOFF, COLLAPSE, TRUNK, HIP}},
+    {FLIGHT, {APEX, TOUCHDOWN, TRUNK, HIP}},
+};
+
+// How a phase ended.
+enum PhaseEnd { HIT = 0, TIMEOUT = 1, FAILED = 2, WORK_LIMIT = 3, NOT_FINITE_HIT = 4 };
+// How a simulation fell outside a phase.
+enum StepFall { NOT_FINITE_APEX = 5, FOOT_BELOW_APEX = 6 };
+
+struct WorkLimit {};
+
+class Core;
+
+// Per-call scratch: Pinocchio's Data and buffers (a Core is shared by threads, a Work is not).
+struct Work {
+  pinocchio::Data data;
+  pinocchio::Data flight_data;
+  VectorXd tau, qf, vf, tauf;
+  MatrixXd kkt;
+  VectorXd rhs;
+  explicit Work(const Core& core);
+};
+
+class Core {
+ public:
+  pinocchio::Model model;
+  pinocchio::Model flight_model;
+  bool has_flight_model = false;
+  pinocchio::FrameIndex contact = 0, foot = 0;
+  pinocchio::JointIndex hip = 0;
+  double radius = 0.0;
+  std::vector<Spring> springs;
+  std::vector<int> held, free_, section;
+  std::vector<double> rest;
+  int n = 0;
+
+  Core(const std::string& model_text, const std::string& flight_text, int contact_frame, int foot_frame,
+       int hip_joint, double foot_radius, const std::vector<int>& spring_index,
+       const std::vector<int>& spring_law, const std::vector<double>& spring_k,
+       const std::vector<double>& spring_rest, const std::vector<int>& held_index,
+       const std::vector<double>& held_rest, const std::vector<int>& section_index) {
+    model.loadFromString(model_text);
+    if (!flight_text.empty()) {
+      flight_model.loadFromString(flight_text);
+      has_flight_model = true;
+    }
+    n = model.nv;
+    if (model.nq != model.nv) throw std::invalid_argument("compiled core: nq != nv");
+    auto check = [&](bool ok, const char* what) {
+      if (!ok) throw std::invalid_argument(std::string("compiled core: bad ") + what);
+    };
+    check(contact_frame >= 0 && contact_frame < (int)model.nframes, "contact frame");
+    check(foot_frame >= 0 && foot_frame < (int)model.nframes, "foot frame");
+    check(hip_joint > 0 && hip_joint < (int)model.njoints, "hip joint");
+    contact = contact_frame;
+    foot = foot_frame;
+    hip = hip_joint;
+    radius = foot_radius;
+    const size_t ns = spring_index.size();
+    check(spring_law.size() == ns && spring_k.size() == ns && spring_rest.size() == ns, "springs");
+    for (size_t i = 0; i < ns; ++i) {
+      check(spring_index[i] >= 0 && spring_index[i] < n, "spring index");
+      check(spring_law[i] >= LINEAR && spring_law[i] <= EXPONENTIAL, "spring law");
+      springs.push_back({spring_index[i], spring_law[i], spring_k[i], spring_rest[i]});
+    }
+    check(held_index.size() == held_rest.size(), "held joints");
+    held = held_index;
+    rest = held_rest;
+    for (int i : held) check(i >= 3 && i < n, "held index");
+    for (int i = 0; i < n; ++i)
+      if (std::find(held.begin(), held.end(), i) == held.end()) free_.push_back(i);
+    if (has_flight_model) check(flight_model.nv == (int)free_.size(), "flight model size");
+    section = section_index;
+    for (int i : section) check(i >= 0 && i < 2 * n, "section index");
+  }
+
+  // --- dynamics terms -------------------------------------------------------------------
+  void spring_forces(const VectorXd& q, VectorXd& tau) const {
+    tau.setZero(n);
+    for (const auto& s : springs) tau[s.index] = s.force(q[s.index]);
+  }
+
+  const MatrixXd& mass_matrix(Work& w, const VectorXd& q) const {
+    pinocchio::crba(model, w.data, CRef(q));
+    w.data.M.triangularView<Eigen::StrictlyLower>() = w.data.M.transpose().triangularView<Eigen::StrictlyLower>();
+    return w.data.M;
+  }
+
+  // Rows x and z of the contact point's Jacobian after a kinematics pass (data.oMi current).
+  Eigen::Matrix<double, 2, Eigen::Dynamic> contact_jacobian(Work& w) const {
+    pinocchio::Data::Matrix6x J6 = pinocchio::Data::Matrix6x::Zero(6, n);
+    pinocchio::getFrameJacobian(model, w.data, contact, pinocchio::LOCAL_WORLD_ALIGNED, J6);
+    Eigen::Matrix<double, 2, Eigen::Dynamic> J(2, n);
+    J.row(0) = J6.row(0);
+    J.row(1) = J6.row(2);
+    return J;
+  }
+
+  void kkt(Work& w, const MatrixXd& M, const Eigen::Matrix<double, 2, Eigen::Dynamic>& J) const {
+    w.kkt.setZero(n + 2, n + 2);
+    w.kkt.topLeftCorner(n, n) = M;
+    w.kkt.topRightCorner(n, 2) = J.transpose();
+    w.kkt.bottomLeftCorner(2, n) = J;
+  }
+
+  // Stance: accelerations and ground force (N) from the KKT system.
+  void stance(Work& w, const VectorXd& y, VectorXd& qdd, Eigen::Vector2d& lambda) const {
+    const VectorXd q = y.head(n), v = y.tail(n);
+    const MatrixXd& M = mass_matrix(w, q);
+    const VectorXd h = pinocchio::nonLinearEffects(model, w.data, CRef(q), CRef(v));
+    const VectorXd zero = VectorXd::Zero(n);
+    pinocchio::forwardKinematics(model, w.data, CRef(q), CRef(v), CRef(zero));
+    pinocchio::computeJointJacobians(model, w.data);
+    const auto J = contact_jacobian(w);
+    const Eigen::Vector3d acc =
+        pinocchio::getFrameClassicalAcceleration(model, w.data, contact, pinocchio::LOCAL_WORLD_ALIGNED).linear();
+    spring_forces(q, w.tau);
+    kkt(w, M, J);
+    w.rhs.resize(n + 2);
+    w.rhs.head(n) = w.tau - h;
+    w.rhs[n] = -acc[0];
+    w.rhs[n + 1] = -acc[2];
+    const VectorXd sol = w.kkt.partialPivLu().solve(w.rhs);
+    qdd = sol.head(n);
+    lambda = -sol.tail(2);
+  }
+
+  void stance_flow(Work& w, const VectorXd& y, VectorXd& dy) const {
+    VectorXd qdd;
+    Eigen::Vector2d lambda;
+    stance(w, y, qdd, lambda);
+    dy.resize(2 * n);
+    dy.head(n) = y.tail(n);
+    dy.tail(n) = qdd;
+  }
+
+  void flight_flow(Work& w, const VectorXd& y, VectorXd& dy) const {
+    VectorXd q = y.head(n);
+    const VectorXd v = y.tail(n);
+    spring_forces(q, w.tau);
+    dy.setZero(2 * n);
+    dy.head(n) = v;
+    for (int i : held) dy[i] = 0.0;
+    const int nf = (int)free_.size();
+    w.qf.resize(nf);
+    w.vf.resize(nf);
+    w.tauf.resize(nf);
+    if (has_flight_model) {
+      for (int j = 0; j < nf; ++j) {
+        w.qf[j] = q[free_[j]];
+        w.vf[j] = v[free_[j]];
+        w.tauf[j] = w.tau[free_[j]];
+      }
+      const VectorXd& a = pinocchio::aba(flight_model, w.flight_data, CRef(w.qf), CRef(w.vf), CRef(w.tauf));
+      for (int j = 0; j < nf; ++j) dy[n + free_[j]] = a[j];
+      return;
+    }
+    for (size_t j = 0; j < held.size(); ++j) q[held[j]] = rest[j];
+    const MatrixXd& M = mass_matrix(w, q);
+    const VectorXd h = pinocchio::nonLinearEffects(model, w.data, CRef(q), CRef(v));
+    MatrixXd Mf(nf, nf);
+    for (int a = 0; a < nf; ++a) {
+      w.tauf[a] = w.tau[free_[a]] - h[free_[a]];
+      for (int b = 0; b < nf; ++b) Mf(a, b) = M(free_[a], free_[b]);
+    }
+    const VectorXd a = Mf.partialPivLu().solve(w.tauf);
+    for (int j = 0; j < nf; ++j) dy[n + free_[j]] = a[j];
+  }
+
+  void flow(Work& w, Mode mode, const VectorXd& y, VectorXd& dy) const {
+    if (mode == STANCE)
+      stance_flow(w, y, dy);
+    else
+      flight_flow(w, y, dy);
+  }
+
+  // Touchdown: the inelastic impact, y+ and the impulse (N s).
+  void impact(Work& w, const VectorXd& y, VectorXd& y_plus, Eigen::Vector2d& impulse) const {
+    const VectorXd q = y.head(n), v = y.tail(n);
+    const VectorXd zero = VectorXd::Zero(n);
+    const MatrixXd M = mass_matrix(w, q);
+    pinocchio::forwardKinematics(model, w.data, CRef(q), CRef(v), CRef(zero));
+    pinocchio::computeJointJacobians(model, w.data);
+    const auto J = contact_jacobian(w);
+    kkt(w, M, J);
+    w.rhs.setZero(n + 2);
+    w.rhs.head(n) = M * v;
+    const VectorXd sol = w.kkt.partialPivLu().solve(w.rhs);
+    y_plus.resize(2 * n);
+    y_plus.head(n) = q;
+    y_plus.tail(n) = sol.head(n);
+    impulse = -sol.tail(2);
+  }
+
+  void hip_and_foot(Work& w, const VectorXd& y, Eigen::Vector2d& hip_xz, Eigen::Vector2d& foot_xz) const {
+    const VectorXd q = y.head(n);
+    pinocchio::forwardKinematics(model, w.data, CRef(q));
+    const auto& f = pinocchio::updateFramePlacement(model, w.data, foot).translation();
+    const auto& h = w.data.oMi[hip].translation();
+    hip_xz << h[0], h[2];
+    foot_xz << f[0], f[2];
+  }
+
+  double leg_length(Work& w, const VectorXd& y) const {
+    Eigen::Vector2d h, f;
+    hip_and_foot(w, y, h, f);
+    return std::hypot(f[0] - h[0], f[1] - h[1]);
+  }
+
+  double energy(Work& w, const VectorXd& y) const {
+    const VectorXd q = y.head(n), v = y.tail(n);
+    double total = pinocchio::computeKineticEnergy(model, w.data, CRef(q), CRef(v));
+    total += pinocchio::computePotentialEnergy(model, w.data, CRef(q));
+    for (const auto& s : springs) total += s.energy(q[s.index]);
+    return total;
+  }
+
+  double guard(Work& w, int g, const VectorXd& y, double min_leg) const {
+    Eigen::Vector2d h, f;
+    switch (g) {
+      case TOUCHDOWN: hip_and_foot(w, y, h, f); return f[1] - radius;
+      case LIFTOFF: {
+        VectorXd qdd;
+        Eigen::Vector2d lambda;
+        stance(w, y, qdd, lambda);
+        return lambda[1];
+      }
+      case TRUNK: return y[1];
+      case HIP: hip_and_foot(w, y, h, f); return h[1];
+      case COLLAPSE: return leg_length(w, y) - min_leg;
+      default: return y[n + 1];
+    }
+  }
+
+  VectorXd embed(const VectorXd& x, double x0) const {
+    VectorXd y = VectorXd::Zero(2 * n);
+    for (size_t i = 0; i < section.size(); ++i) y[section[i]] = x[i];
+    y[0] = x0;
+    for (size_t j = 0; j < held.size(); ++j) y[held[j]] = rest[j];
+    return y;
+  }
+
+  VectorXd project(const VectorXd& y) const {
+    VectorXd x(section.size());
+    for (size_t i = 0; i < section.size(); ++i) x[i] = y[section[i]];
+    return x;
+  }
+
+  void reset_held(VectorXd& y) const {
+    for (size_t j = 0; j < held.size(); ++j) {
+      y[held[j]] = rest[j];
+      y[n + held[j]] = 0.0;
+    }
+  }
+};
+
+Work::Work(const Core& core)
+    : data(core.model), flight_data(core.has_flight_model ? core.flight_model : core.model) {}
+
+// --- exact derivatives (derivatives.py's formulas, checked against it in tests/test_compiled.py) ---
+// Contact point kinematics on the chain: J_i its linear Jacobian column, w_i the world axis of
+// joint i (zero for a prismatic joint); d2p/dq_i dq_j = w_m x J_M (m = min, M = max) and
+// d3p/dq_i dq_j dq_k = [k < m] (w_k x w_m) x J_M + w_m x T_Mk.
+struct Kinematics {
+  Eigen::Matrix<double, 3, Eigen::Dynamic> jlin, axes;
+  std::vector<Eigen::Vector3d> T;  // T[i * n + j]
+  int n = 0;
+  const Eigen::Vector3d& t(int i, int j) const { return T[i * n + j]; }
+  Eigen::Vector3d u(int i, int j, int k) const {
+    const int m = std::min(i, j), M = std::max(i, j);
+    Eigen::Vector3d out = axes.col(m).cross(t(M, k));
+    if (k < m) out += axes.col(k).cross(axes.col(m)).cross(jlin.col(M));
+    return out;
+  }
+};
+
+Kinematics contact_kinematics(const Core& c, Work& w, const VectorXd& q) {
+  const int n = c.n;
+  pinocchio::computeJointJacobians(c.model, w.data, CRef(q));
+  pinocchio::updateFramePlacements(c.model, w.data);
+  pinocchio::Data::Matrix6x J6 = pinocchio::Data::Matrix6x::Zero(6, n);
+  Kinematics k;
+  k.n = n;
+  pinocchio::getFrameJacobian(c.model, w.data, c.contact, pinocchio::LOCAL_WORLD_ALIGNED, J6);
+  k.jlin = J6.topRows(3);
+  J6.setZero();
+  pinocchio::getFrameJacobian(c.model, w.data, c.contact, pinocchio::WORLD, J6);
+  k.axes = J6.bottomRows(3);
+  k.T.resize(n * n);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) k.T[i * n + j] = k.axes.col(std::min(i, j)).cross(k.jlin.col(std::max(i, j)));
+  return k;
+}
+
+MatrixXd spring_jacobian(const Core& c, const VectorXd& q) {
+  MatrixXd out = MatrixXd::Zero(c.n, c.n);
+  for (const auto& s : c.springs) {
+    const double d = s.rest - q[s.index];
+    double k;
+    switch (s.law) {
+      case LINEAR: k = s.k; break;
+      case CUBIC: k = 3.0 * s.k * d * d; break;
+      default: k = 2.0 * s.k * std::cosh(d);
+    }
+    out(s.index, s.index) = -k;
+  }
+  return out;
+}
+
+// d RNEA(q, v, a)/dq and /dv.
+std::pair<MatrixXd, MatrixXd> rnea_derivatives(const Core& c, Work& w, const VectorXd& q, const VectorXd& v,
+                                               const VectorXd& a) {
+  MatrixXd dq = MatrixXd::Zero(c.n, c.n), dv = MatrixXd::Zero(c.n, c.n), da = MatrixXd::Zero(c.n, c.n);
+  pinocchio::computeRNEADerivatives(c.model, w.data, CRef(q), CRef(v), CRef(a), dq, dv, da);
+  return {dq, dv};
+}
+
+// d f/dy of the flight flow [v (held: 0); qdd] (2n x 2n); the held joints' columns are zero.
+// The flow itself goes to `f` (it does not depend on the held joints' coordinates).
+MatrixXd flight_jacobian(const Core& c, Work& w, const VectorXd& y, VectorXd& f) {
+  const int n = c.n, nf = (int)c.free_.size();
+  VectorXd yy = y;
+  for (size_t j = 0; j < c.held.size(); ++j) yy[c.held[j]] = c.rest[j];
+  c.flight_flow(w, yy, f);
+  const VectorXd q = yy.head(n), v = yy.tail(n), qdd = f.tail(n);
+  auto [dq, dv] = rnea_derivatives(c, w, q, v, qdd);
+  dq -= spring_jacobian(c, q);
+  const MatrixXd& M = c.mass_matrix(w, q);
+  MatrixXd Mf(nf, nf), rhs(nf, 2 * n);
+  for (int a = 0; a < nf; ++a) {
+    for (int b = 0; b < nf; ++b) Mf(a, b) = M(c.free_[a], c.free_[b]);
+    rhs.row(a).head(n) = dq.row(c.free_[a]);
+    rhs.row(a).tail(n) = dv.row(c.free_[a]);
+  }
+  const MatrixXd sol = Mf.partialPivLu().solve(rhs);
+  MatrixXd out = MatrixXd::Zero(2 * n, 2 * n);
+  for (int a = 0; a < nf; ++a) {
+    out(c.free_[a], n + c.free_[a]) = 1.0;
+    out.row(n + c.free_[a]) = -sol.row(a);
+  }
+  for (int i : c.held) out.col(i).setZero();
+  return out;
+}
+
+// Stance: d qdd/dy (n x 2n) and d lambda/dy (2 x 2n) from the differentiated KKT system, and
+// the accelerations themselves.
+void stance_jacobians(const Core& c, Work& w, const VectorXd& y, MatrixXd& dqdd, MatrixXd& dlam, VectorXd& qdd) {
+  const int n = c.n;
+  Eigen::Vector2d lam;
+  c.stance(w, y, qdd, lam);
+  const MatrixXd K = w.kkt;
+  const VectorXd q = y.head(n), v = y.tail(n);
+  auto [dq, dv] = rnea_derivatives(c, w, q, v, qdd);
+  const Kinematics k = contact_kinematics(c, w, q);
+  static const int rows[2] = {0, 2};
+  MatrixXd rhs = MatrixXd::Zero(n + 2, 2 * n);
+  const MatrixXd ds = spring_jacobian(c, q);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      const double g_lam = k.t(i, j)[0] * lam[0] + k.t(i, j)[2] * lam[1];
+      rhs(i, j) = -(dq(i, j) - g_lam - ds(i, j));
+      rhs(i, n + j) = -dv(i, j);
+    }
+  for (int kk = 0; kk < n; ++kk) {
+    Eigen::Vector3d cq = Eigen::Vector3d::Zero(), cv = Eigen::Vector3d::Zero();
+    for (int i = 0; i < n; ++i) {
+      cq += k.t(i, kk) * qdd[i];
+      for (int j = 0; j < n; ++j) cq += k.u(i, j, kk) * (v[i] * v[j]);
+      cv += k.t(kk, i) * v[i];
+    }
+    for (int cc = 0; cc < 2; ++cc) {
+      rhs(n + cc, kk) = -cq[rows[cc]];
+      rhs(n + cc, n + kk) = -2.0 * cv[rows[cc]];
+    }
+  }
+  const MatrixXd sol = K.partialPivLu().solve(rhs);
+  dqdd = sol.topRows(n);
+  dlam = -sol.bottomRows(2);
+}
+
+MatrixXd stance_jacobian(const Core& c, Work& w, const VectorXd& y, VectorXd& f) {
+  const int n = c.n;
+  MatrixXd dqdd, dlam;
+  VectorXd qdd;
+  stance_jacobians(c, w, y, dqdd, dlam, qdd);
+  f.resize(2 * n);
+  f.head(n) = y.tail(n);
+  f.tail(n) = qdd;
+  MatrixXd out = MatrixXd::Zero(2 * n, 2 * n);
+  out.topRightCorner(n, n).setIdentity();
+  out.bottomRows(n) = dqdd;
+  return out;
+}
+
+// d f/dy of the phase's flow; the flow goes to `f`.
+MatrixXd flow_jacobian(const Core& c, Work& w, Mode mode, const VectorXd& y, VectorXd& f) {
+  return mode == STANCE ? stance_jacobian(c, w, y, f) : flight_jacobian(c, w, y, f);
+}
+
+// d y+/d y- of the touchdown impact (2n x 2n).
+MatrixXd impact_jacobian(const Core& c, Work& w, const VectorXd& y) {
+  const int n = c.n;
+  VectorXd y_plus;
+  Eigen::Vector2d Lam;
+  c.impact(w, y, y_plus, Lam);
+  const MatrixXd K = w.kkt;
+  const MatrixXd M = K.topLeftCorner(n, n);
+  const VectorXd q = y.head(n), v = y.tail(n), v_plus = y_plus.tail(n), zero = VectorXd::Zero(n);
+  const Kinematics k = contact_kinematics(c, w, q);
+  const MatrixXd dq_w = rnea_derivatives(c, w, q, zero, v - v_plus).first;
+  const MatrixXd dq_g = rnea_derivatives(c, w, q, zero, zero).first;
+  MatrixXd rhs = MatrixXd::Zero(n + 2, 2 * n);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) rhs(i, j) = dq_w(i, j) - dq_g(i, j) + k.t(i, j)[0] * Lam[0] + k.t(i, j)[2] * Lam[1];
+  rhs.topRightCorner(n, n) = M;
+  for (int j = 0; j < n; ++j) {
+    double bx = 0.0, bz = 0.0;
+    for (int i = 0; i < n; ++i) {
+      bx += k.t(i, j)[0] * v_plus[i];
+      bz += k.t(i, j)[2] * v_plus[i];
+    }
+    rhs(n, j) = -bx;
+    rhs(n + 1, j) = -bz;
+  }
+  const MatrixXd sol = K.partialPivLu().solve(rhs);
+  MatrixXd out = MatrixXd::Zero(2 * n, 2 * n);
+  out.topLeftCorner(n, n).setIdentity();
+  out.bottomRows(n) = sol.topRows(n);
+  return out;
+}
+
+VectorXd touchdown_gradient(const Core& c, Work& w, const VectorXd& y) {
+  const int n = c.n;
+  const VectorXd q = y.head(n);
+  pinocchio::computeJointJacobians(c.model, w.data, CRef(q));
+  pinocchio::updateFramePlacements(c.model, w.data);
+  pinocchio::Data::Matrix6x J6 = pinocchio::Data::Matrix6x::Zero(6, n);
+  pinocchio::getFrameJacobian(c.model, w.data, c.foot, pinocchio::LOCAL_WORLD_ALIGNED, J6);
+  VectorXd out = VectorXd::Zero(2 * n);
+  out.head(n) = J6.row(2).transpose();
+  return out;
+}
+
+VectorXd liftoff_gradient(const Core& c, Work& w, const VectorXd& y) {
+  MatrixXd dqdd, dlam;
+  VectorXd qdd;
+  stance_jacobians(c, w, y, dqdd, dlam, qdd);
+  return dlam.row(1).transpose();
+}
+
+// --- DOP853 as scipy.integrate.solve_ivp runs it ---------------------------------------------
+
+struct PhaseOut {
+  int end = HIT;
+  int exit = -1;  // position of the guard hit in the phase's exits
+  double t = 0.0;
+  VectorXd y;
+  long calls = 0;
+  double min_leg = INF;  // stance: over the solver's points, as hybrid.py takes it
+};
+
+double rms(const VectorXd& v) { return v.norm() / std::sqrt((double)v.size()); }
+
+// scipy.optimize.brentq (scipy/optimize/Zeros/brentq.c) with xtol = rtol = 4 eps.
+template <class F>
+double brentq(F&& f, double xa, double xb) {
+  const double xtol = 4 * EPS, rtol = 4 * EPS;
+  double xpre = xa, xcur = xb, xblk = 0.0, fblk = 0.0, spre = 0.0, scur = 0.0;
+  double fpre = f(xpre), fcur = f(xcur);
+  if (fpre == 0) return xpre;
+  if (fcur == 0) return xcur;
+  for (int i = 0; i < 100; ++i) {
+    if (fpre != 0 && fcur != 0 && (std::signbit(fpre) != std::signbit(fcur))) {
+      xblk = xpre;
+      fblk = fpre;
+      spre = scur = xcur - xpre;
+    }
+    if (std::fabs(fblk) < std::fabs(fcur)) {
+      xpre = xcur;
+      xcur = xblk;
+      xblk = xpre;
+      fpre = fcur;
+      fcur = fblk;
+      fblk = fpre;
+    }
+    const double delta = (xtol + rtol * std::fabs(xcur)) / 2;
+    const double sbis = (xblk - xcur) / 2;
+    if (fcur == 0 || std::fabs(sbis) < delta) return xcur;
+    if (std::fabs(spre) > delta && std::fabs(fcur) < std::fabs(fpre)) {
+      double stry;
+      if (xpre == xblk) {
+        stry = -fcur * (xcur - xpre) / (fcur - fpre);
+      } else {
+        const double dpre = (fpre - fcur) / (xpre - xcur);
+        const double dblk = (fblk - fcur) / (xblk - xcur);
+        stry = -fcur * (fblk * dblk - fpre * dpre) / (dblk * dpre * (fblk - fpre));
+      }
+      if (2 * std::fabs(stry) < std::min(std::fabs(spre), 3 * std::fabs(sbis) - delta)) {
+        spre = scur;
+        scur = stry;
+      } else {
+        spre = sbis;
+        scur = sbis;
+      }
+    } else {
+      spre = sbis;
+      scur = sbis;
+    }
+    xpre = xcur;
+    fpre = fcur;
+    if (std::fabs(scur) > delta)
+      xcur += scur;
+    else
+      xcur += (sbis > 0 ? delta : -delta);
+    fcur = f(xcur);
+  }
+  return xcur;
+}
+
+class Dop853 {
+ public:
+  using Fun = std::function<void(double, const VectorXd&, VectorXd&)>;
+
+  Dop853(Fun fun, double t0, const VectorXd& y0, double t_bound, double rtol, double atol)
+      : fun_(std::move(fun)), t(t0), y(y0), t_bound_(t_bound), rtol_(std::max(rtol, 100 * EPS)), atol_(atol) {
+    n_ = (int)y0.size();
+    for (auto& k : K_) k.resize(n_);
+    fun_(t, y, f);
+    h_abs_ = initial_step();
+  }
+
+  // OdeSolver.step: false when the step failed (step size too small).
+  bool step() {
+    if (t == t_bound_) {
+      t_old = t;
+      t = t_bound_;
+      finished = true;
+      return true;
+    }
+    const double t_start = t;
+    if (!step_impl()) return false;
+    t_old = t_start;
+    if (t - t_bound_ >= 0) finished = true;
+    return true;
+  }
+
+  // Dop853DenseOutput between t_old and t (three more right-hand side evaluations).
+  void dense_output() {
+    const double h = h_previous_;
+    VectorXd dy(n_);
+    for (int s = dop853::N_STAGES + 1; s < dop853::N_STAGES_EXTENDED; ++s) {
+      dy.setZero();
+      for (int j = 0; j < s; ++j) dy += K_[j] * dop853::A[s][j];
+      dy *= h;
+      fun_(t_old + dop853::C[s] * h, y_old + dy, K_[s]);
+    }
+    const VectorXd& f_old = K_[0];
+    const VectorXd delta_y = y - y_old;
+    F_[0] = delta_y;
+    F_[1] = h * f_old - delta_y;
+    F_[2] = 2 * delta_y - h * (f + f_old);
+    for (int i = 0; i < dop853::INTERPOLATOR_POWER - 3; ++i) {
+      VectorXd acc = VectorXd::Zero(n_);
+      for (int j = 0; j < dop853::N_STAGES_EXTENDED; ++j) acc += dop853::D[i][j] * K_[j];
+      F_[3 + i] = h * acc;
+    }
+    dense_t_old_ = t_old;
+    dense_h_ = t - t_old;
+    dense_y_old_ = y_old;
+  }
+
+  VectorXd sol(double tt) const {
+    const double x = (tt - dense_t_old_) / dense_h_;
+    VectorXd out = VectorXd::Zero(n_);
+    for (int i = 0; i < dop853::INTERPOLATOR_POWER; ++i) {
+      out += F_[dop853::INTERPOLATOR_POWER - 1 - i];
+      if (i % 2 == 0)
+        out *= x;
+      else
+        out *= 1 - x;
+    }
+    out += dense_y_old_;
+    return out;
+  }
+
+  double t, t_old = 0.0;
+  VectorXd y, y_old, f;
+  bool finished = false;
+
+ private:
+  double initial_step() {
+    const double interval = std::abs(t_bound_ - t);
+    if (interval == 0.0) return 0.0;
+    const VectorXd scale = atol_ + y.array().abs() * rtol_;
+    const double d0 = rms(y.cwiseQuotient(scale)), d1 = rms(f.cwiseQuotient(scale));
+    double h0 = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
+    h0 = std::min(h0, interval);
+    const VectorXd y1 = y + h0 * f;
+    VectorXd f1(n_);
+    fun_(t + h0, y1, f1);
+    const double d2 = rms((f1 - f).cwiseQuotient(scale)) / h0;
+    double h1;
+    if (d1 <= 1e-15 && d2 <= 1e-15)
+      h1 = std::max(1e-6, h0 * 1e-3);
+    else
+      h1 = std::pow(0.01 / std::max(d1, d2), 1.0 / 8.0);
+    return std::min({100 * h0, h1, interval});
+  }
+
+  bool step_impl() {
+    const double min_step = 10 * std::abs(std::nextafter(t, INF) - t);
+    double h_abs = h_abs_ < min_step ? min_step : h_abs_;
+    bool accepted = false, rejected = false;
+    double h = 0.0, t_new = t;
+    VectorXd y_new(n_), dy(n_), scale(n_);
+    while (!accepted) {
+      if (h_abs < min_step) return false;
+      h = h_abs;
+      t_new = t + h;
+      if (t_new - t_bound_ > 0) t_new = t_bound_;
+      h = t_new - t;
+      h_abs = std::abs(h);
+      // rk_step
+      K_[0] = f;
+      for (int s = 1; s < dop853::N_STAGES; ++s) {
+        dy.setZero();
+        for (int j = 0; j < s; ++j) dy += K_[j] * dop853::A[s][j];
+        dy *= h;
+        fun_(t + dop853::C[s] * h, y + dy, K_[s]);
+      }
+      dy.setZero();
+      for (int j = 0; j < dop853::N_STAGES; ++j) dy += K_[j] * dop853::B[j];
+      y_new = y + h * dy;
+      fun_(t + h, y_new, K_[dop853::N_STAGES]);
+      scale = atol_ + y.array().abs().max(y_new.array().abs()) * rtol_;
+      const double error_norm = error_norm_of(h, scale);
+      if (error_norm < 1) {
+        double factor = error_norm == 0 ? 10.0 : std::min(10.0, 0.9 * std::pow(error_norm, -0.125));
+        if (rejected) factor = std::min(1.0, factor);
+        h_abs *= factor;
+        accepted = true;
+      } else {
+        h_abs *= std::max(0.2, 0.9 * std::pow(error_norm, -0.125));
+        rejected = true;
+      }
+    }
+    h_previous_ = h;
+    y_old = y;
+    t = t_new;
+    y = y_new;
+    h_abs_ = h_abs;
+    f = K_[dop853::N_STAGES];
+    return true;
+  }
+
+  double error_norm_of(double h, const VectorXd& scale) const {
+    VectorXd e5 = VectorXd::Zero(n_), e3 = VectorXd::Zero(n_);
+    for (int j = 0; j <= dop853::N_STAGES; ++j) {
+      e5 += K_[j] * dop853::E5[j];
+      e3 += K_[j] * dop853::E3[j];
+    }
+    e5 = e5.cwiseQuotient(scale);
+    e3 = e3.cwiseQuotient(scale);
+    const double n5 = std::pow(e5.norm(), 2), n3 = std::pow(e3.norm(), 2);
+    if (n5 == 0 && n3 == 0) return 0.0;
+    const double denom = n5 + 0.01 * n3;
+    return std::abs(h) * n5 / std::sqrt(denom * n_);
+  }
+
+  Fun fun_;
+  double t_bound_, rtol_, atol_, h_abs_ = 0.0, h_previous_ = 0.0;
+  int n_ = 0;
+  VectorXd K_[dop853::N_STAGES_EXTENDED];
+  VectorXd F_[dop853::INTERPOLATOR_POWER];
+  double dense_t_old_ = 0.0, dense_h_ = 1.0;
+  VectorXd dense_y_old_;
+};
+
+template <class V>
+bool all_finite(const V& y) {
+  return y.allFinite();
+}
+
+// One phase by solve_ivp's loop: steps, the guards at each accepted point, the earliest root of
+// a guard crossed going down located on the dense output; hybrid.py's `run` on top.
+// `flow` is the phase's right-hand side on the integrated vector z, whose first `size` entries
+// are the state y (the guards see those): z = y for a simulation, z = [y, vec(Y)] for the
+// variational equations.
+template <class Flow>
+PhaseOut integrate_with(const Core& core, Work& w, int phase, double t0, const VectorXd& y0, double max_time,
+                        double rtol, double atol, long max_calls, double min_leg, int size, Flow&& flow) {
+  const PhaseTable& table = PHASES[phase];
+  PhaseOut out;
+  long calls = 0;
+  auto fun = [&](double t, const VectorXd& z, VectorXd& dz) {
+    if (++calls > max_calls) throw WorkLimit{};
+    flow(t, z, dz);
+  };
+  const int ng = (int)table.guards.size();
+  const bool stance = table.mode == STANCE && size == (int)y0.size();
+  auto guard = [&](int g, const VectorXd& z) {
+    return size == (int)z.size() ? core.guard(w, g, z, min_leg) : core.guard(w, g, z.head(size), min_leg);
+  };
+  try {
+    Dop853 solver(fun, t0, y0, t0 + max_time, rtol, atol);
+    std::vector<double> g(ng), g_new(ng);
+    for (int i = 0; i < ng; ++i) g[i] = guard(table.guards[i], y0);
+    if (stance) out.min_leg = core.leg_length(w, y0);
+    while (true) {
+      if (!solver.step()) {
+        out.end = FAILED;
+        out.t = t0;
+        out.y = y0;
+        out.calls = calls;
+        return out;
+      }
+      for (int i = 0; i < ng; ++i) g_new[i] = guard(table.guards[i], solver.y);
+      int first = -1;
+      double root = 0.0;
+      bool dense = false;
+      for (int i = 0; i < ng; ++i) {
+        if (!(g[i] >= 0 && g_new[i] <= 0)) continue;
+        if (!dense) {
+          solver.dense_output();
+          dense = true;
+        }
+        const int gi = table.guards[i];
+        const double r = brentq(
+            [&](double tt) { return guard(gi, solver.sol(tt)); }, solver.t_old, solver.t);
+        if (first < 0 || r < root) {
+          first = i;
+          root = r;
+        }
+      }
+      if (first >= 0) {
+        out.t = root;
+        out.y = solver.sol(root);
+        out.exit = first;
+        out.end = all_finite(out.y.head(size)) ? HIT : NOT_FINITE_HIT;
+        if (stance) out.min_leg = std::min(out.min_leg, core.leg_length(w, out.y));
+        out.calls = calls;
+        return out;
+      }
+      if (stance) out.min_leg = std::min(out.min_leg, core.leg_length(w, solver.y));
+      g = g_new;
+      if (solver.finished) {
+        out.end = TIMEOUT;
+        out.t = solver.t;
+        out.y = solver.y;
+        out.calls = calls;
+        return out;
+      }
+    }
+  } catch (const WorkLimit&) {
+    out.end = WORK_LIMIT;
+    out.t = t0;
+    out.y = y0;
+    out.calls = calls;
+    return out;
+  }
+}
+
+PhaseOut integrate(const Core& core, Work& w, int phase, double t0, const VectorXd& y0, double max_time,
+                   double rtol, double atol, long max_calls, double min_leg) {
+  const Mode mode = PHASES[phase].mode;
+  return integrate_with(core, w, phase, t0, y0, max_time, rtol, atol, max_calls, min_leg, (int)y0.size(),
+                        [&](double, const VectorXd& y, VectorXd& dy) { core.flow(w, mode, y, dy); });
+}
+
+// The result of a simulation, in arrays (hopper_pin/compiled.py builds today's types from it).
+// Events in the order they happen (touchdown, liftoff, apex per step; a fall after touchdown
+// keeps the touchdown and liftoff already reached), complete steps apart.
+struct Result {
+  MatrixXd apexes;  // (steps done + 1, section size)
+  Eigen::VectorXi event_kind;  // 0 touchdown, 1 liftoff, 2 apex
+  VectorXd event_t;
+  MatrixXd event_before, event_after;  // (events, 2n)
+  MatrixXd event_energy;  // (events, 2): before, after
+  MatrixXd impulse;  // (events, 2): touchdown's impulse (N s), zero for the others
+  VectorXd step_start, min_leg;  // (steps done): time of the step's first apex, min leg length
+  int fall_kind = -1;  // -1 none; PhaseEnd (with fall_phase) or StepFall
+  int fall_phase = -1;
+  int fall_exit = -1;
+  double fall_t = 0.0;
+  VectorXd fall_y;
+  long nfev = 0;
+};
+
+template <class Row>
+MatrixXd stack(const std::vector<Row>& rows, int cols) {
+  MatrixXd out(rows.size(), cols);
+  for (size_t i = 0; i < rows.size(); ++i) out.row(i) = rows[i].transpose();
+  return out;
+}
+
+Result simulate(const Core& core, const VectorXd& x, int steps, double rtol, double atol, double max_time,
+                long max_calls, double min_leg, double x0) {
+  Work w(core);
+  Result r;
+  const int n2 = 2 * core.n;
+  std::vector<VectorXd> apexes{x}, before, after;
+  std::vector<int> kinds;
+  std::vector<double> times, starts, legs;
+  std::vector<Eigen::Vector2d> energies, impulses;
+  auto event = [&](int kind, double t, const VectorXd& y0, const VectorXd& y1, const Eigen::Vector2d& impulse) {
+    kinds.push_back(kind);
+    times.push_back(t);
+    before.push_back(y0);
+    after.push_back(y1);
+    energies.push_back(Eigen::Vector2d(core.energy(w, y0), core.energy(w, y1)));
+    impulses.push_back(impulse);
+  };
+  VectorXd y = core.embed(x, x0);
+  double t = 0.0;
+  auto fell = [&](int kind, int phase, int exit, double tf, const VectorXd& yf) {
+    r.fall_kind = kind;
+    r.fall_phase = phase;
+    r.fall_exit = exit;
+    r.fall_t = tf;
+    r.fall_y = yf;
+  };
+  auto run = [&](int phase, double t0, const VectorXd& y0) -> PhaseOut {
+    PhaseOut out = integrate(core, w, phase, t0, y0, max_time, rtol, atol, max_calls, min_leg);
+    r.nfev += out.calls;
+    if (out.end != HIT || out.exit != 0) fell(out.end, phase, out.exit, out.t, out.y);
+    return out;
+  };
+  const Eigen::Vector2d none = Eigen::Vector2d::Zero();
+  for (int k = 0; k < steps; ++k) {
+    const double start = t;
+    if (!all_finite(y)) {
+      fell(NOT_FINITE_APEX, 0, -1, t, y);
+      break;
+    }
+    if (core.guard(w, TOUCHDOWN, y, min_leg) <= 0.0) {
+      fell(FOOT_BELOW_APEX, 0, -1, t, y);
+      break;
+    }
+    const PhaseOut down = run(0, t, y);
+    if (r.fall_kind >= 0) break;
+    VectorXd y_plus;
+    Eigen::Vector2d impulse;
+    core.impact(w, down.y, y_plus, impulse);
+    event(0, down.t, down.y, y_plus, impulse);
+    const PhaseOut st = run(1, down.t, y_plus);
+    if (r.fall_kind >= 0) break;
+    VectorXd y_reset = st.y;
+    core.reset_held(y_reset);
+    event(1, st.t, st.y, y_reset, none);
+    const PhaseOut up = run(2, st.t, y_reset);
+    if (r.fall_kind >= 0) break;
+    t = up.t;
+    y = up.y;
+    event(2, up.t, up.y, up.y, none);
+    starts.push_back(start);
+    legs.push_back(st.min_leg);
+    apexes.push_back(core.project(y));
+  }
+  r.apexes = stack(apexes, (int)x.size());
+  r.event_kind = Eigen::Map<Eigen::VectorXi>(kinds.data(), kinds.size());
+  r.event_t = Eigen::Map<VectorXd>(times.data(), times.size());
+  r.event_before = stack(before, n2);
+  r.event_after = stack(after, n2);
+  r.event_energy = stack(energies, 2);
+  r.impulse = stack(impulses, 2);
+  r.step_start = Eigen::Map<VectorXd>(starts.data(), starts.size());
+  r.min_leg = Eigen::Map<VectorXd>(legs.data(), legs.size());
+  return r;
+}
+
+// --- the variational equations (variational.py's method) ---------------------------------
+// z = [y, vec(Y)] with Y = dy/d[x, p] (2n x cols, row-major): dY/dt = (df/dy) Y (+ df/dp in the
+// parameter columns); Y+ = S Y- at each event with the saltation matrix of its guard and reset.
+// A parameter's explicit partials are difference formulas over its perturbed models' cores.
+struct Perturbation {
+  std::vector<const Core*> cores;
+  std::vector<double> weights;
+  double h;
+};
+
+struct VarResult {
+  MatrixXd matrix;  // DP (section x section)
+  MatrixXd parameter_jacobian;  // dP/dp (section x parameters)
+  VectorXd apex;
+  int fall_kind = -1, fall_phase = -1, fall_exit = -1;
+  double fall_t = 0.0;
+  VectorXd fall_y;
+  long nfev = 0;
+};
+
+using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+VarResult variational(const Core& core, const VectorXd& x, int steps, double rtol, double atol, double max_time,
+                      long max_calls, double min_leg, const std::vector<Perturbation>& around) {
+  Work w(core);
+  std::vector<std::vector<Work>> works;
+  for (const auto& p : around) {
+    works.emplace_back();
+    for (const Core* c : p.cores) works.back().emplace_back(*c);
+  }
+  const int n = core.n, size = 2 * n, m = (int)core.section.size(), np = (int)around.size(), cols = m + np;
+  VarResult r;
+  // (size x np): sum_i w_i pick(core_i, work_i) / h for each parameter
+  auto d_dp = [&](auto&& pick) {
+    MatrixXd out = MatrixXd::Zero(size, np);
+    for (int k = 0; k < np; ++k) {
+      const auto& p = around[k];
+      for (size_t i = 0; i < p.cores.size(); ++i) out.col(k) += p.weights[i] * pick(*p.cores[i], works[k][i]);
+      out.col(k) /= p.h;
+    }
+    return out;
+  };
+  VectorXd y = core.embed(x, 0.0);
+  RowMatrix Y = RowMatrix::Zero(size, cols);
+  for (int i = 0; i < m; ++i) Y(core.section[i], i) = 1.0;
+  if (np) Y.rightCols(np) = d_dp([&](const Core& c, Work&) { return c.embed(x, 0.0); });
+  double t = 0.0;
+  for (int k = 0; k < steps; ++k) {
+    for (int phase = 0; phase < 3; ++phase) {
+      const Mode mode = PHASES[phase].mode;
+      VectorXd z(size + size * cols);
+      z.head(size) = y;
+      Eigen::Map<RowMatrix>(z.data() + size, size, cols) = Y;
+      auto rhs = [&](double, const VectorXd& zz, VectorXd& dz) {
+        const VectorXd yy = zz.head(size);
+        Eigen::Map<const RowMatrix> YY(zz.data() + size, size, cols);
+        dz.resize(zz.size());
+        VectorXd f;
+        const MatrixXd jac = flow_jacobian(core, w, mode, yy, f);
+        dz.head(size) = f;
+        Eigen::Map<RowMatrix> dY(dz.data() + size, size, cols);
+        dY.noalias() = jac * YY;
+        if (np) dY.rightCols(np) += d_dp([&](const Core& c, Work& cw) {
+          VectorXd fc;
+          c.flow(cw, mode, yy, fc);
+          return fc;
+        });
+      };
+      const PhaseOut out = integrate_with(core, w, phase, t, z, max_time, rtol, atol, max_calls, min_leg, size, rhs);
+      r.nfev += out.calls;
+      if (out.end != HIT || out.exit != 0) {
+        r.fall_kind = out.end;
+        r.fall_phase = phase;
+        r.fall_exit = out.exit;
+        r.fall_t = out.t;
+        r.fall_y = out.y.head(size);
+        return r;
+      }
+      t = out.t;
+      const VectorXd y_minus = out.y.head(size);
+      const RowMatrix Y_minus = Eigen::Map<const RowMatrix>(out.y.data() + size, size, cols);
+      VectorXd f_minus, f_plus = VectorXd::Zero(size), grad;
+      core.flow(w, mode, y_minus, f_minus);
+      MatrixXd DR = MatrixXd::Identity(size, size);
+      if (phase == 0) {
+        Eigen::Vector2d impulse;
+        core.impact(w, y_minus, y, impulse);
+        DR = impact_jacobian(core, w, y_minus);
+        core.stance_flow(w, y, f_plus);
+        grad = touchdown_gradient(core, w, y_minus);
+      } else if (phase == 1) {
+        y = y_minus;
+        core.reset_held(y);
+        for (size_t j = 0; j < core.held.size(); ++j) {
+          DR(core.held[j], core.held[j]) = 0.0;
+          DR(n + core.held[j], n + core.held[j]) = 0.0;
+        }
+        grad = liftoff_gradient(core, w, y_minus);
+        core.flight_flow(w, y, f_plus);
+      } else {
+        y = y_minus;
+        grad = VectorXd::Zero(size);
+        grad[n + 1] = 1.0;
+      }
+      const VectorXd jump = f_plus - DR * f_minus;
+      const double speed = grad.dot(f_minus);
+      const MatrixXd S = DR + jump * grad.transpose() / speed;
+      Y = S * Y_minus;
+      if (np && phase != 2) {
+        const MatrixXd reset_p = d_dp([&](const Core& c, Work& cw) {
+          VectorXd yp = y_minus;
+          if (phase == 0) {
+            Eigen::Vector2d impulse;
+            c.impact(cw, y_minus, yp, impulse);
+          } else {
+            c.reset_held(yp);
+          }
+          return yp;
+        });
+        const MatrixXd guard_p = d_dp([&](const Core& c, Work& cw) {
+          return VectorXd::Constant(size, c.guard(cw, phase == 0 ? TOUCHDOWN : LIFTOFF, y_minus, min_leg));
+        });
+        Y.rightCols(np) += reset_p + jump * guard_p.row(0) / speed;
+      }
+    }
+  }
+  MatrixXd DY(m, cols);
+  for (int i = 0; i < m; ++i) DY.row(i) = Y.row(core.section[i]);
+  r.matrix = DY.leftCols(m);
+  r.parameter_jacobian = DY.rightCols(np);
+  r.apex = core.project(y);
+  return r;
+}
+
+// Many return maps at once (rows of X), on `threads` threads without the GIL: the apex reached
+// after `steps` steps, or a row of NaN where the point falls.
+std::tuple<MatrixXd, Eigen::VectorXi> apex_batch(const Core& core, const MatrixXd& X, int steps, double rtol,
+                                                 double atol, double max_time, long max_calls, double min_leg,
+                                                 int threads) {
+  const int m = (int)X.rows();
+  MatrixXd out(m, X.cols());
+  Eigen::VectorXi nfev(m);
+  auto work = [&](int begin, int end) {
+    for (int i = begin; i < end; ++i) {
+      const Result r = simulate(core, X.row(i).transpose(), steps, rtol, atol, max_time, max_calls, min_leg, 0.0);
+      nfev[i] = (int)r.nfev;
+      if (r.fall_kind >= 0)
+        out.row(i).setConstant(std::numeric_limits<double>::quiet_NaN());
+      else
+        out.row(i) = r.apexes.row(r.apexes.rows() - 1);
+    }
+  };
+  threads = std::max(1, std::min(threads, m));
+  if (threads == 1) {
+    work(0, m);
+  } else {
+    std::vector<std::thread> pool;
+    std::vector<std::exception_ptr> errors(threads);
+    for (int k = 0; k < threads; ++k) {
+      const int begin = (int)((long)m * k / threads), end = (int)((long)m * (k + 1) / threads);
+      pool.emplace_back([&, k, begin, end] {
+        try {
+          work(begin, end);
+        } catch (...) {
+          errors[k] = std::current_exception();
+        }
+      });
+    }
+    for (auto& th : pool) th.join();
+    for (auto& e : errors)
+      if (e) std::rethrow_exception(e);
+  }
+  return {out, nfev};
+}
+
+}  // namespace hopper
+
+NB_MODULE(_core, m) {
+  using namespace hopper;
+  m.doc() = "hopper-pin's compiled core: the hybrid return map on Pinocchio's C++ API";
+  m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
+  m.attr("EIGEN_VERSION") = std::to_string(EIGEN_WORLD_VERSION) + "." + std::to_string(EIGEN_MAJOR_VERSION) +
+                            "." + std::to_string(EIGEN_MINOR_VERSION);
+
+  nb::class_<Result>(m, "Result")
+      .def_ro("apexes", &Result::apexes)
+      .def_ro("event_kind", &Result::event_kind)
+      .def_ro("event_t", &Result::event_t)
+      .def_ro("event_before", &Result::event_before)
+      .def_ro("event_after", &Result::event_after)
+      .def_ro("event_energy", &Result::event_energy)
+      .def_ro("impulse", &Result::impulse)
+      .def_ro("step_start", &Result::step_start)
+      .def_ro("min_leg", &Result::min_leg)
+      .def_ro("fall_kind", &Result::fall_kind)
+      .def_ro("fall_phase", &Result::fall_phase)
+      .def_ro("fall_exit", &Result::fall_exit)
+      .def_ro("fall_t", &Result::fall_t)
+      .def_ro("fall_y", &Result::fall_y)
+      .def_ro("nfev", &Result::nfev);
+
+  nb::class_<VarResult>(m, "VarResult")
+      .def_ro("matrix", &VarResult::matrix)
+      .def_ro("parameter_jacobian", &VarResult::parameter_jacobian)
+      .def_ro("apex", &VarResult::apex)
+      .def_ro("fall_kind", &VarResult::fall_kind)
+      .def_ro("fall_phase", &VarResult::fall_phase)
+      .def_ro("fall_exit", &VarResult::fall_exit)
+      .def_ro("fall_t", &VarResult::fall_t)
+      .def_ro("fall_y", &VarResult::fall_y)
+      .def_ro("nfev", &VarResult::nfev);
+
+  nb::class_<Core>(m, "Core")
+      .def(nb::init<const std::string&, const std::string&, int, int, int, double, const std::vector<int>&,
+                    const std::vector<int>&, const std::vector<double>&, const std::vector<double>&,
+                    const std::vector<int>&, const std::vector<double>&, const std::vector<int>&>(),
+           nb::arg("model"), nb::arg("flight_model"), nb::arg("contact_frame"), nb::arg("foot_frame"),
+           nb::arg("hip_joint"), nb::arg("radius"), nb::arg("spring_index"), nb::arg("spring_law"),
+           nb::arg("spring_stiffness"), nb::arg("spring_rest"), nb::arg("held"), nb::arg("rest"),
+           nb::arg("section"))
+      .def_ro("n", &Core::n)
+      .def(
+          "flight_flow",
+          [](const Core& c, const VectorXd& y) {
+            Work w(c);
+            VectorXd dy;
+            c.flight_flow(w, y, dy);
+            return dy;
+          },
+          nb::arg("y"))
+      .def(
+          "stance",
+          [](const Core& c, const VectorXd& y) {
+            Work w(c);
+            VectorXd qdd;
+            Eigen::Vector2d lambda;
+            c.stance(w, y, qdd, lambda);
+            return std::make_tuple(qdd, VectorXd(lambda));
+          },
+          nb::arg("y"))
+      .def(
+          "impact",
+          [](const Core& c, const VectorXd& y) {
+            Work w(c);
+            VectorXd yp;
+            Eigen::Vector2d impulse;
+            c.impact(w, y, yp, impulse);
+            return std::make_tuple(yp, VectorXd(impulse));
+          },
+          nb::arg("y"))
+      .def(
+          "energy",
+          [](const Core& c, const VectorXd& y) {
+            Work w(c);
+            return c.energy(w, y);
+          },
+          nb::arg("y"))
+      .def(
+          "guard",
+          [](const Core& c, int g, const VectorXd& y, double min_leg) {
+            Work w(c);
+            return c.guard(w, g, y, min_leg);
+          },
+          nb::arg("guard"), nb::arg("y"), nb::arg("min_leg"))
+      .def(
+          "simulate",
+          [](const Core& c, const VectorXd& x, int steps, double rtol, double atol, double max_time, long max_calls,
+             double min_leg, double x0) {
+            if (x.size() != (long)c.section.size()) throw std::invalid_argument("compiled core: bad section size");
+            nb::gil_scoped_release release;
+            return simulate(c, x, steps, rtol, atol, max_time, max_calls, min_leg, x0);
+          },
+          nb::arg("x"), nb::arg("steps"), nb::arg("rtol"), nb::arg("atol"), nb::arg("max_time"),
+          nb::arg("max_calls"), nb::arg("min_leg"), nb::arg("x0"))
+      .def(
+          "variational",
+          [](const Core& c, const VectorXd& x, int steps, double rtol, double atol, double max_time, long max_calls,
+             double min_leg, const std::vector<std::vector<const Core*>>& cores,
+             const std::vector<std::vector<double>>& weights, const std::vector<double>& h) {
+            if (x.size() != (long)c.section.size()) throw std::invalid_argument("compiled core: bad section size");
+            if (cores.size() != weights.size() || cores.size() != h.size())
+              throw std::invalid_argument("compiled core: bad parameter models");
+            std::vector<Perturbation> around;
+            for (size_t k = 0; k < cores.size(); ++k) {
+              if (cores[k].size() != weights[k].size()) throw std::invalid_argument("compiled core: bad weights");
+              for (const Core* p : cores[k])
+                if (p->n != c.n || p->section != c.section)
+                  throw std::invalid_argument("compiled core: a parameter model of another layout");
+              around.push_back({cores[k], weights[k], h[k]});
+            }
+            nb::gil_scoped_release release;
+            return variational(c, x, steps, rtol, atol, max_time, max_calls, min_leg, around);
+          },
+          nb::arg("x"), nb::arg("steps"), nb::arg("rtol"), nb::arg("atol"), nb::arg("max_time"),
+          nb::arg("max_calls"), nb::arg("min_leg"), nb::arg("cores"), nb::arg("weights"), nb::arg("h"))
+      .def(
+          "flow_jacobian",
+          [](const Core& c, int mode, const VectorXd& y) {
+            Work w(c);
+            VectorXd f;
+            return flow_jacobian(c, w, mode == 1 ? STANCE : FLIGHT, y, f);
+          },
+          nb::arg("mode"), nb::arg("y"))
+      .def(
+          "impact_jacobian",
+          [](const Core& c, const VectorXd& y) {
+            Work w(c);
+            return impact_jacobian(c, w, y);
+          },
+          nb::arg("y"))
+      .def(
+          "guard_gradient",
+          [](const Core& c, int guard, const VectorXd& y) {
+            Work w(c);
+            return guard == TOUCHDOWN ? touchdown_gradient(c, w, y) : liftoff_gradient(c, w, y);
+          },
+          nb::arg("guard"), nb::arg("y"))
+      .def(
+          "apex_batch",
+          [](const Core& c, const MatrixXd& X, int steps, double rtol, double atol, double max_time, long max_calls,
+             double min_leg, int threads) {
+            if (X.cols() != (long)c.section.size()) throw std::invalid_argument("compiled core: bad section size");
+            nb::gil_scoped_release release;
+            return apex_batch(c, X, steps, rtol, atol, max_time, max_calls, min_leg, threads);
+          },
+          nb::arg("X"), nb::arg("steps"), nb::arg("rtol"), nb::arg("atol"), nb::arg("max_time"),
+          nb::arg("max_calls"), nb::arg("min_leg"), nb::arg("threads") = 1);
+}

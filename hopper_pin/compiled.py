@@ -1,0 +1,222 @@
+"""The compiled core (``hopper_pin/_core``, C++ on Pinocchio's C++ API) behind today's types.
+
+:class:`CompiledDynamics` is :class:`~hopper_pin.dynamics.PinocchioDynamics` with a C++ twin of
+its hybrid step: ``hybrid.simulate`` hands it every simulation that records nothing and has no
+controller, and gets back a :class:`~hopper_pin.hybrid.Simulation` of the same events, steps and
+falls. The C++ integrator follows scipy's DOP853 step for step, so the two paths agree to
+round-off (``tests/test_compiled.py``: 1e-10 on the paper's models and the example robots). The
+Python path stays the reference, and the fallback wherever the extension does not import.
+
+The model crosses to C++ as Pinocchio's own serialization of the model the Python loader built
+and checked (``Model.saveToString``), so the two paths cannot disagree about the robot; the
+extension must be built against the same ``pin`` version as the one installed (it is checked at
+import).
+
+Backends by name: ``"python"`` (:class:`PinocchioDynamics`), ``"compiled"``
+(:class:`CompiledDynamics`), ``"auto"`` (compiled where it imports, else Python). The default
+comes from the environment variable ``HOPPER_PIN_BACKEND`` (``auto`` when unset), which the
+commands' ``--backend`` option sets, so that worker processes inherit it.
+"""
+
+from __future__ import annotations
+
+import os
+from functools import cached_property
+
+import numpy as np
+
+from .dynamics import PinocchioDynamics, _locked_model
+from .errors import InputError
+from .events import Event, EventKind, Fall, FallReason
+from .model import Hopper
+
+BACKENDS = ("auto", "python", "compiled")
+ENVIRONMENT = "HOPPER_PIN_BACKEND"
+LAW_CODES = {"linear": 0, "cubic": 1, "exponential": 2}
+"""The spring laws the core knows (``springs.LAWS``); a model with another law runs on Python."""
+
+EVENT_KINDS = (EventKind.TOUCHDOWN, EventKind.LIFTOFF, EventKind.APEX)
+# The core's codes for how a phase or a step ended (core.cpp: PhaseEnd, StepFall).
+HIT, TIMEOUT, FAILED, WORK_LIMIT, NOT_FINITE_HIT, NOT_FINITE_APEX, FOOT_BELOW_APEX = range(7)
+
+
+def _import_core():
+    """The extension module, or the reason it is not usable (a string)."""
+    try:
+        from . import _core
+    except ImportError as err:
+        return f"the compiled core is not installed ({err})"
+    import pinocchio as pin
+
+    if _core.PINOCCHIO_VERSION != pin.__version__:
+        return (
+            f"the compiled core was built against Pinocchio {_core.PINOCCHIO_VERSION} but {pin.__version__} "
+            "is installed; reinstall hopper-pin"
+        )
+    return _core
+
+
+def unavailable() -> str | None:
+    """None when the compiled core imports and matches the installed Pinocchio, else why not."""
+    core = _import_core()
+    return core if isinstance(core, str) else None
+
+
+def backend_name(name: str | None = None) -> str:
+    """The backend ``name`` resolves to (``"python"`` or ``"compiled"``): ``None`` reads
+    ``HOPPER_PIN_BACKEND``; ``"auto"`` is compiled where the core imports. InputError for an
+    unknown name, or for ``"compiled"`` when the core does not import (naming why)."""
+    if name is None:
+        name = os.environ.get(ENVIRONMENT, "auto") or "auto"
+    if name not in BACKENDS:
+        raise InputError(f"backend: expected one of {', '.join(BACKENDS)}, got {name!r}")
+    why = unavailable()
+    if name == "compiled" and why is not None:
+        raise InputError(f"backend compiled: {why}; use --backend python")
+    if name == "auto":
+        return "python" if why is not None else "compiled"
+    return name
+
+
+def backend(name: str | None = None) -> type[PinocchioDynamics]:
+    """The dynamics class of the backend ``name`` (see :func:`backend_name`)."""
+    return CompiledDynamics if backend_name(name) == "compiled" else PinocchioDynamics
+
+
+class CompiledDynamics(PinocchioDynamics):
+    """Pinocchio dynamics with the compiled hybrid step beside it (built on first use)."""
+
+    @cached_property
+    def core(self):
+        """The C++ model, or None where the core cannot run this model (then Python runs it)."""
+        module = _import_core()
+        if isinstance(module, str):
+            return None
+        return _build(module, self.hopper)
+
+    def simulate(self, apex: np.ndarray, steps: int, **options):
+        """``hybrid.simulate`` on the compiled core (None when the core cannot run this model)."""
+        core = self.core
+        return None if core is None else _simulate(self, core, apex, steps, **options)
+
+    def variational(self, apex: np.ndarray, rtol: float, atol: float, *, max_phase_time: float, leg_min: float,
+                    steps: int, parameters):  # fmt: skip
+        """``variational.variational_monodromy`` on the compiled core: the same equations,
+        saltation matrices and difference formulas for the parameter columns (None when a model
+        involved has no core)."""
+        cores = [[getattr(d, "core", None) for d in p.models] for p in parameters]
+        if self.core is None or any(c is None for group in cores for c in group):
+            return None
+        return _variational(self, apex, rtol, atol, max_phase_time, leg_min, steps, parameters, cores)
+
+
+def _build(module, hopper: Hopper):
+    if any(s.law.name not in LAW_CODES for s in hopper.springs):
+        return None
+    flight, _ = _locked_model(hopper)
+    layout = hopper.layout
+    return module.Core(
+        hopper.model.saveToString(),
+        "" if flight is None else flight.saveToString(),
+        hopper.foot.contact_frame,
+        hopper.foot.centre_frame,
+        hopper.hip_joint,
+        float(hopper.foot.radius),
+        [s.index for s in hopper.springs],
+        [LAW_CODES[s.law.name] for s in hopper.springs],
+        [float(s.stiffness) for s in hopper.springs],
+        [float(s.rest) for s in hopper.springs],
+        list(layout.held),
+        [float(r) for r in layout.rest],
+        list(layout.section_index),
+    )
+
+
+def _simulate(
+    dyn: CompiledDynamics, core, apex, steps, *, rtol, atol, max_phase_time, leg_min, x0, max_calls
+):
+    from .hybrid import Simulation, Step
+
+    apex = np.asarray(apex, dtype=float)
+    dyn.layout.full(apex)  # the Python path's check of the section's size
+    r = core.simulate(apex, steps, rtol, atol, max_phase_time, max_calls, leg_min, x0)
+    apexes = [row.copy() for row in r.apexes]
+    events = []
+    for kind, t, before, after, (e0, e1), impulse in zip(
+        r.event_kind, r.event_t, r.event_before, r.event_after, r.event_energy, r.impulse
+    ):
+        if kind == 2:
+            y = before.copy()
+            events.append(Event(EventKind.APEX, float(t), y, y, float(e0), float(e1)))
+        else:
+            events.append(Event(
+                EVENT_KINDS[kind], float(t), before.copy(), after.copy(), float(e0), float(e1),
+                impulse.copy() if kind == 0 else None,
+            ))  # fmt: skip
+    done = []
+    for k, (start, leg) in enumerate(zip(r.step_start, r.min_leg)):
+        td, lo, ap = events[3 * k : 3 * k + 3]
+        done.append(
+            Step(
+                apex_before=apexes[k],
+                apex_after=apexes[k + 1].copy(),
+                touchdown=td,
+                liftoff=lo,
+                apex=ap,
+                flight_time=(td.t - start) + (ap.t - lo.t),
+                stance_time=lo.t - td.t,
+                min_leg_length=float(leg),
+            )
+        )
+    fall = None if r.fall_kind < 0 else _fall(dyn, r, leg_min, max_phase_time, max_calls)
+    return Simulation(apexes, done, events, fall, None, int(r.nfev), steps)
+
+
+def _variational(dyn, apex, rtol, atol, max_phase_time, leg_min, steps, parameters, cores):
+    from .hybrid import MAX_PHASE_EVALUATIONS
+    from .phases import hopper_system
+    from .variational import VariationalResult
+
+    apex = np.asarray(apex, dtype=float)
+    dyn.layout.full(apex)
+    r = dyn.core.variational(
+        apex, steps, rtol, atol, max_phase_time, MAX_PHASE_EVALUATIONS, leg_min, cores,
+        [list(p.weights) for p in parameters], [float(p.h) for p in parameters],
+    )  # fmt: skip
+    if r.fall_kind >= 0:
+        phase = hopper_system(dyn, leg_min).phases[r.fall_phase]
+        reason = {
+            HIT: phase.exits[r.fall_exit].fall if r.fall_exit >= 0 else None,
+            TIMEOUT: phase.timeout,
+            FAILED: FallReason.INTEGRATION_FAILED,
+            WORK_LIMIT: FallReason.WORK_LIMIT,
+            NOT_FINITE_HIT: FallReason.NOT_FINITE,
+        }[r.fall_kind]
+        message = f"{reason} in the variational {phase.name}"
+        fall = Fall(reason, float(r.fall_t), phase.mode, message, np.array(r.fall_y))
+        return VariationalResult(None, None, fall, int(r.nfev))
+    return VariationalResult(
+        np.array(r.matrix), np.array(r.apex), None, int(r.nfev), np.array(r.parameter_jacobian)
+    )
+
+
+def _fall(dyn, r, leg_min: float, max_phase_time: float, max_calls: int) -> Fall:
+    """The core's fall codes as the Python path words them (``hybrid.phase_fall``)."""
+    from .hybrid import apex_fall, phase_fall
+    from .phases import hopper_system
+
+    t, y = float(r.fall_t), np.array(r.fall_y)
+    if r.fall_kind == NOT_FINITE_APEX:
+        return apex_fall(FallReason.NOT_FINITE, t, y)
+    if r.fall_kind == FOOT_BELOW_APEX:
+        return apex_fall(FallReason.NO_TOUCHDOWN, t, y)
+    phase = hopper_system(dyn, leg_min).phases[r.fall_phase]
+    kind = {
+        HIT: "exit",
+        TIMEOUT: "timeout",
+        FAILED: "failed",
+        WORK_LIMIT: "work_limit",
+        NOT_FINITE_HIT: "not_finite",
+    }
+    return phase_fall(phase, kind[r.fall_kind], t, y, exit=r.fall_exit, max_phase_time=max_phase_time,
+                      max_phase_evaluations=max_calls)  # fmt: skip
