@@ -3,23 +3,36 @@
 # cmeel-urdfdom-headers. Where a dependency is missing, the core is skipped with a warning and
 # hopper-pin runs on its Python path.
 cmake_minimum_required(VERSION 3.18)
-project(hopper_pin_core LANGUAGES CXX)
+project(hopper_pin_core LANGUAGES NONE)
 
+# The bundled robot files, inside the installed package (hopper_pin.files.robots_dir).
+install(DIRECTORY robots/ DESTINATION hopper_pin/robots)
+
+include(CheckLanguage)
+check_language(CXX)
+if(NOT CMAKE_CXX_COMPILER)
+  message(WARNING "hopper-pin: no C++ compiler found: the compiled core is not built; "
+                  "hopper-pin runs on its Python path")
+  return()
+endif()
+enable_language(CXX)
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 
-# The bundled robot files, inside the installed package (hopper_pin.files.robots_dir).
-install(DIRECTORY robots/ DESTINATION hopper_pin/robots)
-
 if(DEFINED ENV{HOPPER_PIN_PYTHON_ONLY} AND NOT "$ENV{HOPPER_PIN_PYTHON_ONLY}" STREQUAL "0")
   message(WARNING "hopper-pin: HOPPER_PIN_PYTHON_ONLY is set: the compiled core is not built")
   return()
 endif()
 
-find_package(Python 3.10 COMPONENTS Interpreter Development.Module REQUIRED)
+find_package(Python 3.10 COMPONENTS Interpreter Development.Module)
+if(NOT Python_FOUND)
+  message(WARNING "hopper-pin: Python development headers not found: the compiled core is not built; "
+                  "hopper-pin runs on its Python path")
+  return()
+endif()
 execute_process(
   COMMAND "${Python_EXECUTABLE}" -c "import cmeel, sys; sys.stdout.write(cmeel.__path__[0] + '.prefix')"
   OUTPUT_VARIABLE CMEEL_PREFIX RESULT_VARIABLE CMEEL_RC ERROR_QUIET)

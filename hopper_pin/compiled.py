@@ -1,9 +1,10 @@
 """The compiled core (``hopper_pin/_core``, C++ on Pinocchio's C++ API) behind today's types.
 
 :class:`CompiledDynamics` is :class:`~hopper_pin.dynamics.PinocchioDynamics` with a C++ twin of
-its hybrid step: ``hybrid.simulate`` hands it every simulation that records nothing and has no
-controller, and gets back a :class:`~hopper_pin.hybrid.Simulation` of the same events, steps and
-falls. The C++ integrator follows scipy's DOP853 step for step, so the two paths agree to
+its hybrid step: ``hybrid.simulate`` hands it every simulation without a controller (recorded
+ones too: the trajectory comes back with scipy's own dense-output objects around the core's
+coefficients), and gets back a :class:`~hopper_pin.hybrid.Simulation` of the same events, steps
+and falls; ``variational.variational_monodromy`` hands it the exact ``DP`` and ``dP/dp``. The C++ integrator follows scipy's DOP853 step for step, so the two paths agree to
 round-off (``tests/test_compiled.py``: 1e-10 on the paper's models and the example robots). The
 Python path stays the reference, and the fallback wherever the extension does not import.
 
@@ -21,7 +22,9 @@ commands' ``--backend`` option sets, so that worker processes inherit it.
 from __future__ import annotations
 
 import os
+from dataclasses import replace
 from functools import cached_property
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -133,13 +136,24 @@ def _build(module, hopper: Hopper):
 
 
 def _simulate(
-    dyn: CompiledDynamics, core, apex, steps, *, rtol, atol, max_phase_time, leg_min, x0, max_calls
+    dyn: CompiledDynamics,
+    core,
+    apex,
+    steps,
+    *,
+    rtol,
+    atol,
+    max_phase_time,
+    leg_min,
+    x0,
+    max_calls,
+    record=False,
 ):
     from .hybrid import Simulation, Step
 
     apex = np.asarray(apex, dtype=float)
     dyn.layout.full(apex)  # the Python path's check of the section's size
-    r = core.simulate(apex, steps, rtol, atol, max_phase_time, max_calls, leg_min, x0)
+    r = core.simulate(apex, steps, rtol, atol, max_phase_time, max_calls, leg_min, x0, record)
     apexes = [row.copy() for row in r.apexes]
     events = []
     for kind, t, before, after, (e0, e1), impulse in zip(
@@ -169,7 +183,36 @@ def _simulate(
             )
         )
     fall = None if r.fall_kind < 0 else _fall(dyn, r, leg_min, max_phase_time, max_calls)
-    return Simulation(apexes, done, events, fall, None, int(r.nfev), steps)
+    trajectory = None
+    if record:
+        rec = _recorded(core, r, events)
+        for k, step in enumerate(done):
+            low, negative = rec.stance_stats(step.touchdown.t, step.liftoff.t)
+            done[k] = replace(step, min_grf_z=low, negative_grf_time=negative)
+        trajectory = rec.finish()
+    return Simulation(apexes, done, events, fall, trajectory, int(r.nfev), steps)
+
+
+def _recorded(core, r, events):
+    """The Python path's recorder fed with the core's solver points and dense outputs (scipy's
+    own ``Dop853DenseOutput`` and ``OdeSolution`` around them, so that ``Trajectory.sample``
+    interpolates exactly as on the Python path), with the ground force and energy of the
+    samples from the core."""
+    from scipy.integrate import OdeSolution
+    from scipy.integrate._ivp.rk import Dop853DenseOutput
+
+    from .hybrid import FLIGHT, STANCE, _Recorder
+
+    rec = _Recorder(None, terms=core.sample_terms)
+    for i, (phase, ts, t_old, t_new, y_old, F) in enumerate(
+        zip(r.seg_phase, r.seg_ts, r.seg_t_old, r.seg_t, r.seg_y_old, r.seg_F)
+    ):
+        parts = [Dop853DenseOutput(a, b, y0, f.reshape(7, -1)) for a, b, y0, f in zip(t_old, t_new, y_old, F)]
+        rec.add(phase, SimpleNamespace(t=np.array(ts), sol=OdeSolution(ts, parts) if parts else None))
+        if i < len(events):
+            event = events[i]
+            rec.jump(event.t, event.after, STANCE if event.kind is EventKind.TOUCHDOWN else FLIGHT)
+    return rec
 
 
 def _variational(dyn, apex, rtol, atol, max_phase_time, leg_min, steps, parameters, cores):

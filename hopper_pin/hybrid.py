@@ -260,10 +260,10 @@ def simulate(
     rest_leg = dyn.hopper.rest_leg_length
     leg_min = 0.2 * rest_leg if min_leg_length is None else min_leg_length
     compiled = getattr(dyn, "simulate", None)
-    if compiled is not None and not record and controller is None and max_phase_seconds is None:
+    if compiled is not None and controller is None and max_phase_seconds is None and method == "DOP853":
         sim = compiled(
             apex, steps, rtol=rtol, atol=atol, max_phase_time=max_phase_time, leg_min=leg_min, x0=x0,
-            max_calls=max_phase_evaluations,
+            max_calls=max_phase_evaluations, record=record,
         )  # fmt: skip
         if sim is not None:
             return sim
@@ -408,9 +408,12 @@ class _Recorder:
 
     SAMPLES_PER_STEP = 8
 
-    def __init__(self, flows: PhaseDynamics) -> None:
+    def __init__(self, flows: PhaseDynamics | None, terms=None) -> None:
         self.flows = flows
         """The flows of the current step (a controller may change them at an apex)."""
+        self.terms = terms
+        """``terms(y (N, 2n), phase (N,)) -> (grf (N, 2), energy (N,))`` for many samples at once
+        (the compiled core's), instead of the flows one sample at a time."""
         self.t: list[float] = []
         self.y: list[np.ndarray] = []
         self.phase: list[int] = []
@@ -447,7 +450,11 @@ class _Recorder:
         """Minimum ``f_z`` before liftoff (where it is 0 by the guard) and time with ``f_z < 0``."""
         ts = np.array(self.t)
         idx = [i for i in range(len(ts)) if self.phase[i] == STANCE and t0 <= ts[i] < t1]
-        fz = np.array([self._grf(self.flows, self.y[i], STANCE)[1] for i in idx] + [0.0])
+        if self.terms is not None and idx:
+            grf = self.terms(np.array([self.y[i] for i in idx]), np.full(len(idx), STANCE))[0]
+            fz = np.append(grf[:, 1], 0.0)
+        else:
+            fz = np.array([self._grf(self.flows, self.y[i], STANCE)[1] for i in idx] + [0.0])
         tt = np.append(ts[idx], t1)
         a, b, dt = fz[:-1], fz[1:], np.diff(tt)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -462,6 +469,9 @@ class _Recorder:
         y = np.array(self.y).reshape(len(self.y), -1)
         phase = np.array(self.phase, dtype=int)
         owners = self.owner
+        if self.terms is not None and len(y):
+            grf, e = self.terms(y, phase)
+            return Trajectory(np.array(self.t), y, phase, np.array(grf), np.array(e), self.segments)
         grf = (
             np.array([self._grf(f, yi, p) for f, yi, p in zip(owners, y, phase)])
             if len(y)

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
-"""Benchmark: return map, monodromy matrix and a whole Newton search, Pinocchio vs hand-derived;
-the exact (variational) monodromy against finite differences; and the cost of one parameter
-change applied to the model in place.
+"""Benchmark: return map, monodromy matrix and a whole Newton search on the compiled core, the
+Python path on Pinocchio and the hand-derived one; the exact (variational) monodromy against
+finite differences; and the cost of one parameter change applied to the model in place.
 
 For CHLS and UTCS at the paper's tolerances (rtol 1e-8, atol 1e-10; the finite-difference
 monodromy at the search's finite-difference tolerances 1e-10/1e-12, the variational one at
@@ -20,6 +20,8 @@ from pathlib import Path
 import numpy as np
 
 import hopper_pin as hp
+from hopper_pin.compiled import CompiledDynamics, unavailable
+from hopper_pin.compiled import backend as backend_class
 from hopper_pin.dynamics import PinocchioDynamics
 from hopper_pin.poincare import DEFAULT_FD_ATOL, DEFAULT_FD_RTOL, monodromy, return_map
 from hopper_pin.reference import ClosedFormDynamics
@@ -151,39 +153,47 @@ def main() -> int:
         help="also time a small CHLS atlas serial and on a 2-worker pool, and the driver's memory "
         "for a 1e5-point dry run",
     )
+    p.add_argument("--backend", choices=("python", "compiled"), default="compiled", help="for --branch")
     args = p.parse_args()
     print(f"machine: {machine()}")
     if args.atlas:
         bench_atlas()
         return 0
     print(
-        f"{'model':<6} {'backend':<12} {'DP by':<12} {'return map':>12} {'monodromy':>12} {'search':>10} {'iters':>6}"
+        f"{'model':<6} {'backend':<12} {'DP by':<12} {'return map':>12} {'monodromy':>12} {'in maps':>8} "
+        f"{'search':>10} {'iters':>6}"
     )
     runs = (
-        ("pinocchio", PinocchioDynamics, "fd"),
-        ("pinocchio", PinocchioDynamics, "variational"),
+        ("compiled", CompiledDynamics, "fd"),
+        ("compiled", CompiledDynamics, "variational"),
+        ("python", PinocchioDynamics, "fd"),
+        ("python", PinocchioDynamics, "variational"),
         ("closed-form", ClosedFormDynamics, "fd"),
     )
+    if unavailable():
+        print(f"(no compiled rows: {unavailable()})")
+        runs = runs[2:]
     for name in ("chls", "utcs"):
         hopper = hp.load(name)
         for label, backend, method in runs:
             t_map, t_dp, t_search, nit = bench_one(hopper, backend, args.repeat, method)
             print(
-                f"{name:<6} {label:<12} {method:<12} {t_map * 1e3:>9.1f} ms {t_dp * 1e3:>9.1f} ms "
-                f"{t_search:>8.2f} s {nit:>6}"
+                f"{name:<6} {label:<12} {method:<12} {t_map * 1e3:>9.2f} ms {t_dp * 1e3:>9.2f} ms "
+                f"{t_dp / t_map:>8.1f} {t_search:>8.3f} s {nit:>6}"
             )
     if args.branch:
         from hopper_pin.continuation import GaitBranch, both_ways
 
         hopper = hp.load("utcs")
-        problem = GaitBranch(hopper, "speed")
+        problem = GaitBranch(hopper, "speed", backend=backend_class(args.backend))
         u0 = problem.start(hp.find_gait(hopper, 5.0, analysis="fixed_point").x)
         t0 = time.perf_counter()
         branch = both_ways(problem, u0, ds=0.02, ds_max=0.02, max_points=args.branch // 2 + 1, locate=True)
         elapsed = time.perf_counter() - t0
         n = len(branch.points)
         print(
-            f"UTCS speed branch: {n} points in {elapsed:.1f} s ({elapsed / n:.2f} s per point), {branch.message}"
+            f"UTCS speed branch ({args.backend}): {n} points in {elapsed:.1f} s ({elapsed / n:.3f} s per point), "
+            f"{branch.message}"
         )
     print(f"{'change':<34} {'with_parameters':>16} {'load (parse the file)':>22}")
     hopper = hp.load("chls")

@@ -183,15 +183,36 @@ def test_batch_on_threads_equals_one_by_one(rng):
     assert np.isnan(out[3]).all()
 
 
-def test_recorded_and_controlled_runs_stay_on_python():
-    """Views need the dense trajectory, controllers change the model between steps: those runs
-    take the Python path (the same result as PinocchioDynamics gives)."""
+@pytest.mark.parametrize("case", ["chls_r0", "utcs_r0.05"])
+def test_recorded_runs_agree(case):
+    """A recorded run (views, figures, ground-force statistics): the same samples, phases and
+    events, the dense trajectory equal at any time, the same ground-force minimum."""
+    hopper = paper(case)
+    x = np.array(REGRESSION[case]["apex"])
+    a = simulate(PinocchioDynamics(hopper), x, 2, record=True)
+    b = simulate(CompiledDynamics(hopper), x, 2, record=True)
+    assert_same_simulation(a, b, 1e-11)
+    ta, tb = a.trajectory, b.trajectory
+    assert ta.t.shape == tb.t.shape and (ta.phase == tb.phase).all()
+    times = np.linspace(0.0, a.events[-1].t, 200)
+    np.testing.assert_allclose(tb.sample(times)[0], ta.sample(times)[0], rtol=0, atol=1e-10)
+    # sample times follow the solver's points, whose step sizes agree to about 1e-8 relative
+    np.testing.assert_allclose(tb.t, ta.t, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(tb.energy, ta.energy, rtol=1e-9)
+    for p, q in zip(a.steps, b.steps):
+        assert q.min_grf_z == pytest.approx(p.min_grf_z, abs=1e-9)
+        assert q.negative_grf_time == pytest.approx(p.negative_grf_time, abs=1e-9)
+
+
+def test_controlled_runs_stay_on_python():
+    """A controller changes the model between steps: those runs take the Python path."""
     hopper = paper("chls_r0")
     x = np.array(REGRESSION["chls_r0"]["apex"])
-    rec = simulate(CompiledDynamics(hopper), x, 1, record=True)
-    assert rec.trajectory is not None
-    ref = simulate(PinocchioDynamics(hopper), x, 1, record=True)
-    np.testing.assert_array_equal(rec.apexes[-1], ref.apexes[-1])
+    rest = hopper.value("hip.rest")
+    a = simulate(PinocchioDynamics(hopper), x, 2, controller=lambda k, apex: {"hip.rest": rest + 0.01 * k})
+    b = simulate(CompiledDynamics(hopper), x, 2, controller=lambda k, apex: {"hip.rest": rest + 0.01 * k})
+    np.testing.assert_array_equal(b.apexes[-1], a.apexes[-1])
+    assert b.steps[-1].inputs == {"hip.rest": rest + 0.01}
 
 
 def test_backend_names(monkeypatch):

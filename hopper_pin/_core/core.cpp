@@ -549,6 +549,12 @@ struct PhaseOut {
   VectorXd y;
   long calls = 0;
   double min_leg = INF;  // stance: over the solver's points, as hybrid.py takes it
+  // recorded runs: the solver's points and each step's dense output (Dop853DenseOutput's t_old,
+  // t, y_old and F, 7 rows a step)
+  bool recorded = false;
+  std::vector<double> ts, step_t_old, step_t;
+  std::vector<VectorXd> step_y_old;
+  std::vector<VectorXd> step_F;
 };
 
 double rms(const VectorXd& v) { return v.norm() / std::sqrt((double)v.size()); }
@@ -679,6 +685,13 @@ class Dop853 {
   VectorXd y, y_old, f;
   bool finished = false;
 
+  // The last dense output's F (7 rows of size n, stacked into one vector row by row).
+  VectorXd dense_F() const {
+    VectorXd out(dop853::INTERPOLATOR_POWER * n_);
+    for (int i = 0; i < dop853::INTERPOLATOR_POWER; ++i) out.segment(i * n_, n_) = F_[i];
+    return out;
+  }
+
  private:
   double initial_step() {
     const double interval = std::abs(t_bound_ - t);
@@ -780,9 +793,12 @@ bool all_finite(const V& y) {
 // variational equations.
 template <class Flow>
 PhaseOut integrate_with(const Core& core, Work& w, int phase, double t0, const VectorXd& y0, double max_time,
-                        double rtol, double atol, long max_calls, double min_leg, int size, Flow&& flow) {
+                        double rtol, double atol, long max_calls, double min_leg, int size, Flow&& flow,
+                        bool record = false) {
   const PhaseTable& table = PHASES[phase];
   PhaseOut out;
+  out.recorded = record;
+  if (record) out.ts.push_back(t0);
   long calls = 0;
   auto fun = [&](double t, const VectorXd& z, VectorXd& dz) {
     if (++calls > max_calls) throw WorkLimit{};
@@ -810,6 +826,14 @@ PhaseOut integrate_with(const Core& core, Work& w, int phase, double t0, const V
       int first = -1;
       double root = 0.0;
       bool dense = false;
+      if (record) {  // solve_ivp(dense_output=True): a dense output every step
+        solver.dense_output();
+        dense = true;
+        out.step_t_old.push_back(solver.t_old);
+        out.step_t.push_back(solver.t);
+        out.step_y_old.push_back(solver.y_old);
+        out.step_F.push_back(solver.dense_F());
+      }
       for (int i = 0; i < ng; ++i) {
         if (!(g[i] >= 0 && g_new[i] <= 0)) continue;
         if (!dense) {
@@ -827,6 +851,7 @@ PhaseOut integrate_with(const Core& core, Work& w, int phase, double t0, const V
       if (first >= 0) {
         out.t = root;
         out.y = solver.sol(root);
+        if (record) out.ts.push_back(root);
         out.exit = first;
         out.end = all_finite(out.y.head(size)) ? HIT : NOT_FINITE_HIT;
         if (stance) out.min_leg = std::min(out.min_leg, core.leg_length(w, out.y));
@@ -834,6 +859,7 @@ PhaseOut integrate_with(const Core& core, Work& w, int phase, double t0, const V
         return out;
       }
       if (stance) out.min_leg = std::min(out.min_leg, core.leg_length(w, solver.y));
+      if (record) out.ts.push_back(solver.t);
       g = g_new;
       if (solver.finished) {
         out.end = TIMEOUT;
@@ -853,10 +879,11 @@ PhaseOut integrate_with(const Core& core, Work& w, int phase, double t0, const V
 }
 
 PhaseOut integrate(const Core& core, Work& w, int phase, double t0, const VectorXd& y0, double max_time,
-                   double rtol, double atol, long max_calls, double min_leg) {
+                   double rtol, double atol, long max_calls, double min_leg, bool record) {
   const Mode mode = PHASES[phase].mode;
-  return integrate_with(core, w, phase, t0, y0, max_time, rtol, atol, max_calls, min_leg, (int)y0.size(),
-                        [&](double, const VectorXd& y, VectorXd& dy) { core.flow(w, mode, y, dy); });
+  return integrate_with(
+      core, w, phase, t0, y0, max_time, rtol, atol, max_calls, min_leg, (int)y0.size(),
+      [&](double, const VectorXd& y, VectorXd& dy) { core.flow(w, mode, y, dy); }, record);
 }
 
 // The result of a simulation, in arrays (hopper_pin/compiled.py builds today's types from it).
@@ -876,6 +903,10 @@ struct Result {
   double fall_t = 0.0;
   VectorXd fall_y;
   long nfev = 0;
+  // recorded runs: one segment per phase integrated (not one that hit the work limit)
+  std::vector<int> seg_phase;  // 0 flight, 1 stance (hybrid.FLIGHT, STANCE)
+  std::vector<VectorXd> seg_ts, seg_t_old, seg_t;
+  std::vector<MatrixXd> seg_y_old, seg_F;  // (steps, 2n), (steps, 7 * 2n)
 };
 
 template <class Row>
@@ -886,7 +917,7 @@ MatrixXd stack(const std::vector<Row>& rows, int cols) {
 }
 
 Result simulate(const Core& core, const VectorXd& x, int steps, double rtol, double atol, double max_time,
-                long max_calls, double min_leg, double x0) {
+                long max_calls, double min_leg, double x0, bool record = false) {
   Work w(core);
   Result r;
   const int n2 = 2 * core.n;
@@ -912,8 +943,17 @@ Result simulate(const Core& core, const VectorXd& x, int steps, double rtol, dou
     r.fall_y = yf;
   };
   auto run = [&](int phase, double t0, const VectorXd& y0) -> PhaseOut {
-    PhaseOut out = integrate(core, w, phase, t0, y0, max_time, rtol, atol, max_calls, min_leg);
+    PhaseOut out = integrate(core, w, phase, t0, y0, max_time, rtol, atol, max_calls, min_leg, record);
     r.nfev += out.calls;
+    if (record && out.end != WORK_LIMIT) {
+      auto vec = [](const std::vector<double>& v) { return VectorXd(Eigen::Map<const VectorXd>(v.data(), v.size())); };
+      r.seg_phase.push_back(PHASES[phase].mode == STANCE ? 1 : 0);
+      r.seg_ts.push_back(vec(out.ts));
+      r.seg_t_old.push_back(vec(out.step_t_old));
+      r.seg_t.push_back(vec(out.step_t));
+      r.seg_y_old.push_back(stack(out.step_y_old, n2));
+      r.seg_F.push_back(stack(out.step_F, 7 * n2));
+    }
     if (out.end != HIT || out.exit != 0) fell(out.end, phase, out.exit, out.t, out.y);
     return out;
   };
@@ -1159,7 +1199,13 @@ NB_MODULE(_core, m) {
       .def_ro("fall_exit", &Result::fall_exit)
       .def_ro("fall_t", &Result::fall_t)
       .def_ro("fall_y", &Result::fall_y)
-      .def_ro("nfev", &Result::nfev);
+      .def_ro("nfev", &Result::nfev)
+      .def_ro("seg_phase", &Result::seg_phase)
+      .def_ro("seg_ts", &Result::seg_ts)
+      .def_ro("seg_t_old", &Result::seg_t_old)
+      .def_ro("seg_t", &Result::seg_t)
+      .def_ro("seg_y_old", &Result::seg_y_old)
+      .def_ro("seg_F", &Result::seg_F);
 
   nb::class_<VarResult>(m, "VarResult")
       .def_ro("matrix", &VarResult::matrix)
@@ -1227,13 +1273,34 @@ NB_MODULE(_core, m) {
       .def(
           "simulate",
           [](const Core& c, const VectorXd& x, int steps, double rtol, double atol, double max_time, long max_calls,
-             double min_leg, double x0) {
+             double min_leg, double x0, bool record) {
             if (x.size() != (long)c.section.size()) throw std::invalid_argument("compiled core: bad section size");
             nb::gil_scoped_release release;
-            return simulate(c, x, steps, rtol, atol, max_time, max_calls, min_leg, x0);
+            return simulate(c, x, steps, rtol, atol, max_time, max_calls, min_leg, x0, record);
           },
           nb::arg("x"), nb::arg("steps"), nb::arg("rtol"), nb::arg("atol"), nb::arg("max_time"),
-          nb::arg("max_calls"), nb::arg("min_leg"), nb::arg("x0"))
+          nb::arg("max_calls"), nb::arg("min_leg"), nb::arg("x0"), nb::arg("record") = false)
+      .def(
+          "sample_terms",
+          [](const Core& c, const MatrixXd& Y, const Eigen::VectorXi& phase) {
+            if (Y.cols() != 2 * c.n || Y.rows() != phase.size())
+              throw std::invalid_argument("compiled core: bad samples");
+            Work w(c);
+            MatrixXd grf = MatrixXd::Zero(Y.rows(), 2);
+            VectorXd e(Y.rows());
+            for (long i = 0; i < Y.rows(); ++i) {
+              const VectorXd y = Y.row(i).transpose();
+              if (phase[i] == 1) {
+                VectorXd qdd;
+                Eigen::Vector2d lambda;
+                c.stance(w, y, qdd, lambda);
+                grf.row(i) = lambda.transpose();
+              }
+              e[i] = c.energy(w, y);
+            }
+            return std::make_tuple(grf, e);
+          },
+          nb::arg("Y"), nb::arg("phase"))
       .def(
           "variational",
           [](const Core& c, const VectorXd& x, int steps, double rtol, double atol, double max_time, long max_calls,
