@@ -53,11 +53,12 @@ class ScanGrid:
 def _residual_norms(spec, problem_kwargs: dict, apexes: np.ndarray) -> list[float]:
     """Residual norms for a chunk of apex states (a process builds its own model once per chunk)."""
     problem = GaitProblem(spec.load(), **problem_kwargs)
-    out = []
-    for apex in apexes:
-        r = problem.residual(problem.unknowns(apex))
-        out.append(float("inf") if r is None else float(np.abs(r).max()))
-    return out
+    xs = [problem.apex(problem.unknowns(apex)) for apex in apexes]
+    values = problem.map.batch(np.array(xs))
+    return [
+        float(np.abs(problem.equations(x, v)).max()) if np.isfinite(v).all() else float("inf")
+        for x, v in zip(xs, values)
+    ]
 
 
 Progress = Callable[[int, int], None]

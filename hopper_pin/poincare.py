@@ -26,7 +26,7 @@ from .compiled import backend as default_backend
 from .dynamics import Dynamics, PinocchioDynamics
 from .errors import HopperModelError, InputError
 from .events import Fall
-from .hybrid import DEFAULT_ATOL, DEFAULT_RTOL, Simulation, simulate
+from .hybrid import DEFAULT_ATOL, DEFAULT_RTOL, MAX_PHASE_EVALUATIONS, Simulation, check_tolerances, simulate
 from .model import Hopper
 from .state import StateLayout
 
@@ -38,6 +38,8 @@ VARIATIONAL_PARAMETER_STEP = 1e-5
 METHODS = ("variational", "fd")
 """How a Monodromy's ``DP`` is computed: the variational equations with saltation matrices
 (``variational.py``; Pinocchio backends only) or central differences of the map."""
+BATCH_CHUNK = 64
+"""Rows per call of the compiled batch (Ctrl-C is seen between calls)."""
 CHECK_FACTOR = 10.0
 """The error estimate of a finite-difference monodromy compares steps ``eps`` and ``10 eps``."""
 
@@ -92,6 +94,39 @@ class ReturnMap(Protocol):
 
     def __call__(self, x: np.ndarray, parameters: Mapping[str, float] | None = None) -> MapValue:
         """The map at section state ``x`` with ``parameters`` (registry name -> value) set."""
+
+    def batch(
+        self,
+        X: np.ndarray,
+        parameters: Mapping[str, float] | None = None,
+        *,
+        rtol: float | None = None,
+        atol: float | None = None,
+    ) -> np.ndarray:
+        """``P`` at every row of ``X`` (N, section size): (N, section size), a row of NaN where
+        the point falls. On the compiled core this is one call that runs on ``threads`` threads
+        without the GIL (in chunks, so that Ctrl-C is seen between them); else one map a row."""
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        rtol = self.rtol if rtol is None else rtol
+        atol = self.atol if atol is None else atol
+        dyn = self.dynamics(parameters)
+        core = getattr(dyn, "core", None)
+        if core is None:
+            out = np.full(X.shape, np.nan)
+            for i, row in enumerate(X):
+                value = self(row, parameters, rtol=rtol, atol=atol).apex
+                if value is not None:
+                    out[i] = value
+            return out
+        if X.shape[1:] != (self.layout.section_size,):
+            raise ValueError(f"X: expected rows of {self.layout.section_size} entries, got shape {X.shape}")
+        check_tolerances(rtol, atol)
+        leg = 0.2 * self.hopper.rest_leg_length
+        chunks = [
+            core.apex_batch(part, self.steps, rtol, atol, 5.0, MAX_PHASE_EVALUATIONS, leg, self.threads)[0]
+            for part in np.array_split(X, max(1, len(X) // BATCH_CHUNK))
+        ]
+        return np.vstack(chunks)
 
     def jacobian(
         self,
@@ -152,6 +187,7 @@ class ApexMap:
         steps: int = 1,
         dynamics: Dynamics | None = None,
         method: str = "fd",
+        threads: int = 1,
     ) -> None:
         if method not in METHODS:
             raise InputError(f"monodromy method: expected one of {', '.join(METHODS)}, got {method!r}")
@@ -167,7 +203,9 @@ class ApexMap:
             raise ValueError(f"eps: expected a positive step, got {eps}")
         self.hopper, self.backend, self.layout = hopper, backend, hopper.layout
         self.rtol, self.atol, self.fd_rtol, self.fd_atol = rtol, atol, fd_rtol, fd_atol
-        self.eps, self.steps = eps, steps
+        if threads < 1:
+            raise ValueError(f"threads: expected a whole number >= 1, got {threads}")
+        self.eps, self.steps, self.threads = eps, steps, threads
         self._cache: dict[tuple, Dynamics] = {} if dynamics is None else {(): dynamics}
 
     @classmethod
@@ -200,6 +238,39 @@ class ApexMap:
             atol=self.atol if atol is None else atol,
         )
         return MapValue(sim.apexes[-1] if sim.success else None, sim)
+
+    def batch(
+        self,
+        X: np.ndarray,
+        parameters: Mapping[str, float] | None = None,
+        *,
+        rtol: float | None = None,
+        atol: float | None = None,
+    ) -> np.ndarray:
+        """``P`` at every row of ``X`` (N, section size): (N, section size), a row of NaN where
+        the point falls. On the compiled core this is one call that runs on ``threads`` threads
+        without the GIL (in chunks, so that Ctrl-C is seen between them); else one map a row."""
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        rtol = self.rtol if rtol is None else rtol
+        atol = self.atol if atol is None else atol
+        dyn = self.dynamics(parameters)
+        core = getattr(dyn, "core", None)
+        if core is None:
+            out = np.full(X.shape, np.nan)
+            for i, row in enumerate(X):
+                value = self(row, parameters, rtol=rtol, atol=atol).apex
+                if value is not None:
+                    out[i] = value
+            return out
+        if X.shape[1:] != (self.layout.section_size,):
+            raise ValueError(f"X: expected rows of {self.layout.section_size} entries, got shape {X.shape}")
+        check_tolerances(rtol, atol)
+        leg = 0.2 * self.hopper.rest_leg_length
+        chunks = [
+            core.apex_batch(part, self.steps, rtol, atol, 5.0, MAX_PHASE_EVALUATIONS, leg, self.threads)[0]
+            for part in np.array_split(X, max(1, len(X) // BATCH_CHUNK))
+        ]
+        return np.vstack(chunks)
 
     def jacobian(
         self,
@@ -250,6 +321,10 @@ class ApexMap:
             last[:] = [value]
             return value.apex
 
+        if not wrt and getattr(self.dynamics(parameters), "core", None) is not None:
+            batched = self._batched_fd(x, base, eps, check)
+            if batched is not None:
+                return batched
         names = self.layout.section_names + wrt
         matrices = []
         for scale in (1.0, CHECK_FACTOR) if check else (1.0,):
@@ -269,6 +344,29 @@ class ApexMap:
         return Monodromy(
             d[:, :n], d[:, n:], wrt, "fd", error, evaluations, tuple(steps),
             check=matrices[1][:, :n] if check else None,
+        )  # fmt: skip
+
+    def _batched_fd(self, x, parameters, eps, check) -> Monodromy | None:
+        """The finite-difference ``DP`` from one batch of maps (None when a point falls: the
+        column-by-column path then finds and reports which)."""
+        n = len(x)
+        scales = (1.0, CHECK_FACTOR) if check else (1.0,)
+        rows = [x + sign * scale * eps * e for scale in scales for e in np.eye(n) for sign in (1.0, -1.0)]
+        out = self.batch(np.array(rows), parameters, rtol=self.fd_rtol, atol=self.fd_atol)
+        if not np.isfinite(out).all():
+            return None
+        matrices = [
+            (
+                (out[2 * n * k : 2 * n * (k + 1) : 2] - out[2 * n * k + 1 : 2 * n * (k + 1) : 2])
+                / (2 * s * eps)
+            ).T
+            for k, s in enumerate(scales)
+        ]
+        d = matrices[0]
+        error = float(np.abs(d - matrices[1]).max()) if check else None
+        return Monodromy(
+            d, np.zeros((n, 0)), (), "fd", error, len(rows), tuple(np.full(n, eps)),
+            check=matrices[1] if check else None,
         )  # fmt: skip
 
     def _variational(self, x, parameters, wrt, check, eps, tolerances) -> Monodromy:

@@ -266,3 +266,25 @@ def test_parameter_sensitivities_agree():
         col = a.parameter_jacobian[:, k]
         np.testing.assert_allclose(b.parameter_jacobian[:, k], col, rtol=0, atol=1e-8 * np.abs(col).max())
     assert b.evaluations == 1
+
+
+def test_batched_finite_differences_equal_the_column_by_column_ones():
+    """The compiled FD monodromy (one batch of 12 maps, or 24 with the check) is the same
+    matrix as map by map, and the Python path's batch is a loop of maps."""
+    hopper = paper("utcs_r0.05")
+    x = np.array(REGRESSION["utcs_r0.05"]["apex"])
+    fast = hp.ApexMap(hopper, backend=CompiledDynamics, threads=2).jacobian(x, check=True)
+    assert fast.evaluations == 24
+    one = hp.ApexMap(hopper, backend=CompiledDynamics)
+    eps = one.eps
+    cols = []
+    for j in range(len(x)):
+        e = np.zeros(len(x))
+        e[j] = eps
+        plus = one(x + e, rtol=one.fd_rtol, atol=one.fd_atol).apex
+        minus = one(x - e, rtol=one.fd_rtol, atol=one.fd_atol).apex
+        cols.append((plus - minus) / (2 * eps))
+    np.testing.assert_array_equal(fast.matrix, np.column_stack(cols))
+    X = x + np.outer([0.0, 1e-3, -1e-3], np.ones(len(x)))
+    py = hp.ApexMap(hopper, backend=PinocchioDynamics).batch(X)
+    np.testing.assert_allclose(hp.ApexMap(hopper, backend=CompiledDynamics).batch(X), py, rtol=0, atol=1e-10)

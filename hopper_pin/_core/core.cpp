@@ -107,9 +107,11 @@ class Core;
 struct Work {
   pinocchio::Data data;
   pinocchio::Data flight_data;
-  VectorXd tau, qf, vf, tauf;
+  VectorXd tau, qf, vf, tauf, q, h, zero, sol;
   MatrixXd kkt;
   VectorXd rhs;
+  pinocchio::Data::Matrix6x J6;
+  Eigen::PartialPivLU<MatrixXd> lu;
   explicit Work(const Core& core);
 };
 
@@ -167,13 +169,13 @@ class Core {
   }
 
   // --- dynamics terms -------------------------------------------------------------------
-  void spring_forces(const VectorXd& q, VectorXd& tau) const {
+  void spring_forces(CRef q, VectorXd& tau) const {
     tau.setZero(n);
     for (const auto& s : springs) tau[s.index] = s.force(q[s.index]);
   }
 
-  const MatrixXd& mass_matrix(Work& w, const VectorXd& q) const {
-    pinocchio::crba(model, w.data, CRef(q));
+  const MatrixXd& mass_matrix(Work& w, CRef q) const {
+    pinocchio::crba(model, w.data, q);
     w.data.M.triangularView<Eigen::StrictlyLower>() = w.data.M.transpose().triangularView<Eigen::StrictlyLower>();
     return w.data.M;
   }
@@ -197,24 +199,29 @@ class Core {
 
   // Stance: accelerations and ground force (N) from the KKT system.
   void stance(Work& w, const VectorXd& y, VectorXd& qdd, Eigen::Vector2d& lambda) const {
-    const VectorXd q = y.head(n), v = y.tail(n);
+    const CRef q = y.head(n), v = y.tail(n);
     const MatrixXd& M = mass_matrix(w, q);
-    const VectorXd h = pinocchio::nonLinearEffects(model, w.data, CRef(q), CRef(v));
-    const VectorXd zero = VectorXd::Zero(n);
-    pinocchio::forwardKinematics(model, w.data, CRef(q), CRef(v), CRef(zero));
+    w.h = pinocchio::nonLinearEffects(model, w.data, q, v);
+    pinocchio::forwardKinematics(model, w.data, q, v, CRef(w.zero));
     pinocchio::computeJointJacobians(model, w.data);
-    const auto J = contact_jacobian(w);
+    w.J6.setZero();
+    pinocchio::getFrameJacobian(model, w.data, contact, pinocchio::LOCAL_WORLD_ALIGNED, w.J6);
     const Eigen::Vector3d acc =
         pinocchio::getFrameClassicalAcceleration(model, w.data, contact, pinocchio::LOCAL_WORLD_ALIGNED).linear();
     spring_forces(q, w.tau);
-    kkt(w, M, J);
-    w.rhs.resize(n + 2);
-    w.rhs.head(n) = w.tau - h;
+    w.kkt.topLeftCorner(n, n) = M;
+    w.kkt.block(0, n, n, 1) = w.J6.row(0).transpose();
+    w.kkt.block(0, n + 1, n, 1) = w.J6.row(2).transpose();
+    w.kkt.block(n, 0, 1, n) = w.J6.row(0);
+    w.kkt.block(n + 1, 0, 1, n) = w.J6.row(2);
+    w.kkt.bottomRightCorner(2, 2).setZero();
+    w.rhs.head(n) = w.tau - w.h;
     w.rhs[n] = -acc[0];
     w.rhs[n + 1] = -acc[2];
-    const VectorXd sol = w.kkt.partialPivLu().solve(w.rhs);
-    qdd = sol.head(n);
-    lambda = -sol.tail(2);
+    w.lu.compute(w.kkt);
+    w.sol.noalias() = w.lu.solve(w.rhs);
+    qdd = w.sol.head(n);
+    lambda = -w.sol.tail(2);
   }
 
   void stance_flow(Work& w, const VectorXd& y, VectorXd& dy) const {
@@ -227,8 +234,9 @@ class Core {
   }
 
   void flight_flow(Work& w, const VectorXd& y, VectorXd& dy) const {
-    VectorXd q = y.head(n);
-    const VectorXd v = y.tail(n);
+    w.q = y.head(n);
+    VectorXd& q = w.q;
+    const CRef v = y.tail(n);
     spring_forces(q, w.tau);
     dy.setZero(2 * n);
     dy.head(n) = v;
@@ -249,7 +257,7 @@ class Core {
     }
     for (size_t j = 0; j < held.size(); ++j) q[held[j]] = rest[j];
     const MatrixXd& M = mass_matrix(w, q);
-    const VectorXd h = pinocchio::nonLinearEffects(model, w.data, CRef(q), CRef(v));
+    const VectorXd h = pinocchio::nonLinearEffects(model, w.data, CRef(q), v);
     MatrixXd Mf(nf, nf);
     for (int a = 0; a < nf; ++a) {
       w.tauf[a] = w.tau[free_[a]] - h[free_[a]];
@@ -285,8 +293,7 @@ class Core {
   }
 
   void hip_and_foot(Work& w, const VectorXd& y, Eigen::Vector2d& hip_xz, Eigen::Vector2d& foot_xz) const {
-    const VectorXd q = y.head(n);
-    pinocchio::forwardKinematics(model, w.data, CRef(q));
+    pinocchio::forwardKinematics(model, w.data, CRef(y.head(n)));
     const auto& f = pinocchio::updateFramePlacement(model, w.data, foot).translation();
     const auto& h = w.data.oMi[hip].translation();
     hip_xz << h[0], h[2];
@@ -347,7 +354,13 @@ class Core {
 };
 
 Work::Work(const Core& core)
-    : data(core.model), flight_data(core.has_flight_model ? core.flight_model : core.model) {}
+    : data(core.model),
+      flight_data(core.has_flight_model ? core.flight_model : core.model),
+      zero(VectorXd::Zero(core.n)),
+      kkt(MatrixXd::Zero(core.n + 2, core.n + 2)),
+      rhs(VectorXd::Zero(core.n + 2)),
+      J6(pinocchio::Data::Matrix6x::Zero(6, core.n)),
+      lu(core.n + 2) {}
 
 // --- exact derivatives (derivatives.py's formulas, checked against it in tests/test_compiled.py) ---
 // Contact point kinematics on the chain: J_i its linear Jacobian column, w_i the world axis of
@@ -650,7 +663,8 @@ class Dop853 {
       dy.setZero();
       for (int j = 0; j < s; ++j) dy += K_[j] * dop853::A[s][j];
       dy *= h;
-      fun_(t_old + dop853::C[s] * h, y_old + dy, K_[s]);
+      stage_ = y_old + dy;
+      fun_(t_old + dop853::C[s] * h, stage_, K_[s]);
     }
     const VectorXd& f_old = K_[0];
     const VectorXd delta_y = y - y_old;
@@ -731,7 +745,8 @@ class Dop853 {
         dy.setZero();
         for (int j = 0; j < s; ++j) dy += K_[j] * dop853::A[s][j];
         dy *= h;
-        fun_(t + dop853::C[s] * h, y + dy, K_[s]);
+        stage_ = y + dy;
+        fun_(t + dop853::C[s] * h, stage_, K_[s]);
       }
       dy.setZero();
       for (int j = 0; j < dop853::N_STAGES; ++j) dy += K_[j] * dop853::B[j];
@@ -777,6 +792,7 @@ class Dop853 {
   int n_ = 0;
   VectorXd K_[dop853::N_STAGES_EXTENDED];
   VectorXd F_[dop853::INTERPOLATOR_POWER];
+  VectorXd stage_;  // a stage's state, reused
   double dense_t_old_ = 0.0, dense_h_ = 1.0;
   VectorXd dense_y_old_;
 };
