@@ -15,6 +15,7 @@ import argparse
 import os
 import signal
 import sys
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
 from contextlib import contextmanager
@@ -184,9 +185,9 @@ def _workers(requested: int | None, default: int = 2) -> tuple[int, str]:
 
 @contextmanager
 def _pool(workers: int) -> Iterator[Executor | None]:
-    """A process pool for ``workers > 1`` (None otherwise); on Ctrl-C (or any error) its queued
-    work is cancelled and the workers (which ignore SIGINT) are ended at once, not at the end of
-    their current task (an atlas slice can take minutes); they end with this process too."""
+    """A process pool for ``workers > 1`` (None otherwise); on Ctrl-C (or any error) the workers
+    (which ignore SIGINT) are ended at once, not at the end of their current task (an atlas slice
+    can take minutes), and with them the queued work; they end with this process too."""
     if workers <= 1:
         yield None
         return
@@ -196,7 +197,9 @@ def _pool(workers: int) -> Iterator[Executor | None]:
     except BaseException:
         for proc in list(getattr(pool, "_processes", {}).values()):
             proc.terminate()
-        pool.shutdown(wait=False, cancel_futures=True)
+        # With its workers ended the pool's thread fails the queued work (BrokenProcessPool) and
+        # ends at once; waiting for it here leaves nothing for the interpreter's exit to join.
+        pool.shutdown(wait=True)
         raise
     pool.shutdown()
 
@@ -903,6 +906,7 @@ def main(argv: Sequence[str] | None = None, prog: str = "hopper", dry_run: bool 
     argv = list(sys.argv[1:] if argv is None else argv)
     name = prog if prog != "hopper" or not argv or argv[0] not in SUBCOMMANDS else f"hopper {argv[0]}"
     debug = "--debug" in argv
+    _quiet_broken_pool()
     try:
         parser = _parser()
         if not argv:
@@ -936,6 +940,23 @@ def main(argv: Sequence[str] | None = None, prog: str = "hopper", dry_run: bool 
             file=sys.stderr,
         )
         return 3
+
+
+def _quiet_broken_pool() -> None:
+    """After Ctrl-C ends a process pool's workers, the pool's thread (Python 3.11) marks every
+    queued future broken, also those ``Executor.map`` has already cancelled, and dies printing
+    InvalidStateError. That thread's end is expected then, and not shown."""
+    from concurrent.futures import InvalidStateError
+
+    previous = threading.excepthook
+
+    def hook(args: threading.ExceptHookArgs) -> None:
+        if args.exc_type is InvalidStateError and "cancelled" in str(args.exc_value):
+            return
+        previous(args)
+
+    if getattr(previous, "__name__", "") != "hook":
+        threading.excepthook = hook
 
 
 @contextmanager

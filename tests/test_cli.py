@@ -87,14 +87,27 @@ def test_view_speed_is_the_forward_speed(tmp_path):
 
 def test_ctrl_c_ends_a_search_and_its_worker_pool_promptly():
     """SIGINT to the whole foreground process group, as a terminal's Ctrl-C sends it, during the scan
-    on two worker processes: exit 130, one line, no traceback, no process left."""
+    on two worker processes: exit 130, one line, no traceback, no process left. (On the Python
+    path, whose scan of CHCS takes long enough to be interrupted at 4 s; on the compiled core the
+    whole search can be over by then. The pool's handling does not depend on the backend.)"""
     import signal
     import subprocess
     import sys
     import time
 
     proc = subprocess.Popen(
-        [sys.executable, "-m", "hopper_pin.cli", "find-gait", "--model", "chcs", "--workers", "2"],
+        [
+            sys.executable,
+            "-m",
+            "hopper_pin.cli",
+            "find-gait",
+            "--model",
+            "chcs",
+            "--workers",
+            "2",
+            "--backend",
+            "python",
+        ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
