@@ -95,39 +95,6 @@ class ReturnMap(Protocol):
     def __call__(self, x: np.ndarray, parameters: Mapping[str, float] | None = None) -> MapValue:
         """The map at section state ``x`` with ``parameters`` (registry name -> value) set."""
 
-    def batch(
-        self,
-        X: np.ndarray,
-        parameters: Mapping[str, float] | None = None,
-        *,
-        rtol: float | None = None,
-        atol: float | None = None,
-    ) -> np.ndarray:
-        """``P`` at every row of ``X`` (N, section size): (N, section size), a row of NaN where
-        the point falls. On the compiled core this is one call that runs on ``threads`` threads
-        without the GIL (in chunks, so that Ctrl-C is seen between them); else one map a row."""
-        X = np.atleast_2d(np.asarray(X, dtype=float))
-        rtol = self.rtol if rtol is None else rtol
-        atol = self.atol if atol is None else atol
-        dyn = self.dynamics(parameters)
-        core = getattr(dyn, "core", None)
-        if core is None:
-            out = np.full(X.shape, np.nan)
-            for i, row in enumerate(X):
-                value = self(row, parameters, rtol=rtol, atol=atol).apex
-                if value is not None:
-                    out[i] = value
-            return out
-        if X.shape[1:] != (self.layout.section_size,):
-            raise ValueError(f"X: expected rows of {self.layout.section_size} entries, got shape {X.shape}")
-        check_tolerances(rtol, atol)
-        leg = 0.2 * self.hopper.rest_leg_length
-        chunks = [
-            core.apex_batch(part, self.steps, rtol, atol, 5.0, MAX_PHASE_EVALUATIONS, leg, self.threads)[0]
-            for part in np.array_split(X, max(1, len(X) // BATCH_CHUNK))
-        ]
-        return np.vstack(chunks)
-
     def jacobian(
         self,
         x: np.ndarray,
