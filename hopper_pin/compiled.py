@@ -28,10 +28,9 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from .dynamics import PinocchioDynamics, _locked_model
+from .dynamics import PinocchioDynamics
 from .errors import InputError
 from .events import Event, EventKind, Fall, FallReason
-from .model import Hopper
 
 BACKENDS = ("auto", "python", "compiled")
 ENVIRONMENT = "HOPPER_PIN_BACKEND"
@@ -95,7 +94,7 @@ class CompiledDynamics(PinocchioDynamics):
         module = _import_core()
         if isinstance(module, str):
             return None
-        return _build(module, self.hopper)
+        return _build(module, self)
 
     def simulate(self, apex: np.ndarray, steps: int, **options):
         """``hybrid.simulate`` on the compiled core (None when the core cannot run this model)."""
@@ -113,10 +112,12 @@ class CompiledDynamics(PinocchioDynamics):
         return _variational(self, apex, rtol, atol, max_phase_time, leg_min, steps, parameters, cores)
 
 
-def _build(module, hopper: Hopper):
+def _build(module, dyn: PinocchioDynamics):
+    """The core of ``dyn``'s model and its flight model (the held joints locked)."""
+    hopper = dyn.hopper
     if any(s.law.name not in LAW_CODES for s in hopper.springs):
         return None
-    flight, _ = _locked_model(hopper)
+    flight = dyn._flight_model
     layout = hopper.layout
     return module.Core(
         hopper.model.saveToString(),

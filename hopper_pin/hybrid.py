@@ -32,6 +32,8 @@ RTOL_MIN = 100 * float(np.finfo(float).eps)
 """solve_ivp raises anything tighter to this (with a warning)."""
 TOL_MAX = 1e-3
 """Looser tolerances misplace the events and the results mean nothing."""
+MAX_PHASE_TIME = 5.0
+"""Simulated time a phase may take before it ends in its timeout fall, s."""
 MAX_PHASE_EVALUATIONS = 100_000
 """Right-hand side evaluations one phase may take (a normal phase takes a few hundred)."""
 
@@ -232,7 +234,7 @@ def simulate(
     atol: float = DEFAULT_ATOL,
     method: str = "DOP853",
     record: bool = False,
-    max_phase_time: float = 5.0,
+    max_phase_time: float = MAX_PHASE_TIME,
     min_leg_length: float | None = None,
     x0: float = 0.0,
     controller: Controller | None = None,

@@ -26,7 +26,15 @@ from .compiled import backend as default_backend
 from .dynamics import Dynamics, PinocchioDynamics
 from .errors import HopperModelError, InputError
 from .events import Fall
-from .hybrid import DEFAULT_ATOL, DEFAULT_RTOL, MAX_PHASE_EVALUATIONS, Simulation, check_tolerances, simulate
+from .hybrid import (
+    DEFAULT_ATOL,
+    DEFAULT_RTOL,
+    MAX_PHASE_EVALUATIONS,
+    MAX_PHASE_TIME,
+    Simulation,
+    check_tolerances,
+    simulate,
+)
 from .model import Hopper
 from .state import StateLayout
 
@@ -234,7 +242,9 @@ class ApexMap:
         check_tolerances(rtol, atol)
         leg = 0.2 * self.hopper.rest_leg_length
         chunks = [
-            core.apex_batch(part, self.steps, rtol, atol, 5.0, MAX_PHASE_EVALUATIONS, leg, self.threads)[0]
+            core.apex_batch(
+                part, self.steps, rtol, atol, MAX_PHASE_TIME, MAX_PHASE_EVALUATIONS, leg, self.threads
+            )[0]
             for part in np.array_split(X, max(1, len(X) // BATCH_CHUNK))
         ]
         return np.vstack(chunks)
