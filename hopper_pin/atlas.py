@@ -28,6 +28,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ._version import __version__
+from .compiled import backend as dynamics_class
 from .continuation import Branch, GaitBranch, _point, both_ways, branch_rows
 from .errors import InputError
 from .gait import DEFAULT_MAX_SPEED_MISMATCH, DEFAULT_SPEED, MAX_SPEED, find_gait
@@ -172,9 +173,15 @@ class AtlasSettings:
     """Newton iterations per search start (quadratic convergence: a start that has not
     converged in 15 is not followed further)."""
     max_speed_mismatch: float = DEFAULT_MAX_SPEED_MISMATCH
+    backend: str | None = None
+    """Which implementation evaluates the return maps in the workers (``compiled.backend_name``;
+    None: the worker's environment). Carried in the task, so that a remote Dask worker uses the
+    driver's choice; not part of the fingerprint (the two agree to 1e-10)."""
 
     def to_json(self) -> dict:
-        return asdict(self)
+        out = asdict(self)
+        out.pop("backend")
+        return out
 
 
 @dataclass(frozen=True)
@@ -228,7 +235,9 @@ def _solve_slice(task: AtlasTask) -> list[dict]:
     if params:
         hopper = hopper.with_parameters(params)
     speed = others.get("speed", DEFAULT_SPEED)
-    problem = GaitBranch(hopper, axis.name, speed, rtol=s.rtol, atol=s.atol)
+    problem = GaitBranch(
+        hopper, axis.name, speed, rtol=s.rtol, atol=s.atol, backend=dynamics_class(s.backend)
+    )
     values = axis.values
     span = float(values[-1] - values[0])
     ds_max = s.ds_max if s.ds_max is not None else max(0.5, span / 10)
@@ -298,6 +307,7 @@ def _search(hopper: Hopper, name: str, lam: float, speed: float, s: AtlasSetting
     result = find_gait(
         hopper, speed, rtol=s.rtol, atol=s.atol, tol=s.tol, scan_grid=s.scan,
         scan_candidates=s.scan_candidates, max_iter=s.max_iter, analysis="fixed_point", max_speed_mismatch=s.max_speed_mismatch,
+        backend=s.backend,
     )  # fmt: skip
     return [fp.apex for fp in result.fixed_points]
 

@@ -20,6 +20,7 @@ from pathlib import Path
 from ._version import __version__
 from .atlas import AtlasGrid, AtlasSettings, AtlasTask, Axis, fingerprint, run
 from .atlas_store import AtlasStore
+from .compiled import backend_name
 from .guesses import ScanGrid
 
 SCANS = {"default": ScanGrid(), "coarse": ScanGrid((0.02, 0.8, 5), (-3.0, 0.0, 4), (2.0, 14.0, 4))}
@@ -96,8 +97,9 @@ def _atlas(args: argparse.Namespace) -> int:
     hopper = _load(args, args.default_model)
     grid.check(hopper)
     settings = AtlasSettings(
-        rtol=args.rtol, atol=args.atol, tol=args.tol, max_points=args.max_points, scan=SCANS[args.scan]
-    )
+        rtol=args.rtol, atol=args.atol, tol=args.tol, max_points=args.max_points, scan=SCANS[args.scan],
+        backend=backend_name(args.backend),
+    )  # fmt: skip
     spec = hopper.spec
     key = fingerprint(spec, grid, settings)
     meta = {

@@ -3,6 +3,7 @@ sign), the same table serial, on a process pool and on a real Dask cluster, a ru
 SIGKILL and resumed, a store of another run refused, and bounded in-flight tasks."""
 
 import os
+import pickle
 import shutil
 import signal
 import sqlite3
@@ -18,7 +19,7 @@ import pytest
 from conftest import run_cli
 
 import hopper_pin as hp
-from hopper_pin.atlas import AtlasGrid, AtlasSettings, AtlasTask, Axis, run
+from hopper_pin.atlas import AtlasGrid, AtlasSettings, AtlasTask, Axis, fingerprint, run
 from hopper_pin.errors import InputError
 
 needs_browser = pytest.mark.skipif(
@@ -367,3 +368,15 @@ def test_a_failing_slice_is_a_row_not_the_end_of_the_atlas():
     # the command refuses such a grid before any work
     r = run_cli("atlas", "--model", "chls", "--grid", "speed=4.9:5.1:2", "--grid", "leg.rest=-1", "--quiet")
     assert r.returncode == 2 and "--grid leg.rest: the model refuses -1" in r.stderr
+
+
+def test_the_backend_travels_with_the_task_not_the_fingerprint():
+    """A remote Dask worker has its own environment: the driver's backend is in the settings the
+    task carries; the store's fingerprint leaves it out (the two paths agree to 1e-10)."""
+    settings = AtlasSettings(backend="python")
+    assert "backend" not in settings.to_json()
+    spec = hp.load("chls").spec
+    grid = AtlasGrid((Axis.parse("speed=4.8:5.2:2"), Axis.parse("hip.stiffness=9:11:2")))
+    assert fingerprint(spec, grid, settings) == fingerprint(spec, grid, AtlasSettings(backend="compiled"))
+    one = AtlasTask(spec, grid, AtlasSettings(rtol=1e-6, atol=1e-8, tol=1e-8, backend="python"), 0)
+    assert pickle.loads(pickle.dumps(one)).settings.backend == "python"
