@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ._version import __version__
-from .compiled import BACKENDS, ENVIRONMENT, backend_name
+from .compiled import BACKENDS, ENVIRONMENT, backend_name, unavailable
 from .errors import HopperModelError, InputError
 from .gait import DEFAULT_SPEED
 from .hybrid import DEFAULT_ATOL, DEFAULT_RTOL
@@ -889,7 +889,7 @@ SUBCOMMANDS = ("simulate", "find-gait", "view", "plot", "continue", "atlas", "st
 
 def _parser() -> _Parser:
     p = _Parser(prog="hopper", description="Passive gaits of one-legged hopping robots (hopper-pin).")
-    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__} ({_core_status()})")
     sub = p.add_subparsers(dest="command", metavar="SUBCOMMAND", parser_class=_Parser)
     for add in (_simulate_parser, _find_gait_parser, _view_parser, _plot_parser, _continue_parser):
         add(sub)
@@ -942,6 +942,16 @@ def main(argv: Sequence[str] | None = None, prog: str = "hopper", dry_run: bool 
         return 3
 
 
+def _core_status() -> str:
+    """Whether the compiled core is there, for ``--version``."""
+    why = unavailable()
+    if why is None:
+        import pinocchio
+
+        return f"compiled core on Pinocchio {pinocchio.__version__}"
+    return f"Python path only: {why}"
+
+
 def _quiet_broken_pool() -> None:
     """After Ctrl-C ends a process pool's workers, the pool's thread (Python 3.11) marks every
     queued future broken, also those ``Executor.map`` has already cancelled, and dies printing
@@ -983,7 +993,7 @@ def _alias(sub: str) -> Callable[[Sequence[str] | None], int]:
     def entry(argv: Sequence[str] | None = None) -> int:
         rest = list(sys.argv[1:] if argv is None else argv)
         if rest[:1] == ["--version"]:
-            print(f"hopper-{sub} {__version__}")
+            print(f"hopper-{sub} {__version__} ({_core_status()})")
             return 0
         return main([sub, *rest], prog=f"hopper-{sub}")
 

@@ -288,3 +288,13 @@ def test_batched_finite_differences_equal_the_column_by_column_ones():
     X = x + np.outer([0.0, 1e-3, -1e-3], np.ones(len(x)))
     py = hp.ApexMap(hopper, backend=PinocchioDynamics).batch(X)
     np.testing.assert_allclose(hp.ApexMap(hopper, backend=CompiledDynamics).batch(X), py, rtol=0, atol=1e-10)
+
+
+def test_version_says_whether_the_core_is_there():
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [sys.executable, "-m", "hopper_pin.cli", "--version"], capture_output=True, text=True
+    )
+    assert out.returncode == 0 and "compiled core on Pinocchio" in out.stdout

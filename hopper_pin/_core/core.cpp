@@ -379,10 +379,13 @@ struct Kinematics {
   }
 };
 
-Kinematics contact_kinematics(const Core& c, Work& w, const VectorXd& q) {
+// `current`: the joint Jacobians of `q` are already in w.data (Core::stance has just run).
+Kinematics contact_kinematics(const Core& c, Work& w, const VectorXd& q, bool current = false) {
   const int n = c.n;
-  pinocchio::computeJointJacobians(c.model, w.data, CRef(q));
-  pinocchio::updateFramePlacements(c.model, w.data);
+  if (!current) {
+    pinocchio::computeJointJacobians(c.model, w.data, CRef(q));
+    pinocchio::updateFramePlacements(c.model, w.data);
+  }
   pinocchio::Data::Matrix6x J6 = pinocchio::Data::Matrix6x::Zero(6, n);
   Kinematics k;
   k.n = n;
@@ -452,11 +455,10 @@ MatrixXd flight_jacobian(const Core& c, Work& w, const VectorXd& y, VectorXd& f)
 void stance_jacobians(const Core& c, Work& w, const VectorXd& y, MatrixXd& dqdd, MatrixXd& dlam, VectorXd& qdd) {
   const int n = c.n;
   Eigen::Vector2d lam;
-  c.stance(w, y, qdd, lam);
-  const MatrixXd K = w.kkt;
+  c.stance(w, y, qdd, lam);  // leaves the KKT matrix factored in w.lu, the Jacobians in w.data
   const VectorXd q = y.head(n), v = y.tail(n);
+  const Kinematics k = contact_kinematics(c, w, q, true);
   auto [dq, dv] = rnea_derivatives(c, w, q, v, qdd);
-  const Kinematics k = contact_kinematics(c, w, q);
   static const int rows[2] = {0, 2};
   MatrixXd rhs = MatrixXd::Zero(n + 2, 2 * n);
   const MatrixXd ds = spring_jacobian(c, q);
@@ -478,7 +480,7 @@ void stance_jacobians(const Core& c, Work& w, const VectorXd& y, MatrixXd& dqdd,
       rhs(n + cc, n + kk) = -2.0 * cv[rows[cc]];
     }
   }
-  const MatrixXd sol = K.partialPivLu().solve(rhs);
+  const MatrixXd sol = w.lu.solve(rhs);
   dqdd = sol.topRows(n);
   dlam = -sol.bottomRows(2);
 }
