@@ -59,6 +59,12 @@ message(STATUS "hopper-pin: compiled core against Pinocchio ${pinocchio_VERSION}
 nanobind_add_module(_core NOMINSIZE hopper_pin/_core/core.cpp)
 target_link_libraries(_core PRIVATE pinocchio::pinocchio_default)
 target_include_directories(_core PRIVATE hopper_pin/_core)
+# The sources' fingerprint: hopper_pin.compiled refuses a core built from other sources than the
+# ones beside it (an editable install whose C++ changed since it was built).
+file(SHA256 "${CMAKE_CURRENT_SOURCE_DIR}/hopper_pin/_core/core.cpp" CORE_CPP_SHA)
+file(SHA256 "${CMAKE_CURRENT_SOURCE_DIR}/hopper_pin/_core/dop853_tables.hpp" CORE_TABLES_SHA)
+string(SHA256 CORE_SOURCE_SHA "${CORE_CPP_SHA}${CORE_TABLES_SHA}")
+target_compile_definitions(_core PRIVATE HOPPER_CORE_SOURCE="${CORE_SOURCE_SHA}")
 # The wheel's libraries, found from site-packages/hopper_pin/ at run time.
 set_target_properties(_core PROPERTIES INSTALL_RPATH "$ORIGIN/../cmeel.prefix/lib" BUILD_RPATH "${CMEEL_PREFIX}/lib")
 install(TARGETS _core LIBRARY DESTINATION hopper_pin)

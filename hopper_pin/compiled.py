@@ -21,9 +21,11 @@ commands' ``--backend`` option sets, so that worker processes inherit it.
 
 from __future__ import annotations
 
+import hashlib
 import os
 from dataclasses import replace
 from functools import cached_property
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -34,6 +36,8 @@ from .events import Event, EventKind, Fall, FallReason
 
 BACKENDS = ("auto", "python", "compiled")
 ENVIRONMENT = "HOPPER_PIN_BACKEND"
+SOURCES = ("core.cpp", "dop853_tables.hpp")
+"""The core's sources, in the order of CMakeLists.txt's fingerprint."""
 LAW_CODES = {"linear": 0, "cubic": 1, "exponential": 2}
 """The spring laws the core knows (``springs.LAWS``); a model with another law runs on Python."""
 
@@ -55,7 +59,21 @@ def _import_core():
             f"the compiled core was built against Pinocchio {_core.PINOCCHIO_VERSION} but {pin.__version__} "
             "is installed; reinstall hopper-pin"
         )
+    source = _source_sha256()
+    if source is not None and source != getattr(_core, "SOURCE_SHA256", None):
+        return "the compiled core was built from other sources than these; rebuild it with pip install -e ."
     return _core
+
+
+def _source_sha256() -> str | None:
+    """The fingerprint CMake gives the core's sources, from the sources beside this module (an
+    editable install); None where they are not there (a wheel ships only the built core)."""
+    folder = Path(__file__).resolve().parent / "_core"
+    try:
+        parts = [hashlib.sha256((folder / name).read_bytes()).hexdigest() for name in SOURCES]
+    except OSError:
+        return None
+    return hashlib.sha256("".join(parts).encode()).hexdigest()
 
 
 def unavailable() -> str | None:

@@ -298,3 +298,23 @@ def test_version_says_whether_the_core_is_there():
         [sys.executable, "-m", "hopper_pin.cli", "--version"], capture_output=True, text=True
     )
     assert out.returncode == 0 and "compiled core on Pinocchio" in out.stdout
+
+
+def test_a_core_built_from_other_sources_is_refused(tmp_path, monkeypatch):
+    """An editable install whose C++ changed since it was built: the fingerprint of the sources
+    beside the module no longer matches the one compiled in, and the core is not used."""
+    core = compiled._import_core()
+    assert core.SOURCE_SHA256 == compiled._source_sha256()
+    folder = tmp_path / "_core"
+    folder.mkdir()
+    for name in compiled.SOURCES:
+        text = (ROOT / "hopper_pin" / "_core" / name).read_text()
+        (folder / name).write_text(text + ("\n// changed\n" if name == "core.cpp" else ""))
+    monkeypatch.setattr(compiled, "__file__", str(tmp_path / "compiled.py"))
+    assert compiled._source_sha256() != core.SOURCE_SHA256
+    assert "built from other sources" in compiled.unavailable()
+    with pytest.raises(
+        hp.InputError, match="backend compiled: the compiled core was built from other sources"
+    ):
+        compiled.backend("compiled")
+    assert compiled.backend() is PinocchioDynamics

@@ -1199,6 +1199,7 @@ NB_MODULE(_core, m) {
   using namespace hopper;
   m.doc() = "hopper-pin's compiled core: the hybrid return map on Pinocchio's C++ API";
   m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
+  m.attr("SOURCE_SHA256") = HOPPER_CORE_SOURCE;
   m.attr("EIGEN_VERSION") = std::to_string(EIGEN_WORLD_VERSION) + "." + std::to_string(EIGEN_MAJOR_VERSION) +
                             "." + std::to_string(EIGEN_MINOR_VERSION);
 
