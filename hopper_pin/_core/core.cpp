@@ -180,21 +180,17 @@ class Core {
     return w.data.M;
   }
 
-  // Rows x and z of the contact point's Jacobian after a kinematics pass (data.oMi current).
-  Eigen::Matrix<double, 2, Eigen::Dynamic> contact_jacobian(Work& w) const {
-    pinocchio::Data::Matrix6x J6 = pinocchio::Data::Matrix6x::Zero(6, n);
-    pinocchio::getFrameJacobian(model, w.data, contact, pinocchio::LOCAL_WORLD_ALIGNED, J6);
-    Eigen::Matrix<double, 2, Eigen::Dynamic> J(2, n);
-    J.row(0) = J6.row(0);
-    J.row(1) = J6.row(2);
-    return J;
-  }
-
-  void kkt(Work& w, const MatrixXd& M, const Eigen::Matrix<double, 2, Eigen::Dynamic>& J) const {
-    w.kkt.setZero(n + 2, n + 2);
+  // The KKT matrix [[M, J^T], [J, 0]] of the stance and impact systems into w.kkt, with J the
+  // contact point's x and z rows (into w.J6) after a kinematics pass (data.oMi current).
+  void contact_kkt(Work& w, const MatrixXd& M) const {
+    w.J6.setZero();
+    pinocchio::getFrameJacobian(model, w.data, contact, pinocchio::LOCAL_WORLD_ALIGNED, w.J6);
     w.kkt.topLeftCorner(n, n) = M;
-    w.kkt.topRightCorner(n, 2) = J.transpose();
-    w.kkt.bottomLeftCorner(2, n) = J;
+    w.kkt.block(0, n, n, 1) = w.J6.row(0).transpose();
+    w.kkt.block(0, n + 1, n, 1) = w.J6.row(2).transpose();
+    w.kkt.block(n, 0, 1, n) = w.J6.row(0);
+    w.kkt.block(n + 1, 0, 1, n) = w.J6.row(2);
+    w.kkt.bottomRightCorner(2, 2).setZero();
   }
 
   // Stance: accelerations and ground force (N) from the KKT system.
@@ -204,17 +200,10 @@ class Core {
     w.h = pinocchio::nonLinearEffects(model, w.data, q, v);
     pinocchio::forwardKinematics(model, w.data, q, v, CRef(w.zero));
     pinocchio::computeJointJacobians(model, w.data);
-    w.J6.setZero();
-    pinocchio::getFrameJacobian(model, w.data, contact, pinocchio::LOCAL_WORLD_ALIGNED, w.J6);
+    contact_kkt(w, M);
     const Eigen::Vector3d acc =
         pinocchio::getFrameClassicalAcceleration(model, w.data, contact, pinocchio::LOCAL_WORLD_ALIGNED).linear();
     spring_forces(q, w.tau);
-    w.kkt.topLeftCorner(n, n) = M;
-    w.kkt.block(0, n, n, 1) = w.J6.row(0).transpose();
-    w.kkt.block(0, n + 1, n, 1) = w.J6.row(2).transpose();
-    w.kkt.block(n, 0, 1, n) = w.J6.row(0);
-    w.kkt.block(n + 1, 0, 1, n) = w.J6.row(2);
-    w.kkt.bottomRightCorner(2, 2).setZero();
     w.rhs.head(n) = w.tau - w.h;
     w.rhs[n] = -acc[0];
     w.rhs[n + 1] = -acc[2];
@@ -281,15 +270,15 @@ class Core {
     const MatrixXd M = mass_matrix(w, q);
     pinocchio::forwardKinematics(model, w.data, CRef(q), CRef(v), CRef(zero));
     pinocchio::computeJointJacobians(model, w.data);
-    const auto J = contact_jacobian(w);
-    kkt(w, M, J);
+    contact_kkt(w, M);
     w.rhs.setZero(n + 2);
     w.rhs.head(n) = M * v;
-    const VectorXd sol = w.kkt.partialPivLu().solve(w.rhs);
+    w.lu.compute(w.kkt);
+    w.sol.noalias() = w.lu.solve(w.rhs);
     y_plus.resize(2 * n);
     y_plus.head(n) = q;
-    y_plus.tail(n) = sol.head(n);
-    impulse = -sol.tail(2);
+    y_plus.tail(n) = w.sol.head(n);
+    impulse = -w.sol.tail(2);
   }
 
   void hip_and_foot(Work& w, const VectorXd& y, Eigen::Vector2d& hip_xz, Eigen::Vector2d& foot_xz) const {
@@ -509,9 +498,8 @@ MatrixXd impact_jacobian(const Core& c, Work& w, const VectorXd& y) {
   const int n = c.n;
   VectorXd y_plus;
   Eigen::Vector2d Lam;
-  c.impact(w, y, y_plus, Lam);
-  const MatrixXd K = w.kkt;
-  const MatrixXd M = K.topLeftCorner(n, n);
+  c.impact(w, y, y_plus, Lam);  // leaves the KKT matrix factored in w.lu
+  const MatrixXd M = w.kkt.topLeftCorner(n, n);
   const VectorXd q = y.head(n), v = y.tail(n), v_plus = y_plus.tail(n), zero = VectorXd::Zero(n);
   const Kinematics k = contact_kinematics(c, w, q);
   const MatrixXd dq_w = rnea_derivatives(c, w, q, zero, v - v_plus).first;
@@ -529,7 +517,7 @@ MatrixXd impact_jacobian(const Core& c, Work& w, const VectorXd& y) {
     rhs(n, j) = -bx;
     rhs(n + 1, j) = -bz;
   }
-  const MatrixXd sol = K.partialPivLu().solve(rhs);
+  const MatrixXd sol = w.lu.solve(rhs);
   MatrixXd out = MatrixXd::Zero(2 * n, 2 * n);
   out.topLeftCorner(n, n).setIdentity();
   out.bottomRows(n) = sol.topRows(n);
