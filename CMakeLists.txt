@@ -61,6 +61,9 @@ target_link_libraries(_core PRIVATE pinocchio::pinocchio_default)
 target_include_directories(_core PRIVATE hopper_pin/_core)
 # The sources' fingerprint: hopper_pin.compiled refuses a core built from other sources than the
 # ones beside it (an editable install whose C++ changed since it was built).
+# (Configured again whenever they change, so that an incremental build cannot keep a stale one.)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS hopper_pin/_core/core.cpp
+                                                              hopper_pin/_core/dop853_tables.hpp)
 file(SHA256 "${CMAKE_CURRENT_SOURCE_DIR}/hopper_pin/_core/core.cpp" CORE_CPP_SHA)
 file(SHA256 "${CMAKE_CURRENT_SOURCE_DIR}/hopper_pin/_core/dop853_tables.hpp" CORE_TABLES_SHA)
 string(SHA256 CORE_SOURCE_SHA "${CORE_CPP_SHA}${CORE_TABLES_SHA}")
