@@ -33,6 +33,7 @@ import scipy.linalg
 
 from .analysis import eigen_analysis, energy_gradient
 from .errors import InputError
+from .hybrid import collapsed_leg_length
 from .model import Hopper
 from .poincare import ApexMap
 
@@ -482,7 +483,7 @@ class GaitBranch:
         if m is not None:
             out.update(
                 NG=float(m.min_grf_z),
-                LC=float(m.min_leg_length - 0.2 * dyn.hopper.rest_leg_length),
+                LC=float(m.min_leg_length - collapsed_leg_length(dyn.hopper)),
                 EN=float(m.liftoff_stretch),
                 ET=float(m.touchdown_zdot),
                 EL=float(m.liftoff_zdot),

@@ -32,10 +32,17 @@ RTOL_MIN = 100 * float(np.finfo(float).eps)
 """solve_ivp raises anything tighter to this (with a warning)."""
 TOL_MAX = 1e-3
 """Looser tolerances misplace the events and the results mean nothing."""
+LEG_COLLAPSE = 0.2
+"""The leg counts as collapsed below this fraction of its rest length (hip to foot centre)."""
 MAX_PHASE_TIME = 5.0
 """Simulated time a phase may take before it ends in its timeout fall, s."""
 MAX_PHASE_EVALUATIONS = 100_000
 """Right-hand side evaluations one phase may take (a normal phase takes a few hundred)."""
+
+
+def collapsed_leg_length(hopper) -> float:
+    """The hip to foot-centre distance (m) below which the leg counts as collapsed by default."""
+    return LEG_COLLAPSE * hopper.rest_leg_length
 
 
 def check_tolerances(rtol: float, atol: float, names: tuple[str, str] = ("rtol", "atol")) -> None:
@@ -259,8 +266,7 @@ def simulate(
     if steps < 1:
         raise InputError(f"steps must be >= 1, got {steps}")
     check_tolerances(rtol, atol)
-    rest_leg = dyn.hopper.rest_leg_length
-    leg_min = 0.2 * rest_leg if min_leg_length is None else min_leg_length
+    leg_min = collapsed_leg_length(dyn.hopper) if min_leg_length is None else min_leg_length
     compiled = getattr(dyn, "simulate", None)
     if compiled is not None and controller is None and max_phase_seconds is None and method == "DOP853":
         sim = compiled(

@@ -33,6 +33,7 @@ from .hybrid import (
     MAX_PHASE_TIME,
     Simulation,
     check_tolerances,
+    collapsed_leg_length,
     simulate,
 )
 from .model import Hopper
@@ -240,7 +241,7 @@ class ApexMap:
         if X.shape[1:] != (self.layout.section_size,):
             raise ValueError(f"X: expected rows of {self.layout.section_size} entries, got shape {X.shape}")
         check_tolerances(rtol, atol)
-        leg = 0.2 * self.hopper.rest_leg_length
+        leg = collapsed_leg_length(self.hopper)
         chunks = [
             core.apex_batch(
                 part, self.steps, rtol, atol, MAX_PHASE_TIME, MAX_PHASE_EVALUATIONS, leg, self.threads

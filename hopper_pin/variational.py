@@ -28,6 +28,7 @@ from scipy.integrate import solve_ivp
 from .derivatives import Derivatives, saltation
 from .dynamics import PinocchioDynamics
 from .events import Fall, FallReason, PhaseName
+from .hybrid import collapsed_leg_length
 from .phases import hopper_system
 
 DEFAULT_RTOL = 1e-12
@@ -88,7 +89,7 @@ def variational_monodromy(
     integration of the variational equations over ``steps`` apex-to-apex steps (tolerances for
     state and sensitivities alike). A :class:`~hopper_pin.compiled.CompiledDynamics` runs it on
     the compiled core (the same equations in C++)."""
-    leg_min = 0.2 * dyn.hopper.rest_leg_length if min_leg_length is None else min_leg_length
+    leg_min = collapsed_leg_length(dyn.hopper) if min_leg_length is None else min_leg_length
     compiled = getattr(dyn, "variational", None)
     if compiled is not None and method == "DOP853":
         var = compiled(
