@@ -960,13 +960,16 @@ def _quiet_broken_pool() -> None:
 
     previous = threading.excepthook
 
+    if getattr(previous, "hides_broken_pool", False):  # main() ran before in this process
+        return
+
     def hook(args: threading.ExceptHookArgs) -> None:
         if args.exc_type is InvalidStateError and "cancelled" in str(args.exc_value):
             return
         previous(args)
 
-    if getattr(previous, "__name__", "") != "hook":
-        threading.excepthook = hook
+    hook.hides_broken_pool = True
+    threading.excepthook = hook
 
 
 @contextmanager
