@@ -733,7 +733,7 @@ def _continue_parser(sub) -> None:
 
 
 def _continue(args: argparse.Namespace) -> int:
-    from .continuation import GaitBranch, both_ways, branch_rows, continue_branch
+    from .continuation import DoubledGaitBranch, GaitBranch, both_ways, branch_rows, continue_branch
 
     _check_common(args)
     _check_speed(args.speed)
@@ -762,7 +762,9 @@ def _continue(args: argparse.Namespace) -> int:
         if not args.param:
             raise UsageError("--param: required (or --restart FILE)")
         hopper, param, speed, u0 = _load(args, args.default_model), args.param, args.speed, None
-    problem = GaitBranch(hopper, param, speed, rtol=args.rtol, atol=args.atol, steps=steps)
+    problem = (DoubledGaitBranch if steps == 2 else GaitBranch)(
+        hopper, param, speed, rtol=args.rtol, atol=args.atol
+    )
     guess = _guess(args.guess, hopper) if args.guess else None
     if args.dry_run:
         return 0
@@ -795,7 +797,7 @@ def _continue(args: argparse.Namespace) -> int:
     values = [r["value"] for r in rows]
     print(
         f"{hopper.name}: {len(rows)} points"
-        + (" of a period-2 branch" if problem.map.steps == 2 else "")
+        + (" of a period-2 branch" if problem.steps == 2 else "")
         + f", {param} from {min(values):.6g} to {max(values):.6g} ({branch.message})"
     )
     for r in rows:
@@ -824,7 +826,7 @@ def _write_restarts(out: Path, branch, problem, hopper: Hopper) -> list[Path]:
             "parameter": problem.parameter,
             "speed": problem.speed,
             "label": p.label,
-            "steps": problem.map.steps,
+            "steps": problem.steps,
             "value": p.parameter,
             "u": [float(v) for v in p.u],
             "apex": dict(zip(hopper.layout.section_names, map(float, problem.apex(p.u)))),

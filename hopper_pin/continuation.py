@@ -31,7 +31,7 @@ from typing import Protocol
 import numpy as np
 import scipy.linalg
 
-from .analysis import eigen_analysis, energy_gradient
+from .analysis import apex_energy, eigen_analysis, energy_gradient
 from .errors import InputError
 from .hybrid import collapsed_leg_length
 from .model import Hopper
@@ -183,6 +183,7 @@ def continue_branch(
         if not bounds[0] <= new.parameter <= bounds[1]:
             message = f"the parameter left [{bounds[0]:g}, {bounds[1]:g}]"
             break
+        found = []
         for label in _crossed(prev.tests, new.tests) if locate else []:
             why = _undecidable(label, prev, new)
             if why:
@@ -192,7 +193,8 @@ def continue_branch(
                 continue
             located = _locate(problem, prev, step, label, tol, max_corrector)
             if located is not None:
-                branch.points.append(located)
+                found.append(located)
+        branch.points += sorted(found, key=lambda p: float((p.u - prev.u) @ prev.tangent))  # along the branch
         if prev.unstable != new.unstable and not _crossed(prev.tests, new.tests):
             new = _relabel(new, "SC")
         branch.points.append(new)
@@ -349,12 +351,12 @@ def crossing_tangent(point: BranchPoint) -> np.ndarray:
     return v / np.linalg.norm(v)
 
 
-def doubling_tangent(point: BranchPoint) -> np.ndarray:
-    """At a period doubling: ``(v, 0)`` with ``v`` the eigenvector of ``DP`` (on the unknowns)
-    for the multiplier nearest -1, the direction of the period-2 branch from the period-1 point
-    (a branch point of the doubled map)."""
+def doubling_tangent(point: BranchPoint, dp: np.ndarray | None = None) -> np.ndarray:
+    """At a period doubling: ``(v, 0)`` with ``v`` the eigenvector of the map's Jacobian on the
+    unknowns ``dp`` (default ``F_z + I``) for the multiplier nearest -1, the direction of the
+    period-2 branch from the period-1 point (a branch point of the doubled map)."""
     n = point.jacobian.shape[0]
-    values, vectors = np.linalg.eig(point.jacobian[:, :n] + np.eye(n))
+    values, vectors = np.linalg.eig(point.jacobian[:, :n] + np.eye(n) if dp is None else dp)
     v = np.real(vectors[:, int(np.argmin(np.abs(values + 1.0)))])
     return np.append(v, 0.0) / np.linalg.norm(v)
 
@@ -413,6 +415,8 @@ class GaitBranch:
         self.k = layout.index("xdot")
         self.free = [i for i in range(layout.section_size) if i != self.k]
         self.size = len(self.free)
+        self.steps = self.map.steps
+        """Apex-to-apex steps per point of the branch (1; 2 on a :class:`DoubledGaitBranch`)."""
         self._last: tuple[bytes, object] | None = None
         self._eig: tuple[bytes, object] | None = None
         self._cycles: dict[bytes, object] = {}
@@ -467,7 +471,7 @@ class GaitBranch:
             if len(self._cycles) > 10_000:
                 self._cycles.clear()
             dyn = self.map.dynamics(self._values(u))
-            k = self.map.steps
+            k = self.steps
             sim = simulate(dyn, self.apex(u), k, rtol=self.map.rtol, atol=self.map.atol, record=True)
             self._cycles[key] = cycle_measures(dyn, sim, k) if len(sim.steps) == k else None
         return self._cycles[key]
@@ -501,6 +505,19 @@ class GaitBranch:
             self._eig = (key, eig)
         return self._eig[1]
 
+    def level_jacobian(self, u: np.ndarray) -> np.ndarray | None:
+        """The Jacobian of one step on the energy level at ``u``: the map ``z -> P(z, xi)[z]``
+        with ``xdot = xi(z)`` set so that the energy stays at its value at ``u``,
+        ``DP[z, z] - DP[z, xdot] dE/dz / (dE/dxdot)``. For a map that conserves energy its
+        eigenvalues are the multipliers without the energy one; for a lossy one they differ from
+        them by about the loss (CHLS: 1e-4)."""
+        mono = self._jac(u)
+        if mono is None:
+            return None
+        grad = energy_gradient(self.map.dynamics(self._values(u)), self.apex(u))
+        DP, f, k = mono.matrix, self.free, self.k
+        return DP[np.ix_(f, f)] - np.outer(DP[f, k], grad[f] / grad[k])
+
     def multipliers(self, u: np.ndarray) -> np.ndarray | None:
         """The multipliers of ``DP`` without the energy one (the eigenvalue whose left
         eigenvector is the energy gradient's direction, ~1; ``analysis.eigen_analysis``)."""
@@ -515,13 +532,142 @@ class GaitBranch:
         return None if eig is None else complex(eig.values[eig.energy_index])
 
 
+class DoubledGaitBranch(GaitBranch):
+    """The period-2 problem of a :class:`GaitBranch`: two steps of the apex map, with the
+    energy restored at the middle apex (``xdot`` set so that the energy is the first apex's).
+
+    The period-1 branch holds ``xdot`` and drops its equation, so a lossy cycle's speed comes
+    back off by its mismatch, which a second step would amplify: the two-step map has no
+    branch point at the period doubling and nothing to switch to. The step on the energy level
+    (:meth:`GaitBranch.level_jacobian`) has every period-1 point as a fixed point, its
+    multipliers are the gait's without the energy one (to the loss), and its period doubling
+    gives a period-2 branch, whose points come back after two steps up to the energy restored
+    at the middle apex. The table's measures (speed mismatch, losses) come from the two
+    steps simulated without the restoration."""
+
+    def __init__(self, hopper: Hopper, parameter: str, speed: float = 5.0, **map_options) -> None:
+        super().__init__(hopper, parameter, speed, **{**map_options, "steps": 1})
+        self.steps = 2
+        self._pair: tuple[bytes, object] | None = None
+        self._pair_jac: tuple[bytes, object] | None = None
+
+    def _restore(self, dyn, x: np.ndarray, target: float) -> np.ndarray | None:
+        """``x`` with ``xdot`` moved to the nearer root of ``E(x) = target`` (the energy is
+        quadratic in ``xdot``); None if no ``xdot`` reaches ``target``."""
+
+        def e(dx: float) -> float:
+            y = x.copy()
+            y[self.k] += dx
+            return apex_energy(dyn, y)
+
+        e0, ep, em = e(0.0), e(1.0), e(-1.0)
+        a, b, c = (ep + em - 2.0 * e0) / 2.0, (ep - em) / 2.0, e0 - target
+        disc = b * b - 4.0 * a * c
+        if not (disc >= 0.0 and a > 0.0):
+            return None
+        root = np.sqrt(disc)
+        y = x.copy()
+        y[self.k] += -2.0 * c / (b + root if b >= 0.0 else b - root)
+        return y
+
+    def _two(self, u: np.ndarray):
+        """``(x0, x1, x1 restored, x2)`` at ``u``, or None where a step fails."""
+        key = u.tobytes()
+        if self._pair is None or self._pair[0] != key:
+            x0, pair = self.apex(u), None
+            try:
+                dyn = self.map.dynamics(self._values(u))
+                x1 = self.map(x0, self._values(u)).apex
+                x1r = None if x1 is None else self._restore(dyn, x1, apex_energy(dyn, x0))
+                x2 = None if x1r is None else self.map(x1r, self._values(u)).apex
+                pair = None if x2 is None else (x0, x1, x1r, x2)
+            except ValueError:  # a parameter value the model refuses
+                pass
+            self._pair = (key, pair)
+        return self._pair[1]
+
+    def residual(self, u: np.ndarray) -> np.ndarray | None:
+        two = self._two(u)
+        return None if two is None else two[3][self.free] - two[0][self.free]
+
+    def _energy_slope(self, u: np.ndarray, x: np.ndarray) -> float:
+        """``dE/dp`` (J per unit) at the apex state ``x`` for the registry parameter, by central
+        differences (0 for the speed)."""
+        if self.parameter == "speed":
+            return 0.0
+        p = float(u[-1])
+        h = 1e-6 * max(1.0, abs(p))
+        up, down = (apex_energy(self.map.dynamics({self.parameter: p + s}), x) for s in (h, -h))
+        return (up - down) / (2.0 * h)
+
+    def _pieces(self, u: np.ndarray):
+        """Per step: ``DP``, ``dP/dp`` (zeros for the speed) and the energy gradient at its
+        start, and ``dE/dp`` there; None where a step fails."""
+        key = u.tobytes()
+        if self._pair_jac is None or self._pair_jac[0] != key:
+            two, pieces = self._two(u), None
+            wrt = () if self.parameter == "speed" else (self.parameter,)
+            if two is not None:
+                dyn = self.map.dynamics(self._values(u))
+                pieces = []
+                for x in (two[0], two[2]):
+                    mono = self.map.jacobian(x, self._values(u), wrt)
+                    if mono is None or not mono.success:
+                        pieces = None
+                        break
+                    dp = mono.parameter_jacobian[:, 0] if wrt else np.zeros(len(x))
+                    pieces.append((mono.matrix, dp, energy_gradient(dyn, x), self._energy_slope(u, x)))
+            self._pair_jac = (key, pieces)
+        return self._pair_jac[1]
+
+    def jacobian(self, u: np.ndarray) -> np.ndarray | None:
+        """``[F_z | F_lam]`` by the chain rule through both steps and the restoration of the
+        energy (whose ``xdot`` follows from the implicit function theorem)."""
+        pieces = self._pieces(u)
+        if pieces is None:
+            return None
+        (DP0, dp0, g0, e0), (DP1, dp1, g1, e1) = pieces
+        n, m, f, k = len(g0), self.size, self.free, self.k
+        X0 = np.zeros((n, m + 1))
+        X0[f, np.arange(m)] = 1.0
+        if self.parameter == "speed":
+            X0[k, m] = 1.0
+        lam = np.zeros(m + 1)
+        lam[m] = 1.0
+        E0 = g0 @ X0 + e0 * lam
+        X1 = DP0 @ X0 + np.outer(dp0, lam)
+        X1[k] = (E0 - g1[f] @ X1[f] - e1 * lam) / g1[k]
+        X2 = DP1 @ X1 + np.outer(dp1, lam)
+        return X2[f] - X0[f]
+
+    def level_jacobian(self, u: np.ndarray) -> np.ndarray | None:
+        """The two steps on the energy level: the product of each step's."""
+        pieces = self._pieces(u)
+        if pieces is None:
+            return None
+        f, k = self.free, self.k
+        (DP0, _, g0, _), (DP1, _, g1, _) = pieces
+        L0, L1 = (DP[np.ix_(f, f)] - np.outer(DP[f, k], g[f] / g[k]) for DP, g in ((DP0, g0), (DP1, g1)))
+        return L1 @ L0
+
+    def multipliers(self, u: np.ndarray) -> np.ndarray | None:
+        """The eigenvalues of :meth:`level_jacobian`: the period-2 orbit's multipliers."""
+        L = self.level_jacobian(u)
+        return None if L is None else np.linalg.eigvals(L)
+
+    def energy_multiplier(self, u: np.ndarray) -> complex | None:
+        """None: the energy is restored, so no multiplier measures the others' accuracy."""
+        return None
+
+
 def switch_gait_branch(
     hopper: Hopper, parameter: str, speed: float, u: np.ndarray, label: str, *, tol: float = 1e-10,
     map_options: dict | None = None, **options,
 ) -> tuple[GaitBranch, Branch]:  # fmt: skip
     """The branch leaving the special point ``u`` of a hopper branch in ``parameter``: at a
-    ``BP`` the crossing branch (both halves), at a ``PD`` the period-2 branch (the doubled map,
-    ``steps=2``). Returns the problem the new branch solves and the branch; ``options`` go to
+    ``BP`` the crossing branch (both halves), at a ``PD`` the period-2 branch (a
+    :class:`DoubledGaitBranch`, leaving along the eigenvector of the step on the energy level for
+    the multiplier nearest -1). Returns the problem the new branch solves and the branch; ``options`` go to
     :func:`switch_branch`."""
     if label not in ("BP", "PD"):
         raise InputError(f"branch switching: expected a BP or PD point, got {label or 'a regular point'}")
@@ -532,19 +678,17 @@ def switch_gait_branch(
         raise InputError(f"branch switching: the {label} point is not a fixed point (or its map fails)")
     if label == "BP":
         return problem, switch_branch(problem, point, crossing_tangent(point), tol=tol, **options)
-    doubled = GaitBranch(hopper, parameter, speed, steps=2, **map_options)
+    doubled = DoubledGaitBranch(hopper, parameter, speed, **map_options)
     start = _point(doubled, point.u, None, 1.0, 0, tol)
-    if start is None:
+    level = problem.level_jacobian(point.u)
+    if start is None or level is None:
         r = doubled.residual(point.u)
-        m = problem.cycle(point.u)
         raise InputError(
-            "branch switching: the PD point is not a fixed point of the two-step map "
-            f"(max|P(P(x)) - x| = {np.abs(r).max() if r is not None else float('inf'):.2g}, above {100 * tol:g}): "
-            f"the branch holds xdot at the parameter, and this cycle's speed comes back off by "
-            f"{m.speed_mismatch if m else float('nan'):.2g} m/s, which the second step amplifies; "
-            "only a cycle whose whole state comes back has a period-2 branch to switch to"
+            "branch switching: the PD point is not a fixed point of the two-step map on its energy level "
+            f"(max|F| = {np.abs(r).max() if r is not None else float('inf'):.2g}, above {100 * tol:g})"
         )
-    return doubled, switch_branch(doubled, start, doubling_tangent(point), tol=tol, both=False, **options)
+    tangent = doubling_tangent(point, level)
+    return doubled, switch_branch(doubled, start, tangent, tol=tol, both=False, **options)
 
 
 def both_ways(problem: BranchProblem, u0: np.ndarray, **options) -> Branch:
@@ -578,7 +722,7 @@ def branch_rows(problem: GaitBranch, branch: Branch) -> list[dict]:
             "parameter": problem.parameter,
             "value": p.parameter,
             "label": p.label,
-            "steps": problem.map.steps,
+            "steps": problem.steps,
         }
         row.update({name: float(v) for name, v in zip(layout.section_names, x)})
         for i, mu in enumerate(p.multipliers):

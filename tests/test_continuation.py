@@ -226,3 +226,110 @@ def test_period_doubling_is_withheld_where_the_multipliers_are_not_accurate():
     vague = continue_branch(logistic, np.array([0.6, 2.5]), **options)
     assert "PD" not in [p.label for p in vague.points] and "PD between" in vague.message
     assert "withheld" in vague.message
+
+
+@pytest.fixture(scope="module")
+def chls_period_doubling():
+    """The PD point of the CHLS speed branch (near 2.31 m/s), located from a cycle at 2.4 m/s."""
+    hopper = hp.load("chls")
+    start = hp.find_gait(hopper, 2.4).best
+    problem = GaitBranch(hopper, "speed")
+    branch = continue_branch(problem, problem.start(start.apex), direction=-1, ds=0.05, max_points=6)
+    (pd,) = [p for p in branch.points if p.label == "PD"]
+    return hopper, problem, pd
+
+
+def test_the_step_on_the_energy_level_has_the_gaits_multipliers_where_energy_is_conserved():
+    """``level_jacobian`` (xdot moved to keep the energy) has the multipliers of ``DP`` without
+    the energy one when the cycle loses no energy (the energy-neutral cycle EN), and differs by
+    about the loss elsewhere."""
+    hopper = hp.load("chls")
+    problem = GaitBranch(hopper, "speed")
+    start = problem.start(hp.find_gait(hopper, 5.0).best.apex)
+    branch = continue_branch(problem, start, ds=0.05, max_points=8)
+    (en,) = [p for p in branch.points if p.label == "EN"]
+
+    def gap(u):
+        level = np.linalg.eigvals(problem.level_jacobian(u))
+        mu = problem.multipliers(u)
+        return np.abs(np.sort_complex(level) - np.sort_complex(mu)).max(), abs(problem.cycle(u).energy_change)
+
+    gap_en, loss_en = gap(en.u)
+    gap_5, loss_5 = gap(start)
+    assert loss_en < 1e-6 and gap_en < 1e-7
+    assert loss_5 > 100 * loss_en and gap_5 > 100 * gap_en
+
+
+def test_doubled_gait_jacobian_against_central_differences(chls_period_doubling):
+    """The chain rule through two steps and the energy restored between them, in speed and in a
+    registry parameter, against central differences of the residual (a V over the step size
+    with its minimum below 1e-7 relative)."""
+    from hopper_pin.continuation import DoubledGaitBranch
+    from hopper_pin.poincare import central_jacobian
+
+    hopper, _, pd = chls_period_doubling
+    off = 1e-2 * np.array([0.01, 0.02, 0.3, 0.1, -0.2, 0.05])
+    for parameter in ("speed", "hip.stiffness"):
+        u = pd.u if parameter == "speed" else np.append(pd.u[:-1], hopper.value(parameter))
+        doubled = DoubledGaitBranch(hopper, parameter, pd.parameter, rtol=1e-12, atol=1e-12)
+        J = doubled.jacobian(u + off)
+        errors = []
+        for h in (1e-3, 1e-4, 1e-5, 1e-6):
+            fd, _ = central_jacobian(doubled.residual, u + off, h)
+            errors.append(np.abs(J - fd).max() / np.abs(J).max())
+        assert min(errors) < 1e-7 and errors[0] > 10 * min(errors), (parameter, errors)
+
+
+def test_a_hopper_switches_at_period_doubling_onto_its_period_two_branch(chls_period_doubling):
+    from hopper_pin.analysis import apex_energy
+    from hopper_pin.continuation import switch_gait_branch
+
+    hopper, problem, pd = chls_period_doubling
+    doubled, two = switch_gait_branch(hopper, "speed", 5.0, pd.u, "PD", ds=0.05, max_points=12)
+    assert doubled.steps == 2 and len(two.points) == 13
+    # at the PD point the two steps' multipliers are the squares of one step's
+    single = np.sort(np.abs(np.linalg.eigvals(problem.level_jacobian(pd.u))))
+    assert np.allclose(np.sort(np.abs(two.points[0].multipliers)), single**2, rtol=1e-8, atol=1e-10)
+    for p in two.points[1:]:
+        assert p.residual < 1e-10
+        x0, x1, _, _ = doubled._two(p.u)
+        assert np.abs(x1 - x0).max() > 1e-2  # the middle apex is another state: period 2
+        # two steps simulated without the restoration lose more than the first step's loss
+        dyn = doubled.map.dynamics({})
+        assert -doubled.cycle(p.u).energy_change > apex_energy(dyn, x0) - apex_energy(dyn, x1) > 0
+    for p in two.points[1:4]:
+        x0, x1, _, _ = doubled._two(p.u)
+        # near the PD the whole state comes back after two steps up to the losses (the passive
+        # criterion on the speed, as for the period-1 cycles)
+        assert abs(doubled.cycle(p.u).speed_mismatch) < 1e-3
+        # the orbit's two apexes have speeds on either side of the PD's: a branch in the
+        # section's speed crosses the period-1 branch at an angle, each orbit once on this half
+        assert x0[doubled.k] < pd.parameter < x1[doubled.k]
+    # the period-2 orbit doubles again (period 4): a multiplier of its two steps through -1
+    (pd4,) = [p for p in two.points if p.label == "PD"]
+    assert np.min(np.abs(pd4.multipliers + 1.0)) < 1e-6
+    assert 2.0 < pd4.parameter < pd.parameter
+
+
+def test_continue_switches_from_a_pd_restart_file_onto_the_period_two_branch(tmp_path):
+    import json
+
+    from conftest import run_cli
+
+    one, two = tmp_path / "one", tmp_path / "two"
+    r = run_cli("continue", "--model", "chls", "--param", "speed", "--speed", "2.4", "--direction", "down",
+                "--max-points", "5", "--out", str(one), "--quiet")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    (restart,) = one.glob("restart_*_PD.json")
+    r = run_cli(
+        "continue", "--restart", str(restart), "--switch", "--max-points", "2", "--out", str(two), "--quiet"
+    )
+    assert r.returncode == 0, r.stderr
+    assert "3 points of a period-2 branch" in r.stdout
+    rows = json.loads((two / "branch.json").read_text())["points"]
+    assert [row["steps"] for row in rows] == [2, 2, 2]
+    assert all(row["residual"] < 1e-10 and row["passive"] for row in rows)
+    again = run_cli(
+        "continue", "--restart", str(next(two.glob("restart_*.json"))), "--switch", "--out", str(tmp_path)
+    )
+    assert again.returncode == 2 and "of a period-2 branch" in again.stderr
