@@ -351,12 +351,12 @@ def crossing_tangent(point: BranchPoint) -> np.ndarray:
     return v / np.linalg.norm(v)
 
 
-def doubling_tangent(point: BranchPoint, dp: np.ndarray | None = None) -> np.ndarray:
-    """At a period doubling: ``(v, 0)`` with ``v`` the eigenvector of the map's Jacobian on the
-    unknowns ``dp`` (default ``F_z + I``) for the multiplier nearest -1, the direction of the
-    period-2 branch from the period-1 point (a branch point of the doubled map)."""
+def doubling_tangent(point: BranchPoint) -> np.ndarray:
+    """At a period doubling: ``(v, 0)`` with ``v`` the eigenvector of ``DP`` (on the unknowns)
+    for the multiplier nearest -1, the direction of the period-2 branch from the period-1 point
+    (a branch point of the doubled map)."""
     n = point.jacobian.shape[0]
-    values, vectors = np.linalg.eig(point.jacobian[:, :n] + np.eye(n) if dp is None else dp)
+    values, vectors = np.linalg.eig(point.jacobian[:, :n] + np.eye(n))
     v = np.real(vectors[:, int(np.argmin(np.abs(values + 1.0)))])
     return np.append(v, 0.0) / np.linalg.norm(v)
 
@@ -367,24 +367,28 @@ def switch_branch(
 ) -> Branch:  # fmt: skip
     """The branch through ``point`` (a BP of ``problem``, or a PD point with ``problem`` the
     doubled map) along ``tangent``: the first point is corrected on the hyperplane orthogonal to
-    ``tangent`` at ``ds`` from ``point``, then continued (``options`` as for
+    ``tangent`` at ``ds`` from ``point`` (a quarter of that, and so on down to ``ds_min``, where
+    the map fails there or the corrector does not converge), then continued (``options`` as for
     :func:`continue_branch`); ``both`` also follows ``-tangent`` (the two halves of a crossing
     branch; the halves of a period-2 branch are the same orbit's two apexes, so PD needs one).
     ``point`` itself is on the returned branch, where the halves meet."""
     halves = []
     for sign in (1.0, -1.0) if both else (1.0,):
         t = sign * tangent / np.linalg.norm(tangent)
-        J = problem.jacobian(point.u + ds * t)  # the chord matrix off the (singular) branch point
-        if J is None:
-            halves.append(Branch([], f"the map fails at ds = {ds:g} along the new branch"))
-            continue
-        start = replace(point, tangent=t, jacobian=J)
-        first = _corrector(problem, start, ds, tol, max_corrector)
+        first, trial = None, ds
+        while first is None and trial >= options.get("ds_min", 1e-6):
+            J = problem.jacobian(point.u + trial * t)  # the chord matrix off the (singular) branch point
+            if J is not None:
+                first = _corrector(problem, replace(point, tangent=t, jacobian=J), trial, tol, max_corrector)
+            trial /= 4.0
         if first is None:
-            halves.append(Branch([], f"no point at ds = {ds:g} along the new branch"))
+            halves.append(Branch([], f"no point along the new branch at ds = {ds:g} down to {4 * trial:g}"))
             continue
+        step = min(max(4 * trial, options.get("ds_min", 1e-6)), ds)
         halves.append(
-            continue_branch(problem, first.u, ds=ds, tol=tol, max_corrector=max_corrector, along=t, **options)
+            continue_branch(
+                problem, first.u, tol=tol, max_corrector=max_corrector, along=t, **{**options, "ds": step}
+            )
         )
     if len(halves) == 1:
         return Branch([point, *halves[0].points], halves[0].message)
@@ -666,8 +670,8 @@ def switch_gait_branch(
 ) -> tuple[GaitBranch, Branch]:  # fmt: skip
     """The branch leaving the special point ``u`` of a hopper branch in ``parameter``: at a
     ``BP`` the crossing branch (both halves), at a ``PD`` the period-2 branch (a
-    :class:`DoubledGaitBranch`, leaving along the eigenvector of the step on the energy level for
-    the multiplier nearest -1). Returns the problem the new branch solves and the branch; ``options`` go to
+    :class:`DoubledGaitBranch`, on which the PD point is a branch point: the new branch leaves
+    along its Jacobian's second null vector, :func:`crossing_tangent`). Returns the problem the new branch solves and the branch; ``options`` go to
     :func:`switch_branch`."""
     if label not in ("BP", "PD"):
         raise InputError(f"branch switching: expected a BP or PD point, got {label or 'a regular point'}")
@@ -680,15 +684,13 @@ def switch_gait_branch(
         return problem, switch_branch(problem, point, crossing_tangent(point), tol=tol, **options)
     doubled = DoubledGaitBranch(hopper, parameter, speed, **map_options)
     start = _point(doubled, point.u, None, 1.0, 0, tol)
-    level = problem.level_jacobian(point.u)
-    if start is None or level is None:
+    if start is None:
         r = doubled.residual(point.u)
         raise InputError(
             "branch switching: the PD point is not a fixed point of the two-step map on its energy level "
             f"(max|F| = {np.abs(r).max() if r is not None else float('inf'):.2g}, above {100 * tol:g})"
         )
-    tangent = doubling_tangent(point, level)
-    return doubled, switch_branch(doubled, start, tangent, tol=tol, both=False, **options)
+    return doubled, switch_branch(doubled, start, crossing_tangent(start), tol=tol, both=False, **options)
 
 
 def both_ways(problem: BranchProblem, u0: np.ndarray, **options) -> Branch:
