@@ -713,7 +713,7 @@ def _continue_parser(sub) -> None:
         "--switch",
         action="store_true",
         help="with --restart at a BP or PD point: follow the crossing branch (BP) or the period-2 "
-        "branch (PD) instead",
+        "branch (PD: two steps with the energy restored at the middle apex) instead",
     )
     _speed_option(p)
     p.add_argument("--guess", help="start apex state, or a find-gait --json result FILE (default: a search)")

@@ -518,8 +518,11 @@ class GaitBranch:
         mono = self._jac(u)
         if mono is None:
             return None
-        grad = energy_gradient(self.map.dynamics(self._values(u)), self.apex(u))
-        DP, f, k = mono.matrix, self.free, self.k
+        return self._on_level(mono.matrix, energy_gradient(self.map.dynamics(self._values(u)), self.apex(u)))
+
+    def _on_level(self, DP: np.ndarray, grad: np.ndarray) -> np.ndarray:
+        """``DP`` of one step on the energy level whose gradient at the step's start is ``grad``."""
+        f, k = self.free, self.k
         return DP[np.ix_(f, f)] - np.outer(DP[f, k], grad[f] / grad[k])
 
     def multipliers(self, u: np.ndarray) -> np.ndarray | None:
@@ -541,13 +544,13 @@ class DoubledGaitBranch(GaitBranch):
     energy restored at the middle apex (``xdot`` set so that the energy is the first apex's).
 
     The period-1 branch holds ``xdot`` and drops its equation, so a lossy cycle's speed comes
-    back off by its mismatch, which a second step would amplify: the two-step map has no
-    branch point at the period doubling and nothing to switch to. The step on the energy level
-    (:meth:`GaitBranch.level_jacobian`) has every period-1 point as a fixed point, its
-    multipliers are the gait's without the energy one (to the loss), and its period doubling
-    gives a period-2 branch, whose points come back after two steps up to the energy restored
-    at the middle apex. The table's measures (speed mismatch, losses) come from the two
-    steps simulated without the restoration."""
+    back off by its mismatch, which a second plain step amplifies: the plain two-step map does
+    not have the period-1 points as fixed points, and nothing branches off at a period
+    doubling. With the energy restored it does: every period-1 point is a fixed point, the
+    multipliers are those of two steps on the energy level (:meth:`level_jacobian`; the gait's
+    without the energy one, to the loss), and at a PD the period-2 branch crosses. Its points
+    come back after two steps up to the energy restored at the middle apex; the table's
+    measures (speed mismatch, losses) come from the two steps simulated without it."""
 
     def __init__(self, hopper: Hopper, parameter: str, speed: float = 5.0, **map_options) -> None:
         super().__init__(hopper, parameter, speed, **{**map_options, "steps": 1})
@@ -649,10 +652,8 @@ class DoubledGaitBranch(GaitBranch):
         pieces = self._pieces(u)
         if pieces is None:
             return None
-        f, k = self.free, self.k
         (DP0, _, g0, _), (DP1, _, g1, _) = pieces
-        L0, L1 = (DP[np.ix_(f, f)] - np.outer(DP[f, k], g[f] / g[k]) for DP, g in ((DP0, g0), (DP1, g1)))
-        return L1 @ L0
+        return self._on_level(DP1, g1) @ self._on_level(DP0, g0)
 
     def multipliers(self, u: np.ndarray) -> np.ndarray | None:
         """The eigenvalues of :meth:`level_jacobian`: the period-2 orbit's multipliers."""
@@ -671,8 +672,8 @@ def switch_gait_branch(
     """The branch leaving the special point ``u`` of a hopper branch in ``parameter``: at a
     ``BP`` the crossing branch (both halves), at a ``PD`` the period-2 branch (a
     :class:`DoubledGaitBranch`, on which the PD point is a branch point: the new branch leaves
-    along its Jacobian's second null vector, :func:`crossing_tangent`). Returns the problem the new branch solves and the branch; ``options`` go to
-    :func:`switch_branch`."""
+    along its Jacobian's second null vector, :func:`crossing_tangent`). Returns the problem the
+    new branch solves and the branch; ``options`` go to :func:`switch_branch`."""
     if label not in ("BP", "PD"):
         raise InputError(f"branch switching: expected a BP or PD point, got {label or 'a regular point'}")
     map_options = map_options or {}
