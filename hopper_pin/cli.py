@@ -88,7 +88,8 @@ def _common(models: bool = True, json_output: bool = True, progress: bool = Fals
         "--backend",
         choices=BACKENDS,
         default=None,
-        help="return maps on the compiled core or the Python reference path (default: "
+        help="return maps on the compiled core, on the core with generated code (CasADi, the casadi "
+        "extra; built once and cached) or on the Python reference path (default: "
         f"${ENVIRONMENT}, else auto: compiled where it is installed)",
     )
     if json_output:
@@ -950,7 +951,11 @@ def _core_status() -> str:
     if why is None:
         import pinocchio
 
-        return f"compiled core on Pinocchio {pinocchio.__version__}"
+        from .codegen import unavailable as generated_unavailable
+
+        gen = generated_unavailable()
+        tier = "generated code available" if gen is None else f"no generated code: {gen}"
+        return f"compiled core on Pinocchio {pinocchio.__version__}; {tier}"
     return f"Python path only: {why}"
 
 

@@ -20,7 +20,8 @@ from pathlib import Path
 import numpy as np
 
 import hopper_pin as hp
-from hopper_pin.compiled import CompiledDynamics, unavailable
+from hopper_pin.codegen import unavailable as generated_unavailable
+from hopper_pin.compiled import CompiledDynamics, GeneratedDynamics, unavailable
 from hopper_pin.compiled import backend as backend_class
 from hopper_pin.dynamics import PinocchioDynamics
 from hopper_pin.poincare import DEFAULT_FD_ATOL, DEFAULT_FD_RTOL, monodromy, return_map
@@ -153,7 +154,7 @@ def main() -> int:
         help="also time a small CHLS atlas serial and on a 2-worker pool, and the driver's memory "
         "for a 1e5-point dry run",
     )
-    p.add_argument("--backend", choices=("python", "compiled"), default="compiled", help="for --branch")
+    p.add_argument("--backend", choices=("python", "compiled", "generated"), default="compiled", help="for --branch")
     args = p.parse_args()
     print(f"machine: {machine()}")
     if args.atlas:
@@ -164,6 +165,8 @@ def main() -> int:
         f"{'search':>10} {'iters':>6}"
     )
     runs = (
+        ("generated", GeneratedDynamics, "fd"),
+        ("generated", GeneratedDynamics, "variational"),
         ("compiled", CompiledDynamics, "fd"),
         ("compiled", CompiledDynamics, "variational"),
         ("python", PinocchioDynamics, "fd"),
@@ -172,6 +175,9 @@ def main() -> int:
     )
     if unavailable():
         print(f"(no compiled rows: {unavailable()})")
+        runs = runs[4:]
+    elif generated_unavailable():
+        print(f"(no generated rows: {generated_unavailable()})")
         runs = runs[2:]
     for name in ("chls", "utcs"):
         hopper = hp.load(name)

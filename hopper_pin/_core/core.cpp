@@ -7,11 +7,14 @@
 // Conventions are the Python path's (docs/conventions.md): y = [q, v], M qdd + h = tau + J^T lambda,
 // the stance and impact KKT systems solved directly (the foot is massless), held joints at rest in
 // flight. The model comes from Python (Model::saveToString), already loaded and checked there.
+#include <dlfcn.h>
+
 #include <algorithm>
 #include <array>
 #include <exception>
 #include <functional>
 #include <cmath>
+#include <memory>
 #include <cstdint>
 #include <limits>
 #include <sstream>
@@ -101,6 +104,48 @@ enum StepFall { NOT_FINITE_APEX = 5, FOOT_BELOW_APEX = 6 };
 
 struct WorkLimit {};
 
+// The generated tier (hopper_pin/codegen.py): C code that CasADi generated from Pinocchio's own
+// algorithms on casadi::SX for one model, compiled into a shared library. hopper_stance_terms(q, v)
+// gives M, h, the contact point's x and z Jacobian rows and its drift acceleration (the classical
+// acceleration at zero qdd); hopper_flight_acc(q, v, tau) the flight ABA on the locked model.
+using GenInt = long long int;
+using GenEval = int (*)(const double**, double**, GenInt*, double*, int);
+using GenWork = int (*)(GenInt*, GenInt*, GenInt*, GenInt*);
+
+struct GenFunction {
+  GenEval eval = nullptr;
+  GenInt sz_arg = 0, sz_res = 0, sz_iw = 0, sz_w = 0;
+};
+
+struct Generated {
+  void* handle = nullptr;
+  GenFunction terms, flight;
+  explicit Generated(const std::string& path) {
+    handle = dlopen(path.c_str(), RTLD_NOW | RTLD_LOCAL);
+    if (!handle) throw std::invalid_argument(std::string("generated code: ") + dlerror());
+    terms = function("hopper_stance_terms", true);
+    flight = function("hopper_flight_acc", false);
+  }
+  ~Generated() {
+    if (handle) dlclose(handle);
+  }
+  Generated(const Generated&) = delete;
+  Generated& operator=(const Generated&) = delete;
+
+ private:
+  GenFunction function(const std::string& name, bool required) {
+    GenFunction f;
+    f.eval = reinterpret_cast<GenEval>(dlsym(handle, name.c_str()));
+    auto work = reinterpret_cast<GenWork>(dlsym(handle, (name + "_work").c_str()));
+    if (!f.eval || !work) {
+      if (required) throw std::invalid_argument("generated code: no " + name + " in the library");
+      return GenFunction{};
+    }
+    work(&f.sz_arg, &f.sz_res, &f.sz_iw, &f.sz_w);
+    return f;
+  }
+};
+
 class Core;
 
 // Per-call scratch: Pinocchio's Data and buffers (a Core is shared by threads, a Work is not).
@@ -112,7 +157,16 @@ struct Work {
   VectorXd rhs;
   pinocchio::Data::Matrix6x J6;
   Eigen::PartialPivLU<MatrixXd> lu;
-  explicit Work(const Core& core);
+  // the generated tier's buffers (used where use_generated: the return map's right-hand sides;
+  // the derivatives read Pinocchio's Data after a direct call, so their Works have it off)
+  bool use_generated = false;
+  std::vector<const double*> gen_arg;
+  std::vector<double*> gen_res;
+  std::vector<GenInt> gen_iw;
+  std::vector<double> gen_w;
+  MatrixXd gen_M, gen_J;
+  VectorXd gen_h, gen_acc;
+  explicit Work(const Core& core, bool generated = true);
 };
 
 class Core {
@@ -127,6 +181,7 @@ class Core {
   std::vector<int> held, free_, section;
   std::vector<double> rest;
   int n = 0;
+  std::shared_ptr<const Generated> generated;
 
   Core(const std::string& model_text, const std::string& flight_text, int contact_frame, int foot_frame,
        int hip_joint, double foot_radius, const std::vector<int>& spring_index,
@@ -185,6 +240,11 @@ class Core {
   void contact_kkt(Work& w, const MatrixXd& M) const {
     w.J6.setZero();
     pinocchio::getFrameJacobian(model, w.data, contact, pinocchio::LOCAL_WORLD_ALIGNED, w.J6);
+    fill_kkt(w, M);
+  }
+
+  // The KKT matrix from M and the rows 0 (x) and 2 (z) of w.J6.
+  void fill_kkt(Work& w, const MatrixXd& M) const {
     w.kkt.topLeftCorner(n, n) = M;
     w.kkt.block(0, n, n, 1) = w.J6.row(0).transpose();
     w.kkt.block(0, n + 1, n, 1) = w.J6.row(2).transpose();
@@ -196,21 +256,78 @@ class Core {
   // Stance: accelerations and ground force (N) from the KKT system.
   void stance(Work& w, const VectorXd& y, VectorXd& qdd, Eigen::Vector2d& lambda) const {
     const CRef q = y.head(n), v = y.tail(n);
-    const MatrixXd& M = mass_matrix(w, q);
-    w.h = pinocchio::nonLinearEffects(model, w.data, q, v);
-    pinocchio::forwardKinematics(model, w.data, q, v, CRef(w.zero));
-    pinocchio::computeJointJacobians(model, w.data);
-    contact_kkt(w, M);
-    const Eigen::Vector3d acc =
-        pinocchio::getFrameClassicalAcceleration(model, w.data, contact, pinocchio::LOCAL_WORLD_ALIGNED).linear();
+    double acc_x, acc_z;
+    if (w.use_generated) {
+      const double* in[2] = {y.data(), y.data() + n};
+      double* out[4] = {w.gen_M.data(), w.gen_h.data(), w.gen_J.data(), w.gen_acc.data()};
+      call(generated->terms, w, in, 2, out, 4);
+      w.h = w.gen_h;
+      w.J6.row(0) = w.gen_J.row(0);
+      w.J6.row(2) = w.gen_J.row(1);
+      fill_kkt(w, w.gen_M);
+      acc_x = w.gen_acc[0];
+      acc_z = w.gen_acc[1];
+    } else {
+      const MatrixXd& M = mass_matrix(w, q);
+      w.h = pinocchio::nonLinearEffects(model, w.data, q, v);
+      pinocchio::forwardKinematics(model, w.data, q, v, CRef(w.zero));
+      pinocchio::computeJointJacobians(model, w.data);
+      contact_kkt(w, M);
+      const Eigen::Vector3d acc =
+          pinocchio::getFrameClassicalAcceleration(model, w.data, contact, pinocchio::LOCAL_WORLD_ALIGNED).linear();
+      acc_x = acc[0];
+      acc_z = acc[2];
+    }
     spring_forces(q, w.tau);
     w.rhs.head(n) = w.tau - w.h;
-    w.rhs[n] = -acc[0];
-    w.rhs[n + 1] = -acc[2];
+    w.rhs[n] = -acc_x;
+    w.rhs[n + 1] = -acc_z;
     w.lu.compute(w.kkt);
     w.sol.noalias() = w.lu.solve(w.rhs);
     qdd = w.sol.head(n);
     lambda = -w.sol.tail(2);
+  }
+
+  // One call of a generated function on w's scratch (arguments and results by pointer).
+  static void call(const GenFunction& f, Work& w, const double* const* in, int n_in, double* const* out,
+                   int n_out) {
+    std::copy(in, in + n_in, w.gen_arg.begin());
+    std::copy(out, out + n_out, w.gen_res.begin());
+    if (f.eval(w.gen_arg.data(), w.gen_res.data(), w.gen_iw.data(), w.gen_w.data(), 0) != 0)
+      throw std::runtime_error("generated code: evaluation failed");
+  }
+
+  // Load the generated tier from a shared library (hopper_pin/codegen.py builds it); Works made
+  // after this use it. The caller checks it against the direct calls (check_generated).
+  void load_generated(const std::string& path) {
+    auto g = std::make_shared<Generated>(path);
+    if (has_flight_model && !g->flight.eval) throw std::invalid_argument("generated code: no flight function");
+    generated = g;
+  }
+
+  // The largest difference, relative to the larger magnitude (at least 1), between the generated
+  // and the direct stance accelerations, ground forces and flight accelerations at the rows of Y.
+  double check_generated(const MatrixXd& Y) const {
+    if (!generated) throw std::invalid_argument("compiled core: no generated code loaded");
+    Work direct(*this, false), gen(*this);
+    double worst = 0.0;
+    auto compare = [&](const VectorXd& a, const VectorXd& b) {
+      for (long i = 0; i < a.size(); ++i)
+        worst = std::max(worst, std::abs(a[i] - b[i]) / std::max({1.0, std::abs(a[i]), std::abs(b[i])}));
+    };
+    for (long i = 0; i < Y.rows(); ++i) {
+      const VectorXd y = Y.row(i).transpose();
+      VectorXd qa, qb, fa, fb;
+      Eigen::Vector2d la, lb;
+      stance(direct, y, qa, la);
+      stance(gen, y, qb, lb);
+      compare(qa, qb);
+      compare(la, lb);
+      flight_flow(direct, y, fa);
+      flight_flow(gen, y, fb);
+      compare(fa, fb);
+    }
+    return worst;
   }
 
   void stance_flow(Work& w, const VectorXd& y, VectorXd& dy) const {
@@ -239,6 +356,13 @@ class Core {
         w.qf[j] = q[free_[j]];
         w.vf[j] = v[free_[j]];
         w.tauf[j] = w.tau[free_[j]];
+      }
+      if (w.use_generated && generated->flight.eval) {
+        const double* in[3] = {w.qf.data(), w.vf.data(), w.tauf.data()};
+        double* out[1] = {w.gen_acc.data()};
+        call(generated->flight, w, in, 3, out, 1);
+        for (int j = 0; j < nf; ++j) dy[n + free_[j]] = w.gen_acc[j];
+        return;
       }
       const VectorXd& a = pinocchio::aba(flight_model, w.flight_data, CRef(w.qf), CRef(w.vf), CRef(w.tauf));
       for (int j = 0; j < nf; ++j) dy[n + free_[j]] = a[j];
@@ -342,14 +466,27 @@ class Core {
   }
 };
 
-Work::Work(const Core& core)
+Work::Work(const Core& core, bool generated)
     : data(core.model),
       flight_data(core.has_flight_model ? core.flight_model : core.model),
       zero(VectorXd::Zero(core.n)),
       kkt(MatrixXd::Zero(core.n + 2, core.n + 2)),
       rhs(VectorXd::Zero(core.n + 2)),
       J6(pinocchio::Data::Matrix6x::Zero(6, core.n)),
-      lu(core.n + 2) {}
+      lu(core.n + 2) {
+  if (generated && core.generated) {
+    const auto& g = *core.generated;
+    use_generated = true;
+    gen_arg.resize(std::max(g.terms.sz_arg, g.flight.sz_arg));
+    gen_res.resize(std::max(g.terms.sz_res, g.flight.sz_res));
+    gen_iw.resize(std::max(g.terms.sz_iw, g.flight.sz_iw));
+    gen_w.resize(std::max(g.terms.sz_w, g.flight.sz_w));
+    gen_M.resize(core.n, core.n);
+    gen_J.resize(2, core.n);
+    gen_h.resize(core.n);
+    gen_acc.resize(core.n);
+  }
+}
 
 // --- exact derivatives (derivatives.py's formulas, checked against it in tests/test_compiled.py) ---
 // Contact point kinematics on the chain: J_i its linear Jacobian column, w_i the world axis of
@@ -1030,11 +1167,11 @@ using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::R
 
 VarResult variational(const Core& core, const VectorXd& x, int steps, double rtol, double atol, double max_time,
                       long max_calls, double min_leg, const std::vector<Perturbation>& around) {
-  Work w(core);
+  Work w(core, false);
   std::vector<std::vector<Work>> works;
   for (const auto& p : around) {
     works.emplace_back();
-    for (const Core* c : p.cores) works.back().emplace_back(*c);
+    for (const Core* c : p.cores) works.back().emplace_back(*c, false);
   }
   const int n = core.n, size = 2 * n, m = (int)core.section.size(), np = (int)around.size(), cols = m + np;
   VarResult r;
@@ -1234,6 +1371,10 @@ NB_MODULE(_core, m) {
            nb::arg("spring_stiffness"), nb::arg("spring_rest"), nb::arg("held"), nb::arg("rest"),
            nb::arg("section"))
       .def_ro("n", &Core::n)
+      .def("load_generated", &Core::load_generated, nb::arg("path"))
+      .def("unload_generated", [](Core& c) { c.generated.reset(); })
+      .def_prop_ro("has_generated", [](const Core& c) { return c.generated != nullptr; })
+      .def("check_generated", &Core::check_generated, nb::arg("Y"))
       .def(
           "flight_flow",
           [](const Core& c, const VectorXd& y) {
@@ -1332,7 +1473,7 @@ NB_MODULE(_core, m) {
       .def(
           "flow_jacobian",
           [](const Core& c, int mode, const VectorXd& y) {
-            Work w(c);
+            Work w(c, false);
             VectorXd f;
             return flow_jacobian(c, w, mode == 1 ? STANCE : FLIGHT, y, f);
           },
@@ -1340,14 +1481,14 @@ NB_MODULE(_core, m) {
       .def(
           "impact_jacobian",
           [](const Core& c, const VectorXd& y) {
-            Work w(c);
+            Work w(c, false);
             return impact_jacobian(c, w, y);
           },
           nb::arg("y"))
       .def(
           "guard_gradient",
           [](const Core& c, int guard, const VectorXd& y) {
-            Work w(c);
+            Work w(c, false);
             return guard == TOUCHDOWN ? touchdown_gradient(c, w, y) : liftoff_gradient(c, w, y);
           },
           nb::arg("guard"), nb::arg("y"))

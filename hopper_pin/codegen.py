@@ -1,0 +1,201 @@
+"""The generated tier of the compiled core: C code that CasADi generates from Pinocchio's own
+algorithms on ``casadi::SX``, per model and parameter set, compiled and cached on disk.
+
+Two programs are compiled with the system C++ compiler, both cached under :func:`cache_dir`:
+
+1. once per machine (per version of ``_core/codegen.cpp``, CasADi and Pinocchio), the generator:
+   ``_core/codegen.cpp`` against the ``pin`` wheel's headers and libraries and the ``casadi``
+   wheel's C++ library. It takes about 5 minutes (templates of Pinocchio on ``casadi::SX``);
+2. once per model (its serialization, so every parameter set is its own model), the generator's
+   C output as a shared library (``cc -O3``, well under a second): ``hopper_stance_terms(q, v)``
+   (M, h, the contact point's x and z Jacobian rows, its drift acceleration) and
+   ``hopper_flight_acc(q, v, tau)`` (ABA on the model with the held joints locked).
+
+The core loads the library (``Core.load_generated``) and :func:`attach` checks it against the
+direct Pinocchio calls at sample states before it is used (``Core.check_generated``, at most
+:data:`CHECK_TOLERANCE`); a library that fails the check is refused and the core keeps its direct
+calls. Only the right-hand sides of the return map use the generated code; the variational
+equations keep Pinocchio's analytical derivatives.
+
+Needs the optional ``casadi`` extra (``pip install -e '.[casadi]'``) and a C/C++ compiler.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+CACHE_ENVIRONMENT = "HOPPER_PIN_CACHE"
+CHECK_TOLERANCE = 1e-9
+"""Largest relative difference between generated and direct accelerations and forces."""
+SOURCE = Path(__file__).resolve().parent / "_core" / "codegen.cpp"
+GENERATOR_TIMEOUT = 3600.0
+"""Seconds the generator's compilation may take before it is given up."""
+LIBRARY_TIMEOUT = 300.0
+"""Seconds one model's generation and compilation may take."""
+# Pinocchio's compile definitions (its CMake package's INTERFACE_COMPILE_DEFINITIONS).
+_DEFINES = (
+    "-DBOOST_MPL_LIMIT_LIST_SIZE=30",
+    "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
+    "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS",
+    "-DBOOST_FUSION_INVOKE_MAX_ARITY=12",
+)
+
+
+class GenerationError(RuntimeError):
+    """The generated tier cannot be built or loaded here (the message says why)."""
+
+
+def cache_dir() -> Path:
+    """Where generated code is kept: ``$HOPPER_PIN_CACHE``, else ``$XDG_CACHE_HOME/hopper-pin``,
+    else ``~/.cache/hopper-pin``."""
+    if os.environ.get(CACHE_ENVIRONMENT):
+        return Path(os.environ[CACHE_ENVIRONMENT])
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "hopper-pin"
+
+
+def _compilers() -> tuple[str, str] | None:
+    cxx = os.environ.get("CXX") or shutil.which("c++") or shutil.which("g++")
+    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    return (cxx, cc) if cxx and cc else None
+
+
+def unavailable() -> str | None:
+    """None when the generated tier can be built here, else why not."""
+    try:
+        import casadi  # noqa: F401
+        import cmeel  # noqa: F401
+    except ImportError as err:
+        return f"CasADi is not installed ({err}); pip install -e '.[casadi]'"
+    if not SOURCE.is_file():
+        return f"the generator's source {SOURCE} is missing"
+    if _compilers() is None:
+        return "no C and C++ compiler found (set CC and CXX)"
+    return None
+
+
+def _prefixes() -> tuple[Path, Path]:
+    import casadi
+    import cmeel
+
+    return Path(cmeel.__path__[0] + ".prefix"), Path(casadi.__file__).resolve().parent
+
+
+def _generator_key() -> str:
+    import casadi
+    import pinocchio
+
+    text = SOURCE.read_bytes() + f"|casadi {casadi.__version__}|pin {pinocchio.__version__}".encode()
+    return hashlib.sha256(text).hexdigest()[:16]
+
+
+def _private_dir(path: Path) -> Path:
+    path.mkdir(parents=True, exist_ok=True, mode=0o700)
+    return path
+
+
+def _run(command: list[str], what: str, timeout: float, cwd: Path | None = None) -> None:
+    try:
+        done = subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        raise GenerationError(f"{what}: gave up after {timeout:g} s") from None
+    except OSError as err:
+        raise GenerationError(f"{what}: {err}") from None
+    if done.returncode != 0:
+        errors = [line for line in done.stderr.splitlines() if "error" in line.lower()]
+        raise GenerationError(f"{what} failed ({(errors or done.stderr.splitlines() or ['?'])[0][:300]})")
+
+
+def generator(quiet: bool = False) -> Path:
+    """The generator program, compiled on first use (about 5 minutes, said on stderr unless
+    ``quiet``) and cached."""
+    why = unavailable()
+    if why is not None:
+        raise GenerationError(f"generated code: {why}")
+    target = cache_dir() / f"generator-{_generator_key()}" / "codegen"
+    if target.is_file():
+        return target
+    folder = _private_dir(target.parent)
+    cmeel_prefix, casadi_dir = _prefixes()
+    cxx, _ = _compilers()
+    if not quiet:
+        print(
+            f"hopper-pin: compiling the code generator once for this machine (about 5 minutes) into {folder}",
+            file=sys.stderr,
+            flush=True,
+        )
+    with tempfile.TemporaryDirectory(dir=folder) as tmp:
+        built = Path(tmp) / "codegen"
+        _run(
+            [cxx, "-std=c++17", "-O1", *_DEFINES, f"-I{cmeel_prefix / 'include'}",
+             f"-I{cmeel_prefix / 'include' / 'pinocchio' / 'deprecated'}", f"-I{cmeel_prefix / 'include' / 'eigen3'}",
+             f"-I{casadi_dir / 'include'}", str(SOURCE), "-o", str(built), f"-L{cmeel_prefix / 'lib'}",
+             f"-L{casadi_dir}", "-lpinocchio_default", "-lboost_serialization", "-lcasadi",
+             f"-Wl,-rpath,{cmeel_prefix / 'lib'}", f"-Wl,-rpath,{casadi_dir}"],
+            "compiling the code generator", GENERATOR_TIMEOUT,
+        )  # fmt: skip
+        os.replace(built, target)  # atomic: concurrent builders leave one complete program
+    return target
+
+
+def library(model_text: str, flight_text: str, contact_frame: int, quiet: bool = False) -> Path:
+    """The shared library of generated code for one model (Pinocchio serializations of the model
+    and of its flight model, "" for none; the contact frame's index), built on first use."""
+    program = generator(quiet)
+    key = hashlib.sha256(
+        f"{program.parent.name}|{contact_frame}|".encode() + model_text.encode() + b"|" + flight_text.encode()
+    ).hexdigest()[:24]
+    target = cache_dir() / "models" / f"terms-{key}.so"
+    if target.is_file():
+        return target
+    folder = _private_dir(target.parent)
+    _, cc = _compilers()
+    with tempfile.TemporaryDirectory(dir=folder) as tmp:
+        tmp = Path(tmp)
+        (tmp / "model.txt").write_text(model_text)
+        flight = "-"
+        if flight_text:
+            (tmp / "flight.txt").write_text(flight_text)
+            flight = str(tmp / "flight.txt")
+        _run([str(program), str(tmp / "model.txt"), flight, str(contact_frame), str(tmp)],
+             "generating the model's code", LIBRARY_TIMEOUT)  # fmt: skip
+        built = tmp / "terms.so"
+        _run([cc, "-O3", "-fPIC", "-shared", str(tmp / "hopper_terms.c"), "-o", str(built), "-lm"],
+             "compiling the model's generated code", LIBRARY_TIMEOUT)  # fmt: skip
+        os.replace(built, target)
+    return target
+
+
+def sample_states(n: int, count: int = 8, seed: int = 0) -> np.ndarray:
+    """States ``[q, v]`` (rows) at which the generated code is checked: joint values within
+    +-0.6 (rad or m) about 0 with the base 1 m up, velocities within +-3 (fixed seed)."""
+    rng = np.random.default_rng(seed)
+    Y = np.hstack((rng.uniform(-0.6, 0.6, (count, n)), rng.uniform(-3.0, 3.0, (count, n))))
+    Y[:, 1] += 1.0
+    return Y
+
+
+def attach(core, model_text: str, flight_text: str, contact_frame: int, quiet: bool = False) -> None:
+    """Load the model's generated code into ``core`` and check it against the direct calls;
+    GenerationError (and ``core`` keeps its direct calls) where it cannot be built, loaded or
+    does not agree."""
+    path = library(model_text, flight_text, contact_frame, quiet)
+    try:
+        core.load_generated(str(path))
+    except (ValueError, RuntimeError) as err:
+        raise GenerationError(f"generated code {path}: {err}") from None
+    worst = core.check_generated(sample_states(core.n))
+    if not worst <= CHECK_TOLERANCE:
+        core.unload_generated()
+        raise GenerationError(
+            f"generated code {path}: differs from the direct Pinocchio calls by {worst:.2g} (relative), "
+            f"above {CHECK_TOLERANCE:g}; refused (delete the file to rebuild it)"
+        )

@@ -1,0 +1,96 @@
+"""The generated tier (codegen.py) against the compiled core's direct Pinocchio calls: the terms
+at random states, whole gaits of the paper's models, refusal of code that does not fit the model,
+the cache, and the CLI's ``--backend generated``.
+
+The generator is compiled once per machine (about 5 minutes) into the user's cache
+(``codegen.cache_dir``); CI installs CasADi with the test extra and sets
+HOPPER_REQUIRE_COMPILED=1, so that these tests cannot skip there.
+"""
+
+import json
+import os
+
+import numpy as np
+import pytest
+from test_compiled import CASES, REGRESSION, ROBOTS, paper
+
+import hopper_pin as hp
+from hopper_pin import codegen, compiled
+from hopper_pin.compiled import CompiledDynamics, GeneratedDynamics
+
+WHY = compiled.unavailable() or codegen.unavailable()
+if WHY is not None:
+    if os.environ.get("HOPPER_REQUIRE_COMPILED"):
+        raise RuntimeError(f"HOPPER_REQUIRE_COMPILED is set but {WHY}")
+    pytest.skip(WHY, allow_module_level=True)
+
+
+def texts(hopper: hp.Hopper) -> tuple[str, str, int]:
+    flight = CompiledDynamics(hopper)._flight_model
+    return (
+        hopper.model.saveToString(),
+        "" if flight is None else flight.saveToString(),
+        hopper.foot.contact_frame,
+    )
+
+
+@pytest.mark.parametrize("name,hopper", ROBOTS, ids=[n for n, _ in ROBOTS])
+def test_generated_terms_agree_with_the_direct_calls(name, hopper):
+    """Stance accelerations and ground forces, and flight accelerations, at 32 random states."""
+    dyn = GeneratedDynamics(hopper)
+    assert dyn.generated, name
+    worst = dyn.core.check_generated(codegen.sample_states(dyn.core.n, 32, seed=1))
+    assert worst < 1e-12, (name, worst)
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_gaits_on_generated_code_agree_with_the_direct_core(case):
+    """find_gait on the core with and without generated code: the fixed point, every multiplier,
+    the losses and the open-loop fall agree to 1e-10."""
+    hopper, start = paper(case), np.array(REGRESSION[case]["start"])
+    a = hp.find_gait(hopper, 5.0, guess=start, backend="compiled").best
+    b = hp.find_gait(hopper, 5.0, guess=start, backend="generated").best
+    np.testing.assert_allclose(b.apex, a.apex, rtol=0, atol=1e-10)
+    scale = np.abs(a.eigen.values).max()
+    np.testing.assert_allclose(b.eigen.values, a.eigen.values, rtol=0, atol=1e-10 * scale)
+    for key in ("impact_loss", "liftoff_loss", "energy_change", "period", "min_grf_z"):
+        assert getattr(b.measures, key) == pytest.approx(getattr(a.measures, key), abs=1e-10), key
+    assert (b.steps_survived, b.fall_reason) == (a.steps_survived, a.fall_reason)
+
+
+def test_code_generated_for_another_model_is_refused():
+    """The check at load: CHLS's code in UTCS's core differs, is refused, and the core keeps its
+    direct calls."""
+    utcs = CompiledDynamics(hp.load("utcs"))
+    before = utcs.core.stance(np.r_[0.0, 1.0, 0.1, -0.1, 1.0, np.zeros(5)])
+    with pytest.raises(codegen.GenerationError, match="differs from the direct Pinocchio calls"):
+        codegen.attach(utcs.core, *texts(hp.load("chls")), quiet=True)
+    assert not utcs.core.has_generated
+    after = utcs.core.stance(np.r_[0.0, 1.0, 0.1, -0.1, 1.0, np.zeros(5)])
+    np.testing.assert_array_equal(after[0], before[0])
+
+
+def test_each_model_and_parameter_set_is_generated_once_and_cached():
+    chls = hp.load("chls")
+    first = codegen.library(*texts(chls), quiet=True)
+    stamp = first.stat().st_mtime_ns
+    assert codegen.library(*texts(chls), quiet=True) == first and first.stat().st_mtime_ns == stamp
+    other = codegen.library(*texts(chls.with_parameters({"trunk.mass": 21.0})), quiet=True)
+    assert other != first and other.parent == first.parent
+    assert oct(first.parent.stat().st_mode & 0o777) == "0o700"
+
+
+def test_find_gait_runs_on_generated_code_from_the_cli(tmp_path):
+    import subprocess
+    import sys
+
+    from conftest import run_cli
+
+    out = tmp_path / "gait.json"
+    r = run_cli("find-gait", "--model", "chls", "--backend", "generated", "--json", str(out))
+    assert r.returncode == 0, r.stderr
+    assert json.loads(out.read_text())["settings"]["backend"] == "generated"
+    version = subprocess.run(
+        [sys.executable, "-m", "hopper_pin.cli", "--version"], capture_output=True, text=True
+    )
+    assert version.returncode == 0 and "generated code available" in version.stdout
