@@ -199,3 +199,25 @@ def attach(core, model_text: str, flight_text: str, contact_frame: int, quiet: b
             f"generated code {path}: differs from the direct Pinocchio calls by {worst:.2g} (relative), "
             f"above {CHECK_TOLERANCE:g}; refused (delete the file to rebuild it)"
         )
+
+
+def main() -> int:
+    """``python -m hopper_pin.codegen``: compile the generator now (once per machine) rather than
+    at the first ``--backend generated``; says why not where the tier is unavailable (exit 0:
+    hopper-pin runs without it)."""
+    why = unavailable()
+    if why is not None:
+        print(f"hopper-pin: the generated tier is not available: {why}")
+        return 0
+    try:
+        print(f"hopper-pin: code generator ready: {generator()}")
+    except GenerationError as err:
+        print(f"hopper-pin: {err}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
