@@ -98,7 +98,12 @@ def _generator_key() -> str:
 
 
 def _private_dir(path: Path) -> Path:
-    path.mkdir(parents=True, exist_ok=True, mode=0o700)
+    try:
+        path.mkdir(parents=True, exist_ok=True, mode=0o700)
+    except OSError as err:
+        raise GenerationError(
+            f"generated code: cannot make the cache folder {path} ({err}); set {CACHE_ENVIRONMENT}"
+        ) from None
     return path
 
 
@@ -142,8 +147,15 @@ def generator(quiet: bool = False) -> Path:
              f"-Wl,-rpath,{cmeel_prefix / 'lib'}", f"-Wl,-rpath,{casadi_dir}"],
             "compiling the code generator", GENERATOR_TIMEOUT,
         )  # fmt: skip
-        os.replace(built, target)  # atomic: concurrent builders leave one complete program
+        _publish(built, target)  # atomic: concurrent builders leave one complete program
     return target
+
+
+def _publish(built: Path, target: Path) -> None:
+    try:
+        os.replace(built, target)
+    except OSError as err:
+        raise GenerationError(f"generated code: cannot write {target} ({err})") from None
 
 
 def library(model_text: str, flight_text: str, contact_frame: int, quiet: bool = False) -> Path:
@@ -170,7 +182,7 @@ def library(model_text: str, flight_text: str, contact_frame: int, quiet: bool =
         built = tmp / "terms.so"
         _run([cc, "-O3", "-fPIC", "-shared", str(tmp / "hopper_terms.c"), "-o", str(built), "-lm"],
              "compiling the model's generated code", LIBRARY_TIMEOUT)  # fmt: skip
-        os.replace(built, target)
+        _publish(built, target)
     return target
 
 

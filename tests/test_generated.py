@@ -94,3 +94,13 @@ def test_find_gait_runs_on_generated_code_from_the_cli(tmp_path):
         [sys.executable, "-m", "hopper_pin.cli", "--version"], capture_output=True, text=True
     )
     assert version.returncode == 0 and "generated code available" in version.stdout
+
+
+def test_where_the_code_cannot_be_built_the_core_runs_on_direct_calls(tmp_path, monkeypatch):
+    blocker = tmp_path / "not-a-folder"
+    blocker.write_text("")
+    monkeypatch.setenv(codegen.CACHE_ENVIRONMENT, str(blocker / "cache"))
+    dyn = GeneratedDynamics(hp.load("chls"))
+    with pytest.warns(UserWarning, match="cannot make the cache folder .*runs on direct Pinocchio calls"):
+        assert not dyn.generated
+    assert dyn.core is not None and not dyn.core.has_generated
