@@ -7,15 +7,17 @@ Two programs are compiled with the system C++ compiler, both cached under :func:
    ``_core/codegen.cpp`` against the ``pin`` wheel's headers and libraries and the ``casadi``
    wheel's C++ library. It takes about 5 minutes (templates of Pinocchio on ``casadi::SX``);
 2. once per model (its serialization, so every parameter set is its own model), the generator's
-   C output as a shared library (``cc -O3``, well under a second): ``hopper_stance_terms(q, v)``
-   (M, h, the contact point's x and z Jacobian rows, its drift acceleration) and
-   ``hopper_flight_acc(q, v, tau)`` (ABA on the model with the held joints locked).
+   C output as a shared library (``cc -O3``, about a second): ``hopper_stance_terms(q, v)``
+   (M, h, the contact point's x and z Jacobian rows, its drift acceleration),
+   ``hopper_flight_acc(q, v, tau)`` (ABA on the model with the held joints locked), and their
+   exact Jacobians ``hopper_stance_jac`` and ``hopper_flight_jac`` (CasADi's algorithmic
+   differentiation) for the variational equations.
 
 The core loads the library (``Core.load_generated``) and :func:`attach` checks it against the
-direct Pinocchio calls at sample states before it is used (``Core.check_generated``, at most
-:data:`CHECK_TOLERANCE`); a library that fails the check is refused and the core keeps its direct
-calls. Only the right-hand sides of the return map use the generated code; the variational
-equations keep Pinocchio's analytical derivatives.
+direct Pinocchio calls at sample states before it is used (``Core.check_generated``: the
+accelerations, ground forces and both phases' flow Jacobians, at most :data:`CHECK_TOLERANCE`
+apart); a library that fails the check is refused and the core keeps its direct calls. The
+impact, its Jacobian and the guards' gradients stay on direct calls (once per event).
 
 Needs the optional ``casadi`` extra (``pip install -e '.[casadi]'``) and a C/C++ compiler.
 """

@@ -108,7 +108,9 @@ def backend_name(name: str | None = None) -> str:
 
 def backend(name: str | None = None) -> type[PinocchioDynamics]:
     """The dynamics class of the backend ``name`` (see :func:`backend_name`)."""
-    return {"compiled": CompiledDynamics, "generated": GeneratedDynamics}.get(backend_name(name), PinocchioDynamics)
+    return {"compiled": CompiledDynamics, "generated": GeneratedDynamics}.get(
+        backend_name(name), PinocchioDynamics
+    )
 
 
 class CompiledDynamics(PinocchioDynamics):

@@ -154,7 +154,9 @@ def main() -> int:
         help="also time a small CHLS atlas serial and on a 2-worker pool, and the driver's memory "
         "for a 1e5-point dry run",
     )
-    p.add_argument("--backend", choices=("python", "compiled", "generated"), default="compiled", help="for --branch")
+    p.add_argument(
+        "--backend", choices=("python", "compiled", "generated"), default="compiled", help="for --branch"
+    )
     args = p.parse_args()
     print(f"machine: {machine()}")
     if args.atlas:

@@ -35,12 +35,23 @@ def texts(hopper: hp.Hopper) -> tuple[str, str, int]:
 
 
 @pytest.mark.parametrize("name,hopper", ROBOTS, ids=[n for n, _ in ROBOTS])
-def test_generated_terms_agree_with_the_direct_calls(name, hopper):
-    """Stance accelerations and ground forces, and flight accelerations, at 32 random states."""
-    dyn = GeneratedDynamics(hopper)
-    assert dyn.generated, name
-    worst = dyn.core.check_generated(codegen.sample_states(dyn.core.n, 32, seed=1))
-    assert worst < 1e-12, (name, worst)
+def test_generated_terms_and_jacobians_agree_with_the_direct_calls(name, hopper):
+    """At 32 random states: stance accelerations and ground forces and flight accelerations to
+    1e-12, both phases' flow Jacobians (from the generated tensors, against Pinocchio's analytical
+    derivatives) to 1e-11 relative (as the core's against derivatives.py's)."""
+    gen, direct = GeneratedDynamics(hopper).core, CompiledDynamics(hopper).core
+    assert gen.has_generated and not direct.has_generated, name
+
+    def close(a, b, tol):
+        a, b = np.asarray(a), np.asarray(b)
+        return np.max(np.abs(a - b) / np.maximum(1.0, np.maximum(np.abs(a), np.abs(b)))) < tol
+
+    for y in codegen.sample_states(gen.n, 32, seed=1):
+        (qa, la), (qb, lb) = gen.stance(y), direct.stance(y)
+        assert close(qa, qb, 1e-12) and close(la, lb, 1e-12), name
+        assert close(gen.flight_flow(y), direct.flight_flow(y), 1e-12), name
+        for mode in (0, 1):
+            assert close(gen.flow_jacobian(mode, y, generated=True), gen.flow_jacobian(mode, y), 1e-11), name
 
 
 @pytest.mark.parametrize("case", CASES)
@@ -56,6 +67,20 @@ def test_gaits_on_generated_code_agree_with_the_direct_core(case):
     for key in ("impact_loss", "liftoff_loss", "energy_change", "period", "min_grf_z"):
         assert getattr(b.measures, key) == pytest.approx(getattr(a.measures, key), abs=1e-10), key
     assert (b.steps_survived, b.fall_reason) == (a.steps_survived, a.fall_reason)
+
+
+def test_exact_monodromy_and_parameter_sensitivities_on_generated_jacobians():
+    """DP and dP/dp from the variational equations on the generated Jacobians against the direct
+    core's (foot.radius changes the model, so its perturbed models get code of their own)."""
+    hopper = paper("utcs_r0")
+    x = np.array(REGRESSION["utcs_r0"]["apex"])
+    wrt = ("hip.stiffness", "foot.radius", "speed")
+    a = hp.ApexMap(hopper, backend=CompiledDynamics, method="variational").jacobian(x, wrt=wrt)
+    b = hp.ApexMap(hopper, backend=GeneratedDynamics, method="variational").jacobian(x, wrt=wrt)
+    np.testing.assert_allclose(b.matrix, a.matrix, rtol=0, atol=1e-10 * np.abs(a.matrix).max())
+    for k in range(len(wrt)):
+        col = a.parameter_jacobian[:, k]
+        np.testing.assert_allclose(b.parameter_jacobian[:, k], col, rtol=0, atol=1e-8 * np.abs(col).max())
 
 
 def test_code_generated_for_another_model_is_refused():

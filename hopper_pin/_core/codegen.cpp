@@ -9,7 +9,9 @@
 // hopper_terms.c with hopper_stance_terms(q, v) -> (M, h, J, a): the mass matrix, the bias forces
 // (nonLinearEffects), the x and z rows of the contact frame's LOCAL_WORLD_ALIGNED Jacobian and of
 // its classical acceleration at zero joint acceleration; and, with a flight model,
-// hopper_flight_acc(q, v, tau) -> ABA's accelerations. Every output is dense and column-major.
+// hopper_flight_acc(q, v, tau) -> ABA's accelerations; and hopper_stance_jac, hopper_flight_jac,
+// their exact Jacobians (CasADi's algorithmic differentiation of the same expressions) for the
+// variational equations. Every output is dense and column-major.
 #include <pinocchio/autodiff/casadi.hpp>
 
 #include <pinocchio/algorithm/aba.hpp>
@@ -84,6 +86,18 @@ static casadi::Function stance_terms(const pinocchio::Model& model, pinocchio::F
   return casadi::Function("hopper_stance_terms", {cq, cv}, {densify(M), densify(h), densify(J), densify(a)});
 }
 
+// The exact Jacobians of the stance terms for the variational equations: d vec(M)/dq (n^2 x n),
+// dh/dq, dh/dv (n x n), d vec(J)/dq (2n x n), da/dq, da/dv (2 x n); vec is column-major.
+static casadi::Function stance_jacobians(const casadi::Function& terms) {
+  const SX q = SX::sym("q", terms.size1_in(0)), v = SX::sym("v", terms.size1_in(1));
+  const std::vector<SX> out = terms(std::vector<SX>{q, v});
+  auto vec = [](const SX& m) { return SX::reshape(m, m.numel(), 1); };
+  return casadi::Function(
+      "hopper_stance_jac", {q, v},
+      {densify(jacobian(vec(out[0]), q)), densify(jacobian(out[1], q)), densify(jacobian(out[1], v)),
+       densify(jacobian(vec(out[2]), q)), densify(jacobian(out[3], q)), densify(jacobian(out[3], v))});
+}
+
 static casadi::Function flight_acc(const pinocchio::Model& model) {
   const int n = model.nv;
   ADModel ad = model.cast<SX>();
@@ -93,6 +107,15 @@ static casadi::Function flight_acc(const pinocchio::Model& model) {
   SX a = SX::zeros(n, 1);
   for (int i = 0; i < n; ++i) a(i) = entry(acc[i]);
   return casadi::Function("hopper_flight_acc", {cq, cv, ct}, {densify(a)});
+}
+
+// The flight ABA's exact Jacobians da/dq, da/dv, da/dtau (each n x n).
+static casadi::Function flight_jacobians(const casadi::Function& acc) {
+  const int n = (int)acc.size1_in(0);
+  const SX q = SX::sym("q", n), v = SX::sym("v", n), t = SX::sym("tau", n);
+  const SX a = acc(std::vector<SX>{q, v, t})[0];
+  return casadi::Function("hopper_flight_jac", {q, v, t},
+                          {densify(jacobian(a, q)), densify(jacobian(a, v)), densify(jacobian(a, t))});
 }
 
 int main(int argc, char** argv) {
@@ -107,11 +130,15 @@ int main(int argc, char** argv) {
     if (contact >= model.frames.size()) throw std::runtime_error("contact frame out of range");
     casadi::Dict options = {{"with_header", false}, {"casadi_real", "double"}, {"casadi_int", "long long int"}};
     casadi::CodeGenerator gen("hopper_terms.c", options);
-    gen.add(stance_terms(model, static_cast<pinocchio::FrameIndex>(contact)));
+    const casadi::Function terms = stance_terms(model, static_cast<pinocchio::FrameIndex>(contact));
+    gen.add(terms);
+    gen.add(stance_jacobians(terms));
     if (std::string(argv[2]) != "-") {
       pinocchio::Model flight;
       flight.loadFromString(slurp(argv[2]));
-      gen.add(flight_acc(flight));
+      const casadi::Function acc = flight_acc(flight);
+      gen.add(acc);
+      gen.add(flight_jacobians(acc));
     }
     gen.generate(std::string(argv[4]) + "/");
   } catch (const std::exception& e) {

@@ -119,12 +119,17 @@ struct GenFunction {
 
 struct Generated {
   void* handle = nullptr;
-  GenFunction terms, flight;
+  GenFunction terms, flight, terms_jac, flight_jac;
   explicit Generated(const std::string& path) {
     handle = dlopen(path.c_str(), RTLD_NOW | RTLD_LOCAL);
     if (!handle) throw std::invalid_argument(std::string("generated code: ") + dlerror());
     terms = function("hopper_stance_terms", true);
+    terms_jac = function("hopper_stance_jac", true);
     flight = function("hopper_flight_acc", false);
+    flight_jac = function("hopper_flight_jac", false);
+  }
+  GenInt most(GenInt GenFunction::*size) const {
+    return std::max({terms.*size, flight.*size, terms_jac.*size, flight_jac.*size});
   }
   ~Generated() {
     if (handle) dlclose(handle);
@@ -157,8 +162,8 @@ struct Work {
   VectorXd rhs;
   pinocchio::Data::Matrix6x J6;
   Eigen::PartialPivLU<MatrixXd> lu;
-  // the generated tier's buffers (used where use_generated: the return map's right-hand sides;
-  // the derivatives read Pinocchio's Data after a direct call, so their Works have it off)
+  // the generated tier's buffers (used where use_generated: the right-hand sides and the flow
+  // Jacobians; the direct derivatives read Pinocchio's Data after a direct call)
   bool use_generated = false;
   std::vector<const double*> gen_arg;
   std::vector<double*> gen_res;
@@ -301,34 +306,14 @@ class Core {
   // after this use it. The caller checks it against the direct calls (check_generated).
   void load_generated(const std::string& path) {
     auto g = std::make_shared<Generated>(path);
-    if (has_flight_model && !g->flight.eval) throw std::invalid_argument("generated code: no flight function");
+    if (has_flight_model && !(g->flight.eval && g->flight_jac.eval))
+      throw std::invalid_argument("generated code: no flight functions");
     generated = g;
   }
 
-  // The largest difference, relative to the larger magnitude (at least 1), between the generated
-  // and the direct stance accelerations, ground forces and flight accelerations at the rows of Y.
-  double check_generated(const MatrixXd& Y) const {
-    if (!generated) throw std::invalid_argument("compiled core: no generated code loaded");
-    Work direct(*this, false), gen(*this);
-    double worst = 0.0;
-    auto compare = [&](const VectorXd& a, const VectorXd& b) {
-      for (long i = 0; i < a.size(); ++i)
-        worst = std::max(worst, std::abs(a[i] - b[i]) / std::max({1.0, std::abs(a[i]), std::abs(b[i])}));
-    };
-    for (long i = 0; i < Y.rows(); ++i) {
-      const VectorXd y = Y.row(i).transpose();
-      VectorXd qa, qb, fa, fb;
-      Eigen::Vector2d la, lb;
-      stance(direct, y, qa, la);
-      stance(gen, y, qb, lb);
-      compare(qa, qb);
-      compare(la, lb);
-      flight_flow(direct, y, fa);
-      flight_flow(gen, y, fb);
-      compare(fa, fb);
-    }
-    return worst;
-  }
+  // The largest relative difference between generated and direct terms (below, after the
+  // derivatives).
+  double check_generated(const MatrixXd& Y) const;
 
   void stance_flow(Work& w, const VectorXd& y, VectorXd& dy) const {
     VectorXd qdd;
@@ -477,10 +462,10 @@ Work::Work(const Core& core, bool generated)
   if (generated && core.generated) {
     const auto& g = *core.generated;
     use_generated = true;
-    gen_arg.resize(std::max(g.terms.sz_arg, g.flight.sz_arg));
-    gen_res.resize(std::max(g.terms.sz_res, g.flight.sz_res));
-    gen_iw.resize(std::max(g.terms.sz_iw, g.flight.sz_iw));
-    gen_w.resize(std::max(g.terms.sz_w, g.flight.sz_w));
+    gen_arg.resize(g.most(&GenFunction::sz_arg));
+    gen_res.resize(g.most(&GenFunction::sz_res));
+    gen_iw.resize(g.most(&GenFunction::sz_iw));
+    gen_w.resize(g.most(&GenFunction::sz_w));
     gen_M.resize(core.n, core.n);
     gen_J.resize(2, core.n);
     gen_h.resize(core.n);
@@ -549,6 +534,28 @@ std::pair<MatrixXd, MatrixXd> rnea_derivatives(const Core& c, Work& w, const Vec
   return {dq, dv};
 }
 
+// The flight Jacobian from the generated ABA Jacobians on the locked model (flight_flow has just
+// filled w.qf, w.vf, w.tauf): d qdd_f/d q_f = da/dq + da/dtau dtau/dq.
+MatrixXd generated_flight_jacobian(const Core& c, Work& w, const VectorXd& yy) {
+  const int n = c.n, nf = (int)c.free_.size();
+  MatrixXd dq(nf, nf), dv(nf, nf), dt(nf, nf);
+  const double* in[3] = {w.qf.data(), w.vf.data(), w.tauf.data()};
+  double* out[3] = {dq.data(), dv.data(), dt.data()};
+  Core::call(c.generated->flight_jac, w, in, 3, out, 3);
+  const MatrixXd ds = spring_jacobian(c, yy.head(n));
+  MatrixXd J = MatrixXd::Zero(2 * n, 2 * n);
+  for (int a = 0; a < nf; ++a) {
+    J(c.free_[a], n + c.free_[a]) = 1.0;
+    for (int b = 0; b < nf; ++b) {
+      double spring = 0.0;
+      for (int k = 0; k < nf; ++k) spring += dt(a, k) * ds(c.free_[k], c.free_[b]);
+      J(n + c.free_[a], c.free_[b]) = dq(a, b) + spring;
+      J(n + c.free_[a], n + c.free_[b]) = dv(a, b);
+    }
+  }
+  return J;
+}
+
 // d f/dy of the flight flow [v (held: 0); qdd] (2n x 2n); the held joints' columns are zero.
 // The flow itself goes to `f` (it does not depend on the held joints' coordinates).
 MatrixXd flight_jacobian(const Core& c, Work& w, const VectorXd& y, VectorXd& f) {
@@ -556,6 +563,7 @@ MatrixXd flight_jacobian(const Core& c, Work& w, const VectorXd& y, VectorXd& f)
   VectorXd yy = y;
   for (size_t j = 0; j < c.held.size(); ++j) yy[c.held[j]] = c.rest[j];
   c.flight_flow(w, yy, f);
+  if (w.use_generated && c.has_flight_model) return generated_flight_jacobian(c, w, yy);
   const VectorXd q = yy.head(n), v = yy.tail(n), qdd = f.tail(n);
   auto [dq, dv] = rnea_derivatives(c, w, q, v, qdd);
   dq -= spring_jacobian(c, q);
@@ -583,6 +591,27 @@ void stance_jacobians(const Core& c, Work& w, const VectorXd& y, MatrixXd& dqdd,
   Eigen::Vector2d lam;
   c.stance(w, y, qdd, lam);  // leaves the KKT matrix factored in w.lu, the Jacobians in w.data
   const VectorXd q = y.head(n), v = y.tail(n);
+  if (w.use_generated) {
+    // d/dy of M qdd + J^T mu = tau - h, J qdd = -a (mu = -lambda) with the generated tensors
+    MatrixXd dM(n * n, n), dhq(n, n), dhv(n, n), dJ(2 * n, n), daq(2, n), dav(2, n);
+    const double* in[2] = {y.data(), y.data() + n};
+    double* out[6] = {dM.data(), dhq.data(), dhv.data(), dJ.data(), daq.data(), dav.data()};
+    Core::call(c.generated->terms_jac, w, in, 2, out, 6);
+    const MatrixXd ds = spring_jacobian(c, q);
+    const Eigen::Vector2d mu = -lam;
+    MatrixXd rhs(n + 2, 2 * n);
+    for (int k = 0; k < n; ++k) {
+      const Eigen::Map<const MatrixXd> Mk(dM.col(k).data(), n, n), Jk(dJ.col(k).data(), 2, n);
+      rhs.col(k).head(n) = ds.col(k) - dhq.col(k) - Mk * qdd - Jk.transpose() * mu;
+      rhs.col(k).tail(2) = -daq.col(k) - Jk * qdd;
+      rhs.col(n + k).head(n) = -dhv.col(k);
+      rhs.col(n + k).tail(2) = -dav.col(k);
+    }
+    const MatrixXd sol = w.lu.solve(rhs);
+    dqdd = sol.topRows(n);
+    dlam = -sol.bottomRows(2);
+    return;
+  }
   const Kinematics k = contact_kinematics(c, w, q, true);
   auto [dq, dv] = rnea_derivatives(c, w, q, v, qdd);
   static const int rows[2] = {0, 2};
@@ -628,6 +657,34 @@ MatrixXd stance_jacobian(const Core& c, Work& w, const VectorXd& y, VectorXd& f)
 // d f/dy of the phase's flow; the flow goes to `f`.
 MatrixXd flow_jacobian(const Core& c, Work& w, Mode mode, const VectorXd& y, VectorXd& f) {
   return mode == STANCE ? stance_jacobian(c, w, y, f) : flight_jacobian(c, w, y, f);
+}
+
+// The largest difference, relative to the larger magnitude (at least 1), between the generated
+// and the direct stance accelerations, ground forces and flight accelerations, and the stance and
+// flight flow Jacobians, at the rows of Y.
+double Core::check_generated(const MatrixXd& Y) const {
+  if (!generated) throw std::invalid_argument("compiled core: no generated code loaded");
+  Work direct(*this, false), gen(*this);
+  double worst = 0.0;
+  auto compare = [&](const MatrixXd& a, const MatrixXd& b) {
+    for (long i = 0; i < a.size(); ++i)
+      worst = std::max(worst, std::abs(a.data()[i] - b.data()[i]) /
+                                  std::max({1.0, std::abs(a.data()[i]), std::abs(b.data()[i])}));
+  };
+  for (long i = 0; i < Y.rows(); ++i) {
+    const VectorXd y = Y.row(i).transpose();
+    VectorXd qa, qb, fa, fb;
+    Eigen::Vector2d la, lb;
+    stance(direct, y, qa, la);
+    stance(gen, y, qb, lb);
+    compare(qa, qb);
+    compare(la, lb);
+    flight_flow(direct, y, fa);
+    flight_flow(gen, y, fb);
+    compare(fa, fb);
+    for (Mode mode : {STANCE, FLIGHT}) compare(flow_jacobian(*this, direct, mode, y, fa), flow_jacobian(*this, gen, mode, y, fb));
+  }
+  return worst;
 }
 
 // d y+/d y- of the touchdown impact (2n x 2n).
@@ -1167,11 +1224,11 @@ using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::R
 
 VarResult variational(const Core& core, const VectorXd& x, int steps, double rtol, double atol, double max_time,
                       long max_calls, double min_leg, const std::vector<Perturbation>& around) {
-  Work w(core, false);
+  Work w(core);
   std::vector<std::vector<Work>> works;
   for (const auto& p : around) {
     works.emplace_back();
-    for (const Core* c : p.cores) works.back().emplace_back(*c, false);
+    for (const Core* c : p.cores) works.back().emplace_back(*c);
   }
   const int n = core.n, size = 2 * n, m = (int)core.section.size(), np = (int)around.size(), cols = m + np;
   VarResult r;
@@ -1472,12 +1529,12 @@ NB_MODULE(_core, m) {
           nb::arg("max_calls"), nb::arg("min_leg"), nb::arg("cores"), nb::arg("weights"), nb::arg("h"))
       .def(
           "flow_jacobian",
-          [](const Core& c, int mode, const VectorXd& y) {
-            Work w(c, false);
+          [](const Core& c, int mode, const VectorXd& y, bool generated) {
+            Work w(c, generated);
             VectorXd f;
             return flow_jacobian(c, w, mode == 1 ? STANCE : FLIGHT, y, f);
           },
-          nb::arg("mode"), nb::arg("y"))
+          nb::arg("mode"), nb::arg("y"), nb::arg("generated") = false)
       .def(
           "impact_jacobian",
           [](const Core& c, const VectorXd& y) {
