@@ -253,19 +253,26 @@ def test_derivatives_agree_with_the_python_ones(name, hopper, rng):
             np.testing.assert_allclose(got, want, rtol=0, atol=1e-11 * (1 + np.abs(want).max()))
 
 
-def test_parameter_sensitivities_agree():
-    """dP/dp from the compiled variational equations against the Python ones (same difference
-    formulas for the explicit partials, one-sided at the radius's bound 0)."""
+def sensitivities_agree(reference, backend):
+    """DP (to 1e-10) and dP/dp in the hip stiffness, foot radius (at its bound 0) and speed (to
+    1e-8 per column) of UTCS's point-foot cycle, from the variational equations on two backends;
+    the second's Monodromy."""
     hopper = paper("utcs_r0")
     x = np.array(REGRESSION["utcs_r0"]["apex"])
     wrt = ("hip.stiffness", "foot.radius", "speed")
-    a = hp.ApexMap(hopper, backend=PinocchioDynamics, method="variational").jacobian(x, wrt=wrt)
-    b = hp.ApexMap(hopper, backend=CompiledDynamics, method="variational").jacobian(x, wrt=wrt)
+    a = hp.ApexMap(hopper, backend=reference, method="variational").jacobian(x, wrt=wrt)
+    b = hp.ApexMap(hopper, backend=backend, method="variational").jacobian(x, wrt=wrt)
     np.testing.assert_allclose(b.matrix, a.matrix, rtol=0, atol=1e-10 * np.abs(a.matrix).max())
     for k in range(len(wrt)):
         col = a.parameter_jacobian[:, k]
         np.testing.assert_allclose(b.parameter_jacobian[:, k], col, rtol=0, atol=1e-8 * np.abs(col).max())
-    assert b.evaluations == 1
+    return b
+
+
+def test_parameter_sensitivities_agree():
+    """dP/dp from the compiled variational equations against the Python ones (same difference
+    formulas for the explicit partials, one-sided at the radius's bound 0)."""
+    assert sensitivities_agree(PinocchioDynamics, CompiledDynamics).evaluations == 1
 
 
 def test_batched_finite_differences_equal_the_column_by_column_ones():

@@ -12,7 +12,7 @@ import os
 
 import numpy as np
 import pytest
-from test_compiled import CASES, REGRESSION, ROBOTS, paper
+from test_compiled import CASES, REGRESSION, ROBOTS, paper, sensitivities_agree
 
 import hopper_pin as hp
 from hopper_pin import codegen, compiled
@@ -72,15 +72,7 @@ def test_gaits_on_generated_code_agree_with_the_direct_core(case):
 def test_exact_monodromy_and_parameter_sensitivities_on_generated_jacobians():
     """DP and dP/dp from the variational equations on the generated Jacobians against the direct
     core's (foot.radius changes the model, so its perturbed models get code of their own)."""
-    hopper = paper("utcs_r0")
-    x = np.array(REGRESSION["utcs_r0"]["apex"])
-    wrt = ("hip.stiffness", "foot.radius", "speed")
-    a = hp.ApexMap(hopper, backend=CompiledDynamics, method="variational").jacobian(x, wrt=wrt)
-    b = hp.ApexMap(hopper, backend=GeneratedDynamics, method="variational").jacobian(x, wrt=wrt)
-    np.testing.assert_allclose(b.matrix, a.matrix, rtol=0, atol=1e-10 * np.abs(a.matrix).max())
-    for k in range(len(wrt)):
-        col = a.parameter_jacobian[:, k]
-        np.testing.assert_allclose(b.parameter_jacobian[:, k], col, rtol=0, atol=1e-8 * np.abs(col).max())
+    sensitivities_agree(CompiledDynamics, GeneratedDynamics)
 
 
 def test_code_generated_for_another_model_is_refused():
