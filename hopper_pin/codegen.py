@@ -30,6 +30,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -131,6 +132,25 @@ def generator(quiet: bool = False) -> Path:
     if target.is_file():
         return target
     folder = _private_dir(target.parent)
+    with _locked(folder):
+        if target.is_file():  # another process built it while this one waited
+            return target
+        _build_generator(target, quiet)
+    return target
+
+
+@contextmanager
+def _locked(folder: Path):
+    """One builder per folder at a time (processes of a pool or an atlas start together)."""
+    import fcntl
+
+    with open(folder / ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        yield
+
+
+def _build_generator(target: Path, quiet: bool) -> None:
+    folder = target.parent
     cmeel_prefix, casadi_dir = _prefixes()
     cxx, _ = _compilers()
     if not quiet:
@@ -149,11 +169,11 @@ def generator(quiet: bool = False) -> Path:
              f"-Wl,-rpath,{cmeel_prefix / 'lib'}", f"-Wl,-rpath,{casadi_dir}"],
             "compiling the code generator", GENERATOR_TIMEOUT,
         )  # fmt: skip
-        _publish(built, target)  # atomic: concurrent builders leave one complete program
-    return target
+        _publish(built, target)
 
 
 def _publish(built: Path, target: Path) -> None:
+    """Move a finished file into place atomically, so that no reader sees half of it."""
     try:
         os.replace(built, target)
     except OSError as err:
@@ -171,8 +191,17 @@ def library(model_text: str, flight_text: str, contact_frame: int, quiet: bool =
     if target.is_file():
         return target
     folder = _private_dir(target.parent)
+    with _locked(folder):
+        if not target.is_file():
+            _build_library(program, target, model_text, flight_text, contact_frame)
+    return target
+
+
+def _build_library(
+    program: Path, target: Path, model_text: str, flight_text: str, contact_frame: int
+) -> None:
     _, cc = _compilers()
-    with tempfile.TemporaryDirectory(dir=folder) as tmp:
+    with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
         tmp = Path(tmp)
         (tmp / "model.txt").write_text(model_text)
         flight = "-"
@@ -185,7 +214,6 @@ def library(model_text: str, flight_text: str, contact_frame: int, quiet: bool =
         _run([cc, "-O3", "-fPIC", "-shared", str(tmp / "hopper_terms.c"), "-o", str(built), "-lm"],
              "compiling the model's generated code", LIBRARY_TIMEOUT)  # fmt: skip
         _publish(built, target)
-    return target
 
 
 def sample_states(n: int, count: int = 8, seed: int = 0) -> np.ndarray:

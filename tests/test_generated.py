@@ -121,3 +121,29 @@ def test_where_the_code_cannot_be_built_the_core_runs_on_direct_calls(tmp_path, 
     with pytest.warns(UserWarning, match="cannot make the cache folder .*runs on direct Pinocchio calls"):
         assert not dyn.generated
     assert dyn.core is not None and not dyn.core.has_generated
+
+
+def test_processes_that_start_together_build_a_model_once(tmp_path, monkeypatch):
+    """Two processes ask for the same model's code in an empty cache at the same time: both get
+    the one complete library (a lock and an atomic rename), and no temporary file is left."""
+    import shutil
+    import subprocess
+    import sys
+
+    program = codegen.generator(quiet=True)
+    cache = tmp_path / "cache"
+    (cache / program.parent.name).mkdir(parents=True)
+    shutil.copy2(program, cache / program.parent.name / program.name)
+    script = (
+        "import hopper_pin as hp; from hopper_pin import codegen; from hopper_pin.compiled import CompiledDynamics; "
+        "h = hp.load('utes'); f = CompiledDynamics(h)._flight_model; "
+        "print(codegen.library(h.model.saveToString(), '' if f is None else f.saveToString(), h.foot.contact_frame))"
+    )
+    env = {**os.environ, codegen.CACHE_ENVIRONMENT: str(cache)}
+    runs = [
+        subprocess.Popen([sys.executable, "-c", script], env=env, stdout=subprocess.PIPE, text=True)
+        for _ in range(2)
+    ]
+    paths = {run.communicate(timeout=300)[0].strip() for run in runs}
+    assert all(run.returncode == 0 for run in runs) and len(paths) == 1
+    assert sorted(p.name for p in (cache / "models").iterdir()) == [".lock", os.path.basename(paths.pop())]
