@@ -19,7 +19,8 @@ accelerations, ground forces and both phases' flow Jacobians, at most :data:`CHE
 apart); a library that fails the check is refused and the core keeps its direct calls. The
 impact, its Jacobian and the guards' gradients stay on direct calls (once per event).
 
-Needs the optional ``casadi`` extra (``pip install -e '.[casadi]'``) and a C/C++ compiler.
+Needs the optional ``casadi`` extra (``pip install -e '.[casadi]'``: CasADi, and Eigen's headers
+from ``cmeel-eigen``, which the ``pin`` wheel does not ship) and a C/C++ compiler.
 """
 
 from __future__ import annotations
@@ -80,6 +81,9 @@ def unavailable() -> str | None:
         return f"CasADi is not installed ({err}); pip install -e '.[casadi]'"
     if not SOURCE.is_file():
         return f"the generator's source {SOURCE} is missing"
+    cmeel_prefix, _ = _prefixes()
+    if not (cmeel_prefix / "include" / "eigen3" / "Eigen" / "Core").is_file():
+        return f"Eigen's headers (cmeel-eigen) are not in {cmeel_prefix}; pip install -e '.[casadi]'"
     if _compilers() is None:
         return "no C and C++ compiler found (set CC and CXX)"
     return None
