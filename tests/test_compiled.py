@@ -125,19 +125,24 @@ def test_one_step_takes_the_same_steps(name, hopper):
     assert_same_simulation(a, b, 1e-11)
 
 
-@pytest.mark.parametrize("case", CASES)
-def test_fixed_points_and_multipliers_agree(case):
-    """find_gait on both paths: the fixed point, every multiplier (exact DP), losses, period and
-    the open-loop fall agree to 1e-10."""
+def gaits_agree(case: str, reference: str, backend: str) -> None:
+    """find_gait on two backends: the fixed point, every multiplier (exact DP), losses, period
+    and the open-loop fall agree to 1e-10."""
     hopper, start = paper(case), np.array(REGRESSION[case]["start"])
-    a = hp.find_gait(hopper, 5.0, guess=start, backend="python").best
-    b = hp.find_gait(hopper, 5.0, guess=start, backend="compiled").best
+    a = hp.find_gait(hopper, 5.0, guess=start, backend=reference).best
+    b = hp.find_gait(hopper, 5.0, guess=start, backend=backend).best
     np.testing.assert_allclose(b.apex, a.apex, rtol=0, atol=1e-10)
     scale = np.abs(a.eigen.values).max()
     np.testing.assert_allclose(b.eigen.values, a.eigen.values, rtol=0, atol=1e-10 * scale)
     for key in ("impact_loss", "liftoff_loss", "energy_change", "period", "stance_time", "min_grf_z"):
         assert getattr(b.measures, key) == pytest.approx(getattr(a.measures, key), abs=1e-10), key
     assert (b.steps_survived, b.fall_reason) == (a.steps_survived, a.fall_reason)
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_fixed_points_and_multipliers_agree(case):
+    """find_gait on the Python path and on the compiled core."""
+    gaits_agree(case, "python", "compiled")
 
 
 def test_falls_are_the_same(rng):

@@ -12,7 +12,7 @@ import os
 
 import numpy as np
 import pytest
-from test_compiled import CASES, REGRESSION, ROBOTS, paper, sensitivities_agree
+from test_compiled import CASES, ROBOTS, gaits_agree, sensitivities_agree
 
 import hopper_pin as hp
 from hopper_pin import codegen, compiled
@@ -56,17 +56,8 @@ def test_generated_terms_and_jacobians_agree_with_the_direct_calls(name, hopper)
 
 @pytest.mark.parametrize("case", CASES)
 def test_gaits_on_generated_code_agree_with_the_direct_core(case):
-    """find_gait on the core with and without generated code: the fixed point, every multiplier,
-    the losses and the open-loop fall agree to 1e-10."""
-    hopper, start = paper(case), np.array(REGRESSION[case]["start"])
-    a = hp.find_gait(hopper, 5.0, guess=start, backend="compiled").best
-    b = hp.find_gait(hopper, 5.0, guess=start, backend="generated").best
-    np.testing.assert_allclose(b.apex, a.apex, rtol=0, atol=1e-10)
-    scale = np.abs(a.eigen.values).max()
-    np.testing.assert_allclose(b.eigen.values, a.eigen.values, rtol=0, atol=1e-10 * scale)
-    for key in ("impact_loss", "liftoff_loss", "energy_change", "period", "min_grf_z"):
-        assert getattr(b.measures, key) == pytest.approx(getattr(a.measures, key), abs=1e-10), key
-    assert (b.steps_survived, b.fall_reason) == (a.steps_survived, a.fall_reason)
+    """find_gait on the core with and without generated code (also the period and stance time)."""
+    gaits_agree(case, "compiled", "generated")
 
 
 def test_exact_monodromy_and_parameter_sensitivities_on_generated_jacobians():
