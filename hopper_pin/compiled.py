@@ -122,6 +122,13 @@ class CompiledDynamics(PinocchioDynamics):
         """The C++ model, or None where the core cannot run this model (then Python runs it)."""
         return self._make_core()
 
+    @cached_property
+    def serialized(self) -> tuple[str, str]:
+        """``Model.saveToString()`` of the model and of its flight model ("" for none): what
+        crosses to C++ (the core, the generated tier's generator)."""
+        flight = self._flight_model
+        return self.hopper.model.saveToString(), "" if flight is None else flight.saveToString()
+
     def _make_core(self):
         module = _import_core()
         return None if isinstance(module, str) else _build(module, self)
@@ -154,10 +161,8 @@ class GeneratedDynamics(CompiledDynamics):
 
             from . import codegen
 
-            flight = self._flight_model
             try:
-                codegen.attach(core, self.hopper.model.saveToString(),
-                               "" if flight is None else flight.saveToString(), self.hopper.foot.contact_frame)  # fmt: skip
+                codegen.attach(core, *self.serialized, self.hopper.foot.contact_frame)
             except codegen.GenerationError as err:
                 warnings.warn(f"{err}; the compiled core runs on direct Pinocchio calls", stacklevel=2)
         return core
@@ -169,16 +174,14 @@ class GeneratedDynamics(CompiledDynamics):
         return core is not None and core.has_generated
 
 
-def _build(module, dyn: PinocchioDynamics):
+def _build(module, dyn: CompiledDynamics):
     """The core of ``dyn``'s model and its flight model (the held joints locked)."""
     hopper = dyn.hopper
     if any(s.law.name not in LAW_CODES for s in hopper.springs):
         return None
-    flight = dyn._flight_model
     layout = hopper.layout
     return module.Core(
-        hopper.model.saveToString(),
-        "" if flight is None else flight.saveToString(),
+        *dyn.serialized,
         hopper.foot.contact_frame,
         hopper.foot.centre_frame,
         hopper.hip_joint,

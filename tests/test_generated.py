@@ -26,12 +26,7 @@ if WHY is not None:
 
 
 def texts(hopper: hp.Hopper) -> tuple[str, str, int]:
-    flight = CompiledDynamics(hopper)._flight_model
-    return (
-        hopper.model.saveToString(),
-        "" if flight is None else flight.saveToString(),
-        hopper.foot.contact_frame,
-    )
+    return *CompiledDynamics(hopper).serialized, hopper.foot.contact_frame
 
 
 @pytest.mark.parametrize("name,hopper", ROBOTS, ids=[n for n, _ in ROBOTS])
@@ -127,8 +122,7 @@ def test_processes_that_start_together_build_a_model_once(tmp_path, monkeypatch)
     shutil.copy2(program, cache / program.parent.name / program.name)
     script = (
         "import hopper_pin as hp; from hopper_pin import codegen; from hopper_pin.compiled import CompiledDynamics; "
-        "h = hp.load('utes'); f = CompiledDynamics(h)._flight_model; "
-        "print(codegen.library(h.model.saveToString(), '' if f is None else f.saveToString(), h.foot.contact_frame))"
+        "h = hp.load('utes'); print(codegen.library(*CompiledDynamics(h).serialized, h.foot.contact_frame))"
     )
     env = {**os.environ, codegen.CACHE_ENVIRONMENT: str(cache)}
     runs = [
