@@ -133,10 +133,16 @@ class CompiledDynamics(PinocchioDynamics):
         module = _import_core()
         return None if isinstance(module, str) else _build(module, self)
 
-    def simulate(self, apex: np.ndarray, steps: int, **options):
-        """``hybrid.simulate`` on the compiled core (None when the core cannot run this model)."""
+    def simulate(self, apex: np.ndarray, steps: int, controller=None, **options):
+        """``hybrid.simulate`` on the compiled core (None when the core cannot run this model, or
+        for a recorded run with a controller)."""
         core = self.core
-        return None if core is None else _simulate(self, core, apex, steps, **options)
+        if core is None or (controller is not None and options.get("record")):
+            return None
+        if controller is not None:
+            options.pop("record", None)
+            return _simulate_controlled(self, core, apex, steps, controller, **options)
+        return _simulate(self, core, apex, steps, **options)
 
     def variational(self, apex: np.ndarray, rtol: float, atol: float, *, max_phase_time: float, leg_min: float,
                     steps: int, parameters):  # fmt: skip
@@ -216,18 +222,7 @@ def _simulate(
     dyn.layout.full(apex)  # the Python path's check of the section's size
     r = core.simulate(apex, steps, rtol, atol, max_phase_time, max_calls, leg_min, x0, record)
     apexes = [row.copy() for row in r.apexes]
-    events = []
-    for kind, t, before, after, (e0, e1), impulse in zip(
-        r.event_kind, r.event_t, r.event_before, r.event_after, r.event_energy, r.impulse
-    ):
-        if kind == 2:
-            y = before.copy()
-            events.append(Event(EventKind.APEX, float(t), y, y, float(e0), float(e1)))
-        else:
-            events.append(Event(
-                EVENT_KINDS[kind], float(t), before.copy(), after.copy(), float(e0), float(e1),
-                impulse.copy() if kind == 0 else None,
-            ))  # fmt: skip
+    events = _events(r)
     done = []
     for k, (start, leg) in enumerate(zip(r.step_start, r.min_leg)):
         td, lo, ap = events[3 * k : 3 * k + 3]
@@ -252,6 +247,101 @@ def _simulate(
             done[k] = replace(step, min_grf_z=low, negative_grf_time=negative)
         trajectory = rec.finish()
     return Simulation(apexes, done, events, fall, trajectory, int(r.nfev), steps)
+
+
+def _events(r) -> list[Event]:
+    """The core's events in today's type."""
+    events = []
+    for kind, t, before, after, (e0, e1), impulse in zip(
+        r.event_kind, r.event_t, r.event_before, r.event_after, r.event_energy, r.impulse
+    ):
+        if kind == 2:
+            y = before.copy()
+            events.append(Event(EventKind.APEX, float(t), y, y, float(e0), float(e1)))
+        else:
+            events.append(Event(
+                EVENT_KINDS[kind], float(t), before.copy(), after.copy(), float(e0), float(e1),
+                impulse.copy() if kind == 0 else None,
+            ))  # fmt: skip
+    return events
+
+
+TO_TOUCHDOWN, FROM_TOUCHDOWN = 1, 2
+"""The core's parts of a step (core.cpp: Part)."""
+
+
+class _StepCores:
+    """The core for a controller's parameter values: spring rests (the held joints' too) changed
+    on a copy of the base core, in microseconds (``Hopper.rest_changes`` checks them); any other
+    parameter through ``Hopper.with_parameters`` and a core of its own (milliseconds)."""
+
+    def __init__(self, dyn: CompiledDynamics, core) -> None:
+        self.hopper, self.core = dyn.hopper, core
+        self.spring = {s.joint: (j, s.index) for j, s in enumerate(dyn.hopper.springs)}
+        self.held = {i: j for j, i in enumerate(dyn.hopper.layout.held)}
+
+    def __call__(self, values: dict[str, float]):
+        rests = self.hopper.rest_changes(values)
+        if rests is None:
+            return CompiledDynamics(self.hopper.with_parameters(values)).core
+        spring, held = list(self.core.spring_rest), list(self.core.held_rest)
+        for joint, x in rests.items():
+            j, i = self.spring[joint]
+            spring[j] = x
+            if i in self.held:
+                held[self.held[i]] = x
+        return self.core.with_rest(spring, held)
+
+
+def _simulate_controlled(dyn: CompiledDynamics, core, apex, steps, controller, *, rtol, atol, max_phase_time,
+                         leg_min, x0, max_calls):  # fmt: skip
+    """``hybrid.simulate`` with a controller: one core call per step, or two where the controller
+    acts at touchdown (to just after the impact, then on to the apex), each on the core of the
+    parameter values in force; the Python path's events, steps, inputs, injected energy and falls.
+    Each step starts from the section state of the apex before it (``zdot = 0``, the held joints at
+    rest), where the Python path carries the whole state on: the two differ by round-off."""
+    from .hybrid import Simulation, Step
+
+    apex = np.asarray(apex, dtype=float)
+    dyn.layout.full(apex)
+    cores = _StepCores(dyn, core)
+    at_touchdown = getattr(controller, "at_touchdown", None)
+    args = (rtol, atol, max_phase_time, max_calls, leg_min)
+    apexes, done, events, inputs, nfev, fall = [apex.copy()], [], [], {}, 0, None
+    t, x = 0.0, float(x0)
+    for k in range(steps):
+        new = {**inputs, **{name: float(v) for name, v in controller(k, apexes[-1]).items()}}
+        if new != inputs:
+            inputs = new
+            core = cores(inputs)
+        r = core.simulate(
+            apexes[-1], 1, *args, x, False, 0 if at_touchdown is None else TO_TOUCHDOWN, t_start=t
+        )
+        nfev += r.nfev
+        events.extend(_events(r))
+        injected = 0.0
+        if r.fall_kind < 0 and at_touchdown is not None:
+            td = events[-1]
+            new = {**inputs, **{name: float(v) for name, v in at_touchdown(k, td.after.copy()).items()}}
+            if new != inputs:
+                inputs = new
+                core = cores(inputs)
+                injected = core.energy(td.after) - td.energy_after
+            r = core.simulate(apexes[-1], 1, *args, x, False, FROM_TOUCHDOWN, td.after, td.t)
+            nfev += r.nfev
+            events.extend(_events(r))
+        if r.fall_kind >= 0:
+            fall = _fall(dyn, r, leg_min, max_phase_time, max_calls)
+            break
+        td, lo, ap = events[-3:]
+        apexes.append(r.apexes[-1].copy())
+        done.append(Step(
+            apex_before=apexes[-2], apex_after=apexes[-1].copy(), touchdown=td, liftoff=lo, apex=ap,
+            flight_time=(td.t - t) + (ap.t - lo.t), stance_time=lo.t - td.t, min_leg_length=float(r.min_leg[0]),
+            inputs=dict(inputs), injected=injected,
+        ))  # fmt: skip
+        t, x = ap.t, float(ap.after[0])
+    return Simulation(apexes, done, events, fall, None, nfev, steps)
 
 
 def _recorded(core, r, events):

@@ -257,7 +257,9 @@ def simulate(
     The leg counts as collapsed below ``min_leg_length`` (default ``0.2`` times the hip to
     foot-centre distance at rest, ``0.2 l0`` for the paper's models). ``controller`` (see
     :data:`Controller`) changes parameters between steps; the dynamics for the new values are
-    built with ``type(dyn)(hopper)``, and the held joints move to their (new) rest at that apex.
+    built with ``type(dyn)(hopper)``, and the held joints move to their (new) rest at that apex
+    (on the compiled core: a core for the new values, ``compiled.py``; recorded controlled runs
+    stay here).
     A phase that needs more than ``max_phase_evaluations`` right-hand side evaluations ends in the
     fall ``work_limit`` (absurd states: the work per call is bounded); so does one that takes more
     than ``max_phase_seconds`` of wall time, a bound that is off by default because it makes the
@@ -268,9 +270,9 @@ def simulate(
     check_tolerances(rtol, atol)
     leg_min = collapsed_leg_length(dyn.hopper) if min_leg_length is None else min_leg_length
     compiled = getattr(dyn, "simulate", None)
-    if compiled is not None and controller is None and max_phase_seconds is None and method == "DOP853":
+    if compiled is not None and max_phase_seconds is None and method == "DOP853":
         sim = compiled(
-            apex, steps, rtol=rtol, atol=atol, max_phase_time=max_phase_time, leg_min=leg_min, x0=x0,
+            apex, steps, controller, rtol=rtol, atol=atol, max_phase_time=max_phase_time, leg_min=leg_min, x0=x0,
             max_calls=max_phase_evaluations, record=record,
         )  # fmt: skip
         if sim is not None:

@@ -161,6 +161,22 @@ class Hopper:
         merged.update({k: str(v) for k, v in overrides.items()})
         return _assemble(self._base, merged)
 
+    def rest_changes(self, overrides: Mapping[str, object]) -> dict[str, float] | None:
+        """The spring rests (joint -> m or rad) that ``overrides`` set, checked as
+        :meth:`with_parameters` checks the values and the rest leg; None when an override is not
+        a spring's rest. For changing rests fast (a controller's inputs, ``compiled.py``): the
+        joints held in flight are this hopper's, and the mass matrix's regularity is not checked
+        again at the new rest configuration."""
+        values = _resolve(self._base.registry, {k: str(v) for k, v in overrides.items()})
+        if any(fld != "rest" for fld, _ in values):
+            return None
+        rest_q = self.rest_configuration.copy()
+        for (_, joint), x in values.items():
+            rest_q[self.spring(joint).index] = float(x)
+        check_rest_leg(self.model, self.model.createData(), self.foot.centre_frame, self.foot.radius, rest_q,
+                       self.source)  # fmt: skip
+        return {joint: float(x) for (_, joint), x in values.items()}
+
     @property
     def spec(self):
         """The :class:`~hopper_pin.spec.HopperSpec` that rebuilds this hopper."""
@@ -462,18 +478,7 @@ def _assemble(base: _Base, overrides: Mapping[str, str]) -> Hopper:
     _check_masses(model, names, desc, source)
     _check_flight_and_stance(model, data, layout, base.contact_frame, rest_q, names, source)
 
-    pin.framesForwardKinematics(model, data, rest_q)
-    leg = data.oMf[base.centre_frame].translation - data.oMi[4].translation
-    rest_leg = float(math.hypot(leg[0], leg[2]))
-    if leg[2] >= 0:
-        raise HopperModelError(
-            f"{source}: at rest (every spring at its rest, theta = 0) the foot centre is not below the hip "
-            f"(it is {leg[2]:+.4g} m above it); check the leg's rest length and joint origins"
-        )
-    if radius >= rest_leg:
-        raise HopperModelError(
-            f"{source}: foot radius {radius:g} m is not smaller than the leg ({rest_leg:.4g} m from hip to foot centre at rest)"
-        )
+    rest_leg = check_rest_leg(model, data, base.centre_frame, radius, rest_q, source)
 
     all_values = _values(base, links, origins, spring_list, radius, gravity)
     return Hopper(
@@ -516,6 +521,25 @@ def mass_matrix(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
     """``M(q)`` as a full symmetric copy (older Pinocchio fills the upper triangle only)."""
     M = pin.crba(model, data, q).copy()
     return np.triu(M) + np.triu(M, 1).T
+
+
+def check_rest_leg(model: pin.Model, data: pin.Data, centre_frame: int, radius: float, rest_q: np.ndarray,
+                   source: str) -> float:  # fmt: skip
+    """The hip to foot-centre distance at the rest configuration ``rest_q`` (m); HopperModelError
+    if the foot centre is not below the hip or the foot sphere does not fit in the leg."""
+    pin.framesForwardKinematics(model, data, rest_q)
+    leg = data.oMf[centre_frame].translation - data.oMi[4].translation
+    rest_leg = float(math.hypot(leg[0], leg[2]))
+    if leg[2] >= 0:
+        raise HopperModelError(
+            f"{source}: at rest (every spring at its rest, theta = 0) the foot centre is not below the hip "
+            f"(it is {leg[2]:+.4g} m above it); check the leg's rest length and joint origins"
+        )
+    if radius >= rest_leg:
+        raise HopperModelError(
+            f"{source}: foot radius {radius:g} m is not smaller than the leg ({rest_leg:.4g} m from hip to foot centre at rest)"
+        )
+    return rest_leg
 
 
 def _held_joints(model: pin.Model, data: pin.Data, rest_q: np.ndarray) -> list[int]:

@@ -209,15 +209,73 @@ def test_recorded_runs_agree(case):
         assert q.negative_grf_time == pytest.approx(p.negative_grf_time, abs=1e-9)
 
 
-def test_controlled_runs_stay_on_python():
-    """A controller changes the model between steps: those runs take the Python path."""
+class _Inputs:
+    """A controller: ``apex(k)`` at each apex, ``touchdown(k)`` right after each impact."""
+
+    def __init__(self, apex, touchdown=None) -> None:
+        self.apex, self.touchdown = apex, touchdown
+
+    def __call__(self, k, apex):
+        return self.apex(k)
+
+    def at_touchdown(self, k, y):
+        return self.touchdown(k) if self.touchdown else {}
+
+
+CONTROLLED = {
+    "a spring's rest at apex": lambda h: _Inputs(lambda k: {"hip.rest": 0.002 * k}),
+    "a held joint's rest (the flight model locked again)": lambda h: _Inputs(
+        lambda k: {"leg.rest": 0.5 + 1e-3 * k}
+    ),
+    "rests at apex and at touchdown": lambda h: _Inputs(
+        lambda k: {"hip.rest": 1e-3 * k, "leg.rest": 0.5 - 5e-4 * k}, lambda k: {"hip.rest": 3e-3}
+    ),
+    "another parameter (a model of its own)": lambda h: _Inputs(
+        lambda k: {"hip.stiffness": h.value("hip.stiffness") * (1 + 0.01 * k)}
+    ),
+}
+
+
+@pytest.mark.parametrize("what", CONTROLLED)
+@pytest.mark.parametrize("case,steps,atol", [("chls_r0", 3, 1e-10), ("utcs_r0.05", 1, 1e-11)])
+def test_controlled_runs_agree(what, case, steps, atol):
+    """A controller changes the model at apexes and at touchdown: the core runs each step on the
+    core of the values in force and gives the Python path's events, steps, inputs and injected
+    energy (UTCS's multipliers of about 30 amplify round-off, so one step there)."""
+    hopper = paper(case)
+    x = np.array(REGRESSION[case]["apex"])
+    a = simulate(PinocchioDynamics(hopper), x, steps, controller=CONTROLLED[what](hopper))
+    b = simulate(CompiledDynamics(hopper), x, steps, controller=CONTROLLED[what](hopper))
+    assert a.success and len(a.steps) == steps
+    assert_same_simulation(a, b, atol)
+    for p, q in zip(a.steps, b.steps):
+        assert q.inputs == p.inputs
+        assert q.injected == pytest.approx(p.injected, abs=1e-12)
+    if "touchdown" in what:
+        assert a.steps[-1].injected != 0.0
+
+
+def test_a_refused_input_is_refused_on_the_core_too():
+    """A rest the model refuses (the foot above the hip) raises the loader's error on both paths."""
     hopper = paper("chls_r0")
     x = np.array(REGRESSION["chls_r0"]["apex"])
-    rest = hopper.value("hip.rest")
-    a = simulate(PinocchioDynamics(hopper), x, 2, controller=lambda k, apex: {"hip.rest": rest + 0.01 * k})
-    b = simulate(CompiledDynamics(hopper), x, 2, controller=lambda k, apex: {"hip.rest": rest + 0.01 * k})
+    messages = []
+    for dyn in (PinocchioDynamics(hopper), CompiledDynamics(hopper)):
+        with pytest.raises(hp.HopperModelError) as err:
+            simulate(dyn, x, 2, controller=_Inputs(lambda k: {"leg.rest": -3.0 if k else 0.5}))
+        messages.append(str(err.value))
+    assert messages[0] == messages[1] and "not below the hip" in messages[0]
+
+
+def test_a_recorded_controlled_run_stays_on_python():
+    """The recorder samples each step's own model on the Python path: such runs stay there."""
+    hopper = paper("chls_r0")
+    x = np.array(REGRESSION["chls_r0"]["apex"])
+    controller = _Inputs(lambda k: {"hip.rest": 0.002 * k})
+    a = simulate(PinocchioDynamics(hopper), x, 2, controller=controller, record=True)
+    b = simulate(CompiledDynamics(hopper), x, 2, controller=controller, record=True)
     np.testing.assert_array_equal(b.apexes[-1], a.apexes[-1])
-    assert b.steps[-1].inputs == {"hip.rest": rest + 0.01}
+    np.testing.assert_array_equal(b.trajectory.y, a.trajectory.y)
 
 
 def test_backend_names(monkeypatch):

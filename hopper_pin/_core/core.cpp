@@ -30,7 +30,9 @@
 #include <pinocchio/algorithm/energy.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/joint-configuration.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/algorithm/model.hpp>
 #include <pinocchio/algorithm/rnea-derivatives.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/multibody/data.hpp>
@@ -309,6 +311,31 @@ class Core {
     if (has_flight_model && !(g->flight.eval && g->flight_jac.eval))
       throw std::invalid_argument("generated code: no flight functions");
     generated = g;
+  }
+
+  // This core with other spring rests and held joints' rests (a controller's inputs), in
+  // microseconds instead of a model's serialization: the flight model is locked again at the new
+  // rests as dynamics.py's _locked_model does (pinocchio::buildReducedModel on the neutral
+  // configuration with the held joints at rest), and the generated tier, whose flight code is for
+  // the old lock, is dropped where a held rest changes.
+  Core with_rest(const std::vector<double>& spring_rest, const std::vector<double>& held_rest) const {
+    if (spring_rest.size() != springs.size() || held_rest.size() != rest.size())
+      throw std::invalid_argument("compiled core: bad rest sizes");
+    Core c(*this);
+    for (size_t i = 0; i < springs.size(); ++i) c.springs[i].rest = spring_rest[i];
+    if (held_rest != rest) {
+      c.rest = held_rest;
+      c.generated.reset();
+      if (has_flight_model) {
+        std::vector<pinocchio::JointIndex> lock;
+        for (int i : held) lock.push_back((pinocchio::JointIndex)(i + 1));
+        VectorXd q = pinocchio::neutral(model);
+        for (size_t j = 0; j < held.size(); ++j) q[held[j]] = held_rest[j];
+        c.flight_model = pinocchio::Model();
+        pinocchio::buildReducedModel(model, lock, q, c.flight_model);
+      }
+    }
+    return c;
   }
 
   // The largest relative difference between generated and direct terms (below, after the
@@ -1116,8 +1143,15 @@ MatrixXd stack(const std::vector<Row>& rows, int cols) {
   return out;
 }
 
+// Parts of a step, for a controller that changes the model at touchdown: the whole steps (0), or
+// one step in two calls, from the apex x to just after the touchdown impact (1; the touchdown is
+// the only event) and from the state y_start after an impact at t_start to the apex (2). Time
+// starts at t_start.
+enum Part { WHOLE = 0, TO_TOUCHDOWN = 1, FROM_TOUCHDOWN = 2 };
+
 Result simulate(const Core& core, const VectorXd& x, int steps, double rtol, double atol, double max_time,
-                long max_calls, double min_leg, double x0, bool record = false) {
+                long max_calls, double min_leg, double x0, bool record = false, int part = WHOLE,
+                const VectorXd& y_start = VectorXd(), double t_start = 0.0) {
   Work w(core);
   Result r;
   const int n2 = 2 * core.n;
@@ -1134,7 +1168,7 @@ Result simulate(const Core& core, const VectorXd& x, int steps, double rtol, dou
     impulses.push_back(impulse);
   };
   VectorXd y = core.embed(x, x0);
-  double t = 0.0;
+  double t = t_start;
   auto fell = [&](int kind, int phase, int exit, double tf, const VectorXd& yf) {
     r.fall_kind = kind;
     r.fall_phase = phase;
@@ -1159,22 +1193,27 @@ Result simulate(const Core& core, const VectorXd& x, int steps, double rtol, dou
   };
   const Eigen::Vector2d none = Eigen::Vector2d::Zero();
   for (int k = 0; k < steps; ++k) {
-    const double start = t;
-    if (!all_finite(y)) {
-      fell(NOT_FINITE_APEX, 0, -1, t, y);
-      break;
+    const double start = part == FROM_TOUCHDOWN ? t_start : t;
+    VectorXd y_plus = y_start;
+    double t_plus = t_start;
+    if (part != FROM_TOUCHDOWN) {
+      if (!all_finite(y)) {
+        fell(NOT_FINITE_APEX, 0, -1, t, y);
+        break;
+      }
+      if (core.guard(w, TOUCHDOWN, y, min_leg) <= 0.0) {
+        fell(FOOT_BELOW_APEX, 0, -1, t, y);
+        break;
+      }
+      const PhaseOut down = run(0, t, y);
+      if (r.fall_kind >= 0) break;
+      Eigen::Vector2d impulse;
+      core.impact(w, down.y, y_plus, impulse);
+      event(0, down.t, down.y, y_plus, impulse);
+      t_plus = down.t;
+      if (part == TO_TOUCHDOWN) break;
     }
-    if (core.guard(w, TOUCHDOWN, y, min_leg) <= 0.0) {
-      fell(FOOT_BELOW_APEX, 0, -1, t, y);
-      break;
-    }
-    const PhaseOut down = run(0, t, y);
-    if (r.fall_kind >= 0) break;
-    VectorXd y_plus;
-    Eigen::Vector2d impulse;
-    core.impact(w, down.y, y_plus, impulse);
-    event(0, down.t, down.y, y_plus, impulse);
-    const PhaseOut st = run(1, down.t, y_plus);
+    const PhaseOut st = run(1, t_plus, y_plus);
     if (r.fall_kind >= 0) break;
     VectorXd y_reset = st.y;
     core.reset_held(y_reset);
@@ -1478,13 +1517,24 @@ NB_MODULE(_core, m) {
       .def(
           "simulate",
           [](const Core& c, const VectorXd& x, int steps, double rtol, double atol, double max_time, long max_calls,
-             double min_leg, double x0, bool record) {
+             double min_leg, double x0, bool record, int part, const VectorXd& y_start, double t_start) {
             if (x.size() != (long)c.section.size()) throw std::invalid_argument("compiled core: bad section size");
+            if (part < WHOLE || part > FROM_TOUCHDOWN || (part != WHOLE && steps != 1) ||
+                (part == FROM_TOUCHDOWN && y_start.size() != 2 * c.n))
+              throw std::invalid_argument("compiled core: bad step part");
             nb::gil_scoped_release release;
-            return simulate(c, x, steps, rtol, atol, max_time, max_calls, min_leg, x0, record);
+            return simulate(c, x, steps, rtol, atol, max_time, max_calls, min_leg, x0, record, part, y_start, t_start);
           },
           nb::arg("x"), nb::arg("steps"), nb::arg("rtol"), nb::arg("atol"), nb::arg("max_time"),
-          nb::arg("max_calls"), nb::arg("min_leg"), nb::arg("x0"), nb::arg("record") = false)
+          nb::arg("max_calls"), nb::arg("min_leg"), nb::arg("x0"), nb::arg("record") = false, nb::arg("part") = 0,
+          nb::arg("y_start") = VectorXd(), nb::arg("t_start") = 0.0)
+      .def("with_rest", &Core::with_rest, nb::arg("spring_rest"), nb::arg("held_rest"))
+      .def_prop_ro("spring_rest", [](const Core& c) {
+        std::vector<double> out;
+        for (const auto& s : c.springs) out.push_back(s.rest);
+        return out;
+      })
+      .def_ro("held_rest", &Core::rest)
       .def(
           "sample_terms",
           [](const Core& c, const MatrixXd& Y, const Eigen::VectorXi& phase) {
