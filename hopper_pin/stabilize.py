@@ -11,21 +11,32 @@ map ``x_{k+1} = P(x_k; u_k)`` is linearized by Richardson-extrapolated central d
 (``A``, ``B``; a touchdown input is outside the variational equations), a gain ``K`` comes from
 discrete LQR or deadbeat pole placement, and ``u_k = u* - K (x_k - x*)`` (clipped to bounds) runs
 the hopper over uneven ground: the ground under touchdown ``k`` is ``h_k`` above the first, which
-by the translation symmetry of the dynamics is the apex height shifted by ``h_{k-1} - h_k``.
+by the translation symmetry of the dynamics is the apex height shifted by ``h_{k-1} - h_k`` (the
+controller sees the apex height above the ground of the coming touchdown).
+
+The strongly unstable gaits (multipliers 16-66) leave the linear law's region within millimetres
+of apex height. The one-step model-predictive law (:class:`Predictive`, ``mpc``) keeps LQR's cost
+but predicts the step with the model: ``u_k`` minimizes ``(x_{k+1} - x*)^T S (x_{k+1} - x*) +
+(u_k - u*)^T R (u_k - u*)`` with ``x_{k+1} = P(x_k; u_k)`` simulated and ``S`` the cost to go of
+the discrete Riccati equation. On a linear map that minimizer is LQR's ``u* - K (x_k - x*)``, so
+the two laws have the same closed-loop multipliers; away from the cycle the prediction is the
+model's. Runs use the compiled core where it imports (``hybrid.simulate`` hands it controlled
+runs), else the Python path.
 """
 
 from __future__ import annotations
 
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
+import scipy.optimize
 import scipy.signal
 
+from .compiled import backend
 from .control import Controllability, closed_loop_multipliers, controllability, dlqr
-from .dynamics import PinocchioDynamics
 from .errors import HopperModelError, InputError
 from .hybrid import simulate
 from .model import Hopper
@@ -35,6 +46,12 @@ AT_TOUCHDOWN = "@touchdown"
 DEFAULT_INPUTS = ("hip.rest", "leg.rest", "hip.rest@touchdown")
 RTOL, ATOL = 1e-11, 1e-13
 """Integration tolerances of the controlled cycle and its linearization."""
+LQR_R, MPC_R = 10.0, 1000.0
+"""Default input weights (times the identity; the state weight is the identity). The predictive
+law's is heavier: with LQR's, its gentler closed loop is lost on the strongly unstable gaits
+(README, "Keeping the gaits hopping")."""
+RUN_RTOL, RUN_ATOL = 1e-9, 1e-11
+"""Integration tolerances of closed-loop runs and of the predictive law's predictions."""
 
 
 @dataclass(frozen=True)
@@ -111,11 +128,63 @@ class StepFeedback:
         return self._touchdown
 
 
+@dataclass
+class PredictiveFeedback(StepFeedback):
+    """:class:`Predictive`'s law as a controller, predicting each step with ``step(x, u)`` (the
+    apex one step later, None for a fall) and the cycle's ``B``; ``predicted`` counts the
+    simulated steps."""
+
+    step: Callable[[np.ndarray, np.ndarray], np.ndarray | None] | None = None
+    B: np.ndarray | None = None
+    S: np.ndarray | None = None
+    R: np.ndarray | None = None
+    max_iter: int = 8
+    tol: float = 1e-6
+    predicted: int = 0
+
+    def __call__(self, k: int, apex: np.ndarray) -> dict[str, float]:
+        x = np.asarray(apex, dtype=float)
+        BS = self.B.T @ self.S
+        H = BS @ self.B + self.R
+        u = self.inputs.clip(self.u - self.K @ (x - self.x))
+        good = None
+        for _ in range(self.max_iter):
+            p = self.step(x, u)
+            self.predicted += 1
+            if p is None:
+                if good is None:  # LQR's guess falls: nothing better is known
+                    break
+                u = (u + good) / 2
+                continue
+            good = u
+            du = self._bounded_step(H, BS @ (p - self.x) + self.R @ (u - self.u), u)
+            u = self.inputs.clip(u + du)
+            if np.abs(du).max() < self.tol:
+                break
+        else:
+            u = u if good is None else good
+        self.history.append(u)
+        self._touchdown = self.inputs.split(u)[1]
+        return self.inputs.split(u)[0]
+
+    def _bounded_step(self, H: np.ndarray, g: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``argmin 1/2 du^T H du + g^T du`` with ``u + du`` within the bounds (bounded-variable
+        least squares on the Cholesky factor of ``H``)."""
+        low, high = np.array(self.inputs.bounds).T
+        if np.all(np.isinf(low)) and np.all(np.isinf(high)):
+            return -np.linalg.solve(H, g)
+        L = np.linalg.cholesky(H)
+        rhs = -scipy.linalg.solve_triangular(L, g, lower=True)
+        return scipy.optimize.lsq_linear(L.T, rhs, bounds=(low - u, high - u), method="bvls").x
+
+
 def step_map(hopper: Hopper, inputs: StepInputs, x: np.ndarray, u: np.ndarray, rtol: float = RTOL,
-             atol: float = ATOL) -> np.ndarray | None:  # fmt: skip
-    """``P(x; u)``: the apex section state one step later with the inputs ``u`` (None: a fall)."""
+             atol: float = ATOL, dyn=None) -> np.ndarray | None:  # fmt: skip
+    """``P(x; u)``: the apex section state one step later with the inputs ``u`` (None: a fall),
+    on ``dyn`` (default the backend's dynamics of ``hopper``)."""
     try:
-        sim = simulate(PinocchioDynamics(hopper), x, 1, rtol=rtol, atol=atol, controller=_Fixed(inputs, u))
+        dyn = backend()(hopper) if dyn is None else dyn
+        sim = simulate(dyn, x, 1, rtol=rtol, atol=atol, controller=_Fixed(inputs, u))
     except HopperModelError:  # an input value the model refuses (a leg too short, ...)
         return None
     return sim.apexes[-1] if sim.success else None
@@ -206,31 +275,59 @@ def linearize_step(
 
 
 @dataclass(frozen=True)
+class Predictive:
+    """The one-step model-predictive law (module docstring): LQR's gain ``K`` gives the first
+    guess, then at most ``max_iter`` chord steps, each one simulated step: ``du`` minimizes the
+    cost's quadratic model ``1/2 du^T (B^T S B + R) du + (B^T S (P(x; u) - x*) + R (u - u*))^T du``
+    (the cycle's ``B``) within the bounds, until ``|du| < tol`` (else the last iterate whose step stands); where a predicted step falls, the
+    iterate goes halfway back to the last standing one."""
+
+    K: np.ndarray
+    S: np.ndarray
+    R: np.ndarray
+    max_iter: int = 8
+    tol: float = 1e-6
+
+
+@dataclass(frozen=True)
 class Design:
-    """A gain and what it does: ``K``, the closed-loop multipliers of ``A - B K``, the Hautus test."""
+    """A law and what it does near the cycle: the gain ``K`` (for ``mpc`` its LQR gain, which is
+    its linearization), the closed-loop multipliers of ``A - B K``, the Hautus test, and for
+    ``lqr`` and ``mpc`` the cost to go ``S`` of the discrete Riccati equation and the input
+    weight ``R``."""
 
     kind: str
     K: np.ndarray
     multipliers: np.ndarray
     controllability: Controllability
+    S: np.ndarray | None = None
+    R: np.ndarray | None = None
 
     @property
     def spectral_radius(self) -> float:
         return float(np.abs(self.multipliers).max())
 
+    @property
+    def law(self) -> np.ndarray | Predictive:
+        """What :func:`run_closed_loop` takes: the gain, or the predictive law for ``mpc``."""
+        return Predictive(self.K, self.S, self.R) if self.kind == "mpc" else self.K
+
 
 def design(
     lin: StepLinearization, kind: str = "lqr", Q: np.ndarray | None = None, R: np.ndarray | None = None
 ) -> Design:
-    """``lqr`` (``scipy.linalg.solve_discrete_are``; ``Q`` default identity, ``R`` default 10 I)
-    or ``deadbeat`` (every closed-loop multiplier placed within 1e-4 of 0)."""
+    """``lqr`` (``scipy.linalg.solve_discrete_are``; ``Q`` default identity, ``R`` default
+    ``LQR_R`` I), ``mpc`` (the same cost, predicted with the model: :class:`Predictive`; ``R``
+    default ``MPC_R`` I) or ``deadbeat`` (every closed-loop multiplier placed within 1e-4 of 0)."""
     A, B = lin.A, lin.B
     n, m = B.shape
     c = controllability(A, B)
-    if kind == "lqr":
+    S = None
+    if kind in ("lqr", "mpc"):
         if not c.stabilizable:
-            raise InputError(f"lqr: {c.message}")
-        K, _ = dlqr(A, B, np.eye(n) if Q is None else Q, 10.0 * np.eye(m) if R is None else R)
+            raise InputError(f"{kind}: {c.message}")
+        R = (MPC_R if kind == "mpc" else LQR_R) * np.eye(m) if R is None else R
+        K, S = dlqr(A, B, np.eye(n) if Q is None else Q, R)
     elif kind == "deadbeat":
         if not c.controllable:
             raise InputError(f"deadbeat: {c.message}")
@@ -239,8 +336,8 @@ def design(
             warnings.simplefilter("ignore", UserWarning)
             K = scipy.signal.place_poles(A, B, poles, method="YT").gain_matrix
     else:
-        raise InputError(f"--controller {kind!r}: expected lqr or deadbeat")
-    return Design(kind, K, closed_loop_multipliers(A, B, K), c)
+        raise InputError(f"--controller {kind!r}: expected lqr, mpc or deadbeat")
+    return Design(kind, K, closed_loop_multipliers(A, B, K), c, S, R if S is not None else None)
 
 
 def gait_sensitivity_norm(lin: StepLinearization, K: np.ndarray, hopper: Hopper) -> float:
@@ -283,19 +380,34 @@ class ClosedLoopRun:
     """With ``record``: the contact point's ``x`` at each touchdown (m)."""
 
 
-def run_closed_loop(hopper: Hopper, lin: StepLinearization, K: np.ndarray, ground: Sequence[float],
+def feedback(hopper: Hopper, lin: StepLinearization, K: np.ndarray | Predictive, dyn=None) -> StepFeedback:
+    """The controller of the gain ``K`` (``u = u* - K (x - x*)``) or of the predictive law, whose
+    predictions simulate ``dyn`` (default the backend's dynamics) at the runs' tolerances."""
+    cycle, inputs = lin.cycle, lin.inputs
+    if not isinstance(K, Predictive):
+        return StepFeedback(inputs, cycle.x, cycle.u, K)
+    dyn = backend()(hopper) if dyn is None else dyn
+
+    def step(x: np.ndarray, u: np.ndarray) -> np.ndarray | None:
+        return step_map(hopper, inputs, x, u, RUN_RTOL, RUN_ATOL, dyn)
+
+    return PredictiveFeedback(inputs, cycle.x, cycle.u, K.K, step=step, B=lin.B, S=K.S, R=K.R,
+                              max_iter=K.max_iter, tol=K.tol)  # fmt: skip
+
+
+def run_closed_loop(hopper: Hopper, lin: StepLinearization, K: np.ndarray | Predictive, ground: Sequence[float],
                     start: np.ndarray | None = None, record: bool = False) -> ClosedLoopRun:  # fmt: skip
     """Hop over the ground heights ``ground`` (m, one per touchdown; len = hops) under
-    ``u = u* - K (x - x*)`` from the apex ``start`` (default the cycle's), one simulated step per
-    hop with the ground shift at each apex; ``record`` keeps every hop's trajectory (``hopper
-    view --stabilized``)."""
+    ``u = u* - K (x - x*)`` or the predictive law ``K`` (:func:`feedback`) from the apex ``start``
+    (default the cycle's), one simulated step per hop with the ground shift at each apex;
+    ``record`` keeps every hop's trajectory (``hopper view --stabilized``)."""
     from .analysis import apex_energy
 
-    cycle, inputs = lin.cycle, lin.inputs
-    dyn = PinocchioDynamics(hopper)
+    cycle = lin.cycle
+    dyn = backend()(hopper)
     iz = hopper.layout.index("z")
     ground = np.asarray(ground, dtype=float)
-    law = StepFeedback(inputs, cycle.x, cycle.u, K)
+    law = feedback(hopper, lin, K, dyn)
     x = (cycle.x if start is None else np.asarray(start, dtype=float)).copy()
     apexes, injected, fall = [x.copy()], [], None
     recorded, touchdowns, x0 = [], [], 0.0
@@ -303,12 +415,14 @@ def run_closed_loop(hopper: Hopper, lin: StepLinearization, K: np.ndarray, groun
         x = x.copy()
         x[iz] += (ground[k - 1] if k else 0.0) - h  # the same apex above a ground h higher
         try:
-            sim = simulate(dyn, x, 1, rtol=1e-9, atol=1e-11, controller=_Once(law, k), record=record, x0=x0)
+            sim = simulate(
+                dyn, x, 1, rtol=RUN_RTOL, atol=RUN_ATOL, controller=_Once(law, k), record=record, x0=x0
+            )
         except HopperModelError as exc:  # the law asked for an input the model refuses
             fall = f"input out of the model's range ({exc})"
             break
         if record:
-            step_dyn = PinocchioDynamics(hopper.with_parameters(sim.steps[0].inputs)) if sim.steps else dyn
+            step_dyn = type(dyn)(hopper.with_parameters(sim.steps[0].inputs)) if sim.steps else dyn
             recorded.append((sim, step_dyn, float(h)))
         if not sim.success:
             fall = str(sim.fall.reason)
@@ -363,7 +477,7 @@ def ground_profile(hops: int, noise: float = 0.0, step_down: float = 0.0, at: in
 
 
 def recovers(
-    hopper: Hopper, lin: StepLinearization, K: np.ndarray, ground: np.ndarray, tol: float = 1e-2
+    hopper: Hopper, lin: StepLinearization, K: np.ndarray | Predictive, ground: np.ndarray, tol: float = 1e-2
 ) -> bool:
     """The hopper keeps hopping over ``ground`` and ends within ``tol`` of the cycle (every
     section coordinate, in its own unit; the apex height measured from the last ground)."""
@@ -371,7 +485,7 @@ def recovers(
     return run.fall is None and bool(np.abs(run.apexes[-1] - lin.cycle.x).max() < tol)
 
 
-def largest_step(hopper: Hopper, lin: StepLinearization, K: np.ndarray, up: bool = False, hops: int = 150,
+def largest_step(hopper: Hopper, lin: StepLinearization, K: np.ndarray | Predictive, up: bool = False, hops: int = 150,
                  high: float = 0.25, resolution: float = 1e-3) -> float:  # fmt: skip
     """The largest single step down (or up) of the ground, at the 10th touchdown, from which the
     hopper recovers (``recovers``: still hopping after ``hops`` hops, within 1e-2 of the cycle);
@@ -398,7 +512,7 @@ def _basin_point(args) -> bool:
     return run.fall is None and bool(np.abs(run.apexes[-1] - lin.cycle.x).max() < 1e-2)
 
 
-def basin(hopper: Hopper, lin: StepLinearization, K: np.ndarray, dz: float = 0.02, dxdot: float = 0.2,
+def basin(hopper: Hopper, lin: StepLinearization, K: np.ndarray | Predictive, dz: float = 0.02, dxdot: float = 0.2,
           points: int = 5, hops: int = 150, executor=None) -> float:  # fmt: skip
     """The fraction of a ``points x points`` grid of apex perturbations (height +-``dz`` m,
     forward speed +-``dxdot`` m/s) from which the closed loop returns within 1e-2 of the cycle in

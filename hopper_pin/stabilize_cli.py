@@ -7,7 +7,7 @@ import argparse
 
 import numpy as np
 
-from .stabilize import DEFAULT_INPUTS
+from .stabilize import DEFAULT_INPUTS, LQR_R, MPC_R
 
 MAX_HOPS = 100_000
 
@@ -16,12 +16,17 @@ def add_parser(sub, common) -> None:
     p = sub.add_parser(
         "stabilize",
         parents=[common(progress=False)],
-        help="keep a gait hopping over uneven ground with step-to-step feedback (LQR or deadbeat)",
+        help="keep a gait hopping over uneven ground with step-to-step feedback (LQR, MPC or deadbeat)",
         description="Find the gait whose whole state comes back with an energy input at touchdown, "
-        "linearize the step map there, design a gain and run the closed loop over uneven ground.",
+        "linearize the step map there, design a law and run the closed loop over uneven ground.",
     )
     p.add_argument("--speed", type=float, default=5.0, help="forward speed at apex, m/s (default 5)")
-    p.add_argument("--controller", choices=("lqr", "deadbeat", "passive"), default="lqr", help="default lqr")
+    p.add_argument(
+        "--controller",
+        choices=("lqr", "mpc", "deadbeat", "passive"),
+        default="lqr",
+        help="lqr (default); mpc: LQR's cost with each step predicted by the model (one step ahead)",
+    )
     p.add_argument(
         "--inputs",
         default=",".join(DEFAULT_INPUTS),
@@ -36,7 +41,9 @@ def add_parser(sub, common) -> None:
         "length within 10%%)",
     )
     p.add_argument("--q", type=float, default=1.0, help="LQR state weight (times the identity; default 1)")
-    p.add_argument("--r", type=float, default=10.0, help="LQR input weight (times the identity; default 10)")
+    p.add_argument(
+        "--r", type=float, default=None, help="input weight (times the identity; default 10, for mpc 1000)"
+    )
     p.add_argument("--hops", type=int, default=1000, help="hops to run (default 1000)")
     p.add_argument(
         "--ground-noise", type=float, default=0.0, help="std of the ground height per touchdown, m"
@@ -107,8 +114,9 @@ def _stabilize(args: argparse.Namespace) -> int:
         v = getattr(args, name)
         if not (np.isfinite(v) and 0 <= abs(v) <= 1.0) or (name == "ground_noise" and v < 0):
             raise UsageError(f"--{name.replace('_', '-')}: expected 0..1 m, got {v}")
-    if not (args.q > 0 and args.r > 0 and np.isfinite(args.q) and np.isfinite(args.r)):
-        raise UsageError(f"--q, --r: expected positive weights, got {args.q}, {args.r}")
+    r = args.r if args.r is not None else MPC_R if args.controller == "mpc" else LQR_R
+    if not (args.q > 0 and r > 0 and np.isfinite(args.q) and np.isfinite(r)):
+        raise UsageError(f"--q, --r: expected positive weights, got {args.q}, {r}")
     hopper = _load(args, args.default_model)
     names = tuple(n.strip() for n in args.inputs.split(",") if n.strip())
     StepInputs.parse(hopper, names)  # the names, before their bounds read the model's values
@@ -121,12 +129,13 @@ def _stabilize(args: argparse.Namespace) -> int:
     n, m = hopper.layout.section_size, len(inputs.names)
     if args.controller == "passive":
         lin, K = passive_loop(hopper, gait.x, inputs)
+        law = K
         print(f"{hopper.name}: the passive gait at {args.speed:g} m/s, no feedback")
     else:
         cycle = controlled_cycle(hopper, gait.x, inputs)
         lin = linearize_step(hopper, cycle, inputs)
-        d = design(lin, args.controller, args.q * np.eye(n), args.r * np.eye(m))
-        K = d.K
+        d = design(lin, args.controller, args.q * np.eye(n), r * np.eye(m))
+        K, law = d.K, d.law
         open_loop = np.abs(np.linalg.eigvals(lin.A))
         print(
             f"{hopper.name}: the cycle at {args.speed:g} m/s whose whole state comes back (residual {cycle.residual:.1e})"
@@ -140,7 +149,7 @@ def _stabilize(args: argparse.Namespace) -> int:
               f"(|mu|: {', '.join(f'{abs(m):.3g}' for m in d.multipliers)}); "
               f"gait sensitivity norm {gait_sensitivity_norm(lin, K, hopper):.4g}")  # fmt: skip
     ground = ground_profile(args.hops, args.ground_noise, args.step_down, seed=args.seed)
-    run = run_closed_loop(hopper, lin, K, ground)
+    run = run_closed_loop(hopper, lin, law, ground)
     print(
         f"  {run.survived} of {run.hops} hops (ground noise {args.ground_noise:g} m, step down {args.step_down:g} m, "
         f"seed {args.seed})" + (f"; fell: {run.fall}" if run.fall else "")
@@ -152,9 +161,9 @@ def _stabilize(args: argparse.Namespace) -> int:
     extra = {}
     if args.robustness and args.controller != "passive":
         extra = {
-            "largest_step_down": largest_step(hopper, lin, K),
-            "largest_step_up": largest_step(hopper, lin, K, up=True),
-            "basin_fraction": basin(hopper, lin, K),
+            "largest_step_down": largest_step(hopper, lin, law),
+            "largest_step_up": largest_step(hopper, lin, law, up=True),
+            "basin_fraction": basin(hopper, lin, law),
         }
         print("  largest step down {largest_step_down:.3g} m, up {largest_step_up:.3g} m recovered; "
               "basin fraction {basin_fraction:.2f} (z +-2 cm x xdot +-0.2 m/s, 5 x 5)".format(**extra))  # fmt: skip
@@ -162,7 +171,7 @@ def _stabilize(args: argparse.Namespace) -> int:
         payload = {
             "kind": "stabilize", "model": hopper.name, "robot": hopper.spec.to_json(), "controller": args.controller,
             "inputs": list(inputs.names), "cycle": {"apex": lin.cycle.x.tolist(), "u": lin.cycle.u.tolist()},
-            "K": K.tolist(), "survived": run.survived, "hops": run.hops, "fall": run.fall,
+            "K": K.tolist(), "q": args.q, "r": r, "survived": run.survived, "hops": run.hops, "fall": run.fall,
             "rms_deviation": run.rms_deviation, "rms_input": run.rms_input, "injected_per_hop": run.injected_per_hop,
             "cycle_energy": run.cycle_energy, "ground": run.ground.tolist(), "apexes": run.apexes.tolist(), **extra,
         }  # fmt: skip

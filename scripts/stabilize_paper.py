@@ -1,12 +1,12 @@
 #!/usr/bin/env python3
-"""Passive, LQR and deadbeat on the paper's five models, point foot and 5 cm foot, at 5 m/s.
+"""Passive, LQR, MPC and deadbeat on the paper's five models, point foot and 5 cm foot, at 5 m/s.
 
 Per model and controller: the closed-loop spectral radius (passive: the open-loop one without the
-energy multiplier), the seeds that survive all hops with 1 cm and 2 cm of ground-height noise and
-the mean hops survived, the largest single step down and up recovered, the basin fraction and the
+energy multiplier; MPC: that of its linearization, LQR with its input weight), the seeds that
+survive all hops with 1 cm and 2 cm of ground-height noise and the mean hops survived, the largest single step down and up recovered, the basin fraction and the
 RMS input change per hop (1 cm noise). Inputs: hip.rest and leg.rest at apex, hip.rest at
-touchdown (the energy input), with the default bounds of ``hopper stabilize``. Writes a Markdown
-table to stdout and ``OUT/stabilize.md``.
+touchdown (the energy input), with the default bounds and weights of ``hopper stabilize``. Runs
+on the compiled core where it imports. Writes a Markdown table to stdout and ``OUT/stabilize.md``.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ from hopper_pin.stabilize_cli import _bounds
 MODELS = ("chls", "chcs", "utls", "utcs", "utes")
 
 
-def row(model: str, radius: float, kind: str, seeds: int, hops: int, robustness: bool) -> str:
+def row(model: str, radius: float, kind: str, seeds: int, hops: tuple[int, int], robustness: bool) -> str:
     hopper = hp.load(model, overrides={"foot.radius": radius})
     gait = hp.find_gait(hopper, 5.0, analysis="stability")
     head = f"| {model} | {radius:g} | {kind} |"
@@ -52,13 +52,13 @@ def row(model: str, radius: float, kind: str, seeds: int, hops: int, robustness:
         else:
             lin = linearize_step(hopper, controlled_cycle(hopper, gait.x, inputs), inputs)
             d = design(lin, kind)
-            K, rho = d.K, d.spectral_radius
+            K, rho = d.law, d.spectral_radius
     except InputError as exc:
         return head + f" {exc} | | | | | | |"
     cells = [f"{rho:.3g}"]
     effort = []
-    for noise in (0.01, 0.02):
-        runs = [run_closed_loop(hopper, lin, K, ground_profile(hops, noise, seed=s)) for s in range(seeds)]
+    for noise, n in zip((0.01, 0.02), hops):
+        runs = [run_closed_loop(hopper, lin, K, ground_profile(n, noise, seed=s)) for s in range(seeds)]
         whole = sum(r.fall is None for r in runs)
         cells.append(f"{whole}/{seeds} (mean {np.mean([r.survived for r in runs]):.0f})")
         if noise == 0.01:
@@ -76,16 +76,19 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", default="stabilize")
     p.add_argument("--seeds", type=int, default=20)
-    p.add_argument("--hops", type=int, default=200)
+    p.add_argument("--hops", type=int, default=1000, help="hops per run with 1 cm of noise (default 1000)")
+    p.add_argument("--hops2", type=int, default=200, help="hops per run with 2 cm of noise (default 200)")
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--models", default=",".join(MODELS))
     p.add_argument("--no-robustness", action="store_true")
     args = p.parse_args()
-    jobs = [(m, r, k, args.seeds, args.hops, not args.no_robustness)
-            for m in args.models.split(",") for r in (0.0, 0.05) for k in ("passive", "lqr", "deadbeat")]  # fmt: skip
+    hops = (args.hops, args.hops2)
+    jobs = [(m, r, k, args.seeds, hops, not args.no_robustness) for m in args.models.split(",")
+            for r in (0.0, 0.05) for k in ("passive", "lqr", "mpc", "deadbeat")]  # fmt: skip
     lines = [
-        f"| model | foot r (m) | controller | spectral radius | 1 cm noise: seeds surviving {args.hops} hops "
-        "(mean hops) | 2 cm noise | largest step down (m) | largest step up (m) | basin fraction | RMS input per hop |",
+        f"| model | foot r (m) | controller | spectral radius | 1 cm noise: seeds surviving {hops[0]} hops "
+        f"(mean hops) | 2 cm noise: {hops[1]} hops | largest step down (m) | largest step up (m) | basin fraction "
+        "| RMS input per hop |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     with ProcessPoolExecutor(args.workers) as pool:

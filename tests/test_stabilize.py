@@ -4,13 +4,16 @@ simulated closed-loop map), holding the energy, a run over uneven ground, the co
 
 import numpy as np
 import pytest
+import scipy.optimize
 from conftest import run_cli
 
 import hopper_pin as hp
 from hopper_pin.analysis import apex_energy
+from hopper_pin.control import dlqr
 from hopper_pin.dynamics import PinocchioDynamics
 from hopper_pin.stabilize import (
     DEFAULT_INPUTS,
+    PredictiveFeedback,
     StepFeedback,
     StepInputs,
     controlled_cycle,
@@ -110,6 +113,72 @@ def test_lqr_keeps_chls_hopping_over_one_centimetre_ground_noise(chls):
     run = run_closed_loop(hopper, lin, design(lin, "lqr").K, ground_profile(200, 0.01, seed=0))
     assert run.fall is None and run.survived == 200
     assert run.injected_per_hop > 0  # it pays for the losses
+
+
+def _linear_law(n=4, m=2, bounds=None, seed=3):
+    """A predictive law on a linear step map with random (A, B), its LQR gain and cost to go."""
+    rng = np.random.default_rng(seed)
+    A, B = rng.normal(size=(n, n)) * 1.5, rng.normal(size=(n, m))
+    Q, R = np.eye(n), 2.0 * np.eye(m)
+    K, S = dlqr(A, B, Q, R)
+    x_star, u_star = rng.normal(size=n), rng.normal(size=m)
+    inputs = StepInputs(tuple(f"p{i}" for i in range(m)), bounds or ((-np.inf, np.inf),) * m)
+    law = PredictiveFeedback(inputs, x_star, u_star, K, step=lambda x, u: x_star + A @ (x - x_star) + B @ (u - u_star),
+                             B=B, S=S, R=R, tol=1e-13)  # fmt: skip
+    return law, A, B, S, R, rng
+
+
+def test_the_predictive_law_on_a_linear_map_is_lqr():
+    """argmin (x+)^T S (x+) + u^T R u with x+ = A x + B u is LQR's -K x (S from the Riccati
+    equation): the law returns it, in one simulated step past the LQR guess."""
+    law, *_, rng = _linear_law()
+    for _ in range(5):
+        x = law.x + rng.normal(size=len(law.x))
+        law(0, x)
+        np.testing.assert_allclose(law.history[-1], law.u - law.K @ (x - law.x), rtol=0, atol=1e-12)
+    assert law.predicted == 5 * 1  # the LQR guess is already the minimizer
+
+
+def test_the_predictive_law_minimizes_the_cost_within_the_bounds():
+    """With a bound that binds, the law's input is the bounded minimizer of the one-step cost
+    (against L-BFGS-B on the cost itself)."""
+    law, A, B, S, R, rng = _linear_law()
+    x = law.x + 3.0 * rng.normal(size=len(law.x))
+    free = law.u - law.K @ (x - law.x)
+    low = law.u[0] - 0.5 * abs(free[0] - law.u[0])
+    high = law.u[0] + 0.5 * abs(free[0] - law.u[0])
+    law.inputs = StepInputs(law.inputs.names, ((low, high), (-np.inf, np.inf)))
+    law(0, x)
+    got = law.history[-1]
+
+    def cost(u):
+        e = A @ (x - law.x) + B @ (u - law.u)
+        return e @ S @ e + (u - law.u) @ R @ (u - law.u)
+
+    best = scipy.optimize.minimize(cost, law.inputs.clip(free), method="L-BFGS-B",
+                                   bounds=[(low, high), (None, None)], options={"ftol": 1e-15, "gtol": 1e-12})  # fmt: skip
+    assert got[0] in (low, high)  # the bound binds
+    np.testing.assert_allclose(got, best.x, rtol=0, atol=1e-6)
+    assert cost(got) <= best.fun + 1e-9
+
+
+def test_mpc_keeps_utcs_hopping_where_lqr_falls():
+    """UTCS (multipliers 31 and -9.4) over 1 cm of ground noise: LQR falls within a few hops,
+    the predictive law with the same cost keeps it hopping, its inputs within the bounds."""
+    from hopper_pin.stabilize_cli import _bounds
+
+    hopper = hp.load("utcs")
+    gait = hp.find_gait(hopper, 5.0, analysis="fixed_point")
+    inputs = StepInputs.parse(hopper, DEFAULT_INPUTS, _bounds(hopper, [], DEFAULT_INPUTS))
+    lin = linearize_step(hopper, controlled_cycle(hopper, gait.x, inputs), inputs)
+    ground = ground_profile(100, 0.01, seed=0)
+    lqr = run_closed_loop(hopper, lin, design(lin, "lqr", R=1000 * np.eye(3)).K, ground)
+    assert lqr.fall is not None and lqr.survived < 20
+    mpc = design(lin, "mpc")
+    np.testing.assert_allclose(mpc.K, design(lin, "lqr", R=1000 * np.eye(3)).K)  # its linearization
+    run = run_closed_loop(hopper, lin, mpc.law, ground)
+    assert run.fall is None and run.survived == 100
+    assert run.injected_per_hop > 0
 
 
 def test_deadbeat_places_every_multiplier_near_zero(chls):
