@@ -184,7 +184,13 @@ def add_view_options(p) -> None:
     p.add_argument(
         "--stabilized",
         action="store_true",
-        help="show a run under step-to-step feedback (LQR, the default inputs) over uneven ground",
+        help="show a run under step-to-step feedback (the default inputs) over uneven ground",
+    )
+    p.add_argument(
+        "--controller",
+        choices=("lqr", "mpc"),
+        default="lqr",
+        help="with --stabilized: the law (default lqr; mpc predicts each step with the model)",
     )
     p.add_argument("--hops", type=int, default=20, help="with --stabilized: hops to show (default 20)")
     p.add_argument(
@@ -219,9 +225,9 @@ def stabilized_frames(hopper, apex: np.ndarray, args: argparse.Namespace):
         )
     inputs = StepInputs.parse(hopper, DEFAULT_INPUTS, _bounds(hopper, [], DEFAULT_INPUTS))
     lin = linearize_step(hopper, controlled_cycle(hopper, apex, inputs), inputs)
-    K = design(lin, "lqr").K
+    law = design(lin, args.controller).law
     ground = ground_profile(args.hops, args.ground_noise, args.step_down, seed=args.seed)
-    run = run_closed_loop(hopper, lin, K, ground, record=True)
+    run = run_closed_loop(hopper, lin, law, ground, record=True)
     if not run.recorded:
         raise NoResult(f"nothing to show: {run.fall}")
     parts = [
@@ -236,7 +242,7 @@ def stabilized_frames(hopper, apex: np.ndarray, args: argparse.Namespace):
     pieces = [(edges[i], edges[i + 1], float(ground[i])) for i in range(len(edges) - 1)]
     hopped = len(run.touchdown_x)
     what = (
-        f"{hopper.name}: LQR over the ground ({args.step_down:g} m down at the 10th touchdown, noise "
+        f"{hopper.name}: {args.controller.upper()} over the ground ({args.step_down:g} m down at the 10th touchdown, noise "
         f"{args.ground_noise:g} m): {hopped} of {args.hops} hops"
         + (f", fell: {run.fall}" if run.fall else "")
     )

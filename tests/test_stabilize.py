@@ -162,15 +162,20 @@ def test_the_predictive_law_minimizes_the_cost_within_the_bounds():
     assert cost(got) <= best.fun + 1e-9
 
 
-def test_mpc_keeps_utcs_hopping_where_lqr_falls():
-    """UTCS (multipliers 31 and -9.4) over 1 cm of ground noise: LQR falls within a few hops,
-    the predictive law with the same cost keeps it hopping, its inputs within the bounds."""
+@pytest.fixture(scope="module")
+def utcs():
     from hopper_pin.stabilize_cli import _bounds
 
     hopper = hp.load("utcs")
     gait = hp.find_gait(hopper, 5.0, analysis="fixed_point")
     inputs = StepInputs.parse(hopper, DEFAULT_INPUTS, _bounds(hopper, [], DEFAULT_INPUTS))
-    lin = linearize_step(hopper, controlled_cycle(hopper, gait.x, inputs), inputs)
+    return hopper, linearize_step(hopper, controlled_cycle(hopper, gait.x, inputs), inputs)
+
+
+def test_mpc_keeps_utcs_hopping_where_lqr_falls(utcs):
+    """UTCS (multipliers 31 and -9.4) over 1 cm of ground noise: LQR falls within a few hops,
+    the predictive law with the same cost keeps it hopping, its inputs within the bounds."""
+    hopper, lin = utcs
     ground = ground_profile(100, 0.01, seed=0)
     lqr = run_closed_loop(hopper, lin, design(lin, "lqr", R=1000 * np.eye(3)).K, ground)
     assert lqr.fall is not None and lqr.survived < 20
@@ -179,6 +184,20 @@ def test_mpc_keeps_utcs_hopping_where_lqr_falls():
     run = run_closed_loop(hopper, lin, mpc.law, ground)
     assert run.fall is None and run.survived == 100
     assert run.injected_per_hop > 0
+
+
+def test_mpc_keeps_utcs_hopping_after_a_five_centimetre_step_down(utcs):
+    """The control issue's step: 5 cm down (10 % of the leg) at the 10th touchdown. UTCS keeps
+    hopping and returns toward the cycle, slowly (the energy mode's closed-loop multiplier is
+    0.995): not within ``recovers``' 1e-2 after 150 hops."""
+    hopper, lin = utcs
+    law = design(lin, "mpc").law
+    ground = ground_profile(300, step_down=0.05)
+    run = run_closed_loop(hopper, lin, law, ground)
+    assert run.fall is None
+    off = np.abs(run.apexes - lin.cycle.x).max(axis=1)
+    assert off[300] < 0.6 * off[150] < 0.6 * off[20]
+    assert off[150] > 1e-2  # not yet "recovered" (largest_step's criterion)
 
 
 def test_deadbeat_places_every_multiplier_near_zero(chls):
