@@ -152,9 +152,7 @@ class PredictiveFeedback(StepFeedback):
             p = self.step(x, u)
             self.predicted += 1
             if p is None:
-                if good is None:  # LQR's guess falls: nothing better is known
-                    break
-                u = (u + good) / 2
+                u = (u + (self.u if good is None else good)) / 2
                 continue
             good = u
             du = self._bounded_step(H, BS @ (p - self.x) + self.R @ (u - self.u), u)
@@ -279,8 +277,9 @@ class Predictive:
     """The one-step model-predictive law (module docstring): LQR's gain ``K`` gives the first
     guess, then at most ``max_iter`` chord steps, each one simulated step: ``du`` minimizes the
     cost's quadratic model ``1/2 du^T (B^T S B + R) du + (B^T S (P(x; u) - x*) + R (u - u*))^T du``
-    (the cycle's ``B``) within the bounds, until ``|du| < tol`` (else the last iterate whose step stands); where a predicted step falls, the
-    iterate goes halfway back to the last standing one."""
+    (the cycle's ``B``) within the bounds, until ``|du| < tol`` (else the last iterate whose step
+    stands); where a predicted step falls, the iterate goes halfway back to the last standing one
+    (to ``u*`` while none has stood)."""
 
     K: np.ndarray
     S: np.ndarray

@@ -12,7 +12,16 @@ import os
 
 import numpy as np
 import pytest
-from test_compiled import CASES, ROBOTS, gaits_agree, sensitivities_agree
+from test_compiled import (
+    CASES,
+    CONTROLLED,
+    REGRESSION,
+    ROBOTS,
+    assert_same_simulation,
+    gaits_agree,
+    paper,
+    sensitivities_agree,
+)
 
 import hopper_pin as hp
 from hopper_pin import codegen, compiled
@@ -59,6 +68,20 @@ def test_exact_monodromy_and_parameter_sensitivities_on_generated_jacobians():
     """DP and dP/dp from the variational equations on the generated Jacobians against the direct
     core's (foot.radius changes the model, so its perturbed models get code of their own)."""
     sensitivities_agree(CompiledDynamics, GeneratedDynamics)
+
+
+@pytest.mark.parametrize("what", CONTROLLED)
+def test_controlled_runs_on_generated_code_agree_with_the_direct_core(what):
+    """A held joint's new rest keeps stance on generated code and runs flight on direct calls
+    (the generated flight code is for the old lock): the same steps as the direct core."""
+    hopper = paper("chls_r0")
+    x = np.array(REGRESSION["chls_r0"]["apex"])
+    a = hp.simulate(CompiledDynamics(hopper), x, 3, controller=CONTROLLED[what](hopper))
+    dyn = GeneratedDynamics(hopper)
+    assert dyn.generated
+    b = hp.simulate(dyn, x, 3, controller=CONTROLLED[what](hopper))
+    assert a.success
+    assert_same_simulation(a, b, 1e-10)
 
 
 def test_code_generated_for_another_model_is_refused():

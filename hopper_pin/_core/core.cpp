@@ -189,6 +189,7 @@ class Core {
   std::vector<double> rest;
   int n = 0;
   std::shared_ptr<const Generated> generated;
+  bool generated_flight = true;  // false where the held joints' rests differ from the generated lock
 
   Core(const std::string& model_text, const std::string& flight_text, int contact_frame, int foot_frame,
        int hip_joint, double foot_radius, const std::vector<int>& spring_index,
@@ -316,8 +317,8 @@ class Core {
   // This core with other spring rests and held joints' rests (a controller's inputs), in
   // microseconds instead of a model's serialization: the flight model is locked again at the new
   // rests as dynamics.py's _locked_model does (pinocchio::buildReducedModel on the neutral
-  // configuration with the held joints at rest), and the generated tier, whose flight code is for
-  // the old lock, is dropped where a held rest changes.
+  // configuration with the held joints at rest); where a held rest changes, flight runs on direct
+  // calls (the generated flight code is for the old lock) and stance stays on generated code.
   Core with_rest(const std::vector<double>& spring_rest, const std::vector<double>& held_rest) const {
     if (spring_rest.size() != springs.size() || held_rest.size() != rest.size())
       throw std::invalid_argument("compiled core: bad rest sizes");
@@ -325,7 +326,7 @@ class Core {
     for (size_t i = 0; i < springs.size(); ++i) c.springs[i].rest = spring_rest[i];
     if (held_rest != rest) {
       c.rest = held_rest;
-      c.generated.reset();
+      c.generated_flight = false;
       if (has_flight_model) {
         std::vector<pinocchio::JointIndex> lock;
         for (int i : held) lock.push_back((pinocchio::JointIndex)(i + 1));
@@ -369,7 +370,7 @@ class Core {
         w.vf[j] = v[free_[j]];
         w.tauf[j] = w.tau[free_[j]];
       }
-      if (w.use_generated && generated->flight.eval) {
+      if (w.use_generated && generated_flight && generated->flight.eval) {
         const double* in[3] = {w.qf.data(), w.vf.data(), w.tauf.data()};
         double* out[1] = {w.gen_acc.data()};
         call(generated->flight, w, in, 3, out, 1);
@@ -590,7 +591,7 @@ MatrixXd flight_jacobian(const Core& c, Work& w, const VectorXd& y, VectorXd& f)
   VectorXd yy = y;
   for (size_t j = 0; j < c.held.size(); ++j) yy[c.held[j]] = c.rest[j];
   c.flight_flow(w, yy, f);
-  if (w.use_generated && c.has_flight_model) return generated_flight_jacobian(c, w, yy);
+  if (w.use_generated && c.generated_flight && c.has_flight_model) return generated_flight_jacobian(c, w, yy);
   const VectorXd q = yy.head(n), v = yy.tail(n), qdd = f.tail(n);
   auto [dq, dv] = rnea_derivatives(c, w, q, v, qdd);
   dq -= spring_jacobian(c, q);
