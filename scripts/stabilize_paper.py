@@ -3,8 +3,9 @@
 
 Per model and controller: the closed-loop spectral radius (passive: the open-loop one without the
 energy multiplier; MPC: that of its linearization, LQR with its input weight), the seeds that
-survive all hops with 1 cm and 2 cm of ground-height noise and the mean hops survived, the largest single step down and up recovered, the basin fraction and the
-RMS input change per hop (1 cm noise). Inputs: hip.rest and leg.rest at apex, hip.rest at
+survive all hops with 1 cm and 2 cm of ground-height noise and the mean hops survived, the
+largest single step down and up recovered, the basin fraction and the RMS input change per hop
+(1 cm noise). ``--models``, ``--radii`` and ``--controllers`` choose the rows. Inputs: hip.rest and leg.rest at apex, hip.rest at
 touchdown (the energy input), with the default bounds and weights of ``hopper stabilize``. Runs
 on the compiled core where it imports. Writes a Markdown table to stdout and ``OUT/stabilize.md``.
 """
@@ -80,11 +81,13 @@ def main() -> int:
     p.add_argument("--hops2", type=int, default=200, help="hops per run with 2 cm of noise (default 200)")
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--models", default=",".join(MODELS))
+    p.add_argument("--radii", default="0,0.05", help="foot radii, m (default 0,0.05)")
+    p.add_argument("--controllers", default="passive,lqr,mpc,deadbeat")
     p.add_argument("--no-robustness", action="store_true")
     args = p.parse_args()
     hops = (args.hops, args.hops2)
-    jobs = [(m, r, k, args.seeds, hops, not args.no_robustness) for m in args.models.split(",")
-            for r in (0.0, 0.05) for k in ("passive", "lqr", "mpc", "deadbeat")]  # fmt: skip
+    jobs = [(m, float(r), k, args.seeds, hops, not args.no_robustness) for m in args.models.split(",")
+            for r in args.radii.split(",") for k in args.controllers.split(",")]  # fmt: skip
     lines = [
         f"| model | foot r (m) | controller | spectral radius | 1 cm noise: seeds surviving {hops[0]} hops "
         f"(mean hops) | 2 cm noise: {hops[1]} hops | largest step down (m) | largest step up (m) | basin fraction "
