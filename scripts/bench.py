@@ -138,6 +138,44 @@ def bench_atlas() -> None:
     )
 
 
+def bench_stabilize(repeat: int) -> None:
+    """Milliseconds per simulated hop of closed-loop runs over 1 cm of ground noise (seed 0, 20
+    hops): CHLS under LQR, UTCS under the predictive law, on each backend (``HOPPER_PIN_BACKEND``)."""
+    from hopper_pin.stabilize import (
+        DEFAULT_INPUTS,
+        StepInputs,
+        controlled_cycle,
+        design,
+        ground_profile,
+        linearize_step,
+        run_closed_loop,
+    )
+    from hopper_pin.stabilize_cli import _bounds
+
+    backends = [b for b in ("generated", "compiled", "python") if b == "python" or not unavailable()]
+    if generated_unavailable() and "generated" in backends:
+        backends.remove("generated")
+    print(f"{'closed loop':<12} " + " ".join(f"{b:>14}" for b in backends))
+    ground = ground_profile(20, 0.01, seed=0)
+    for name, kind in (("chls", "lqr"), ("utcs", "mpc")):
+        hopper = hp.load(name)
+        inputs = StepInputs.parse(hopper, DEFAULT_INPUTS, _bounds(hopper, [], DEFAULT_INPUTS))
+        x = hp.find_gait(hopper, 5.0, analysis="fixed_point").x
+        lin = linearize_step(hopper, controlled_cycle(hopper, x, inputs), inputs)
+        law, cells = design(lin, kind).law, []
+        for backend in backends:
+            os.environ["HOPPER_PIN_BACKEND"] = backend
+            times = []
+            for _ in range(max(1, repeat // 5)):
+                t0 = time.perf_counter()
+                run = run_closed_loop(hopper, lin, law, ground)
+                times.append(time.perf_counter() - t0)
+            hops = run.survived + (run.fall is not None)
+            cells.append(f"{min(times) / hops * 1e3:>8.2f} ms/hop")
+        os.environ.pop("HOPPER_PIN_BACKEND")
+        print(f"{name + ' ' + kind:<12} " + " ".join(cells))
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeat", type=int, default=5)
@@ -157,10 +195,16 @@ def main() -> int:
     p.add_argument(
         "--backend", choices=("python", "compiled", "generated"), default="compiled", help="for --branch"
     )
+    p.add_argument(
+        "--stabilize", action="store_true", help="time closed-loop runs (LQR, MPC) on each backend instead"
+    )
     args = p.parse_args()
     print(f"machine: {machine()}")
     if args.atlas:
         bench_atlas()
+        return 0
+    if args.stabilize:
+        bench_stabilize(args.repeat)
         return 0
     print(
         f"{'model':<6} {'backend':<12} {'DP by':<12} {'return map':>12} {'monodromy':>12} {'in maps':>8} "
