@@ -59,6 +59,9 @@ def row(model: str, radius: float, kind: str, seeds: int, hops: tuple[int, int],
     cells = [f"{rho:.3g}"]
     effort = []
     for noise, n in zip((0.01, 0.02), hops):
+        if n == 0:
+            cells.append("-")
+            continue
         runs = [run_closed_loop(hopper, lin, K, ground_profile(n, noise, seed=s)) for s in range(seeds)]
         whole = sum(r.fall is None for r in runs)
         cells.append(f"{whole}/{seeds} (mean {np.mean([r.survived for r in runs]):.0f})")
@@ -78,7 +81,9 @@ def main() -> int:
     p.add_argument("--out", default="stabilize")
     p.add_argument("--seeds", type=int, default=20)
     p.add_argument("--hops", type=int, default=1000, help="hops per run with 1 cm of noise (default 1000)")
-    p.add_argument("--hops2", type=int, default=200, help="hops per run with 2 cm of noise (default 200)")
+    p.add_argument(
+        "--hops2", type=int, default=200, help="hops per run with 2 cm of noise (default 200; 0: none)"
+    )
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--models", default=",".join(MODELS))
     p.add_argument("--radii", default="0,0.05", help="foot radii, m (default 0,0.05)")
