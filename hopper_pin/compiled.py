@@ -283,7 +283,10 @@ class _StepCores:
     def __call__(self, values: dict[str, float]):
         rests = self.hopper.rest_changes(values)
         if rests is None:
-            return CompiledDynamics(self.hopper.with_parameters(values)).core
+            core = CompiledDynamics(self.hopper.with_parameters(values)).core
+            if core is None:
+                raise InputError(f"{values}: the compiled core cannot run this model; use --backend python")
+            return core
         spring, held = list(self.core.spring_rest), list(self.core.held_rest)
         for joint, x in rests.items():
             j, i = self.spring[joint]

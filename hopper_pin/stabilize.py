@@ -48,8 +48,8 @@ RTOL, ATOL = 1e-11, 1e-13
 """Integration tolerances of the controlled cycle and its linearization."""
 LQR_R, MPC_R = 10.0, 1000.0
 """Default input weights (times the identity; the state weight is the identity). The predictive
-law's is heavier: with LQR's, its gentler closed loop is lost on the strongly unstable gaits
-(README, "Keeping the gaits hopping")."""
+law's is 100 times LQR's: with LQR's it lost UTCS within 3-77 hops of 1 cm ground noise, with
+this one it held every seed over 1000 (``scripts/stabilize_weights.py``)."""
 RUN_RTOL, RUN_ATOL = 1e-9, 1e-11
 """Integration tolerances of closed-loop runs and of the predictive law's predictions."""
 
