@@ -279,9 +279,10 @@ class _StepCores:
         self.hopper, self.core = dyn.hopper, core
         self.spring = {s.joint: (j, s.index) for j, s in enumerate(dyn.hopper.springs)}
         self.held = {i: j for j, i in enumerate(dyn.hopper.layout.held)}
+        self.data = dyn.hopper.model.createData()
 
     def __call__(self, values: dict[str, float]):
-        rests = self.hopper.rest_changes(values)
+        rests = self.hopper.rest_changes(values, self.data)
         if rests is None:
             core = CompiledDynamics(self.hopper.with_parameters(values)).core
             if core is None:

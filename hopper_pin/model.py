@@ -161,20 +161,22 @@ class Hopper:
         merged.update({k: str(v) for k, v in overrides.items()})
         return _assemble(self._base, merged)
 
-    def rest_changes(self, overrides: Mapping[str, object]) -> dict[str, float] | None:
+    def rest_changes(
+        self, overrides: Mapping[str, object], data: pin.Data | None = None
+    ) -> dict[str, float] | None:
         """The spring rests (joint -> m or rad) that ``overrides`` set, checked as
-        :meth:`with_parameters` checks the values and the rest leg; None when an override is not
-        a spring's rest. For changing rests fast (a controller's inputs, ``compiled.py``): the
-        joints held in flight are this hopper's, and the mass matrix's regularity is not checked
-        again at the new rest configuration."""
+        :meth:`with_parameters` checks the values and the rest leg (on ``data``, default a new
+        ``Data`` of this model); None when an override is not a spring's rest. For changing rests
+        fast (a controller's inputs, ``compiled.py``): the joints held in flight are this hopper's,
+        and the mass matrix's regularity is not checked again at the new rest configuration."""
         values = _resolve(self._base.registry, {k: str(v) for k, v in overrides.items()})
         if any(fld != "rest" for fld, _ in values):
             return None
         rest_q = self.rest_configuration.copy()
         for (_, joint), x in values.items():
             rest_q[self.spring(joint).index] = float(x)
-        check_rest_leg(self.model, self.model.createData(), self.foot.centre_frame, self.foot.radius, rest_q,
-                       self.source)  # fmt: skip
+        data = self.model.createData() if data is None else data
+        check_rest_leg(self.model, data, self.foot.centre_frame, self.foot.radius, rest_q, self.source)
         return {joint: float(x) for (_, joint), x in values.items()}
 
     @property
