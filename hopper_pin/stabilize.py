@@ -94,6 +94,24 @@ class StepInputs:
         return np.clip(u, low, high)
 
 
+def default_bounds(hopper: Hopper, names: Sequence[str]) -> dict[str, tuple[float, float]]:
+    """The default bounds of the inputs ``names`` (``NAME`` or ``NAME@touchdown``): a rest angle
+    within 0.3 rad of the model's value, a rest length within 10 %, anything else within a
+    factor 2."""
+    out = {}
+    for name in names:
+        base = name.removesuffix(AT_TOUCHDOWN)
+        v = float(hopper.value(base))
+        unit = hopper.units.get(base, "")
+        if base.endswith(".rest") and unit == "rad":
+            out[name] = (v - 0.3, v + 0.3)
+        elif base.endswith(".rest"):
+            out[name] = (0.9 * v, 1.1 * v)
+        else:
+            out[name] = tuple(sorted((0.5 * v, 2.0 * v)))
+    return out
+
+
 class _Fixed:
     """A controller that sets the same inputs every step (the step map at fixed ``u``)."""
 

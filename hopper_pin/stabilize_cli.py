@@ -7,7 +7,7 @@ import argparse
 
 import numpy as np
 
-from .stabilize import DEFAULT_INPUTS, LQR_R, MPC_R
+from .stabilize import DEFAULT_INPUTS, LQR_R, MPC_R, default_bounds
 
 MAX_HOPS = 100_000
 
@@ -59,21 +59,10 @@ def add_parser(sub, common) -> None:
 
 
 def _bounds(hopper, items, names) -> dict[str, tuple[float, float]]:
-    """Each input's bounds: ``--bound`` where given, else a rest angle within 0.3 rad of the
-    model's value, a rest length within 10 %, anything else within a factor 2."""
+    """Each input's bounds: ``--bound`` where given, else ``stabilize.default_bounds``."""
     from .cli import UsageError
 
-    out = {}
-    for name in names:
-        base = name.removesuffix("@touchdown")
-        v = float(hopper.value(base))
-        unit = hopper.units.get(base, "")
-        if base.endswith(".rest") and unit == "rad":
-            out[name] = (v - 0.3, v + 0.3)
-        elif base.endswith(".rest"):
-            out[name] = (0.9 * v, 1.1 * v)
-        else:
-            out[name] = tuple(sorted((0.5 * v, 2.0 * v)))
+    out = default_bounds(hopper, names)
     for item in items:
         name, sep, rng = item.partition("=")
         low, sep2, high = rng.partition(":")
@@ -223,7 +212,7 @@ def stabilized_frames(hopper, apex: np.ndarray, args: argparse.Namespace):
         raise UsageError(
             f"--hops 1..1000, --ground-noise 0..1 m, --step-down -1..1 m; got {args.hops}, {args.ground_noise:g}, {args.step_down:g}"
         )
-    inputs = StepInputs.parse(hopper, DEFAULT_INPUTS, _bounds(hopper, [], DEFAULT_INPUTS))
+    inputs = StepInputs.parse(hopper, DEFAULT_INPUTS, default_bounds(hopper, DEFAULT_INPUTS))
     lin = linearize_step(hopper, controlled_cycle(hopper, apex, inputs), inputs)
     law = design(lin, args.controller).law
     ground = ground_profile(args.hops, args.ground_noise, args.step_down, seed=args.seed)

@@ -145,12 +145,12 @@ def bench_stabilize(repeat: int) -> None:
         DEFAULT_INPUTS,
         StepInputs,
         controlled_cycle,
+        default_bounds,
         design,
         ground_profile,
         linearize_step,
         run_closed_loop,
     )
-    from hopper_pin.stabilize_cli import _bounds
 
     backends = [b for b in ("generated", "compiled", "python") if b == "python" or not unavailable()]
     if generated_unavailable() and "generated" in backends:
@@ -159,7 +159,7 @@ def bench_stabilize(repeat: int) -> None:
     ground = ground_profile(20, 0.01, seed=0)
     for name, kind in (("chls", "lqr"), ("utcs", "mpc")):
         hopper = hp.load(name)
-        inputs = StepInputs.parse(hopper, DEFAULT_INPUTS, _bounds(hopper, [], DEFAULT_INPUTS))
+        inputs = StepInputs.parse(hopper, DEFAULT_INPUTS, default_bounds(hopper, DEFAULT_INPUTS))
         x = hp.find_gait(hopper, 5.0, analysis="fixed_point").x
         lin = linearize_step(hopper, controlled_cycle(hopper, x, inputs), inputs)
         law, cells = design(lin, kind).law, []

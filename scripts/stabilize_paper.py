@@ -26,6 +26,7 @@ from hopper_pin.stabilize import (
     StepInputs,
     basin,
     controlled_cycle,
+    default_bounds,
     design,
     ground_profile,
     largest_step,
@@ -33,7 +34,6 @@ from hopper_pin.stabilize import (
     passive_loop,
     run_closed_loop,
 )
-from hopper_pin.stabilize_cli import _bounds
 
 MODELS = ("chls", "chcs", "utls", "utcs", "utes")
 
@@ -44,7 +44,7 @@ def row(model: str, radius: float, kind: str, seeds: int, hops: tuple[int, int],
     head = f"| {model} | {radius:g} | {kind} |"
     if not gait.fixed_points or gait.best.eigen is None:
         return head + " no fixed point at 5 m/s | | | | | | |"
-    inputs = StepInputs.parse(hopper, DEFAULT_INPUTS, _bounds(hopper, [], DEFAULT_INPUTS))
+    inputs = StepInputs.parse(hopper, DEFAULT_INPUTS, default_bounds(hopper, DEFAULT_INPUTS))
     try:
         if kind == "passive":
             lin, K = passive_loop(hopper, gait.x, inputs)

@@ -17,12 +17,12 @@ from hopper_pin.stabilize import (
     DEFAULT_INPUTS,
     StepInputs,
     controlled_cycle,
+    default_bounds,
     design,
     ground_profile,
     linearize_step,
     run_closed_loop,
 )
-from hopper_pin.stabilize_cli import _bounds
 
 
 def main() -> int:
@@ -38,7 +38,9 @@ def main() -> int:
     print("|---|---|---|---|")
     for bounded in (False, True):
         limits = (
-            _bounds(hopper, [], DEFAULT_INPUTS) if bounded else {n: (-np.inf, np.inf) for n in DEFAULT_INPUTS}
+            default_bounds(hopper, DEFAULT_INPUTS)
+            if bounded
+            else {n: (-np.inf, np.inf) for n in DEFAULT_INPUTS}
         )
         inputs = StepInputs.parse(hopper, DEFAULT_INPUTS, limits)
         lin = linearize_step(hopper, controlled_cycle(hopper, x, inputs), inputs)

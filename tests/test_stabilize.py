@@ -17,6 +17,7 @@ from hopper_pin.stabilize import (
     StepFeedback,
     StepInputs,
     controlled_cycle,
+    default_bounds,
     design,
     ground_profile,
     linearize_step,
@@ -164,11 +165,9 @@ def test_the_predictive_law_minimizes_the_cost_within_the_bounds():
 
 @pytest.fixture(scope="module")
 def utcs():
-    from hopper_pin.stabilize_cli import _bounds
-
     hopper = hp.load("utcs")
     gait = hp.find_gait(hopper, 5.0, analysis="fixed_point")
-    inputs = StepInputs.parse(hopper, DEFAULT_INPUTS, _bounds(hopper, [], DEFAULT_INPUTS))
+    inputs = StepInputs.parse(hopper, DEFAULT_INPUTS, default_bounds(hopper, DEFAULT_INPUTS))
     return hopper, linearize_step(hopper, controlled_cycle(hopper, gait.x, inputs), inputs)
 
 
