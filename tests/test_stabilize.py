@@ -187,8 +187,8 @@ def test_mpc_keeps_utcs_hopping_where_lqr_falls(utcs):
 
 def test_mpc_keeps_utcs_hopping_after_a_five_centimetre_step_down(utcs):
     """The control issue's step: 5 cm down (10 % of the leg) at the 10th touchdown. UTCS keeps
-    hopping and returns toward the cycle, slowly (the energy mode's closed-loop multiplier is
-    0.995): not within ``recovers``' 1e-2 after 150 hops."""
+    hopping and returns toward the cycle, slowly (its slowest closed-loop multiplier is 0.995):
+    not within ``recovers``' 1e-2 after 150 hops."""
     hopper, lin = utcs
     law = design(lin, "mpc").law
     ground = ground_profile(300, step_down=0.05)
