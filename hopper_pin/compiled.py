@@ -44,7 +44,7 @@ SOURCES = ("core.cpp", "dop853_tables.hpp")
 LAW_CODES = {"linear": 0, "cubic": 1, "exponential": 2}
 """The spring laws the core knows (``springs.LAWS``); a model with another law runs on Python."""
 
-EVENT_KINDS = (EventKind.TOUCHDOWN, EventKind.LIFTOFF, EventKind.APEX)
+EVENT_KINDS = (EventKind.TOUCHDOWN, EventKind.LIFTOFF, EventKind.APEX, EventKind.BOTTOM)
 # The core's codes for how a phase or a step ended (core.cpp: PhaseEnd, StepFall).
 HIT, TIMEOUT, FAILED, WORK_LIMIT, NOT_FINITE_HIT, NOT_FINITE_APEX, FOOT_BELOW_APEX = range(7)
 
@@ -255,9 +255,9 @@ def _events(r) -> list[Event]:
     for kind, t, before, after, (e0, e1), impulse in zip(
         r.event_kind, r.event_t, r.event_before, r.event_after, r.event_energy, r.impulse
     ):
-        if kind == 2:
+        if kind in (2, 3):
             y = before.copy()
-            events.append(Event(EventKind.APEX, float(t), y, y, float(e0), float(e1)))
+            events.append(Event(EVENT_KINDS[kind], float(t), y, y, float(e0), float(e1)))
         else:
             events.append(Event(
                 EVENT_KINDS[kind], float(t), before.copy(), after.copy(), float(e0), float(e1),
@@ -266,8 +266,10 @@ def _events(r) -> list[Event]:
     return events
 
 
-TO_TOUCHDOWN, FROM_TOUCHDOWN = 1, 2
+TO_TOUCHDOWN, FROM_TOUCHDOWN, FROM_TOUCHDOWN_TO_BOTTOM, FROM_BOTTOM = 1, 2, 3, 4
 """The core's parts of a step (core.cpp: Part)."""
+COMPRESSION = 3
+"""The core's index of the compression phase (core.cpp: PhaseIndex)."""
 
 
 class _StepCores:
@@ -300,40 +302,57 @@ class _StepCores:
 def _simulate_controlled(dyn: CompiledDynamics, core, apex, steps, controller, *, rtol, atol, max_phase_time,
                          leg_min, x0, max_calls):  # fmt: skip
     """``hybrid.simulate`` with a controller: one core call per step, or two where the controller
-    acts at touchdown (to just after the impact, then on to the apex), each on the core of the
-    parameter values in force; the Python path's events, steps, inputs, injected energy and falls.
-    Each step starts from the section state of the apex before it (``zdot = 0``, the held joints at
-    rest), where the Python path carries the whole state on: the two differ by round-off."""
+    acts at touchdown (to just after the impact, then on to the apex), or three where it also acts
+    at the bottom (the second call stops there), each on the core of the parameter values in force;
+    the Python path's events, steps, inputs, injected energy and falls. Each step starts from the
+    section state of the apex before it (``zdot = 0``, the held joints at rest), where the Python
+    path carries the whole state on: the two differ by round-off."""
     from .hybrid import Simulation, Step
 
     apex = np.asarray(apex, dtype=float)
     dyn.layout.full(apex)
     cores = _StepCores(dyn, core)
     at_touchdown = getattr(controller, "at_touchdown", None)
+    at_bottom = getattr(controller, "at_bottom", None)
+    first = 0 if at_touchdown is None and at_bottom is None else TO_TOUCHDOWN
     args = (rtol, atol, max_phase_time, max_calls, leg_min)
     apexes, done, events, inputs, nfev, fall = [apex.copy()], [], [], {}, 0, None
     t, x = 0.0, float(x0)
+
+    def act(hook, k: int, event: Event) -> float:
+        """Apply a within-step hook's parameters after ``event``: the energy they add (J)."""
+        nonlocal inputs, core
+        new = {**inputs, **{name: float(v) for name, v in hook(k, event.after.copy()).items()}}
+        if new == inputs:
+            return 0.0
+        inputs = new
+        core = cores(inputs)
+        return core.energy(event.after) - event.energy_after
+
     for k in range(steps):
         new = {**inputs, **{name: float(v) for name, v in controller(k, apexes[-1]).items()}}
         if new != inputs:
             inputs = new
             core = cores(inputs)
-        r = core.simulate(
-            apexes[-1], 1, *args, x, False, 0 if at_touchdown is None else TO_TOUCHDOWN, t_start=t
-        )
+        r = core.simulate(apexes[-1], 1, *args, x, False, first, t_start=t)
         nfev += r.nfev
         events.extend(_events(r))
-        injected = 0.0
-        if r.fall_kind < 0 and at_touchdown is not None:
+        injected, min_leg = 0.0, np.inf
+        if r.fall_kind < 0 and first == TO_TOUCHDOWN:
             td = events[-1]
-            new = {**inputs, **{name: float(v) for name, v in at_touchdown(k, td.after.copy()).items()}}
-            if new != inputs:
-                inputs = new
-                core = cores(inputs)
-                injected = core.energy(td.after) - td.energy_after
-            r = core.simulate(apexes[-1], 1, *args, x, False, FROM_TOUCHDOWN, td.after, td.t)
+            if at_touchdown is not None:
+                injected += act(at_touchdown, k, td)
+            part = FROM_TOUCHDOWN if at_bottom is None else FROM_TOUCHDOWN_TO_BOTTOM
+            r = core.simulate(apexes[-1], 1, *args, x, False, part, td.after, td.t)
             nfev += r.nfev
             events.extend(_events(r))
+            if r.fall_kind < 0 and events[-1].kind is EventKind.BOTTOM:
+                bottom = events.pop()
+                min_leg = float(r.part_min_leg)
+                injected += act(at_bottom, k, bottom)
+                r = core.simulate(apexes[-1], 1, *args, x, False, FROM_BOTTOM, bottom.after, bottom.t)
+                nfev += r.nfev
+                events.extend(_events(r))
         if r.fall_kind >= 0:
             fall = _fall(dyn, r, leg_min, max_phase_time, max_calls)
             break
@@ -341,7 +360,8 @@ def _simulate_controlled(dyn: CompiledDynamics, core, apex, steps, controller, *
         apexes.append(r.apexes[-1].copy())
         done.append(Step(
             apex_before=apexes[-2], apex_after=apexes[-1].copy(), touchdown=td, liftoff=lo, apex=ap,
-            flight_time=(td.t - t) + (ap.t - lo.t), stance_time=lo.t - td.t, min_leg_length=float(r.min_leg[0]),
+            flight_time=(td.t - t) + (ap.t - lo.t), stance_time=lo.t - td.t,
+            min_leg_length=min(min_leg, float(r.min_leg[0])),
             inputs=dict(inputs), injected=injected,
         ))  # fmt: skip
         t, x = ap.t, float(ap.after[0])
@@ -408,7 +428,8 @@ def _fall(dyn, r, leg_min: float, max_phase_time: float, max_calls: int) -> Fall
         return apex_fall(FallReason.NOT_FINITE, t, y)
     if r.fall_kind == FOOT_BELOW_APEX:
         return apex_fall(FallReason.NO_TOUCHDOWN, t, y)
-    phase = hopper_system(dyn, leg_min).phases[r.fall_phase]
+    system = hopper_system(dyn, leg_min)
+    phase = system.compression if r.fall_phase == COMPRESSION else system.phases[r.fall_phase]
     kind = {
         HIT: "exit",
         TIMEOUT: "timeout",

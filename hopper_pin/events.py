@@ -27,11 +27,13 @@ class PhaseName(Name):
 
 
 class EventKind(Name):
-    """The discrete events of one step: touchdown (impact), liftoff (leg reset), apex (section)."""
+    """The discrete events of one step: touchdown (impact), liftoff (leg reset), apex (section);
+    and the bottom of the stance (no reset), where only a controller acting there stops."""
 
     TOUCHDOWN = "touchdown"
     LIFTOFF = "liftoff"
     APEX = "apex"
+    BOTTOM = "bottom"
 
 
 class FallReason(Name):

@@ -22,7 +22,7 @@ from scipy.integrate import solve_ivp
 from .dynamics import Dynamics, energy
 from .errors import InputError
 from .events import Event, EventKind, Fall, FallReason, PhaseName
-from .phases import Phase, PhaseDynamics, hopper_system
+from .phases import Exit, Phase, PhaseDynamics, hopper_system
 
 FLIGHT, STANCE = 0, 1
 """Phase codes of :attr:`Trajectory.phase`."""
@@ -77,8 +77,8 @@ class Step:
     inputs: dict[str, float] = field(default_factory=dict)
     """Parameters a controller set for this step (registry names); empty in open loop."""
     injected: float = 0.0
-    """Energy added by parameters changed at touchdown (J): the total energy just after the
-    change minus just before it."""
+    """Energy added by parameters changed within the step, at touchdown or at the bottom of the
+    stance (J): the total energy just after each change minus just before it, summed."""
 
     @property
     def impact_loss(self) -> float:
@@ -170,7 +170,12 @@ hold from there on (stance, the following flight, until changed). A spring's res
 changes the stored energy at once, by an amount linear in the change where the spring is loaded
 (a hip spring at touchdown): that is an input that can hold the speed against the losses, which
 no parameter held over a whole step from apex can (``control.py``). The energy it adds is
-``Step.injected``."""
+``Step.injected``.
+
+Likewise ``at_bottom(k, y)`` (an attribute that may be None: no split), called at the bottom of
+the stance (the base's ``zdot`` coming up through 0, ``phases.py``) where the leg spring is near
+its largest compression: a leg rest length changed there adds ``k d`` per metre (``d`` the
+spring's deflection). If liftoff comes before the bottom, it is not called in that step."""
 
 
 class _WorkLimit(Exception):
@@ -288,8 +293,9 @@ def simulate(
     rec = _Recorder(system.flows) if record else None
     nfev = 0
 
-    def run(phase: Phase, y0: np.ndarray, t0: float) -> tuple[float, np.ndarray, object]:
-        """Integrate one phase to its transition: ``(t, y, solution)``, or raise _Fell."""
+    def run(phase: Phase, y0: np.ndarray, t0: float) -> tuple[float, np.ndarray, object, Exit]:
+        """Integrate one phase to an exit that is not a fall: ``(t, y, solution, exit)``, or raise
+        _Fell."""
         nonlocal nfev
         calls = 0
         deadline = None if max_phase_seconds is None else time.monotonic() + max_phase_seconds
@@ -329,7 +335,7 @@ def simulate(
                 if not np.all(np.isfinite(y_hit)):
                     raise _Fell(phase_fall(phase, "not_finite", t_hit, y_hit, **limits))
                 if way.fall is None:
-                    return t_hit, y_hit, sol
+                    return t_hit, y_hit, sol, way
                 raise _Fell(phase_fall(phase, "exit", t_hit, y_hit, exit=i, **limits))
         raise _Fell(phase_fall(phase, "timeout", float(sol.t[-1]), sol.y[:, -1], **limits))
 
@@ -338,6 +344,20 @@ def simulate(
         events.append(event)
         if rec is not None:
             rec.jump(event.t, event.after, next_phase)
+
+    def act(hook, k: int, y_now: np.ndarray) -> float:
+        """Apply a within-step hook's parameters at ``y_now``: the energy they add (J)."""
+        nonlocal inputs, dyn, system
+        new = {**inputs, **{name: float(v) for name, v in hook(k, y_now).items()}}
+        if new == inputs:
+            return 0.0
+        before = _energy(dyn, y_now)
+        inputs = new
+        dyn = type(dyn)(base.with_parameters(inputs))
+        system = hopper_system(dyn, leg_min)
+        if rec is not None:
+            rec.flows = system.flows
+        return _energy(dyn, y_now) - before
 
     try:
         for k in range(steps):
@@ -356,7 +376,7 @@ def simulate(
             if system.touchdown.value(y) <= 0.0:
                 raise _Fell(apex_fall(FallReason.NO_TOUCHDOWN, t, y))
             descent, stance, ascent = system.phases
-            t_td, y_minus, _ = run(descent, y, t)
+            t_td, y_minus, _, _ = run(descent, y, t)
             y_plus, impulse = descent.transition.reset.apply(y_minus)
             td = Event(
                 EventKind.TOUCHDOWN,
@@ -371,21 +391,24 @@ def simulate(
             injected = 0.0
             at_touchdown = getattr(controller, "at_touchdown", None)
             if at_touchdown is not None:
-                new = {**inputs, **{name: float(v) for name, v in at_touchdown(k, y_plus).items()}}
-                if new != inputs:
-                    before = _energy(dyn, y_plus)
-                    inputs = new
-                    dyn = type(dyn)(base.with_parameters(inputs))
-                    system = hopper_system(dyn, leg_min)
-                    descent, stance, ascent = system.phases
-                    injected = _energy(dyn, y_plus) - before
-                    if rec is not None:
-                        rec.flows = system.flows
-            t_lo, y_lo, stance_sol = run(stance, y_plus, t_td)
+                injected += act(at_touchdown, k, y_plus)
+            at_bottom = getattr(controller, "at_bottom", None)
+            t_st, y_st, stance_sols, way = t_td, y_plus, [], None
+            if at_bottom is not None:
+                t_st, y_st, sol, way = run(system.compression, y_plus, t_td)
+                stance_sols.append(sol)
+                if way.event is EventKind.BOTTOM:
+                    injected += act(at_bottom, k, y_st)
+            _, stance, ascent = system.phases  # the hooks may have changed the model
+            if way is not None and way.event is EventKind.LIFTOFF:
+                t_lo, y_lo = t_st, y_st
+            else:
+                t_lo, y_lo, sol, _ = run(stance, y_st, t_st)
+                stance_sols.append(sol)
             y_reset, _ = stance.transition.reset.apply(y_lo)
             lo = Event(EventKind.LIFTOFF, t_lo, y_lo, y_reset, _energy(dyn, y_lo), _energy(dyn, y_reset))
             log(lo, FLIGHT)
-            t, y, _ = run(ascent, y_reset, t_lo)
+            t, y, _, _ = run(ascent, y_reset, t_lo)
             e_apex = _energy(dyn, y)
             ap = Event(EventKind.APEX, t, y, y, e_apex, e_apex)
             stats = rec.stance_stats(t_td, t_lo) if rec is not None else (None, None)
@@ -399,7 +422,9 @@ def simulate(
                     apex=ap,
                     flight_time=(t_td - start) + (t - t_lo),
                     stance_time=t_lo - t_td,
-                    min_leg_length=min(min(leg(p) for p in np.ascontiguousarray(stance_sol.y.T)), leg(y_lo)),
+                    min_leg_length=min(
+                        min(leg(p) for sol in stance_sols for p in np.ascontiguousarray(sol.y.T)), leg(y_lo)
+                    ),
                     min_grf_z=stats[0],
                     negative_grf_time=stats[1],
                     inputs=dict(inputs),

@@ -11,6 +11,11 @@ simulation in a fall. Guards (docs/conventions.md):
 * ascent (flight): the apex ``zdot = 0`` going down (the section: the step ends); touchdown
   before the apex (a fall, ``no_apex``); trunk, hip.
 
+A controller that acts at the bottom of the stance (``hybrid.Controller``) splits the stance in
+two: the *compression* runs from touchdown to the bottom, the base's ``zdot`` coming up through 0
+(the trunk's lowest point, near the leg spring's largest compression), or to liftoff if that
+comes first; the stance phase goes on from there.
+
 A phase that meets none of its guards within the time limit ends in its ``timeout`` fall.
 """
 
@@ -113,6 +118,9 @@ class HybridSystem:
     flows: PhaseDynamics
     touchdown: Guard
     """The touchdown guard (also checked at the apex: the foot must be above the ground)."""
+    compression: Phase
+    """Stance from touchdown to the bottom (its transition, no reset) or to liftoff (its second
+    exit, with the liftoff reset); used only by a controller that acts at the bottom."""
 
 
 def hopper_system(dyn: Dynamics, min_leg_length: float) -> HybridSystem:
@@ -125,6 +133,10 @@ def hopper_system(dyn: Dynamics, min_leg_length: float) -> HybridSystem:
     trunk = Guard("trunk_on_ground", lambda y: y[Z])
     hip = Guard("hip_on_ground", lambda y: flows.kinematics(y)[0][1])
     collapse = Guard("leg_collapsed", lambda y: flows.leg_length(y) - min_leg_length)
+    zdot = dyn.layout.nq + Z
+    up = np.zeros(2 * dyn.layout.nq)
+    up[zdot] = -1.0
+    bottom = Guard("bottom", lambda y: -y[zdot], -1.0, lambda y: up.copy())
 
     def falls(phase: str, *guards: Guard) -> tuple[Exit, ...]:
         return tuple(
@@ -138,11 +150,19 @@ def hopper_system(dyn: Dynamics, min_leg_length: float) -> HybridSystem:
         (Exit(touchdown, EventKind.TOUCHDOWN, ImpactReset(dyn)), *falls("flight", trunk, hip)),
         FallReason.NO_TOUCHDOWN,
     )
+    lift = Exit(liftoff, EventKind.LIFTOFF, LiftoffReset(dyn.layout))
     stance = Phase(
         "stance",
         PhaseName.STANCE,
         flows.stance_flow,
-        (Exit(liftoff, EventKind.LIFTOFF, LiftoffReset(dyn.layout)), *falls("stance", collapse, trunk, hip)),
+        (lift, *falls("stance", collapse, trunk, hip)),
+        FallReason.NO_LIFTOFF,
+    )
+    compression = Phase(
+        "compression",
+        PhaseName.STANCE,
+        flows.stance_flow,
+        (Exit(bottom, EventKind.BOTTOM), lift, *falls("stance", collapse, trunk, hip)),
         FallReason.NO_LIFTOFF,
     )
     again = Exit(touchdown, fall=FallReason.NO_APEX, message="touchdown again before the apex")
@@ -153,4 +173,4 @@ def hopper_system(dyn: Dynamics, min_leg_length: float) -> HybridSystem:
         (Exit(section.guard, EventKind.APEX), again, *falls("flight", trunk, hip)),
         FallReason.NO_APEX,
     )
-    return HybridSystem((descent, stance, ascent), section, flows, touchdown)
+    return HybridSystem((descent, stance, ascent), section, flows, touchdown, compression)

@@ -1,14 +1,18 @@
-"""Keeping an unstable gait hopping: step-to-step feedback with an energy input at touchdown.
+"""Keeping an unstable gait hopping: step-to-step feedback with energy inputs within the step.
 
-Inputs are registry parameters set once per step, at apex (``hip.rest``) or right after the
-touchdown impact (``hip.rest@touchdown``); the latter changes the hip spring's stored energy by
-``-K_h (phi - phi0) delta`` while the spring is loaded, so it can hold the speed against the
-losses (a parameter held from apex over a whole step does no work to first order).
+Inputs are registry parameters set once per step, at apex (``hip.rest``), right after the
+touchdown impact (``hip.rest@touchdown``) or at the bottom of the stance (``leg.rest@bottom``,
+``hybrid.Controller``). The latter two change a loaded spring's stored energy at once, linearly
+in the change (the hip spring at touchdown by ``-K_h (phi - phi0) delta``, the leg spring at the
+bottom by ``-k (l - l0) delta``, with its deflection near the largest), so they can hold the
+speed against the losses (a parameter held from apex over a whole step does no work to first
+order).
 
 The *controlled cycle* is the gait whose whole state comes back, ``xdot`` included, with the
-first touchdown input as the unknown that balances the energy (Newton's method). At it the step
-map ``x_{k+1} = P(x_k; u_k)`` is linearized by Richardson-extrapolated central differences
-(``A``, ``B``; a touchdown input is outside the variational equations), a gain ``K`` comes from
+first input set within the step as the unknown that balances the energy (Newton's method). At it
+the step map ``x_{k+1} = P(x_k; u_k)`` is linearized by Richardson-extrapolated central
+differences (``A``, ``B``; an input switched within the step is outside the variational
+equations), a gain ``K`` comes from
 discrete LQR or deadbeat pole placement, and ``u_k = u* - K (x_k - x*)`` (clipped to bounds) runs
 the hopper over uneven ground: the ground under touchdown ``k`` is ``h_k`` above the first, which
 by the translation symmetry of the dynamics is the apex height shifted by ``h_{k-1} - h_k`` (the
@@ -42,7 +46,8 @@ from .hybrid import simulate
 from .model import Hopper
 from .poincare import central_jacobian
 
-AT_TOUCHDOWN = "@touchdown"
+AT_TOUCHDOWN, AT_BOTTOM = "@touchdown", "@bottom"
+"""Input timings within a step (an input without one is set at apex)."""
 DEFAULT_INPUTS = ("hip.rest", "leg.rest", "hip.rest@touchdown")
 RTOL, ATOL = 1e-11, 1e-13
 """Integration tolerances of the controlled cycle and its linearization."""
@@ -54,9 +59,24 @@ RUN_RTOL, RUN_ATOL = 1e-9, 1e-11
 """Integration tolerances of closed-loop runs and of the predictive law's predictions."""
 
 
+def base_name(name: str) -> str:
+    """The registry parameter of the input ``name`` (``NAME``, ``NAME@touchdown`` or ``NAME@bottom``)."""
+    for timing in (AT_TOUCHDOWN, AT_BOTTOM):
+        if name.endswith(timing):
+            return name.removesuffix(timing)
+    return name
+
+
+def within_step(name: str) -> bool:
+    """Whether the input ``name`` is set within the step (at touchdown or at the bottom), where a
+    loaded spring's rest changes the energy."""
+    return name != base_name(name)
+
+
 @dataclass(frozen=True)
 class StepInputs:
-    """Input names (``NAME`` at apex or ``NAME@touchdown``) and their bounds (low, high)."""
+    """Input names (``NAME`` at apex, ``NAME@touchdown`` right after the impact, ``NAME@bottom``
+    at the bottom of the stance) and their bounds (low, high)."""
 
     names: tuple[str, ...]
     bounds: tuple[tuple[float, float], ...]
@@ -68,10 +88,10 @@ class StepInputs:
         numeric = [k for k, p in hopper.registry.items() if p.numeric and p.field != "speed"]
         out = []
         for name in names:
-            base = name.removesuffix(AT_TOUCHDOWN)
-            if base not in numeric:
+            if base_name(name) not in numeric:
                 raise InputError(
-                    f"--inputs {name}: expected NAME or NAME@touchdown with NAME one of {', '.join(numeric)}"
+                    f"--inputs {name}: expected NAME, NAME@touchdown or NAME@bottom with NAME one of "
+                    f"{', '.join(numeric)}"
                 )
             out.append(name)
         if len(set(out)) != len(out) or not out:
@@ -79,15 +99,18 @@ class StepInputs:
         b = bounds or {}
         return cls(tuple(out), tuple(b.get(n, (-np.inf, np.inf)) for n in out))
 
-    def split(self, u: np.ndarray) -> tuple[dict[str, float], dict[str, float]]:
-        """``(at apex, at touchdown)`` parameter values of the input vector ``u``."""
-        apex, touchdown = {}, {}
+    @property
+    def at_bottom(self) -> bool:
+        """Whether any input is set at the bottom of the stance (the stance is then split there)."""
+        return any(n.endswith(AT_BOTTOM) for n in self.names)
+
+    def split(self, u: np.ndarray) -> tuple[dict[str, float], dict[str, float], dict[str, float]]:
+        """``(at apex, at touchdown, at the bottom)`` parameter values of the input vector ``u``."""
+        out: tuple[dict[str, float], ...] = ({}, {}, {})
         for name, value in zip(self.names, u):
-            if name.endswith(AT_TOUCHDOWN):
-                touchdown[name.removesuffix(AT_TOUCHDOWN)] = float(value)
-            else:
-                apex[name] = float(value)
-        return apex, touchdown
+            i = 1 if name.endswith(AT_TOUCHDOWN) else 2 if name.endswith(AT_BOTTOM) else 0
+            out[i][base_name(name)] = float(value)
+        return out
 
     def clip(self, u: np.ndarray) -> np.ndarray:
         low, high = np.array(self.bounds).T
@@ -100,7 +123,7 @@ def default_bounds(hopper: Hopper, names: Sequence[str]) -> dict[str, tuple[floa
     factor 2."""
     out = {}
     for name in names:
-        base = name.removesuffix(AT_TOUCHDOWN)
+        base = base_name(name)
         v = float(hopper.value(base))
         unit = hopper.units.get(base, "")
         if base.endswith(".rest") and unit == "rad":
@@ -116,7 +139,8 @@ class _Fixed:
     """A controller that sets the same inputs every step (the step map at fixed ``u``)."""
 
     def __init__(self, inputs: StepInputs, u: np.ndarray) -> None:
-        self.apex, self.touchdown = inputs.split(u)
+        self.apex, self.touchdown, self.bottom = inputs.split(u)
+        self.at_bottom = self._at_bottom if inputs.at_bottom else None
 
     def __call__(self, k: int, apex: np.ndarray) -> dict[str, float]:
         return self.apex
@@ -124,11 +148,14 @@ class _Fixed:
     def at_touchdown(self, k: int, y: np.ndarray) -> dict[str, float]:
         return self.touchdown
 
+    def _at_bottom(self, k: int, y: np.ndarray) -> dict[str, float]:
+        return self.bottom
+
 
 @dataclass
 class StepFeedback:
-    """``u_k = clip(u* - K (x_k - x*))`` computed at each apex; its touchdown part is applied at
-    that step's touchdown. ``history`` keeps each step's inputs."""
+    """``u_k = clip(u* - K (x_k - x*))`` computed at each apex; its touchdown and bottom parts are
+    applied at that step's touchdown and bottom. ``history`` keeps each step's inputs."""
 
     inputs: StepInputs
     x: np.ndarray
@@ -136,14 +163,23 @@ class StepFeedback:
     K: np.ndarray
     history: list[np.ndarray] = field(default_factory=list)
 
+    def __post_init__(self) -> None:
+        self.at_bottom = self._at_bottom if self.inputs.at_bottom else None
+
     def __call__(self, k: int, apex: np.ndarray) -> dict[str, float]:
-        u = self.inputs.clip(self.u - self.K @ (np.asarray(apex, dtype=float) - self.x))
+        return self._chosen(self.inputs.clip(self.u - self.K @ (np.asarray(apex, dtype=float) - self.x)))
+
+    def _chosen(self, u: np.ndarray) -> dict[str, float]:
+        """Keep the step's inputs ``u``; their part set at apex."""
         self.history.append(u)
-        self._touchdown = self.inputs.split(u)[1]
-        return self.inputs.split(u)[0]
+        apex, self._touchdown, self._bottom = self.inputs.split(u)
+        return apex
 
     def at_touchdown(self, k: int, y: np.ndarray) -> dict[str, float]:
         return self._touchdown
+
+    def _at_bottom(self, k: int, y: np.ndarray) -> dict[str, float]:
+        return self._bottom
 
 
 @dataclass
@@ -179,9 +215,7 @@ class PredictiveFeedback(StepFeedback):
                 break
         else:
             u = u if good is None else good
-        self.history.append(u)
-        self._touchdown = self.inputs.split(u)[1]
-        return self.inputs.split(u)[0]
+        return self._chosen(u)
 
     def _bounded_step(self, H: np.ndarray, g: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``argmin 1/2 du^T H du + g^T du`` with ``u + du`` within the bounds (bounded-variable
@@ -220,17 +254,19 @@ class ControlledCycle:
 def controlled_cycle(hopper: Hopper, x0: np.ndarray, inputs: StepInputs, tol: float = 1e-10,
                      max_iter: int = 20) -> ControlledCycle:  # fmt: skip
     """Newton's method for ``P(x; u) = x`` with ``xdot`` held at ``x0``'s, the other section
-    coordinates and the first touchdown input unknown (every other input at the model's value).
-    InputError if there is no touchdown input or Newton fails."""
+    coordinates and the first input set within the step (at touchdown or at the bottom) unknown
+    (every other input at the model's value). InputError if there is no such input or Newton
+    fails."""
     layout = hopper.layout
     k = layout.index("xdot")
     free = [i for i in range(layout.section_size) if i != k]
-    td = [i for i, n in enumerate(inputs.names) if n.endswith(AT_TOUCHDOWN)]
+    td = [i for i, n in enumerate(inputs.names) if within_step(n)]
     if not td:
         raise InputError(
-            "--inputs: the controlled cycle needs an input at touchdown (e.g. hip.rest@touchdown)"
+            "--inputs: the controlled cycle needs an input within the step (e.g. hip.rest@touchdown "
+            "or leg.rest@bottom)"
         )
-    u0 = np.array([float(hopper.value(n.removesuffix(AT_TOUCHDOWN))) for n in inputs.names])
+    u0 = np.array([float(hopper.value(base_name(n))) for n in inputs.names])
     j = td[0]
 
     def unpack(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -475,6 +511,7 @@ class _Once:
 
     def __init__(self, law: StepFeedback, k: int) -> None:
         self.law, self.k = law, k
+        self.at_bottom = None if law.at_bottom is None else (lambda _, y: law.at_bottom(k, y))
 
     def __call__(self, _: int, apex: np.ndarray) -> dict[str, float]:
         return self.law(self.k, apex)
@@ -548,7 +585,7 @@ def basin(hopper: Hopper, lin: StepLinearization, K: np.ndarray | Predictive, dz
 def passive_loop(hopper: Hopper, x: np.ndarray, inputs: StepInputs) -> tuple[StepLinearization, np.ndarray]:
     """No feedback: the passive gait at ``x`` with every input at the model's value and ``K = 0``
     (``A``, ``B`` are placeholders), for ``run_closed_loop`` to run the hopper open loop."""
-    u0 = np.array([float(hopper.value(n.removesuffix(AT_TOUCHDOWN))) for n in inputs.names])
+    u0 = np.array([float(hopper.value(base_name(n))) for n in inputs.names])
     n, m = hopper.layout.section_size, len(u0)
     lin = StepLinearization(
         ControlledCycle(np.asarray(x, float), u0, float("nan"), 0), inputs, np.eye(n), np.zeros((n, m))

@@ -30,7 +30,8 @@ def add_parser(sub, common) -> None:
     p.add_argument(
         "--inputs",
         default=",".join(DEFAULT_INPUTS),
-        help=f"inputs, NAME (set at apex) or NAME@touchdown, comma-separated (default {','.join(DEFAULT_INPUTS)})",
+        help=f"inputs, NAME (set at apex), NAME@touchdown or NAME@bottom (the bottom of the stance), "
+        f"comma-separated (default {','.join(DEFAULT_INPUTS)})",
     )
     p.add_argument(
         "--bound",

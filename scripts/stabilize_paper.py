@@ -5,9 +5,9 @@ Per model and controller: the closed-loop spectral radius (passive: the open-loo
 energy multiplier; MPC: that of its linearization, LQR with its input weight), the seeds that
 survive all hops with 1 cm and 2 cm of ground-height noise and the mean hops survived, the
 largest single step down and up recovered, the basin fraction and the RMS input change per hop
-(1 cm noise). ``--models``, ``--radii`` and ``--controllers`` choose the rows. Inputs: hip.rest and leg.rest at apex, hip.rest at
-touchdown (the energy input), with the default bounds and weights of ``hopper stabilize``. Runs
-on the compiled core where it imports. Writes a Markdown table to stdout and ``OUT/stabilize.md``.
+(1 cm noise). ``--models``, ``--radii`` and ``--controllers`` choose the rows. Inputs (``--inputs``):
+by default hip.rest and leg.rest at apex, hip.rest at touchdown (the energy input), with the
+default bounds and weights of ``hopper stabilize``. Runs on the compiled core where it imports. Writes a Markdown table to stdout and ``OUT/stabilize.md``.
 """
 
 from __future__ import annotations
@@ -38,13 +38,14 @@ from hopper_pin.stabilize import (
 MODELS = ("chls", "chcs", "utls", "utcs", "utes")
 
 
-def row(model: str, radius: float, kind: str, seeds: int, hops: tuple[int, int], robustness: bool) -> str:
+def row(model: str, radius: float, kind: str, seeds: int, hops: tuple[int, int], robustness: bool,
+        names: tuple[str, ...] = DEFAULT_INPUTS) -> str:  # fmt: skip
     hopper = hp.load(model, overrides={"foot.radius": radius})
     gait = hp.find_gait(hopper, 5.0, analysis="stability")
     head = f"| {model} | {radius:g} | {kind} |"
     if not gait.fixed_points or gait.best.eigen is None:
         return head + " no fixed point at 5 m/s | | | | | | |"
-    inputs = StepInputs.parse(hopper, DEFAULT_INPUTS, default_bounds(hopper, DEFAULT_INPUTS))
+    inputs = StepInputs.parse(hopper, names, default_bounds(hopper, names))
     try:
         if kind == "passive":
             lin, K = passive_loop(hopper, gait.x, inputs)
@@ -89,9 +90,11 @@ def main() -> int:
     p.add_argument("--radii", default="0,0.05", help="foot radii, m (default 0,0.05)")
     p.add_argument("--controllers", default="passive,lqr,mpc,deadbeat")
     p.add_argument("--no-robustness", action="store_true")
+    p.add_argument("--inputs", default=",".join(DEFAULT_INPUTS), help="comma-separated (default %(default)s)")
     args = p.parse_args()
     hops = (args.hops, args.hops2)
-    jobs = [(m, float(r), k, args.seeds, hops, not args.no_robustness) for m in args.models.split(",")
+    names = tuple(args.inputs.split(","))
+    jobs = [(m, float(r), k, args.seeds, hops, not args.no_robustness, names) for m in args.models.split(",")
             for r in args.radii.split(",") for k in args.controllers.split(",")]  # fmt: skip
     lines = [
         f"| model | foot r (m) | controller | spectral radius | 1 cm noise: seeds surviving {hops[0]} hops "

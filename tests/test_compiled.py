@@ -210,10 +210,12 @@ def test_recorded_runs_agree(case):
 
 
 class _Inputs:
-    """A controller: ``apex(k)`` at each apex, ``touchdown(k)`` right after each impact."""
+    """A controller: ``apex(k)`` at each apex, ``touchdown(k)`` right after each impact and
+    ``bottom(k)`` at the bottom of each stance (if given)."""
 
-    def __init__(self, apex, touchdown=None) -> None:
+    def __init__(self, apex, touchdown=None, bottom=None) -> None:
         self.apex, self.touchdown = apex, touchdown
+        self.at_bottom = None if bottom is None else (lambda k, y: bottom(k))
 
     def __call__(self, k, apex):
         return self.apex(k)
@@ -230,6 +232,11 @@ CONTROLLED = {
     "rests at apex and at touchdown": lambda h: _Inputs(
         lambda k: {"hip.rest": 1e-3 * k, "leg.rest": 0.5 - 5e-4 * k}, lambda k: {"hip.rest": 3e-3}
     ),
+    "rests at apex, at touchdown and at the bottom": lambda h: _Inputs(
+        lambda k: {"hip.rest": 1e-3 * k, "leg.rest": 0.5},
+        lambda k: {"hip.rest": 3e-3},
+        lambda k: {"leg.rest": 0.5 + 2e-3 * (k + 1)},
+    ),
     "another parameter (a model of its own)": lambda h: _Inputs(
         lambda k: {"hip.stiffness": h.value("hip.stiffness") * (1 + 0.01 * k)}
     ),
@@ -239,9 +246,10 @@ CONTROLLED = {
 @pytest.mark.parametrize("what", CONTROLLED)
 @pytest.mark.parametrize("case,steps,atol", [("chls_r0", 3, 1e-10), ("utcs_r0.05", 1, 1e-11)])
 def test_controlled_runs_agree(what, case, steps, atol):
-    """A controller changes the model at apexes and at touchdown: the core runs each step on the
-    core of the values in force and gives the Python path's events, steps, inputs and injected
-    energy (UTCS's multipliers of about 30 amplify round-off, so one step there)."""
+    """A controller changes the model at apexes, at touchdown and at the bottom of the stance: the
+    core runs each step on the core of the values in force and gives the Python path's events,
+    steps, inputs and injected energy (UTCS's multipliers of about 30 amplify round-off, so one
+    step there)."""
     hopper = paper(case)
     x = np.array(REGRESSION[case]["apex"])
     a = simulate(PinocchioDynamics(hopper), x, steps, controller=CONTROLLED[what](hopper))

@@ -1,5 +1,5 @@
-"""Step-to-step feedback with an energy input at touchdown: the energy the input adds (against
-the spring law), the controlled cycle, the closed-loop multipliers (predicted against the
+"""Step-to-step feedback with energy inputs at touchdown and at the bottom of the stance: the
+energy an input adds (against the spring law), the controlled cycle, the closed-loop multipliers (predicted against the
 simulated closed-loop map), holding the energy, a run over uneven ground, the command."""
 
 import numpy as np
@@ -59,6 +59,38 @@ def test_a_rest_angle_changed_at_touchdown_adds_the_spring_energy(chls):
         phi = step.touchdown.after[iphi]
         assert step.injected == pytest.approx(0.5 * K * ((phi - delta) ** 2 - phi**2), abs=1e-12)
     assert hp.simulate(dyn, gait.x, 1).steps[0].injected == 0.0
+
+
+class _AtBottom:
+    """Sets the leg's rest length at the bottom of each stance; records the states it sees."""
+
+    def __init__(self, value):
+        self.value, self.seen = value, []
+
+    def __call__(self, k, apex):
+        return {}
+
+    def at_bottom(self, k, y):
+        self.seen.append(y.copy())
+        return {"leg.rest": self.value}
+
+
+def test_a_leg_rest_changed_at_the_bottom_adds_the_spring_energy(chls):
+    """The bottom of the stance is where the base's zdot comes up through 0, between touchdown and
+    liftoff; a rest length changed there changes the linear leg spring's energy by
+    1/2 k ((l - l0')^2 - (l - l0)^2)."""
+    hopper, gait, _, _ = chls
+    dyn = PinocchioDynamics(hopper)
+    k, l0 = hopper.value("leg.stiffness"), hopper.value("leg.rest")
+    il, izd = hopper.layout.names.index("l"), hopper.layout.nq + 1
+    for new in (l0 + 2e-3, l0 - 5e-4):
+        hook = _AtBottom(new)
+        step = hp.simulate(dyn, gait.x, 1, controller=hook).steps[0]
+        (y,) = hook.seen
+        assert abs(y[izd]) < 1e-10
+        assert step.touchdown.t < step.liftoff.t and y[il] < step.liftoff.before[il]
+        assert step.injected == pytest.approx(0.5 * k * ((y[il] - new) ** 2 - (y[il] - l0) ** 2), abs=1e-12)
+        assert step.inputs == {"leg.rest": new}
 
 
 def test_the_controlled_cycle_comes_back_whole(chls):
@@ -183,6 +215,22 @@ def test_mpc_keeps_utcs_hopping_where_lqr_falls(utcs):
     run = run_closed_loop(hopper, lin, mpc.law, ground)
     assert run.fall is None and run.survived == 100
     assert run.injected_per_hop > 0
+
+
+def test_a_leg_rest_set_at_the_bottom_keeps_utls_hopping():
+    """UTLS (multipliers up to 66) over 1 cm of ground noise under the predictive law: with the
+    default inputs (the energy input a hip rest at touchdown) it falls within a few tens of hops;
+    with the leg's rest length set at the bottom of the stance as well it keeps hopping."""
+    hopper = hp.load("utls")
+    gait = hp.find_gait(hopper, 5.0, analysis="fixed_point")
+    ground = ground_profile(100, 0.01, seed=0)
+    runs = []
+    for names in (DEFAULT_INPUTS, (*DEFAULT_INPUTS, "leg.rest@bottom")):
+        inputs = StepInputs.parse(hopper, names, default_bounds(hopper, names))
+        lin = linearize_step(hopper, controlled_cycle(hopper, gait.x, inputs), inputs)
+        runs.append(run_closed_loop(hopper, lin, design(lin, "mpc").law, ground))
+    assert runs[0].fall is not None and runs[0].survived < 50
+    assert runs[1].fall is None and runs[1].survived == 100
 
 
 def test_mpc_keeps_utcs_hopping_after_a_five_centimetre_step_down(utcs):

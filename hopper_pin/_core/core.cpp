@@ -85,7 +85,7 @@ struct Spring {
 };
 
 // Guards of phases.py, each g(y) = 0 crossed going down.
-enum Guard { TOUCHDOWN = 0, LIFTOFF = 1, TRUNK = 2, HIP = 3, COLLAPSE = 4, APEX = 5 };
+enum Guard { TOUCHDOWN = 0, LIFTOFF = 1, TRUNK = 2, HIP = 3, COLLAPSE = 4, APEX = 5, BOTTOM = 6 };
 enum Mode { FLIGHT = 0, STANCE = 1 };
 
 struct PhaseTable {
@@ -93,10 +93,14 @@ struct PhaseTable {
   std::vector<int> guards;  // exits in the order of phases.py: the transition first
 };
 
-const PhaseTable PHASES[3] = {
+// descent, stance, ascent; and the compression (phases.py: HybridSystem.compression), stance to
+// the bottom or, its second exit, to liftoff.
+enum PhaseIndex { DESCENT = 0, STANCE_PHASE = 1, ASCENT = 2, COMPRESSION = 3 };
+const PhaseTable PHASES[4] = {
     {FLIGHT, {TOUCHDOWN, TRUNK, HIP}},
     {STANCE, {LIFTOFF, COLLAPSE, TRUNK, HIP}},
     {FLIGHT, {APEX, TOUCHDOWN, TRUNK, HIP}},
+    {STANCE, {BOTTOM, LIFTOFF, COLLAPSE, TRUNK, HIP}},
 };
 
 // How a phase ended.
@@ -453,6 +457,7 @@ class Core {
       case TRUNK: return y[1];
       case HIP: hip_and_foot(w, y, h, f); return h[1];
       case COLLAPSE: return leg_length(w, y) - min_leg;
+      case BOTTOM: return -y[n + 1];
       default: return y[n + 1];
     }
   }
@@ -1119,12 +1124,13 @@ PhaseOut integrate(const Core& core, Work& w, int phase, double t0, const Vector
 // keeps the touchdown and liftoff already reached), complete steps apart.
 struct Result {
   MatrixXd apexes;  // (steps done + 1, section size)
-  Eigen::VectorXi event_kind;  // 0 touchdown, 1 liftoff, 2 apex
+  Eigen::VectorXi event_kind;  // 0 touchdown, 1 liftoff, 2 apex, 3 bottom (a part's end only)
   VectorXd event_t;
   MatrixXd event_before, event_after;  // (events, 2n)
   MatrixXd event_energy;  // (events, 2): before, after
   MatrixXd impulse;  // (events, 2): touchdown's impulse (N s), zero for the others
   VectorXd step_start, min_leg;  // (steps done): time of the step's first apex, min leg length
+  double part_min_leg = INF;  // a part that ends at the bottom: min leg length since touchdown
   int fall_kind = -1;  // -1 none; PhaseEnd (with fall_phase) or StepFall
   int fall_phase = -1;
   int fall_exit = -1;
@@ -1144,11 +1150,13 @@ MatrixXd stack(const std::vector<Row>& rows, int cols) {
   return out;
 }
 
-// Parts of a step, for a controller that changes the model at touchdown: the whole steps (0), or
-// one step in two calls, from the apex x to just after the touchdown impact (1; the touchdown is
-// the only event) and from the state y_start after an impact at t_start to the apex (2). Time
-// starts at t_start.
-enum Part { WHOLE = 0, TO_TOUCHDOWN = 1, FROM_TOUCHDOWN = 2 };
+// Parts of a step, for a controller that changes the model within it: the whole steps (0), or one
+// step in calls: from the apex x to just after the touchdown impact (1; the touchdown is the only
+// event), from the state y_start after an impact at t_start to the apex (2), from there to the
+// bottom of the stance (3; the bottom, event 3, ends it, or if liftoff comes first, on to the
+// apex), and from the state y_start at the bottom at t_start to the apex (4). Time starts at
+// t_start.
+enum Part { WHOLE = 0, TO_TOUCHDOWN = 1, FROM_TOUCHDOWN = 2, FROM_TOUCHDOWN_TO_BOTTOM = 3, FROM_BOTTOM = 4 };
 
 Result simulate(const Core& core, const VectorXd& x, int steps, double rtol, double atol, double max_time,
                 long max_calls, double min_leg, double x0, bool record = false, int part = WHOLE,
@@ -1189,15 +1197,17 @@ Result simulate(const Core& core, const VectorXd& x, int steps, double rtol, dou
       r.seg_y_old.push_back(stack(out.step_y_old, n2));
       r.seg_F.push_back(stack(out.step_F, 7 * n2));
     }
-    if (out.end != HIT || out.exit != 0) fell(out.end, phase, out.exit, out.t, out.y);
+    const bool lifted = phase == COMPRESSION && out.exit == 1;
+    if (out.end != HIT || (out.exit != 0 && !lifted)) fell(out.end, phase, out.exit, out.t, out.y);
     return out;
   };
   const Eigen::Vector2d none = Eigen::Vector2d::Zero();
+  const bool within = part == FROM_TOUCHDOWN || part == FROM_TOUCHDOWN_TO_BOTTOM || part == FROM_BOTTOM;
   for (int k = 0; k < steps; ++k) {
-    const double start = part == FROM_TOUCHDOWN ? t_start : t;
+    const double start = within ? t_start : t;
     VectorXd y_plus = y_start;
     double t_plus = t_start;
-    if (part != FROM_TOUCHDOWN) {
+    if (!within) {
       if (!all_finite(y)) {
         fell(NOT_FINITE_APEX, 0, -1, t, y);
         break;
@@ -1214,8 +1224,19 @@ Result simulate(const Core& core, const VectorXd& x, int steps, double rtol, dou
       t_plus = down.t;
       if (part == TO_TOUCHDOWN) break;
     }
-    const PhaseOut st = run(1, t_plus, y_plus);
-    if (r.fall_kind >= 0) break;
+    PhaseOut st;
+    if (part == FROM_TOUCHDOWN_TO_BOTTOM) {
+      st = run(COMPRESSION, t_plus, y_plus);
+      if (r.fall_kind >= 0) break;
+      if (st.exit == 0) {
+        event(3, st.t, st.y, st.y, none);
+        r.part_min_leg = st.min_leg;
+        break;
+      }
+    } else {
+      st = run(STANCE_PHASE, t_plus, y_plus);
+      if (r.fall_kind >= 0) break;
+    }
     VectorXd y_reset = st.y;
     core.reset_held(y_reset);
     event(1, st.t, st.y, y_reset, none);
@@ -1435,6 +1456,7 @@ NB_MODULE(_core, m) {
       .def_ro("impulse", &Result::impulse)
       .def_ro("step_start", &Result::step_start)
       .def_ro("min_leg", &Result::min_leg)
+      .def_ro("part_min_leg", &Result::part_min_leg)
       .def_ro("fall_kind", &Result::fall_kind)
       .def_ro("fall_phase", &Result::fall_phase)
       .def_ro("fall_exit", &Result::fall_exit)
@@ -1520,8 +1542,8 @@ NB_MODULE(_core, m) {
           [](const Core& c, const VectorXd& x, int steps, double rtol, double atol, double max_time, long max_calls,
              double min_leg, double x0, bool record, int part, const VectorXd& y_start, double t_start) {
             if (x.size() != (long)c.section.size()) throw std::invalid_argument("compiled core: bad section size");
-            if (part < WHOLE || part > FROM_TOUCHDOWN || (part != WHOLE && steps != 1) ||
-                (part == FROM_TOUCHDOWN && y_start.size() != 2 * c.n))
+            if (part < WHOLE || part > FROM_BOTTOM || (part != WHOLE && steps != 1) ||
+                (part != WHOLE && part != TO_TOUCHDOWN && y_start.size() != 2 * c.n))
               throw std::invalid_argument("compiled core: bad step part");
             nb::gil_scoped_release release;
             return simulate(c, x, steps, rtol, atol, max_time, max_calls, min_leg, x0, record, part, y_start, t_start);
