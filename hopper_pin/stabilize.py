@@ -48,7 +48,7 @@ from .poincare import central_jacobian
 
 AT_TOUCHDOWN, AT_BOTTOM = "@touchdown", "@bottom"
 """Input timings within a step (an input without one is set at apex)."""
-DEFAULT_INPUTS = ("hip.rest", "leg.rest", "hip.rest@touchdown")
+DEFAULT_INPUTS = ("hip.rest", "leg.rest", "hip.rest@touchdown", "leg.rest@bottom")
 RTOL, ATOL = 1e-11, 1e-13
 """Integration tolerances of the controlled cycle and its linearization."""
 LQR_R, MPC_R = 10.0, 1000.0

@@ -21,6 +21,7 @@ from hopper_pin.stabilize import (
     design,
     ground_profile,
     linearize_step,
+    recovers,
     run_closed_loop,
     step_map,
 )
@@ -31,7 +32,8 @@ def chls():
     hopper = hp.load("chls")
     gait = hp.find_gait(hopper, 5.0, analysis="fixed_point")
     inputs = StepInputs.parse(hopper, DEFAULT_INPUTS, {"hip.rest": (-0.3, 0.3), "leg.rest": (0.45, 0.55),
-                                                        "hip.rest@touchdown": (-0.3, 0.3)})  # fmt: skip
+                                                        "hip.rest@touchdown": (-0.3, 0.3),
+                                                        "leg.rest@bottom": (0.45, 0.55)})  # fmt: skip
     cycle = controlled_cycle(hopper, gait.x, inputs)
     lin = linearize_step(hopper, cycle, inputs)
     return hopper, gait, inputs, lin
@@ -195,18 +197,27 @@ def test_the_predictive_law_minimizes_the_cost_within_the_bounds():
     assert cost(got) <= best.fun + 1e-9
 
 
-@pytest.fixture(scope="module")
-def utcs():
-    hopper = hp.load("utcs")
+TOUCHDOWN_INPUTS = ("hip.rest", "leg.rest", "hip.rest@touchdown")
+"""The inputs without the leg rest at the bottom: the only energy input the hip rest at touchdown."""
+
+
+def _linearized(model: str, names) -> tuple:
+    hopper = hp.load(model)
     gait = hp.find_gait(hopper, 5.0, analysis="fixed_point")
-    inputs = StepInputs.parse(hopper, DEFAULT_INPUTS, default_bounds(hopper, DEFAULT_INPUTS))
+    inputs = StepInputs.parse(hopper, names, default_bounds(hopper, names))
     return hopper, linearize_step(hopper, controlled_cycle(hopper, gait.x, inputs), inputs)
 
 
-def test_mpc_keeps_utcs_hopping_where_lqr_falls(utcs):
-    """UTCS (multipliers 31 and -9.4) over 1 cm of ground noise: LQR falls within a few hops,
-    the predictive law with the same cost keeps it hopping, its inputs within the bounds."""
-    hopper, lin = utcs
+@pytest.fixture(scope="module")
+def utcs():
+    return _linearized("utcs", DEFAULT_INPUTS)
+
+
+def test_mpc_keeps_utcs_hopping_where_lqr_falls():
+    """UTCS (multipliers 31 and -9.4) over 1 cm of ground noise, with the hip rest at touchdown
+    the only energy input: LQR falls within a few hops, the predictive law with the same cost
+    keeps it hopping, its inputs within the bounds."""
+    hopper, lin = _linearized("utcs", TOUCHDOWN_INPUTS)
     ground = ground_profile(100, 0.01, seed=0)
     lqr = run_closed_loop(hopper, lin, design(lin, "lqr", R=1000 * np.eye(3)).K, ground)
     assert lqr.fall is not None and lqr.survived < 20
@@ -219,32 +230,31 @@ def test_mpc_keeps_utcs_hopping_where_lqr_falls(utcs):
 
 def test_a_leg_rest_set_at_the_bottom_keeps_utls_hopping():
     """UTLS (multipliers up to 66) over 1 cm of ground noise under the predictive law: with the
-    default inputs (the energy input a hip rest at touchdown) it falls within a few tens of hops;
-    with the leg's rest length set at the bottom of the stance as well it keeps hopping."""
-    hopper = hp.load("utls")
-    gait = hp.find_gait(hopper, 5.0, analysis="fixed_point")
+    hip rest at touchdown the only energy input it falls within a few tens of hops; with the
+    default inputs, the leg's rest length set at the bottom of the stance as well, it keeps
+    hopping."""
     ground = ground_profile(100, 0.01, seed=0)
     runs = []
-    for names in (DEFAULT_INPUTS, (*DEFAULT_INPUTS, "leg.rest@bottom")):
-        inputs = StepInputs.parse(hopper, names, default_bounds(hopper, names))
-        lin = linearize_step(hopper, controlled_cycle(hopper, gait.x, inputs), inputs)
+    for names in (TOUCHDOWN_INPUTS, DEFAULT_INPUTS):
+        hopper, lin = _linearized("utls", names)
         runs.append(run_closed_loop(hopper, lin, design(lin, "mpc").law, ground))
     assert runs[0].fall is not None and runs[0].survived < 50
     assert runs[1].fall is None and runs[1].survived == 100
 
 
-def test_mpc_keeps_utcs_hopping_after_a_five_centimetre_step_down(utcs):
-    """The control issue's step: 5 cm down (10 % of the leg) at the 10th touchdown. UTCS keeps
-    hopping and returns toward the cycle, slowly (its slowest closed-loop multiplier is 0.995):
-    not within ``recovers``' 1e-2 after 150 hops."""
+def test_mpc_recovers_utcs_from_a_five_centimetre_step_down(utcs):
+    """The control issue's step: 5 cm down (10 % of the leg) at the 10th touchdown. With the
+    default inputs UTCS is back within ``recovers``' 1e-2 of the cycle after 150 hops (its
+    slowest closed-loop multiplier is 0.30); with the hip rest at touchdown the only energy input
+    (slowest multiplier 0.995) it is still more than 1e-2 off."""
     hopper, lin = utcs
-    law = design(lin, "mpc").law
-    ground = ground_profile(300, step_down=0.05)
-    run = run_closed_loop(hopper, lin, law, ground)
-    assert run.fall is None
-    off = np.abs(run.apexes - lin.cycle.x).max(axis=1)
-    assert off[300] < 0.6 * off[150] < 0.6 * off[20]
-    assert off[150] > 1e-2  # not yet "recovered" (largest_step's criterion)
+    ground = ground_profile(150, step_down=0.05)
+    assert np.abs(design(lin, "mpc").multipliers).max() < 0.5
+    assert recovers(hopper, lin, design(lin, "mpc").law, ground)
+    _, slow = _linearized("utcs", TOUCHDOWN_INPUTS)
+    assert np.abs(design(slow, "mpc").multipliers).max() > 0.99
+    run = run_closed_loop(hopper, slow, design(slow, "mpc").law, ground)
+    assert run.fall is None and np.abs(run.apexes[-1] - slow.cycle.x).max() > 1e-2
 
 
 def test_deadbeat_places_every_multiplier_near_zero(chls):
