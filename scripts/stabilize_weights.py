@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """The input weight's sweep behind ``mpc``'s default (README, "Step-to-step feedback"): UTCS at
-5 m/s with the default inputs, hops survived over 1 cm of ground-height noise (``--seeds`` seeds
+5 m/s with the default inputs (``--inputs``), hops survived over 1 cm of ground-height noise (``--seeds`` seeds
 of ``--hops`` hops) under LQR and under the predictive law for each input weight ``R = r I``
 (``Q = I``), with the inputs unbounded and with the default bounds of ``hopper stabilize``.
 """
@@ -31,18 +31,16 @@ def main() -> int:
     p.add_argument("--seeds", type=int, default=4)
     p.add_argument("--hops", type=int, default=1000)
     p.add_argument("--weights", default="0.1,10,100,1000,10000")
+    p.add_argument("--inputs", default=",".join(DEFAULT_INPUTS), help="comma-separated (default %(default)s)")
     args = p.parse_args()
+    names = tuple(args.inputs.split(","))
     hopper = hp.load(args.model)
     x = hp.find_gait(hopper, 5.0, analysis="fixed_point").x
     print(f"| bounds | law | r | hops survived of {args.hops}, seeds 0-{args.seeds - 1} |")
     print("|---|---|---|---|")
     for bounded in (False, True):
-        limits = (
-            default_bounds(hopper, DEFAULT_INPUTS)
-            if bounded
-            else {n: (-np.inf, np.inf) for n in DEFAULT_INPUTS}
-        )
-        inputs = StepInputs.parse(hopper, DEFAULT_INPUTS, limits)
+        limits = default_bounds(hopper, names) if bounded else {n: (-np.inf, np.inf) for n in names}
+        inputs = StepInputs.parse(hopper, names, limits)
         lin = linearize_step(hopper, controlled_cycle(hopper, x, inputs), inputs)
         for kind in ("lqr", "mpc"):
             for r in (float(w) for w in args.weights.split(",")):

@@ -263,6 +263,21 @@ def test_controlled_runs_agree(what, case, steps, atol):
         assert a.steps[-1].injected != 0.0
 
 
+def test_a_fall_before_the_bottom_is_the_same_fall_on_the_core():
+    """Dropped from 3 m higher, CHLS hits the ground with its trunk while still coming down (in the
+    compression, before the bottom of the stance): the same fall, time and state on both paths."""
+    hopper = paper("chls_r0")
+    x = np.array(REGRESSION["chls_r0"]["apex"])
+    x[hopper.layout.index("z")] += 3.0
+    runs = [
+        simulate(dyn, x, 2, controller=_Inputs(lambda k: {}, None, lambda k: {"leg.rest": 0.51}))
+        for dyn in (PinocchioDynamics(hopper), CompiledDynamics(hopper))
+    ]
+    assert runs[0].fall.reason is hp.FallReason.TRUNK_ON_GROUND and runs[0].fall.phase == "stance"
+    assert runs[0].fall.state[hopper.layout.nq + 1] < 0  # still coming down: before the bottom
+    assert_same_simulation(*runs, 1e-10)
+
+
 def test_a_refused_input_is_refused_on_the_core_too():
     """A rest the model refuses (the foot above the hip) raises the loader's error on both paths."""
     hopper = paper("chls_r0")
