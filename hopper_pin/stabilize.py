@@ -12,11 +12,11 @@ The *controlled cycle* is the gait whose whole state comes back, ``xdot`` includ
 first input set within the step as the unknown that balances the energy (Newton's method). At it
 the step map ``x_{k+1} = P(x_k; u_k)`` is linearized by Richardson-extrapolated central
 differences (``A``, ``B``; an input switched within the step is outside the variational
-equations), a gain ``K`` comes from
-discrete LQR or deadbeat pole placement, and ``u_k = u* - K (x_k - x*)`` (clipped to bounds) runs
-the hopper over uneven ground: the ground under touchdown ``k`` is ``h_k`` above the first, which
-by the translation symmetry of the dynamics is the apex height shifted by ``h_{k-1} - h_k`` (the
-controller sees the apex height above the ground of the coming touchdown).
+equations), a gain ``K`` comes from discrete LQR or deadbeat pole placement, and
+``u_k = u* - K (x_k - x*)`` (clipped to bounds) runs the hopper over uneven ground: the ground
+under touchdown ``k`` is ``h_k`` above the first, which by the translation symmetry of the
+dynamics is the apex height shifted by ``h_{k-1} - h_k`` (the controller sees the apex height
+above the ground of the coming touchdown).
 
 The strongly unstable gaits (multipliers 16-66) leave the linear law's region within millimetres
 of apex height. The one-step model-predictive law (:class:`Predictive`, ``mpc``) keeps LQR's cost
