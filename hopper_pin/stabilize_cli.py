@@ -17,7 +17,7 @@ def add_parser(sub, common) -> None:
         "stabilize",
         parents=[common(progress=False)],
         help="keep a gait hopping over uneven ground with step-to-step feedback (LQR, MPC or deadbeat)",
-        description="Find the gait whose whole state comes back with an energy input at touchdown, "
+        description="Find the gait whose whole state comes back with energy inputs within the step, "
         "linearize the step map there, design a law and run the closed loop over uneven ground.",
     )
     p.add_argument("--speed", type=float, default=5.0, help="forward speed at apex, m/s (default 5)")

@@ -5,9 +5,10 @@ Per model and controller: the closed-loop spectral radius (passive: the open-loo
 energy multiplier; MPC: that of its linearization, LQR with its input weight), the seeds that
 survive all hops with 1 cm and 2 cm of ground-height noise and the mean hops survived, the
 largest single step down and up recovered, the basin fraction and the RMS input change per hop
-(1 cm noise). ``--models``, ``--radii`` and ``--controllers`` choose the rows. Inputs (``--inputs``):
-by default hip.rest and leg.rest at apex, hip.rest at touchdown (the energy input), with the
-default bounds and weights of ``hopper stabilize``. Runs on the compiled core where it imports. Writes a Markdown table to stdout and ``OUT/stabilize.md``.
+(1 cm noise). ``--models``, ``--radii`` and ``--controllers`` choose the rows. Inputs
+(``--inputs``): by default those of ``hopper stabilize`` (hip.rest and leg.rest at apex, hip.rest
+at touchdown, leg.rest at the bottom of the stance), with its default bounds and weights. Runs on
+the compiled core where it imports. Writes a Markdown table to stdout and ``OUT/stabilize.md``.
 """
 
 from __future__ import annotations
