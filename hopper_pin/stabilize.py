@@ -326,6 +326,20 @@ def linearize_step(
     return StepLinearization(cycle, inputs, A, B)
 
 
+def linearized(
+    hopper: Hopper,
+    x: np.ndarray,
+    names: Sequence[str] = DEFAULT_INPUTS,
+    bounds: Mapping[str, tuple[float, float]] | None = None,
+) -> StepLinearization:
+    """The inputs ``names`` with ``bounds`` (default :func:`default_bounds`), their controlled cycle
+    from the section state ``x`` and the step map's linearization there: what a law is designed
+    on."""
+    StepInputs.parse(hopper, names)  # the names, before their bounds read the model's values
+    inputs = StepInputs.parse(hopper, names, default_bounds(hopper, names) if bounds is None else bounds)
+    return linearize_step(hopper, controlled_cycle(hopper, x, inputs), inputs)
+
+
 @dataclass(frozen=True)
 class Predictive:
     """The one-step model-predictive law (module docstring): LQR's gain ``K`` gives the first

@@ -200,11 +200,9 @@ def stabilized_frames(hopper, apex: np.ndarray, args: argparse.Namespace):
     the gait at ``apex`` (``hopper view --stabilized``)."""
     from .cli import NoResult, UsageError
     from .stabilize import (
-        StepInputs,
-        controlled_cycle,
         design,
         ground_profile,
-        linearize_step,
+        linearized,
         run_closed_loop,
     )
     from .viz import frames_from, stitch
@@ -213,8 +211,7 @@ def stabilized_frames(hopper, apex: np.ndarray, args: argparse.Namespace):
         raise UsageError(
             f"--hops 1..1000, --ground-noise 0..1 m, --step-down -1..1 m; got {args.hops}, {args.ground_noise:g}, {args.step_down:g}"
         )
-    inputs = StepInputs.parse(hopper, DEFAULT_INPUTS, default_bounds(hopper, DEFAULT_INPUTS))
-    lin = linearize_step(hopper, controlled_cycle(hopper, apex, inputs), inputs)
+    lin = linearized(hopper, apex)
     law = design(lin, args.controller).law
     ground = ground_profile(args.hops, args.ground_noise, args.step_down, seed=args.seed)
     run = run_closed_loop(hopper, lin, law, ground, record=True)

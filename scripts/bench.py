@@ -142,13 +142,9 @@ def bench_stabilize(repeat: int) -> None:
     """Milliseconds per simulated hop of closed-loop runs over 1 cm of ground noise (seed 0, 20
     hops): CHLS under LQR, UTCS under the predictive law, on each backend (``HOPPER_PIN_BACKEND``)."""
     from hopper_pin.stabilize import (
-        DEFAULT_INPUTS,
-        StepInputs,
-        controlled_cycle,
-        default_bounds,
         design,
         ground_profile,
-        linearize_step,
+        linearized,
         run_closed_loop,
     )
 
@@ -159,9 +155,7 @@ def bench_stabilize(repeat: int) -> None:
     ground = ground_profile(20, 0.01, seed=0)
     for name, kind in (("chls", "lqr"), ("utcs", "mpc")):
         hopper = hp.load(name)
-        inputs = StepInputs.parse(hopper, DEFAULT_INPUTS, default_bounds(hopper, DEFAULT_INPUTS))
-        x = hp.find_gait(hopper, 5.0, analysis="fixed_point").x
-        lin = linearize_step(hopper, controlled_cycle(hopper, x, inputs), inputs)
+        lin = linearized(hopper, hp.find_gait(hopper, 5.0, analysis="fixed_point").x)
         law, cells = design(lin, kind).law, []
         for backend in backends:
             os.environ["HOPPER_PIN_BACKEND"] = backend

@@ -26,12 +26,11 @@ from hopper_pin.stabilize import (
     DEFAULT_INPUTS,
     StepInputs,
     basin,
-    controlled_cycle,
     default_bounds,
     design,
     ground_profile,
     largest_step,
-    linearize_step,
+    linearized,
     passive_loop,
     run_closed_loop,
 )
@@ -53,7 +52,7 @@ def row(model: str, radius: float, kind: str, seeds: int, hops: tuple[int, int],
             e = gait.best.eigen
             rho = float(np.abs(np.delete(e.values, e.energy_index)).max())
         else:
-            lin = linearize_step(hopper, controlled_cycle(hopper, gait.x, inputs), inputs)
+            lin = linearized(hopper, gait.x, names)
             d = design(lin, kind)
             K, rho = d.law, d.spectral_radius
     except InputError as exc:

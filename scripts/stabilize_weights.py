@@ -15,12 +15,10 @@ import numpy as np
 import hopper_pin as hp
 from hopper_pin.stabilize import (
     DEFAULT_INPUTS,
-    StepInputs,
-    controlled_cycle,
     default_bounds,
     design,
     ground_profile,
-    linearize_step,
+    linearized,
     run_closed_loop,
 )
 
@@ -40,8 +38,8 @@ def main() -> int:
     print("|---|---|---|---|")
     for bounded in (False, True):
         limits = default_bounds(hopper, names) if bounded else {n: (-np.inf, np.inf) for n in names}
-        inputs = StepInputs.parse(hopper, names, limits)
-        lin = linearize_step(hopper, controlled_cycle(hopper, x, inputs), inputs)
+        lin = linearized(hopper, x, names, limits)
+        inputs = lin.inputs
         for kind in ("lqr", "mpc"):
             for r in (float(w) for w in args.weights.split(",")):
                 law = design(lin, kind, R=r * np.eye(len(inputs.names))).law

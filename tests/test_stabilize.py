@@ -17,10 +17,10 @@ from hopper_pin.stabilize import (
     StepFeedback,
     StepInputs,
     controlled_cycle,
-    default_bounds,
     design,
     ground_profile,
     linearize_step,
+    linearized,
     recovers,
     run_closed_loop,
     step_map,
@@ -204,8 +204,7 @@ TOUCHDOWN_INPUTS = ("hip.rest", "leg.rest", "hip.rest@touchdown")
 def _linearized(model: str, names) -> tuple:
     hopper = hp.load(model)
     gait = hp.find_gait(hopper, 5.0, analysis="fixed_point")
-    inputs = StepInputs.parse(hopper, names, default_bounds(hopper, names))
-    return hopper, linearize_step(hopper, controlled_cycle(hopper, gait.x, inputs), inputs)
+    return hopper, linearized(hopper, gait.x, names)
 
 
 @pytest.fixture(scope="module")
