@@ -24,7 +24,18 @@ but predicts the step with the model: ``u_k`` minimizes ``(x_{k+1} - x*)^T S (x_
 (u_k - u*)^T R (u_k - u*)`` with ``x_{k+1} = P(x_k; u_k)`` simulated and ``S`` the cost to go of
 the discrete Riccati equation. On a linear map that minimizer is LQR's ``u* - K (x_k - x*)``, so
 the two laws have the same closed-loop multipliers; away from the cycle the prediction is the
-model's. Runs use the compiled core where it imports (``hybrid.simulate`` hands it controlled
+model's.
+
+LQR with within-step updates (:class:`WithinStepLQR`, ``lqr-within``) keeps LQR's gain at apex
+and solves for the inputs still to come again where they are set, right after the impact and at
+the bottom, from the state measured there: the step's remainder predicted linearly,
+``x_{k+1} - x* = G (y - y*) + F (u_set - u*_set) + B_rest (u_rest - u*_rest)``, and LQR's one-step
+cost minimized over ``u_rest``. ``G = A Y^+`` maps the state at the event to the next apex
+through ``Y = dy/dx``, the event state's derivative along the cycle (the states at the event
+that perturbations of the apex reach; ``G Y = A`` is checked), and ``F`` is what the inputs set
+before the event still do. On a linear map the update returns LQR's own input (the rows of the
+stationarity condition of one joint minimum), so the closed-loop multipliers are LQR's; away from
+the cycle it corrects with what the flight and the compression actually did. Runs use the compiled core where it imports (``hybrid.simulate`` hands it controlled
 runs), else the Python path.
 """
 
@@ -228,6 +239,34 @@ class PredictiveFeedback(StepFeedback):
         return scipy.optimize.lsq_linear(L.T, rhs, bounds=(low - u, high - u), method="bvls").x
 
 
+@dataclass
+class WithinStepFeedback(StepFeedback):
+    """:class:`StepFeedback` whose inputs still to come are solved for again at each event of
+    ``updates`` (:class:`WithinStepLQR`); ``history`` keeps the inputs applied."""
+
+    updates: tuple[Update, ...] = ()
+    keep: tuple[int, ...] = ()
+    """The state's entries the updates read (all but the base ``x``)."""
+
+    def _update(self, timing: str, y: np.ndarray) -> None:
+        for up in self.updates:
+            if up.timing == timing:
+                u = self.history[-1].copy()
+                rest, done = list(up.rest), list(up.set)
+                dy = np.asarray(y, dtype=float)[list(self.keep)] - up.y
+                u[rest] = self.u[rest] - up.K_y @ dy - up.K_set @ (u[done] - self.u[done])
+                self.history[-1] = self.inputs.clip(u)
+                _, self._touchdown, self._bottom = self.inputs.split(self.history[-1])
+
+    def at_touchdown(self, k: int, y: np.ndarray) -> dict[str, float]:
+        self._update(AT_TOUCHDOWN, y)
+        return self._touchdown
+
+    def _at_bottom(self, k: int, y: np.ndarray) -> dict[str, float]:
+        self._update(AT_BOTTOM, y)
+        return self._bottom
+
+
 def step_map(hopper: Hopper, inputs: StepInputs, x: np.ndarray, u: np.ndarray, rtol: float = RTOL,
              atol: float = ATOL, dyn=None) -> np.ndarray | None:  # fmt: skip
     """``P(x; u)``: the apex section state one step later with the inputs ``u`` (None: a fall),
@@ -306,24 +345,84 @@ def _richardson(f, w: np.ndarray, h: float) -> np.ndarray | None:
 
 
 @dataclass(frozen=True)
+class EventState:
+    """The state where within-step inputs are set (``timing``: ``@touchdown``, right after the
+    impact, or ``@bottom``) along the controlled cycle, ``y`` (the full state in the order of
+    ``layout.names`` without the base ``x``, which the dynamics do not depend on), and its
+    derivatives ``Y = dy/dx`` and ``Yu = dy/du`` with respect to the apex state and the inputs."""
+
+    timing: str
+    y: np.ndarray
+    Y: np.ndarray
+    Yu: np.ndarray
+
+
+@dataclass(frozen=True)
 class StepLinearization:
-    """``x_{k+1} - x* = A (x_k - x*) + B (u_k - u*)`` at the controlled cycle."""
+    """``x_{k+1} - x* = A (x_k - x*) + B (u_k - u*)`` at the controlled cycle, and the states at
+    the events within the step where inputs are set (:class:`EventState`, in step order)."""
 
     cycle: ControlledCycle
     inputs: StepInputs
     A: np.ndarray
     B: np.ndarray
+    events: tuple[EventState, ...] = ()
+
+
+class _Recording(_Fixed):
+    """:class:`_Fixed`, keeping the state at touchdown (after the impact) and at the bottom."""
+
+    def __init__(self, inputs: StepInputs, u: np.ndarray) -> None:
+        super().__init__(inputs, u)
+        self.states: dict[str, np.ndarray] = {}
+
+    def at_touchdown(self, k: int, y: np.ndarray) -> dict[str, float]:
+        self.states[AT_TOUCHDOWN] = np.array(y, dtype=float)
+        return self.touchdown
+
+    def _at_bottom(self, k: int, y: np.ndarray) -> dict[str, float]:
+        self.states[AT_BOTTOM] = np.array(y, dtype=float)
+        return self.bottom
+
+
+def _timings(inputs: StepInputs) -> tuple[str, ...]:
+    """The events within the step where the inputs' states are kept: touchdown always (every
+    controlled cycle has an input within the step), the bottom where an input is set there."""
+    return (AT_TOUCHDOWN, AT_BOTTOM) if inputs.at_bottom else (AT_TOUCHDOWN,)
+
+
+def _step_and_events(
+    hopper: Hopper, inputs: StepInputs, x: np.ndarray, u: np.ndarray, dyn
+) -> np.ndarray | None:
+    """``P(x; u)`` followed by the states at the events of ``_timings`` without the base ``x``,
+    one vector (None: a fall)."""
+    rec = _Recording(inputs, u)
+    try:
+        sim = simulate(dyn, x, 1, rtol=RTOL, atol=ATOL, controller=rec)
+    except HopperModelError:
+        return None
+    if not sim.success:
+        return None
+    keep = [i for i, n in enumerate(hopper.layout.names) if n != "x"]
+    return np.concatenate([sim.apexes[-1]] + [rec.states[t][keep] for t in _timings(inputs)])
 
 
 def linearize_step(
     hopper: Hopper, cycle: ControlledCycle, inputs: StepInputs, h: float = 1e-5
 ) -> StepLinearization:
-    """``A`` and ``B`` by Richardson-extrapolated central differences (steps ``h`` and ``2h``)."""
-    A = _richardson(lambda x: step_map(hopper, inputs, x, cycle.u), cycle.x, h)
-    B = _richardson(lambda u: step_map(hopper, inputs, cycle.x, u), cycle.u, h)
-    if A is None or B is None:
+    """``A``, ``B`` and the event states' derivatives by Richardson-extrapolated central
+    differences (steps ``h`` and ``2h``; each difference one simulated step)."""
+    dyn = backend()(hopper)
+    n = hopper.layout.section_size
+    at = _step_and_events(hopper, inputs, cycle.x, cycle.u, dyn)
+    Dx = _richardson(lambda x: _step_and_events(hopper, inputs, x, cycle.u, dyn), cycle.x, h)
+    Du = _richardson(lambda u: _step_and_events(hopper, inputs, cycle.x, u, dyn), cycle.u, h)
+    if at is None or Dx is None or Du is None:
         raise InputError("linearization: a finite-difference point falls; the cycle is too close to a fall")
-    return StepLinearization(cycle, inputs, A, B)
+    m = len(hopper.layout.names) - 1
+    rows = [slice(n + i * m, n + (i + 1) * m) for i in range(len(_timings(inputs)))]
+    events = tuple(EventState(t, at[r], Dx[r], Du[r]) for t, r in zip(_timings(inputs), rows))
+    return StepLinearization(cycle, inputs, Dx[:n], Du[:n], events)
 
 
 def linearized(
@@ -357,6 +456,63 @@ class Predictive:
 
 
 @dataclass(frozen=True)
+class Update:
+    """At the event ``timing``, the inputs ``rest`` (indices into the input vector) solved for
+    again: ``u_rest = u*_rest - K_y (y - y*) - K_set (u_set - u*_set)``, ``u_set`` the inputs
+    ``set`` before the event, ``y`` the state there (:class:`EventState`)."""
+
+    timing: str
+    y: np.ndarray
+    rest: tuple[int, ...]
+    set: tuple[int, ...]
+    K_y: np.ndarray
+    K_set: np.ndarray
+
+
+@dataclass(frozen=True)
+class WithinStepLQR:
+    """LQR's gain ``K`` at apex and its :class:`Update` at each event within the step where inputs
+    are set (module docstring)."""
+
+    K: np.ndarray
+    updates: tuple[Update, ...]
+
+
+Law = np.ndarray | Predictive | WithinStepLQR
+"""What a closed-loop run takes (:attr:`Design.law`)."""
+
+
+def within_step_updates(lin: StepLinearization, S: np.ndarray, R: np.ndarray) -> tuple[Update, ...]:
+    """The updates that minimize LQR's one-step cost ``e^T S e + (u - u*)^T R (u - u*)`` over the
+    inputs still to come at each event of ``lin``, with the next apex's error ``e`` predicted
+    from the state there (module docstring). InputError where that state does not determine the
+    next apex (``G Y != A`` beyond 1e-6 relative)."""
+    names = lin.inputs.names
+    later = {AT_TOUCHDOWN: (AT_TOUCHDOWN, AT_BOTTOM), AT_BOTTOM: (AT_BOTTOM,)}
+    out = []
+    for ev in lin.events:
+        rest = tuple(i for i, n in enumerate(names) if n.endswith(later[ev.timing]))
+        if not rest:
+            continue
+        done = tuple(i for i in range(len(names)) if i not in rest)
+        U, sv, Vt = np.linalg.svd(ev.Y, full_matrices=False)
+        r = int(np.sum(sv > 1e-6 * sv[0]))  # the states the apex reaches; the rest is difference noise
+        G = lin.A @ (Vt[:r].T / sv[:r]) @ U[:, :r].T
+        if np.abs(G @ ev.Y - lin.A).max() > 1e-6 * np.abs(lin.A).max():
+            raise InputError(
+                f"lqr-within: the state at {ev.timing.removeprefix('@')} does not determine the next apex "
+                f"(|G Y - A| = {np.abs(G @ ev.Y - lin.A).max():.1e}); use lqr"
+            )
+        Br = lin.B[:, rest]
+        F = lin.B[:, done] - G @ ev.Yu[:, done]
+        H = Br.T @ S @ Br + R[np.ix_(rest, rest)]
+        K_y = np.linalg.solve(H, Br.T @ S @ G)
+        K_set = np.linalg.solve(H, Br.T @ S @ F + R[np.ix_(rest, done)])
+        out.append(Update(ev.timing, ev.y, rest, done, K_y, K_set))
+    return tuple(out)
+
+
+@dataclass(frozen=True)
 class Design:
     """A law and what it does near the cycle: the gain ``K`` (for ``mpc`` its LQR gain, which is
     its linearization), the closed-loop multipliers of ``A - B K``, the Hautus test, and for
@@ -374,23 +530,30 @@ class Design:
     def spectral_radius(self) -> float:
         return float(np.abs(self.multipliers).max())
 
+    updates: tuple[Update, ...] = ()
+    """For ``lqr-within``: the updates within the step."""
+
     @property
-    def law(self) -> np.ndarray | Predictive:
-        """What :func:`run_closed_loop` takes: the gain, or the predictive law for ``mpc``."""
-        return Predictive(self.K, self.S, self.R) if self.kind == "mpc" else self.K
+    def law(self) -> Law:
+        """What :func:`run_closed_loop` takes: the gain, the predictive law for ``mpc``, LQR with
+        its updates for ``lqr-within``."""
+        if self.kind == "mpc":
+            return Predictive(self.K, self.S, self.R)
+        return WithinStepLQR(self.K, self.updates) if self.kind == "lqr-within" else self.K
 
 
 def design(
     lin: StepLinearization, kind: str = "lqr", Q: np.ndarray | None = None, R: np.ndarray | None = None
 ) -> Design:
     """``lqr`` (``scipy.linalg.solve_discrete_are``; ``Q`` default identity, ``R`` default
-    ``LQR_R`` I), ``mpc`` (the same cost, predicted with the model: :class:`Predictive`; ``R``
-    default ``MPC_R`` I) or ``deadbeat`` (every closed-loop multiplier placed within 1e-4 of 0)."""
+    ``LQR_R`` I), ``lqr-within`` (the same gain, updated within the step: :class:`WithinStepLQR`),
+    ``mpc`` (the same cost, predicted with the model: :class:`Predictive`; ``R`` default ``MPC_R``
+    I) or ``deadbeat`` (every closed-loop multiplier placed within 1e-4 of 0)."""
     A, B = lin.A, lin.B
     n, m = B.shape
     c = controllability(A, B)
     S = None
-    if kind in ("lqr", "mpc"):
+    if kind in ("lqr", "lqr-within", "mpc"):
         if not c.stabilizable:
             raise InputError(f"{kind}: {c.message}")
         R = (MPC_R if kind == "mpc" else LQR_R) * np.eye(m) if R is None else R
@@ -403,8 +566,9 @@ def design(
             warnings.simplefilter("ignore", UserWarning)
             K = scipy.signal.place_poles(A, B, poles, method="YT").gain_matrix
     else:
-        raise InputError(f"--controller {kind!r}: expected lqr, mpc or deadbeat")
-    return Design(kind, K, closed_loop_multipliers(A, B, K), c, S, R if S is not None else None)
+        raise InputError(f"--controller {kind!r}: expected lqr, lqr-within, mpc or deadbeat")
+    updates = within_step_updates(lin, S, R) if kind == "lqr-within" else ()
+    return Design(kind, K, closed_loop_multipliers(A, B, K), c, S, R if S is not None else None, updates)
 
 
 def gait_sensitivity_norm(lin: StepLinearization, K: np.ndarray, hopper: Hopper) -> float:
@@ -447,10 +611,14 @@ class ClosedLoopRun:
     """With ``record``: the contact point's ``x`` at each touchdown (m)."""
 
 
-def feedback(hopper: Hopper, lin: StepLinearization, K: np.ndarray | Predictive, dyn=None) -> StepFeedback:
-    """The controller of the gain ``K`` (``u = u* - K (x - x*)``) or of the predictive law, whose
-    predictions simulate ``dyn`` (default the backend's dynamics) at the runs' tolerances."""
+def feedback(hopper: Hopper, lin: StepLinearization, K: Law, dyn=None) -> StepFeedback:
+    """The controller of the gain ``K`` (``u = u* - K (x - x*)``), of LQR with updates within the
+    step, or of the predictive law, whose predictions simulate ``dyn`` (default the backend's
+    dynamics) at the runs' tolerances."""
     cycle, inputs = lin.cycle, lin.inputs
+    if isinstance(K, WithinStepLQR):
+        keep = tuple(i for i, n in enumerate(hopper.layout.names) if n != "x")
+        return WithinStepFeedback(inputs, cycle.x, cycle.u, K.K, updates=K.updates, keep=keep)
     if not isinstance(K, Predictive):
         return StepFeedback(inputs, cycle.x, cycle.u, K)
     dyn = backend()(hopper) if dyn is None else dyn
@@ -462,7 +630,7 @@ def feedback(hopper: Hopper, lin: StepLinearization, K: np.ndarray | Predictive,
                               max_iter=K.max_iter, tol=K.tol)  # fmt: skip
 
 
-def run_closed_loop(hopper: Hopper, lin: StepLinearization, K: np.ndarray | Predictive, ground: Sequence[float],
+def run_closed_loop(hopper: Hopper, lin: StepLinearization, K: Law, ground: Sequence[float],
                     start: np.ndarray | None = None, record: bool = False) -> ClosedLoopRun:  # fmt: skip
     """Hop over the ground heights ``ground`` (m, one per touchdown; len = hops) under
     ``u = u* - K (x - x*)`` or the predictive law ``K`` (:func:`feedback`) from the apex ``start``
@@ -544,16 +712,14 @@ def ground_profile(hops: int, noise: float = 0.0, step_down: float = 0.0, at: in
     return h
 
 
-def recovers(
-    hopper: Hopper, lin: StepLinearization, K: np.ndarray | Predictive, ground: np.ndarray, tol: float = 1e-2
-) -> bool:
+def recovers(hopper: Hopper, lin: StepLinearization, K: Law, ground: np.ndarray, tol: float = 1e-2) -> bool:
     """The hopper keeps hopping over ``ground`` and ends within ``tol`` of the cycle (every
     section coordinate, in its own unit; the apex height measured from the last ground)."""
     run = run_closed_loop(hopper, lin, K, ground)
     return run.fall is None and bool(np.abs(run.apexes[-1] - lin.cycle.x).max() < tol)
 
 
-def largest_step(hopper: Hopper, lin: StepLinearization, K: np.ndarray | Predictive, up: bool = False, hops: int = 150,
+def largest_step(hopper: Hopper, lin: StepLinearization, K: Law, up: bool = False, hops: int = 150,
                  high: float = 0.25, resolution: float = 1e-3) -> float:  # fmt: skip
     """The largest single step down (or up) of the ground, at the 10th touchdown, from which the
     hopper recovers (``recovers``: still hopping after ``hops`` hops, within 1e-2 of the cycle);
@@ -580,7 +746,7 @@ def _basin_point(args) -> bool:
     return run.fall is None and bool(np.abs(run.apexes[-1] - lin.cycle.x).max() < 1e-2)
 
 
-def basin(hopper: Hopper, lin: StepLinearization, K: np.ndarray | Predictive, dz: float = 0.02, dxdot: float = 0.2,
+def basin(hopper: Hopper, lin: StepLinearization, K: Law, dz: float = 0.02, dxdot: float = 0.2,
           points: int = 5, hops: int = 150, executor=None) -> float:  # fmt: skip
     """The fraction of a ``points x points`` grid of apex perturbations (height +-``dz`` m,
     forward speed +-``dxdot`` m/s) from which the closed loop returns within 1e-2 of the cycle in

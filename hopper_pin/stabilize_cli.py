@@ -23,9 +23,11 @@ def add_parser(sub, common) -> None:
     p.add_argument("--speed", type=float, default=5.0, help="forward speed at apex, m/s (default 5)")
     p.add_argument(
         "--controller",
-        choices=("lqr", "mpc", "deadbeat", "passive"),
+        choices=("lqr", "lqr-within", "mpc", "deadbeat", "passive"),
         default="lqr",
-        help="lqr (default); mpc: LQR's cost with each step predicted by the model (one step ahead)",
+        help="lqr (default); lqr-within: LQR whose inputs within the step are solved for again at "
+        "touchdown and at the bottom from the state there; mpc: LQR's cost with each step predicted "
+        "by the model (one step ahead)",
     )
     p.add_argument(
         "--inputs",
@@ -161,7 +163,9 @@ def _stabilize(args: argparse.Namespace) -> int:
         payload = {
             "kind": "stabilize", "model": hopper.name, "robot": hopper.spec.to_json(), "controller": args.controller,
             "inputs": list(inputs.names), "cycle": {"apex": lin.cycle.x.tolist(), "u": lin.cycle.u.tolist()},
-            "K": K.tolist(), "q": args.q, "r": r, "survived": run.survived, "hops": run.hops, "fall": run.fall,
+            "K": K.tolist(), "q": args.q, "r": r,
+            "updates": [{"at": u.timing, "inputs": [inputs.names[i] for i in u.rest], "state": u.y.tolist(),
+                         "K_state": u.K_y.tolist(), "K_set": u.K_set.tolist()} for u in getattr(law, "updates", ())], "survived": run.survived, "hops": run.hops, "fall": run.fall,
             "rms_deviation": run.rms_deviation, "rms_input": run.rms_input, "injected_per_hop": run.injected_per_hop,
             "cycle_energy": run.cycle_energy, "ground": run.ground.tolist(), "apexes": run.apexes.tolist(), **extra,
         }  # fmt: skip
@@ -178,9 +182,10 @@ def add_view_options(p) -> None:
     )
     p.add_argument(
         "--controller",
-        choices=("lqr", "mpc"),
+        choices=("lqr", "lqr-within", "mpc"),
         default="lqr",
-        help="with --stabilized: the law (default lqr; mpc predicts each step with the model)",
+        help="with --stabilized: the law (default lqr; lqr-within updates the inputs within the "
+        "step; mpc predicts each step with the model)",
     )
     p.add_argument("--hops", type=int, default=20, help="with --stabilized: hops to show (default 20)")
     p.add_argument(

@@ -2,6 +2,8 @@
 energy an input adds (against the spring law), the controlled cycle, the closed-loop multipliers (predicted against the
 simulated closed-loop map), holding the energy, a run over uneven ground, the command."""
 
+import json
+
 import numpy as np
 import pytest
 import scipy.optimize
@@ -9,15 +11,16 @@ from conftest import run_cli
 
 import hopper_pin as hp
 from hopper_pin.analysis import apex_energy
+from hopper_pin.compiled import backend
 from hopper_pin.control import dlqr
 from hopper_pin.dynamics import PinocchioDynamics
 from hopper_pin.stabilize import (
     DEFAULT_INPUTS,
     PredictiveFeedback,
-    StepFeedback,
     StepInputs,
     controlled_cycle,
     design,
+    feedback,
     ground_profile,
     linearize_step,
     linearized,
@@ -105,14 +108,20 @@ def test_the_controlled_cycle_comes_back_whole(chls):
     assert cycle.u[2] != 0.0  # the touchdown input balances the losses of the passive cycle
 
 
-def test_closed_loop_multipliers_match_the_simulated_closed_loop_map(chls):
+@pytest.mark.parametrize("kind", ["lqr", "lqr-within"])
+def test_closed_loop_multipliers_match_the_simulated_closed_loop_map(chls, kind):
+    """``A - B K``'s multipliers against those of the simulated closed-loop map; with the updates
+    within the step (solved again at touchdown and at the bottom from the state there) the same,
+    since on the linearized map each update returns LQR's own input."""
     hopper, _, inputs, lin = chls
-    d = design(lin, "lqr")
+    d = design(lin, kind)
     assert d.controllability.controllable and d.spectral_radius < 1
-    law = StepFeedback(inputs, lin.cycle.x, lin.cycle.u, d.K)
+    assert [u.timing for u in d.updates] == ([] if kind == "lqr" else ["@touchdown", "@bottom"])
+    dyn = backend()(hopper)
 
     def closed(x):
-        return step_map(hopper, inputs, x, law.u - law.K @ (x - law.x))
+        sim = hp.simulate(dyn, x, 1, rtol=1e-11, atol=1e-13, controller=feedback(hopper, lin, d.law, dyn))
+        return sim.apexes[-1]
 
     def central(h):
         cols = []
@@ -256,6 +265,22 @@ def test_mpc_recovers_utcs_from_a_five_centimetre_step_down(utcs):
     assert run.fall is None and np.abs(run.apexes[-1] - slow.cycle.x).max() > 1e-2
 
 
+def test_within_step_updates_keep_utcs_hopping_where_lqr_falls(utcs):
+    """UTCS (multipliers 31 and -9.4) over 1 cm of ground noise with the default inputs: LQR's
+    gain alone lets it fall within tens of hops; the same gain with the inputs within the step
+    solved for again at touchdown and at the bottom keeps it hopping (within the bounds), and
+    pays for the losses."""
+    hopper, lin = utcs
+    ground = ground_profile(100, 0.01, seed=0)
+    lqr = run_closed_loop(hopper, lin, design(lin, "lqr").law, ground)
+    assert lqr.fall is not None and lqr.survived < 50
+    law = design(lin, "lqr-within").law
+    run = run_closed_loop(hopper, lin, law, ground)
+    assert run.fall is None and run.survived == 100
+    assert run.injected_per_hop > 0
+    np.testing.assert_array_equal(law.K, design(lin, "lqr").K)
+
+
 def test_deadbeat_places_every_multiplier_near_zero(chls):
     _, _, _, lin = chls
     assert design(lin, "deadbeat").spectral_radius < 1e-3
@@ -266,6 +291,14 @@ def test_stabilize_command(tmp_path):
                 str(tmp_path / "s.json"))  # fmt: skip
     assert r.returncode == 0, r.stderr
     assert "20 of 20 hops" in r.stdout and "controllable" in r.stdout
+    r = run_cli("stabilize", "--model", "chls", "--controller", "lqr-within", "--hops", "20", "--ground-noise",
+                "0.005", "--json", str(tmp_path / "w.json"))  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    updates = json.loads((tmp_path / "w.json").read_text())["updates"]
+    assert [(u["at"], u["inputs"]) for u in updates] == [
+        ("@touchdown", ["hip.rest@touchdown", "leg.rest@bottom"]),
+        ("@bottom", ["leg.rest@bottom"]),
+    ]
     for args, needle in ((("--inputs", "hip.rset"), "--inputs hip.rset"), (("--hops", "0"), "--hops"),
                          (("--bound", "hip.rest=1:0"), "--bound")):  # fmt: skip
         bad = run_cli("stabilize", "--model", "chls", *args)
