@@ -140,7 +140,8 @@ def bench_atlas() -> None:
 
 def bench_stabilize(repeat: int) -> None:
     """Milliseconds per simulated hop of closed-loop runs over 1 cm of ground noise (seed 0, 20
-    hops): CHLS under LQR, UTCS under the predictive law, on each backend (``HOPPER_PIN_BACKEND``)."""
+    hops): CHLS under LQR, UTCS under LQR with updates within the step and under the predictive law,
+    on each backend (``HOPPER_PIN_BACKEND``)."""
     from hopper_pin.stabilize import (
         design,
         ground_profile,
@@ -151,9 +152,9 @@ def bench_stabilize(repeat: int) -> None:
     backends = [b for b in ("generated", "compiled", "python") if b == "python" or not unavailable()]
     if generated_unavailable() and "generated" in backends:
         backends.remove("generated")
-    print(f"{'closed loop':<12} " + " ".join(f"{b:>14}" for b in backends))
+    print(f"{'closed loop':<16} " + " ".join(f"{b:>14}" for b in backends))
     ground = ground_profile(20, 0.01, seed=0)
-    for name, kind in (("chls", "lqr"), ("utcs", "mpc")):
+    for name, kind in (("chls", "lqr"), ("utcs", "lqr-within"), ("utcs", "mpc")):
         hopper = hp.load(name)
         lin = linearized(hopper, hp.find_gait(hopper, 5.0, analysis="fixed_point").x)
         law, cells = design(lin, kind).law, []
@@ -167,7 +168,7 @@ def bench_stabilize(repeat: int) -> None:
             hops = run.survived + (run.fall is not None)
             cells.append(f"{min(times) / hops * 1e3:>8.2f} ms/hop")
         os.environ.pop("HOPPER_PIN_BACKEND")
-        print(f"{name + ' ' + kind:<12} " + " ".join(cells))
+        print(f"{name + ' ' + kind:<16} " + " ".join(cells))
 
 
 def main() -> int:
@@ -190,7 +191,9 @@ def main() -> int:
         "--backend", choices=("python", "compiled", "generated"), default="compiled", help="for --branch"
     )
     p.add_argument(
-        "--stabilize", action="store_true", help="time closed-loop runs (LQR, MPC) on each backend instead"
+        "--stabilize",
+        action="store_true",
+        help="time closed-loop runs (LQR, LQR within the step, MPC) on each backend instead",
     )
     args = p.parse_args()
     print(f"machine: {machine()}")
