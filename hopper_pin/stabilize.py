@@ -24,7 +24,8 @@ but predicts the step with the model: ``u_k`` minimizes ``(x_{k+1} - x*)^T S (x_
 (u_k - u*)^T R (u_k - u*)`` with ``x_{k+1} = P(x_k; u_k)`` simulated and ``S`` the cost to go of
 the discrete Riccati equation. On a linear map that minimizer is LQR's ``u* - K (x_k - x*)``, so
 the two laws have the same closed-loop multipliers; away from the cycle the prediction is the
-model's.
+model's. Runs use the compiled core where it imports (``hybrid.simulate`` hands it controlled
+runs), else the Python path.
 
 LQR with within-step updates (:class:`WithinStepLQR`, ``lqr-within``) keeps LQR's gain at apex
 and solves for the inputs still to come again where they are set, right after the impact and at
@@ -35,8 +36,7 @@ through ``Y = dy/dx``, the event state's derivative along the cycle (the states 
 that perturbations of the apex reach; ``G Y = A`` is checked), and ``F`` is what the inputs set
 before the event still do. On a linear map the update returns LQR's own input (the rows of the
 stationarity condition of one joint minimum), so the closed-loop multipliers are LQR's; away from
-the cycle it corrects with what the flight and the compression actually did. Runs use the compiled core where it imports (``hybrid.simulate`` hands it controlled
-runs), else the Python path.
+the cycle it corrects with what the flight and the compression actually did.
 """
 
 from __future__ import annotations
@@ -245,7 +245,7 @@ class WithinStepFeedback(StepFeedback):
     ``updates`` (:class:`WithinStepLQR`); ``history`` keeps the inputs applied."""
 
     updates: tuple[Update, ...] = ()
-    keep: tuple[int, ...] = ()
+    keep: list[int] = field(default_factory=list)
     """The state's entries the updates read (all but the base ``x``)."""
 
     def _update(self, timing: str, y: np.ndarray) -> None:
@@ -253,7 +253,7 @@ class WithinStepFeedback(StepFeedback):
             if up.timing == timing:
                 u = self.history[-1].copy()
                 rest, done = list(up.rest), list(up.set)
-                dy = np.asarray(y, dtype=float)[list(self.keep)] - up.y
+                dy = np.asarray(y, dtype=float)[self.keep] - up.y
                 u[rest] = self.u[rest] - up.K_y @ dy - up.K_set @ (u[done] - self.u[done])
                 self.history[-1] = self.inputs.clip(u)
                 _, self._touchdown, self._bottom = self.inputs.split(self.history[-1])
@@ -385,6 +385,11 @@ class _Recording(_Fixed):
         return self.bottom
 
 
+def _state_entries(hopper: Hopper) -> list[int]:
+    """The entries of the full state that the event states keep: all but the base ``x``."""
+    return [i for i, n in enumerate(hopper.layout.names) if n != "x"]
+
+
 def _timings(inputs: StepInputs) -> tuple[str, ...]:
     """The events within the step where the inputs' states are kept: touchdown always (every
     controlled cycle has an input within the step), the bottom where an input is set there."""
@@ -403,7 +408,7 @@ def _step_and_events(
         return None
     if not sim.success:
         return None
-    keep = [i for i, n in enumerate(hopper.layout.names) if n != "x"]
+    keep = _state_entries(hopper)
     return np.concatenate([sim.apexes[-1]] + [rec.states[t][keep] for t in _timings(inputs)])
 
 
@@ -526,12 +531,12 @@ class Design:
     S: np.ndarray | None = None
     R: np.ndarray | None = None
 
+    updates: tuple[Update, ...] = ()
+    """For ``lqr-within``: the updates within the step."""
+
     @property
     def spectral_radius(self) -> float:
         return float(np.abs(self.multipliers).max())
-
-    updates: tuple[Update, ...] = ()
-    """For ``lqr-within``: the updates within the step."""
 
     @property
     def law(self) -> Law:
@@ -617,8 +622,9 @@ def feedback(hopper: Hopper, lin: StepLinearization, K: Law, dyn=None) -> StepFe
     dynamics) at the runs' tolerances."""
     cycle, inputs = lin.cycle, lin.inputs
     if isinstance(K, WithinStepLQR):
-        keep = tuple(i for i, n in enumerate(hopper.layout.names) if n != "x")
-        return WithinStepFeedback(inputs, cycle.x, cycle.u, K.K, updates=K.updates, keep=keep)
+        return WithinStepFeedback(
+            inputs, cycle.x, cycle.u, K.K, updates=K.updates, keep=_state_entries(hopper)
+        )
     if not isinstance(K, Predictive):
         return StepFeedback(inputs, cycle.x, cycle.u, K)
     dyn = backend()(hopper) if dyn is None else dyn

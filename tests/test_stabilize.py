@@ -16,8 +16,12 @@ from hopper_pin.control import dlqr
 from hopper_pin.dynamics import PinocchioDynamics
 from hopper_pin.stabilize import (
     DEFAULT_INPUTS,
+    ControlledCycle,
+    EventState,
     PredictiveFeedback,
     StepInputs,
+    StepLinearization,
+    WithinStepFeedback,
     controlled_cycle,
     design,
     feedback,
@@ -204,6 +208,35 @@ def test_the_predictive_law_minimizes_the_cost_within_the_bounds():
     assert got[0] in (low, high)  # the bound binds
     np.testing.assert_allclose(got, best.x, rtol=0, atol=1e-6)
     assert cost(got) <= best.fun + 1e-9
+
+
+def test_the_updates_within_the_step_on_a_linear_map_return_lqr():
+    """On a linear step map whose states at touchdown and at the bottom are linear in the apex
+    state and the inputs set before them (and reach every direction of the apex), re-solving the
+    later inputs at each event from the state there gives LQR's own input, to round-off."""
+    rng = np.random.default_rng(5)
+    n, ny = 4, 6
+    names = ("a", "b@touchdown", "c@bottom")
+    A, B = rng.normal(size=(n, n)) * 1.5, rng.normal(size=(n, 3))
+    x_star, u_star = rng.normal(size=n), rng.normal(size=3)
+    states = []
+    for timing, before in (("@touchdown", 1), ("@bottom", 2)):
+        Y, Yu = rng.normal(size=(ny, n)), rng.normal(size=(ny, 3))
+        Yu[:, before:] = 0.0  # an input set at or after the event does not change the state there
+        states.append(EventState(timing, rng.normal(size=ny), Y, Yu))
+    inputs = StepInputs(names, ((-np.inf, np.inf),) * 3)
+    lin = StepLinearization(ControlledCycle(x_star, u_star, 0.0, 0), inputs, A, B, tuple(states))
+    d = design(lin, "lqr-within", R=2.0 * np.eye(3))
+    assert [(u.timing, u.rest) for u in d.updates] == [("@touchdown", (1, 2)), ("@bottom", (2,))]
+    for _ in range(5):
+        dx = rng.normal(size=n)
+        law = WithinStepFeedback(inputs, x_star, u_star, d.K, updates=d.updates, keep=list(range(ny)))
+        law(0, x_star + dx)
+        lqr = law.history[-1].copy()
+        for ev, hook in zip(states, (law.at_touchdown, law.at_bottom)):
+            hook(0, ev.y + ev.Y @ dx + ev.Yu @ (law.history[-1] - u_star))
+        np.testing.assert_allclose(law.history[-1], lqr, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(lqr, u_star - d.K @ dx, rtol=0, atol=1e-12)
 
 
 TOUCHDOWN_INPUTS = ("hip.rest", "leg.rest", "hip.rest@touchdown")
