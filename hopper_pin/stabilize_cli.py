@@ -58,6 +58,17 @@ def add_parser(sub, common) -> None:
     p.add_argument(
         "--robustness", action="store_true", help="also the largest step down and up recovered and the basin"
     )
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="with --robustness: local processes for the basin's runs (default and at most: the machine's cores)",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="with --robustness: run the basin on a Dask scheduler tcp://HOST:PORT, or 'local' (as hopper atlas)",
+    )
     p.set_defaults(run=_stabilize, default_model="chls")
 
 
@@ -152,11 +163,14 @@ def _stabilize(args: argparse.Namespace) -> int:
     )
     extra = {}
     if args.robustness and args.controller != "passive":
+        from .atlas_cli import _executor, _local_workers
+
         extra = {
             "largest_step_down": largest_step(hopper, lin, law),
             "largest_step_up": largest_step(hopper, lin, law, up=True),
-            "basin_fraction": basin(hopper, lin, law),
         }
+        with _executor(args, _local_workers(args.workers)) as (executor, _):
+            extra["basin_fraction"] = basin(hopper, lin, law, executor=executor)
         print("  largest step down {largest_step_down:.3g} m, up {largest_step_up:.3g} m recovered; "
               "basin fraction {basin_fraction:.2f} (z +-2 cm x xdot +-0.2 m/s, 5 x 5)".format(**extra))  # fmt: skip
     if args.json:

@@ -3,6 +3,7 @@ energy an input adds (against the spring law), the controlled cycle, the closed-
 simulated closed-loop map), holding the energy, a run over uneven ground, the command."""
 
 import json
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
@@ -22,12 +23,14 @@ from hopper_pin.stabilize import (
     StepInputs,
     StepLinearization,
     WithinStepFeedback,
+    basin,
     controlled_cycle,
     design,
     feedback,
     ground_profile,
     linearize_step,
     linearized,
+    passive_loop,
     recovers,
     run_closed_loop,
     step_map,
@@ -314,6 +317,17 @@ def test_within_step_updates_keep_utcs_hopping_where_lqr_falls(utcs):
     np.testing.assert_array_equal(law.K, design(lin, "lqr").K)
 
 
+def test_lqr_recovers_the_basin_the_passive_gait_leaves(chls):
+    """A 3 x 3 grid of apex height (+-2 cm) and speed (+-0.2 m/s) perturbations: LQR brings CHLS
+    back from each within 60 hops, the same on a process pool; the passive gait from none."""
+    hopper, gait, inputs, lin = chls
+    K = design(lin, "lqr").K
+    serial = basin(hopper, lin, K, points=3, hops=60)
+    with ProcessPoolExecutor(2) as pool:
+        assert basin(hopper, lin, K, points=3, hops=60, executor=pool) == serial == 1.0
+    assert basin(hopper, *passive_loop(hopper, gait.x, inputs), points=3, hops=60) == 0.0
+
+
 def test_deadbeat_places_every_multiplier_near_zero(chls):
     _, _, _, lin = chls
     assert design(lin, "deadbeat").spectral_radius < 1e-3
@@ -327,11 +341,15 @@ def test_stabilize_command(tmp_path):
     r = run_cli("stabilize", "--model", "chls", "--controller", "lqr-within", "--hops", "20", "--ground-noise",
                 "0.005", "--json", str(tmp_path / "w.json"))  # fmt: skip
     assert r.returncode == 0, r.stderr
+    assert "basin fraction" not in r.stdout
     updates = json.loads((tmp_path / "w.json").read_text())["updates"]
     assert [(u["at"], u["inputs"]) for u in updates] == [
         ("@touchdown", ["hip.rest@touchdown", "leg.rest@bottom"]),
         ("@bottom", ["leg.rest@bottom"]),
     ]
+    r = run_cli("stabilize", "--model", "chls", "--hops", "5", "--robustness", "--workers", "2")
+    assert r.returncode == 0, r.stderr
+    assert "basin fraction 1.00" in r.stdout, r.stdout
     for args, needle in ((("--inputs", "hip.rset"), "--inputs hip.rset"), (("--hops", "0"), "--hops"),
                          (("--bound", "hip.rest=1:0"), "--bound")):  # fmt: skip
         bad = run_cli("stabilize", "--model", "chls", *args)
