@@ -62,10 +62,11 @@ AT_TOUCHDOWN, AT_BOTTOM = "@touchdown", "@bottom"
 DEFAULT_INPUTS = ("hip.rest", "leg.rest", "hip.rest@touchdown", "leg.rest@bottom")
 RTOL, ATOL = 1e-11, 1e-13
 """Integration tolerances of the controlled cycle and its linearization."""
-LQR_R, MPC_R = 10.0, 1000.0
-"""Default input weights (times the identity; the state weight is the identity). The predictive
-law's is 100 times LQR's: with LQR's it lost UTCS within 3-77 hops of 1 cm ground noise, with
-this one it held every seed over 1000 (``scripts/stabilize_weights.py``)."""
+LQR_R = 10.0
+"""The default input weight of ``lqr``, ``lqr-within`` and ``mpc`` (times the identity; the state
+weight is the identity). With the default inputs the predictive law held every model over 1 cm
+and 2 cm of ground noise at least as often with it as with 100 or 1000; without the input at the
+bottom it needed 1000 on UTCS (``scripts/stabilize_weights.py``, README)."""
 RUN_RTOL, RUN_ATOL = 1e-9, 1e-11
 """Integration tolerances of closed-loop runs and of the predictive law's predictions."""
 
@@ -552,8 +553,7 @@ def design(
 ) -> Design:
     """``lqr`` (``scipy.linalg.solve_discrete_are``; ``Q`` default identity, ``R`` default
     ``LQR_R`` I), ``lqr-within`` (the same gain, updated within the step: :class:`WithinStepLQR`),
-    ``mpc`` (the same cost, predicted with the model: :class:`Predictive`; ``R`` default ``MPC_R``
-    I) or ``deadbeat`` (every closed-loop multiplier placed within 1e-4 of 0)."""
+    ``mpc`` (the same cost, predicted with the model: :class:`Predictive`) or ``deadbeat`` (every closed-loop multiplier placed within 1e-4 of 0)."""
     A, B = lin.A, lin.B
     n, m = B.shape
     c = controllability(A, B)
@@ -561,7 +561,7 @@ def design(
     if kind in ("lqr", "lqr-within", "mpc"):
         if not c.stabilizable:
             raise InputError(f"{kind}: {c.message}")
-        R = (MPC_R if kind == "mpc" else LQR_R) * np.eye(m) if R is None else R
+        R = LQR_R * np.eye(m) if R is None else R
         K, S = dlqr(A, B, np.eye(n) if Q is None else Q, R)
     elif kind == "deadbeat":
         if not c.controllable:

@@ -7,7 +7,7 @@ import argparse
 
 import numpy as np
 
-from .stabilize import DEFAULT_INPUTS, LQR_R, MPC_R, default_bounds
+from .stabilize import DEFAULT_INPUTS, LQR_R, default_bounds
 
 MAX_HOPS = 100_000
 
@@ -44,9 +44,7 @@ def add_parser(sub, common) -> None:
         "length within 10%%)",
     )
     p.add_argument("--q", type=float, default=1.0, help="LQR state weight (times the identity; default 1)")
-    p.add_argument(
-        "--r", type=float, default=None, help="input weight (times the identity; default 10, for mpc 1000)"
-    )
+    p.add_argument("--r", type=float, default=None, help="input weight (times the identity; default 10)")
     p.add_argument("--hops", type=int, default=1000, help="hops to run (default 1000)")
     p.add_argument(
         "--ground-noise", type=float, default=0.0, help="std of the ground height per touchdown, m"
@@ -117,7 +115,7 @@ def _stabilize(args: argparse.Namespace) -> int:
         v = getattr(args, name)
         if not (np.isfinite(v) and 0 <= abs(v) <= 1.0) or (name == "ground_noise" and v < 0):
             raise UsageError(f"--{name.replace('_', '-')}: expected 0..1 m, got {v}")
-    r = args.r if args.r is not None else MPC_R if args.controller == "mpc" else LQR_R
+    r = LQR_R if args.r is None else args.r
     if not (args.q > 0 and r > 0 and np.isfinite(args.q) and np.isfinite(r)):
         raise UsageError(f"--q, --r: expected positive weights, got {args.q}, {r}")
     hopper = _load(args, args.default_model)

@@ -244,6 +244,8 @@ def test_the_updates_within_the_step_on_a_linear_map_return_lqr():
 
 TOUCHDOWN_INPUTS = ("hip.rest", "leg.rest", "hip.rest@touchdown")
 """The inputs without the leg rest at the bottom: the only energy input the hip rest at touchdown."""
+SLOW = 1000 * np.eye(3)
+"""The input weight the predictive law needs with those inputs (README's sweep)."""
 
 
 def _linearized(model: str, names) -> tuple:
@@ -260,13 +262,13 @@ def utcs():
 def test_mpc_keeps_utcs_hopping_where_lqr_falls():
     """UTCS (multipliers 31 and -9.4) over 1 cm of ground noise, with the hip rest at touchdown
     the only energy input: LQR falls within a few hops, the predictive law with the same cost
-    keeps it hopping, its inputs within the bounds."""
+    (``r = 1000``, which these inputs need) keeps it hopping, its inputs within the bounds."""
     hopper, lin = _linearized("utcs", TOUCHDOWN_INPUTS)
     ground = ground_profile(100, 0.01, seed=0)
-    lqr = run_closed_loop(hopper, lin, design(lin, "lqr", R=1000 * np.eye(3)).K, ground)
+    lqr = run_closed_loop(hopper, lin, design(lin, "lqr", R=SLOW).K, ground)
     assert lqr.fall is not None and lqr.survived < 20
-    mpc = design(lin, "mpc")
-    np.testing.assert_allclose(mpc.K, design(lin, "lqr", R=1000 * np.eye(3)).K)  # its linearization
+    mpc = design(lin, "mpc", R=SLOW)
+    np.testing.assert_allclose(mpc.K, design(lin, "lqr", R=SLOW).K)  # its linearization
     run = run_closed_loop(hopper, lin, mpc.law, ground)
     assert run.fall is None and run.survived == 100
     assert run.injected_per_hop > 0
@@ -279,9 +281,9 @@ def test_a_leg_rest_set_at_the_bottom_keeps_utls_hopping():
     hopping."""
     ground = ground_profile(100, 0.01, seed=0)
     runs = []
-    for names in (TOUCHDOWN_INPUTS, DEFAULT_INPUTS):
+    for names, R in ((TOUCHDOWN_INPUTS, SLOW), (DEFAULT_INPUTS, None)):
         hopper, lin = _linearized("utls", names)
-        runs.append(run_closed_loop(hopper, lin, design(lin, "mpc").law, ground))
+        runs.append(run_closed_loop(hopper, lin, design(lin, "mpc", R=R).law, ground))
     assert runs[0].fall is not None and runs[0].survived < 50
     assert runs[1].fall is None and runs[1].survived == 100
 
@@ -289,15 +291,15 @@ def test_a_leg_rest_set_at_the_bottom_keeps_utls_hopping():
 def test_mpc_recovers_utcs_from_a_five_centimetre_step_down(utcs):
     """The control issue's step: 5 cm down (10 % of the leg) at the 10th touchdown. With the
     default inputs UTCS is back within ``recovers``' 1e-2 of the cycle after 150 hops (its
-    slowest closed-loop multiplier is 0.30); with the hip rest at touchdown the only energy input
-    (slowest multiplier 0.995) it is still more than 1e-2 off."""
+    slowest closed-loop multiplier is 0.10); with the hip rest at touchdown the only energy input
+    (and the weight it needs: slowest multiplier 0.995) it is still more than 1e-2 off."""
     hopper, lin = utcs
     ground = ground_profile(150, step_down=0.05)
     assert np.abs(design(lin, "mpc").multipliers).max() < 0.5
     assert recovers(hopper, lin, design(lin, "mpc").law, ground)
     _, slow = _linearized("utcs", TOUCHDOWN_INPUTS)
-    assert np.abs(design(slow, "mpc").multipliers).max() > 0.99
-    run = run_closed_loop(hopper, slow, design(slow, "mpc").law, ground)
+    assert np.abs(design(slow, "mpc", R=SLOW).multipliers).max() > 0.99
+    run = run_closed_loop(hopper, slow, design(slow, "mpc", R=SLOW).law, ground)
     assert run.fall is None and np.abs(run.apexes[-1] - slow.cycle.x).max() > 1e-2
 
 
