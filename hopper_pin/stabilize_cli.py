@@ -24,10 +24,10 @@ def add_parser(sub, common) -> None:
     p.add_argument(
         "--controller",
         choices=("lqr", "lqr-within", "mpc", "deadbeat", "passive"),
-        default="lqr",
-        help="lqr (default); lqr-within: LQR whose inputs within the step are solved for again at "
-        "touchdown and at the bottom from the state there; mpc: LQR's cost with each step predicted "
-        "by the model (one step ahead)",
+        default="lqr-within",
+        help="lqr: discrete LQR on the step map, every input chosen at apex; lqr-within (default): "
+        "the same gain, the inputs within the step solved for again at touchdown and at the bottom "
+        "from the state there; mpc: LQR's cost with each step predicted by the model (one step ahead)",
     )
     p.add_argument(
         "--inputs",
@@ -195,9 +195,9 @@ def add_view_options(p) -> None:
     p.add_argument(
         "--controller",
         choices=("lqr", "lqr-within", "mpc"),
-        default="lqr",
-        help="with --stabilized: the law (default lqr; lqr-within updates the inputs within the "
-        "step; mpc predicts each step with the model)",
+        default="lqr-within",
+        help="with --stabilized: the law (default lqr-within, LQR updating the inputs within the "
+        "step; lqr chooses them all at apex; mpc predicts each step with the model)",
     )
     p.add_argument("--hops", type=int, default=20, help="with --stabilized: hops to show (default 20)")
     p.add_argument(
