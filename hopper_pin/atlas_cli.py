@@ -115,17 +115,17 @@ def _atlas(args: argparse.Namespace) -> int:
     if args.dry_run:
         return 0
     with AtlasStore(out, key, meta) as store:
-        done = store.done()
-        tasks = [AtlasTask(spec, grid, settings, t) for t in range(grid.tasks) if t not in done]
-        if done:
-            print(f"resuming {store.path}: {len(done)} of {grid.tasks} slices stored, {len(tasks)} to go")
-        cells = grid.axes[0].count
-        started = time.perf_counter()
+        try:  # from here on an interrupted run can be resumed
+            done = store.done()
+            tasks = [AtlasTask(spec, grid, settings, t) for t in range(grid.tasks) if t not in done]
+            if done:
+                print(f"resuming {store.path}: {len(done)} of {grid.tasks} slices stored, {len(tasks)} to go")
+            cells = grid.axes[0].count
+            started = time.perf_counter()
 
-        def consume(task: AtlasTask, rows: list[dict]) -> None:
-            store.put(task.index, rows, time.perf_counter() - started)
+            def consume(task: AtlasTask, rows: list[dict]) -> None:
+                store.put(task.index, rows, time.perf_counter() - started)
 
-        try:
             with (
                 _executor(args, local) as (executor, workers),
                 _bar(args.quiet, "atlas", "point") as progress,
@@ -134,6 +134,8 @@ def _atlas(args: argparse.Namespace) -> int:
                     tasks, consume, executor, in_flight=IN_FLIGHT_PER_WORKER * workers, progress=progress,
                     total_cells=grid.size, done_cells=len(done) * cells, done_cycles=store.count(passive=True),
                 )  # fmt: skip
+            rows = list(store.rows())
+            written = _write_outputs(out, rows, grid, meta, formats)
         except KeyboardInterrupt:
             print(
                 f"interrupted: {len(store.done())} of {grid.tasks} slices stored in {store.path}; "
@@ -141,8 +143,6 @@ def _atlas(args: argparse.Namespace) -> int:
                 file=sys.stderr,
             )
             raise
-        rows = list(store.rows())
-        written = _write_outputs(out, rows, grid, meta, formats)
     fixed = sum(r["kind"] == "cell" for r in rows)
     cycles = sum(r["kind"] == "cell" and bool(r.get("passive")) for r in rows)
     with_cycle = len({(r["task"], r["cell"]) for r in rows if r["kind"] == "cell" and r.get("passive")})
@@ -161,6 +161,15 @@ def _atlas(args: argparse.Namespace) -> int:
         )
         return 1
     return 0
+
+
+def check_scheduler(address: str) -> str:
+    """``--scheduler``'s address, UsageError unless tcp://HOST:PORT, tls://HOST:PORT or local."""
+    from .cli import UsageError
+
+    if address != "local" and not address.startswith(("tcp://", "tls://")):
+        raise UsageError(f"--scheduler {address!r}: expected tcp://HOST:PORT, tls://HOST:PORT or local")
+    return address
 
 
 @contextmanager
@@ -183,11 +192,7 @@ def _executor(args: argparse.Namespace, local: int) -> Iterator[tuple[Executor |
             )  # fmt: skip
             address = cluster.scheduler_address
         else:
-            address = args.scheduler
-            if not address.startswith(("tcp://", "tls://")):
-                raise UsageError(
-                    f"--scheduler {address!r}: expected tcp://HOST:PORT, tls://HOST:PORT or local"
-                )
+            address = check_scheduler(args.scheduler)
         try:
             client = Client(address, timeout="15s")
         except (OSError, TimeoutError) as exc:

@@ -115,6 +115,14 @@ def _stabilize(args: argparse.Namespace) -> int:
         v = getattr(args, name)
         if not (np.isfinite(v) and 0 <= abs(v) <= 1.0) or (name == "ground_noise" and v < 0):
             raise UsageError(f"--{name.replace('_', '-')}: expected 0..1 m, got {v}")
+    if (args.workers is not None or args.scheduler) and not args.robustness:
+        raise UsageError("--workers, --scheduler: they run the basin of --robustness; add --robustness")
+    if args.robustness:
+        from .atlas_cli import _local_workers, check_scheduler
+
+        workers = _local_workers(args.workers)
+        if args.scheduler:
+            check_scheduler(args.scheduler)
     r = LQR_R if args.r is None else args.r
     if not (args.q > 0 and r > 0 and np.isfinite(args.q) and np.isfinite(r)):
         raise UsageError(f"--q, --r: expected positive weights, got {args.q}, {r}")
@@ -161,23 +169,27 @@ def _stabilize(args: argparse.Namespace) -> int:
     )
     extra = {}
     if args.robustness and args.controller != "passive":
-        from .atlas_cli import _executor, _local_workers
+        from .atlas_cli import _executor
 
         extra = {
             "largest_step_down": largest_step(hopper, lin, law),
             "largest_step_up": largest_step(hopper, lin, law, up=True),
         }
-        with _executor(args, _local_workers(args.workers)) as (executor, _):
+        with _executor(args, workers) as (executor, _):
             extra["basin_fraction"] = basin(hopper, lin, law, executor=executor)
         print("  largest step down {largest_step_down:.3g} m, up {largest_step_up:.3g} m recovered; "
               "basin fraction {basin_fraction:.2f} (z +-2 cm x xdot +-0.2 m/s, 5 x 5)".format(**extra))  # fmt: skip
     if args.json:
+        updates = [
+            {"at": u.timing, "inputs": [inputs.names[i] for i in u.rest], "state": u.y.tolist(),
+             "K_state": u.K_y.tolist(), "K_set": u.K_set.tolist()}
+            for u in getattr(law, "updates", ())
+        ]  # fmt: skip
         payload = {
             "kind": "stabilize", "model": hopper.name, "robot": hopper.spec.to_json(), "controller": args.controller,
             "inputs": list(inputs.names), "cycle": {"apex": lin.cycle.x.tolist(), "u": lin.cycle.u.tolist()},
-            "K": K.tolist(), "q": args.q, "r": r,
-            "updates": [{"at": u.timing, "inputs": [inputs.names[i] for i in u.rest], "state": u.y.tolist(),
-                         "K_state": u.K_y.tolist(), "K_set": u.K_set.tolist()} for u in getattr(law, "updates", ())], "survived": run.survived, "hops": run.hops, "fall": run.fall,
+            "K": K.tolist(), "q": args.q, "r": r, "updates": updates,
+            "survived": run.survived, "hops": run.hops, "fall": run.fall,
             "rms_deviation": run.rms_deviation, "rms_input": run.rms_input, "injected_per_hop": run.injected_per_hop,
             "cycle_energy": run.cycle_energy, "ground": run.ground.tolist(), "apexes": run.apexes.tolist(), **extra,
         }  # fmt: skip

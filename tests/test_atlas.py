@@ -240,9 +240,11 @@ def test_pictures_of_a_three_axis_grid(tmp_path):
 
 def test_ctrl_c_ends_the_run_and_its_workers_promptly(tmp_path):
     """SIGINT to the command's process group (a terminal's Ctrl-C): exit status 130 within
-    seconds, though a slice takes longer, and no worker left behind."""
+    seconds, though a slice takes longer (on the Python path: on the compiled core this atlas
+    can end within the second the test waits), and no worker left behind."""
     out = tmp_path / "interrupted"
-    cmd = [sys.executable, "-m", "hopper_pin.cli", "atlas", *FAST, *GRID, "--workers", "2", "--out", str(out)]
+    cmd = [sys.executable, "-m", "hopper_pin.cli", "atlas", *FAST, *GRID, "--workers", "2", "--out", str(out),
+           "--backend", "python"]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
     deadline = time.monotonic() + 60
     while not (out / "atlas.sqlite").exists() and time.monotonic() < deadline:
