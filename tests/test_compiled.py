@@ -117,12 +117,14 @@ def assert_same_simulation(a, b, atol: float) -> None:
 
 @pytest.mark.parametrize("name,hopper", ROBOTS, ids=[n for n, _ in ROBOTS])
 def test_one_step_takes_the_same_steps(name, hopper):
-    """Same number of right-hand side evaluations (the same DOP853 steps), events to 1e-11."""
+    """Same number of right-hand side evaluations (the same DOP853 steps), events to 1e-10 (the
+    core's agreement target; 1e-11 to 4e-11 measured, with the Python path's BLAS kernels
+    changing its round-off from one CPU to another)."""
     x = np.array(REGRESSION[name]["apex"]) if name in REGRESSION else start_of(hopper)
     a = simulate(PinocchioDynamics(hopper), x, 1)
     b = simulate(CompiledDynamics(hopper), x, 1)
     assert b.trajectory is None
-    assert_same_simulation(a, b, 1e-11)
+    assert_same_simulation(a, b, 1e-10)
 
 
 def gaits_agree(case: str, reference: str, backend: str) -> None:
@@ -196,7 +198,7 @@ def test_recorded_runs_agree(case):
     x = np.array(REGRESSION[case]["apex"])
     a = simulate(PinocchioDynamics(hopper), x, 2, record=True)
     b = simulate(CompiledDynamics(hopper), x, 2, record=True)
-    assert_same_simulation(a, b, 1e-11)
+    assert_same_simulation(a, b, 1e-10)  # as one step (above)
     ta, tb = a.trajectory, b.trajectory
     assert ta.t.shape == tb.t.shape and (ta.phase == tb.phase).all()
     times = np.linspace(0.0, a.events[-1].t, 200)

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import assert_terms_agree, random_state
+from test_regression import FD_MULTIPLIERS
 
 import hopper_pin as hp
 from hopper_pin.cli import find_gait_main
@@ -31,7 +32,7 @@ def test_chls_written_differently_gives_the_chls_cycle(radius):
     fp = result.best
     np.testing.assert_allclose(fp.apex, ref["apex"], rtol=0, atol=1e-9)
     values = np.array([complex(re_, im) for re_, im in ref["eigenvalues"]])
-    np.testing.assert_allclose(fp.eigen.values, values, rtol=0, atol=1e-9 * np.abs(values).max())
+    np.testing.assert_allclose(fp.eigen.values, values, rtol=0, atol=FD_MULTIPLIERS * np.abs(values).max())
     assert fp.steps_survived == ref["steps_survived"]
 
 

@@ -1,5 +1,11 @@
 """The paper's five models must never move: fixed points, multipliers, losses and survival are
-compared with the values of main before the general model (tests/data/regression_paper.json)."""
+compared with the values of main before the general model (tests/data/regression_paper.json).
+
+The fixed points and the losses are held to 1e-9 (they reproduce to about 1e-12 on another
+CPU). The finite-difference multipliers are held to ``FD_MULTIPLIERS`` of the largest: the
+differences divide the map's round-off by their step, so they move with the CPU's BLAS kernels
+(the stored ones, made on an Intel Xeon, are reproduced there exactly; on an AMD EPYC without
+AVX-512 they come out up to 5.8e-8 of the largest apart, from the same code)."""
 
 import json
 from pathlib import Path
@@ -11,6 +17,9 @@ import hopper_pin as hp
 
 DATA = json.loads((Path(__file__).parent / "data" / "regression_paper.json").read_text())["cases"]
 CASES = [k for k, v in DATA.items() if v is not None]
+FD_MULTIPLIERS = 1e-7
+"""The central differences' accuracy on the monodromy matrix, relative to its largest multiplier
+(about 8 digits, README "Monodromy tolerances")."""
 
 
 @pytest.mark.parametrize("case", CASES)
@@ -24,7 +33,7 @@ def test_paper_model_numbers_do_not_move(case):
     np.testing.assert_allclose(fp.apex, ref["apex"], rtol=0, atol=1e-9)
     values = np.array([complex(re, im) for re, im in ref["eigenvalues"]])
     scale = np.abs(values).max()
-    np.testing.assert_allclose(fp.eigen.values, values, rtol=0, atol=1e-9 * scale)
+    np.testing.assert_allclose(fp.eigen.values, values, rtol=0, atol=FD_MULTIPLIERS * scale)
     assert fp.eigen.energy_index == ref["energy_index"]
     m = fp.measures
     for key in ("impact_loss", "liftoff_loss", "energy_change", "period", "stance_time", "min_grf_z"):
