@@ -4,8 +4,8 @@ compared with the values of main before the general model (tests/data/regression
 The fixed points and the losses are held to 1e-9 (they reproduce to about 1e-12 on another
 CPU). The finite-difference multipliers are held to ``FD_MULTIPLIERS`` of the largest: the
 differences divide the map's round-off by their step, so they move with the CPU's BLAS kernels
-(the stored ones, made on an Intel Xeon, are reproduced there exactly; on an AMD EPYC without
-AVX-512 they come out up to 5.8e-8 of the largest apart, from the same code)."""
+(they agreed to 1e-9 of the largest on the Intel Xeon machines of earlier sessions; on an AMD
+EPYC without AVX-512 they come out up to 5.8e-8 of the largest apart, from the same code)."""
 
 import json
 from pathlib import Path
