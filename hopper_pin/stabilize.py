@@ -272,12 +272,17 @@ def step_map(hopper: Hopper, inputs: StepInputs, x: np.ndarray, u: np.ndarray, r
              atol: float = ATOL, dyn=None) -> np.ndarray | None:  # fmt: skip
     """``P(x; u)``: the apex section state one step later with the inputs ``u`` (None: a fall),
     on ``dyn`` (default the backend's dynamics of ``hopper``)."""
+    sim = _one_step(backend()(hopper) if dyn is None else dyn, x, _Fixed(inputs, u), rtol, atol)
+    return None if sim is None else sim.apexes[-1]
+
+
+def _one_step(dyn, x: np.ndarray, controller: _Fixed, rtol: float, atol: float):
+    """One simulated step from the apex ``x`` under ``controller``, None for a fall."""
     try:
-        dyn = backend()(hopper) if dyn is None else dyn
-        sim = simulate(dyn, x, 1, rtol=rtol, atol=atol, controller=_Fixed(inputs, u))
+        sim = simulate(dyn, x, 1, rtol=rtol, atol=atol, controller=controller)
     except HopperModelError:  # an input value the model refuses (a leg too short, ...)
         return None
-    return sim.apexes[-1] if sim.success else None
+    return sim if sim.success else None
 
 
 @dataclass(frozen=True)
@@ -403,11 +408,8 @@ def _step_and_events(
     """``P(x; u)`` followed by the states at the events of ``_timings`` without the base ``x``,
     one vector (None: a fall)."""
     rec = _Recording(inputs, u)
-    try:
-        sim = simulate(dyn, x, 1, rtol=RTOL, atol=ATOL, controller=rec)
-    except HopperModelError:
-        return None
-    if not sim.success:
+    sim = _one_step(dyn, x, rec, RTOL, ATOL)
+    if sim is None:
         return None
     keep = _state_entries(hopper)
     return np.concatenate([sim.apexes[-1]] + [rec.states[t][keep] for t in _timings(inputs)])
@@ -504,10 +506,11 @@ def within_step_updates(lin: StepLinearization, S: np.ndarray, R: np.ndarray) ->
         U, sv, Vt = np.linalg.svd(ev.Y, full_matrices=False)
         r = int(np.sum(sv > 1e-6 * sv[0]))  # the states the apex reaches; the rest is difference noise
         G = lin.A @ (Vt[:r].T / sv[:r]) @ U[:, :r].T
-        if np.abs(G @ ev.Y - lin.A).max() > 1e-6 * np.abs(lin.A).max():
+        mismatch = np.abs(G @ ev.Y - lin.A).max()
+        if mismatch > 1e-6 * np.abs(lin.A).max():
             raise InputError(
                 f"lqr-within: the state at {ev.timing.removeprefix('@')} does not determine the next apex "
-                f"(|G Y - A| = {np.abs(G @ ev.Y - lin.A).max():.1e}); use lqr"
+                f"(|G Y - A| = {mismatch:.1e}); use lqr"
             )
         Br = lin.B[:, rest]
         F = lin.B[:, done] - G @ ev.Yu[:, done]
@@ -553,7 +556,8 @@ def design(
 ) -> Design:
     """``lqr`` (``scipy.linalg.solve_discrete_are``; ``Q`` default identity, ``R`` default
     ``LQR_R`` I), ``lqr-within`` (the same gain, updated within the step: :class:`WithinStepLQR`),
-    ``mpc`` (the same cost, predicted with the model: :class:`Predictive`) or ``deadbeat`` (every closed-loop multiplier placed within 1e-4 of 0)."""
+    ``mpc`` (the same cost, predicted with the model: :class:`Predictive`) or ``deadbeat`` (every
+    closed-loop multiplier placed within 1e-4 of 0)."""
     A, B = lin.A, lin.B
     n, m = B.shape
     c = controllability(A, B)
