@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <exception>
 #include <functional>
 #include <cmath>
@@ -70,7 +71,7 @@ struct Spring {
     const double d = rest - q;
     switch (law) {
       case LINEAR: return k * d;
-      case CUBIC: return k * std::pow(d, 3.0);
+      case CUBIC: return k * (d * d * d);
       default: return 2.0 * k * std::sinh(d);
     }
   }
@@ -78,7 +79,7 @@ struct Spring {
     const double d = rest - q;
     switch (law) {
       case LINEAR: return 0.5 * k * d * d;
-      case CUBIC: return 0.25 * k * std::pow(d, 4.0);
+      case CUBIC: return 0.25 * k * ((d * d) * (d * d));
       default: return 2.0 * k * (std::cosh(d) - 1.0);
     }
   }
@@ -157,6 +158,172 @@ struct Generated {
   }
 };
 
+// LU factorization with partial pivoting (row interchanges, as LAPACK's getf2) of the small
+// KKT matrices, on storage kept from call to call: Eigen's PartialPivLU spends more time on its
+// block logic than on the arithmetic at these sizes. A zero pivot gives non-finite solutions,
+// which the integration reports as a non-finite state.
+struct SmallLU {
+  MatrixXd lu;
+  std::vector<int> pivot;
+  VectorXd inverse;  // 1 / U's diagonal
+  int n = 0;
+
+  void compute(const MatrixXd& a) {
+    lu = a;
+    n = (int)a.rows();
+    pivot.resize(n);
+    inverse.resize(n);
+    for (int k = 0; k < n; ++k) {
+      int p = k;
+      double best = std::abs(lu(k, k));
+      for (int i = k + 1; i < n; ++i)
+        if (std::abs(lu(i, k)) > best) {
+          best = std::abs(lu(i, k));
+          p = i;
+        }
+      pivot[k] = p;
+      if (p != k) lu.row(k).swap(lu.row(p));
+      const double d = 1.0 / lu(k, k);
+      inverse[k] = d;
+      for (int i = k + 1; i < n; ++i) lu(i, k) *= d;
+      for (int j = k + 1; j < n; ++j) {
+        const double u = lu(k, j);
+        for (int i = k + 1; i < n; ++i) lu(i, j) -= lu(i, k) * u;
+      }
+    }
+  }
+
+  // b <- A^-1 b for each column of b (n rows).
+  template <class B>
+  void solve_in_place(B& b) const {
+    for (int k = 0; k < n; ++k)
+      if (pivot[k] != k) b.row(k).swap(b.row(pivot[k]));
+    for (long c = 0; c < b.cols(); ++c) {
+      for (int k = 0; k < n; ++k) {
+        const double v = b(k, c);
+        for (int i = k + 1; i < n; ++i) b(i, c) -= lu(i, k) * v;
+      }
+      for (int k = n - 1; k >= 0; --k) {
+        b(k, c) *= inverse[k];
+        const double v = b(k, c);
+        for (int i = 0; i < k; ++i) b(i, c) -= lu(i, k) * v;
+      }
+    }
+  }
+
+  MatrixXd solve(const MatrixXd& b) const {
+    MatrixXd x = b;
+    solve_in_place(x);
+    return x;
+  }
+};
+
+// The stance and impact KKT systems [[M, J^T], [J, 0]] [x; mu] = [r; c], J the contact point's
+// x and z rows. Where J's first two columns are the identity (the planar base's aligned x and z
+// joints, for which Pinocchio gives exactly that), by the null-space method: x = Z x_r + [c; 0]
+// with Z = [-J_r; I], (Z^T M Z) x_r = Z^T (r - M [c; 0]) by Cholesky (Z^T M Z is positive
+// definite exactly when the KKT matrix is regular, also with a massless foot), and
+// mu = (r - M x)[0:2]. Otherwise by LU with partial pivoting of the whole matrix. A singular
+// system gives non-finite solutions, which the integration reports as a non-finite state.
+struct KKTSolver {
+  bool reduced = false;
+  int n = 0, m = 0;
+  MatrixXd M, J;  // (n x n), (2 x n)
+  MatrixXd L;  // Cholesky factor (lower) of Z^T M Z, (n - 2) x (n - 2)
+  MatrixXd full;  // the whole matrix, where not reduced
+  SmallLU lu;
+  VectorXd w, xr;
+
+  template <class Row>
+  void factor(const MatrixXd& mass, const Row& j_x, const Row& j_z) {
+    n = (int)mass.rows();
+    m = n - 2;
+    M = mass;
+    J.resize(2, n);
+    J.row(0) = j_x;
+    J.row(1) = j_z;
+    reduced = n > 2 && J(0, 0) == 1.0 && J(0, 1) == 0.0 && J(1, 0) == 0.0 && J(1, 1) == 1.0;
+    if (!reduced) {
+      full.setZero(n + 2, n + 2);
+      full.topLeftCorner(n, n) = M;
+      full.block(0, n, n, 2) = J.transpose();
+      full.block(n, 0, 2, n) = J;
+      lu.compute(full);
+      return;
+    }
+    // Z^T M Z = MZ[2:, :] - J_r^T MZ[:2, :] with MZ = M Z = M[:, 2:] - M[:, :2] J_r (lower part)
+    L.resize(m, m);
+    w.resize(n);
+    xr.resize(m);
+    for (int j = 0; j < m; ++j) {
+      const double jx = J(0, 2 + j), jz = J(1, 2 + j);
+      const double mz0 = M(0, 2 + j) - M(0, 0) * jx - M(0, 1) * jz;
+      const double mz1 = M(1, 2 + j) - M(1, 0) * jx - M(1, 1) * jz;
+      for (int i = j; i < m; ++i) {
+        const double mzi = M(2 + i, 2 + j) - M(2 + i, 0) * jx - M(2 + i, 1) * jz;
+        L(i, j) = mzi - J(0, 2 + i) * mz0 - J(1, 2 + i) * mz1;
+      }
+    }
+    for (int j = 0; j < m; ++j) {
+      double d = L(j, j);
+      for (int k = 0; k < j; ++k) d -= L(j, k) * L(j, k);
+      d = std::sqrt(d);
+      L(j, j) = d;
+      const double inv = 1.0 / d;
+      for (int i = j + 1; i < m; ++i) {
+        double v = L(i, j);
+        for (int k = 0; k < j; ++k) v -= L(i, k) * L(j, k);
+        L(i, j) = v * inv;
+      }
+    }
+  }
+
+  // Each column of rhs, [r; c] ((n + 2) rows), becomes [x; mu].
+  template <class B>
+  void solve_in_place(B& rhs) {
+    if (!reduced) {
+      lu.solve_in_place(rhs);
+      return;
+    }
+    for (long col = 0; col < rhs.cols(); ++col) {
+      const double c0 = rhs(n, col), c1 = rhs(n + 1, col);
+      for (int i = 0; i < n; ++i) w[i] = rhs(i, col) - M(i, 0) * c0 - M(i, 1) * c1;
+      for (int i = 0; i < m; ++i) xr[i] = w[2 + i] - J(0, 2 + i) * w[0] - J(1, 2 + i) * w[1];
+      for (int i = 0; i < m; ++i) {
+        double v = xr[i];
+        for (int k = 0; k < i; ++k) v -= L(i, k) * xr[k];
+        xr[i] = v / L(i, i);
+      }
+      for (int i = m - 1; i >= 0; --i) {
+        double v = xr[i];
+        for (int k = i + 1; k < m; ++k) v -= L(k, i) * xr[k];
+        xr[i] = v / L(i, i);
+      }
+      double x0 = c0, x1 = c1;
+      for (int i = 0; i < m; ++i) {
+        x0 -= J(0, 2 + i) * xr[i];
+        x1 -= J(1, 2 + i) * xr[i];
+      }
+      double mu0 = rhs(0, col) - M(0, 0) * x0 - M(0, 1) * x1, mu1 = rhs(1, col) - M(1, 0) * x0 - M(1, 1) * x1;
+      for (int i = 0; i < m; ++i) {
+        mu0 -= M(0, 2 + i) * xr[i];
+        mu1 -= M(1, 2 + i) * xr[i];
+      }
+      rhs(0, col) = x0;
+      rhs(1, col) = x1;
+      for (int i = 0; i < m; ++i) rhs(2 + i, col) = xr[i];
+      rhs(n, col) = mu0;
+      rhs(n + 1, col) = mu1;
+    }
+  }
+
+  MatrixXd solve(const MatrixXd& rhs) {
+    MatrixXd x = rhs;
+    solve_in_place(x);
+    return x;
+  }
+};
+
 class Core;
 
 // Per-call scratch: Pinocchio's Data and buffers (a Core is shared by threads, a Work is not).
@@ -164,10 +331,9 @@ struct Work {
   pinocchio::Data data;
   pinocchio::Data flight_data;
   VectorXd tau, qf, vf, tauf, q, h, zero, sol;
-  MatrixXd kkt;
   VectorXd rhs;
   pinocchio::Data::Matrix6x J6;
-  Eigen::PartialPivLU<MatrixXd> lu;
+  KKTSolver kkt;  // the last stance or impact system, factored
   // the generated tier's buffers (used where use_generated: the right-hand sides and the flow
   // Jacobians; the direct derivatives read Pinocchio's Data after a direct call)
   bool use_generated = false;
@@ -177,6 +343,11 @@ struct Work {
   std::vector<double> gen_w;
   MatrixXd gen_M, gen_J;
   VectorXd gen_h, gen_acc;
+  // the last stance solve's state and ground force (the liftoff guard at the solver's accepted
+  // point reuses it), the last configuration's hip and foot (x, z) (the guards of a point share
+  // them), and a stance acceleration's scratch
+  VectorXd stance_y, kin_q, qdd;
+  Eigen::Vector2d stance_lambda, kin_hip, kin_foot;
   explicit Work(const Core& core, bool generated = true);
 };
 
@@ -193,6 +364,13 @@ class Core {
   std::vector<double> rest;
   int n = 0;
   std::shared_ptr<const Generated> generated;
+  // Changes whenever what a Work is built from changes (thread_work keys its Work by it).
+  std::uint64_t id = next_id();
+
+  static std::uint64_t next_id() {
+    static std::atomic<std::uint64_t> counter{0};
+    return ++counter;
+  }
   bool generated_flight = true;  // false where the held joints' rests differ from the generated lock
 
   Core(const std::string& model_text, const std::string& flight_text, int contact_frame, int foot_frame,
@@ -247,22 +425,12 @@ class Core {
     return w.data.M;
   }
 
-  // The KKT matrix [[M, J^T], [J, 0]] of the stance and impact systems into w.kkt, with J the
-  // contact point's x and z rows (into w.J6) after a kinematics pass (data.oMi current).
+  // The KKT system of the stance and impact, factored into w.kkt, with J the contact point's x
+  // and z rows (into w.J6) after a kinematics pass (data.oMi current).
   void contact_kkt(Work& w, const MatrixXd& M) const {
     w.J6.setZero();
     pinocchio::getFrameJacobian(model, w.data, contact, pinocchio::LOCAL_WORLD_ALIGNED, w.J6);
-    fill_kkt(w, M);
-  }
-
-  // The KKT matrix from M and the rows 0 (x) and 2 (z) of w.J6.
-  void fill_kkt(Work& w, const MatrixXd& M) const {
-    w.kkt.topLeftCorner(n, n) = M;
-    w.kkt.block(0, n, n, 1) = w.J6.row(0).transpose();
-    w.kkt.block(0, n + 1, n, 1) = w.J6.row(2).transpose();
-    w.kkt.block(n, 0, 1, n) = w.J6.row(0);
-    w.kkt.block(n + 1, 0, 1, n) = w.J6.row(2);
-    w.kkt.bottomRightCorner(2, 2).setZero();
+    w.kkt.factor(M, w.J6.row(0), w.J6.row(2));
   }
 
   // Stance: accelerations and ground force (N) from the KKT system.
@@ -276,7 +444,7 @@ class Core {
       w.h = w.gen_h;
       w.J6.row(0) = w.gen_J.row(0);
       w.J6.row(2) = w.gen_J.row(1);
-      fill_kkt(w, w.gen_M);
+      w.kkt.factor(w.gen_M, w.gen_J.row(0), w.gen_J.row(1));
       acc_x = w.gen_acc[0];
       acc_z = w.gen_acc[1];
     } else {
@@ -294,10 +462,12 @@ class Core {
     w.rhs.head(n) = w.tau - w.h;
     w.rhs[n] = -acc_x;
     w.rhs[n + 1] = -acc_z;
-    w.lu.compute(w.kkt);
-    w.sol.noalias() = w.lu.solve(w.rhs);
+    w.sol = w.rhs;
+    w.kkt.solve_in_place(w.sol);
     qdd = w.sol.head(n);
     lambda = -w.sol.tail(2);
+    w.stance_y = y;
+    w.stance_lambda = lambda;
   }
 
   // One call of a generated function on w's scratch (arguments and results by pointer).
@@ -316,6 +486,7 @@ class Core {
     if (has_flight_model && !(g->flight.eval && g->flight_jac.eval))
       throw std::invalid_argument("generated code: no flight functions");
     generated = g;
+    id = next_id();
   }
 
   // This core with other spring rests and held joints' rests (a controller's inputs), in
@@ -327,6 +498,7 @@ class Core {
     if (spring_rest.size() != springs.size() || held_rest.size() != rest.size())
       throw std::invalid_argument("compiled core: bad rest sizes");
     Core c(*this);
+    c.id = next_id();
     for (size_t i = 0; i < springs.size(); ++i) c.springs[i].rest = spring_rest[i];
     if (held_rest != rest) {
       c.rest = held_rest;
@@ -348,12 +520,11 @@ class Core {
   double check_generated(const MatrixXd& Y) const;
 
   void stance_flow(Work& w, const VectorXd& y, VectorXd& dy) const {
-    VectorXd qdd;
     Eigen::Vector2d lambda;
-    stance(w, y, qdd, lambda);
+    stance(w, y, w.qdd, lambda);
     dy.resize(2 * n);
     dy.head(n) = y.tail(n);
-    dy.tail(n) = qdd;
+    dy.tail(n) = w.qdd;
   }
 
   void flight_flow(Work& w, const VectorXd& y, VectorXd& dy) const {
@@ -414,20 +585,26 @@ class Core {
     contact_kkt(w, M);
     w.rhs.setZero(n + 2);
     w.rhs.head(n) = M * v;
-    w.lu.compute(w.kkt);
-    w.sol.noalias() = w.lu.solve(w.rhs);
+    w.sol = w.rhs;
+    w.kkt.solve_in_place(w.sol);
     y_plus.resize(2 * n);
     y_plus.head(n) = q;
     y_plus.tail(n) = w.sol.head(n);
     impulse = -w.sol.tail(2);
   }
 
+  // (The guards of one point share one kinematics pass: the last configuration's is kept.)
   void hip_and_foot(Work& w, const VectorXd& y, Eigen::Vector2d& hip_xz, Eigen::Vector2d& foot_xz) const {
-    pinocchio::forwardKinematics(model, w.data, CRef(y.head(n)));
-    const auto& f = pinocchio::updateFramePlacement(model, w.data, foot).translation();
-    const auto& h = w.data.oMi[hip].translation();
-    hip_xz << h[0], h[2];
-    foot_xz << f[0], f[2];
+    if (w.kin_q.size() != n || w.kin_q != y.head(n)) {
+      w.kin_q = y.head(n);
+      pinocchio::forwardKinematics(model, w.data, CRef(w.kin_q));
+      const auto& f = pinocchio::updateFramePlacement(model, w.data, foot).translation();
+      const auto& h = w.data.oMi[hip].translation();
+      w.kin_hip << h[0], h[2];
+      w.kin_foot << f[0], f[2];
+    }
+    hip_xz = w.kin_hip;
+    foot_xz = w.kin_foot;
   }
 
   double leg_length(Work& w, const VectorXd& y) const {
@@ -449,9 +626,10 @@ class Core {
     switch (g) {
       case TOUCHDOWN: hip_and_foot(w, y, h, f); return f[1] - radius;
       case LIFTOFF: {
-        VectorXd qdd;
+        // the solver's accepted point is its last right-hand side's (FSAL): that solve is kept
+        if (w.stance_y.size() == y.size() && w.stance_y == y) return w.stance_lambda[1];
         Eigen::Vector2d lambda;
-        stance(w, y, qdd, lambda);
+        stance(w, y, w.qdd, lambda);
         return lambda[1];
       }
       case TRUNK: return y[1];
@@ -488,10 +666,8 @@ Work::Work(const Core& core, bool generated)
     : data(core.model),
       flight_data(core.has_flight_model ? core.flight_model : core.model),
       zero(VectorXd::Zero(core.n)),
-      kkt(MatrixXd::Zero(core.n + 2, core.n + 2)),
       rhs(VectorXd::Zero(core.n + 2)),
-      J6(pinocchio::Data::Matrix6x::Zero(6, core.n)),
-      lu(core.n + 2) {
+      J6(pinocchio::Data::Matrix6x::Zero(6, core.n)) {
   if (generated && core.generated) {
     const auto& g = *core.generated;
     use_generated = true;
@@ -622,7 +798,7 @@ MatrixXd flight_jacobian(const Core& c, Work& w, const VectorXd& y, VectorXd& f)
 void stance_jacobians(const Core& c, Work& w, const VectorXd& y, MatrixXd& dqdd, MatrixXd& dlam, VectorXd& qdd) {
   const int n = c.n;
   Eigen::Vector2d lam;
-  c.stance(w, y, qdd, lam);  // leaves the KKT matrix factored in w.lu, the Jacobians in w.data
+  c.stance(w, y, qdd, lam);  // leaves the KKT system factored in w.kkt, the Jacobians in w.data
   const VectorXd q = y.head(n), v = y.tail(n);
   if (w.use_generated) {
     // d/dy of M qdd + J^T mu = tau - h, J qdd = -a (mu = -lambda) with the generated tensors
@@ -640,7 +816,7 @@ void stance_jacobians(const Core& c, Work& w, const VectorXd& y, MatrixXd& dqdd,
       rhs.col(n + k).head(n) = -dhv.col(k);
       rhs.col(n + k).tail(2) = -dav.col(k);
     }
-    const MatrixXd sol = w.lu.solve(rhs);
+    const MatrixXd sol = w.kkt.solve(rhs);
     dqdd = sol.topRows(n);
     dlam = -sol.bottomRows(2);
     return;
@@ -668,7 +844,7 @@ void stance_jacobians(const Core& c, Work& w, const VectorXd& y, MatrixXd& dqdd,
       rhs(n + cc, n + kk) = -2.0 * cv[rows[cc]];
     }
   }
-  const MatrixXd sol = w.lu.solve(rhs);
+  const MatrixXd sol = w.kkt.solve(rhs);
   dqdd = sol.topRows(n);
   dlam = -sol.bottomRows(2);
 }
@@ -725,8 +901,8 @@ MatrixXd impact_jacobian(const Core& c, Work& w, const VectorXd& y) {
   const int n = c.n;
   VectorXd y_plus;
   Eigen::Vector2d Lam;
-  c.impact(w, y, y_plus, Lam);  // leaves the KKT matrix factored in w.lu
-  const MatrixXd M = w.kkt.topLeftCorner(n, n);
+  c.impact(w, y, y_plus, Lam);  // leaves the KKT system factored in w.kkt
+  const MatrixXd M = w.kkt.M;
   const VectorXd q = y.head(n), v = y.tail(n), v_plus = y_plus.tail(n), zero = VectorXd::Zero(n);
   const Kinematics k = contact_kinematics(c, w, q);
   const MatrixXd dq_w = rnea_derivatives(c, w, q, zero, v - v_plus).first;
@@ -744,7 +920,7 @@ MatrixXd impact_jacobian(const Core& c, Work& w, const VectorXd& y) {
     rhs(n, j) = -bx;
     rhs(n + 1, j) = -bz;
   }
-  const MatrixXd sol = w.lu.solve(rhs);
+  const MatrixXd sol = w.kkt.solve(rhs);
   MatrixXd out = MatrixXd::Zero(2 * n, 2 * n);
   out.topLeftCorner(n, n).setIdentity();
   out.bottomRows(n) = sol.topRows(n);
@@ -845,14 +1021,18 @@ double brentq(F&& f, double xa, double xb) {
   return xcur;
 }
 
+// The integrator's arithmetic is written out in loops over preallocated storage, in the order
+// of the Eigen expressions it replaced (each stage's sum in stage order, then times h), so that
+// no step allocates; Fun is the right-hand side, fun(t, y, dy) with dy sized already.
+template <class Fun>
 class Dop853 {
  public:
-  using Fun = std::function<void(double, const VectorXd&, VectorXd&)>;
-
-  Dop853(Fun fun, double t0, const VectorXd& y0, double t_bound, double rtol, double atol)
-      : fun_(std::move(fun)), t(t0), y(y0), t_bound_(t_bound), rtol_(std::max(rtol, 100 * EPS)), atol_(atol) {
+  Dop853(Fun& fun, double t0, const VectorXd& y0, double t_bound, double rtol, double atol)
+      : fun_(fun), t(t0), y(y0), t_bound_(t_bound), rtol_(std::max(rtol, 100 * EPS)), atol_(atol) {
     n_ = (int)y0.size();
-    for (auto& k : K_) k.resize(n_);
+    K_.resize(n_, dop853::N_STAGES_EXTENDED);
+    F_.resize(n_, dop853::INTERPOLATOR_POWER);
+    for (VectorXd* v : {&y_old, &f, &stage_, &dk_, &y_new_, &scale_, &e5_, &e3_, &dense_y_old_}) v->resize(n_);
     fun_(t, y, f);
     h_abs_ = initial_step();
   }
@@ -875,40 +1055,48 @@ class Dop853 {
   // Dop853DenseOutput between t_old and t (three more right-hand side evaluations).
   void dense_output() {
     const double h = h_previous_;
-    VectorXd dy(n_);
     for (int s = dop853::N_STAGES + 1; s < dop853::N_STAGES_EXTENDED; ++s) {
-      dy.setZero();
-      for (int j = 0; j < s; ++j) dy += K_[j] * dop853::A[s][j];
-      dy *= h;
-      stage_ = y_old + dy;
-      fun_(t_old + dop853::C[s] * h, stage_, K_[s]);
+      stage_of(s, h, y_old);
+      fun_(t_old + dop853::C[s] * h, stage_, dk_);
+      K_.col(s) = dk_;
     }
-    const VectorXd& f_old = K_[0];
-    const VectorXd delta_y = y - y_old;
-    F_[0] = delta_y;
-    F_[1] = h * f_old - delta_y;
-    F_[2] = 2 * delta_y - h * (f + f_old);
-    for (int i = 0; i < dop853::INTERPOLATOR_POWER - 3; ++i) {
-      VectorXd acc = VectorXd::Zero(n_);
-      for (int j = 0; j < dop853::N_STAGES_EXTENDED; ++j) acc += dop853::D[i][j] * K_[j];
-      F_[3 + i] = h * acc;
+    for (int i = 0; i < n_; ++i) {
+      const double f_old = K_(i, 0), delta_y = y[i] - y_old[i];
+      F_(i, 0) = delta_y;
+      F_(i, 1) = h * f_old - delta_y;
+      F_(i, 2) = 2 * delta_y - h * (f[i] + f_old);
+    }
+    for (int r = 0; r < dop853::INTERPOLATOR_POWER - 3; ++r) {
+      double* acc = &F_(0, 3 + r);
+      for (int i = 0; i < n_; ++i) acc[i] = 0.0;
+      for (int j = 0; j < dop853::N_STAGES_EXTENDED; ++j) {
+        const double d = dop853::D[r][j];
+        const double* k = &K_(0, j);
+        for (int i = 0; i < n_; ++i) acc[i] += d * k[i];
+      }
+      for (int i = 0; i < n_; ++i) acc[i] *= h;
     }
     dense_t_old_ = t_old;
     dense_h_ = t - t_old;
     dense_y_old_ = y_old;
   }
 
-  VectorXd sol(double tt) const {
+  // The dense output at tt into out (sized n).
+  void sol(double tt, VectorXd& out) const {
     const double x = (tt - dense_t_old_) / dense_h_;
-    VectorXd out = VectorXd::Zero(n_);
-    for (int i = 0; i < dop853::INTERPOLATOR_POWER; ++i) {
-      out += F_[dop853::INTERPOLATOR_POWER - 1 - i];
-      if (i % 2 == 0)
-        out *= x;
-      else
-        out *= 1 - x;
+    for (int i = 0; i < n_; ++i) {
+      double v = 0.0;
+      for (int r = 0; r < dop853::INTERPOLATOR_POWER; ++r) {
+        v += F_(i, dop853::INTERPOLATOR_POWER - 1 - r);
+        v *= r % 2 == 0 ? x : 1 - x;
+      }
+      out[i] = v + dense_y_old_[i];
     }
-    out += dense_y_old_;
+  }
+
+  VectorXd sol(double tt) const {
+    VectorXd out(n_);
+    sol(tt, out);
     return out;
   }
 
@@ -919,11 +1107,28 @@ class Dop853 {
   // The last dense output's F (7 rows of size n, stacked into one vector row by row).
   VectorXd dense_F() const {
     VectorXd out(dop853::INTERPOLATOR_POWER * n_);
-    for (int i = 0; i < dop853::INTERPOLATOR_POWER; ++i) out.segment(i * n_, n_) = F_[i];
+    for (int i = 0; i < dop853::INTERPOLATOR_POWER; ++i) out.segment(i * n_, n_) = F_.col(i);
     return out;
   }
 
  private:
+  // out = sum_j K_j c[j] (j < count), each entry's sum in stage order
+  void combine(const double* c, int count, VectorXd& out) const {
+    double* o = out.data();
+    for (int i = 0; i < n_; ++i) o[i] = 0.0;
+    for (int j = 0; j < count; ++j) {
+      const double cj = c[j];
+      const double* k = &K_(0, j);
+      for (int i = 0; i < n_; ++i) o[i] += k[i] * cj;
+    }
+  }
+
+  // stage_ = base + h * sum_j A[s][j] K_j (j < s)
+  void stage_of(int s, double h, const VectorXd& base) {
+    combine(dop853::A[s], s, dk_);
+    for (int i = 0; i < n_; ++i) stage_[i] = base[i] + dk_[i] * h;
+  }
+
   double initial_step() {
     const double interval = std::abs(t_bound_ - t);
     if (interval == 0.0) return 0.0;
@@ -948,7 +1153,6 @@ class Dop853 {
     double h_abs = h_abs_ < min_step ? min_step : h_abs_;
     bool accepted = false, rejected = false;
     double h = 0.0, t_new = t;
-    VectorXd y_new(n_), dy(n_), scale(n_);
     while (!accepted) {
       if (h_abs < min_step) return false;
       h = h_abs;
@@ -957,20 +1161,18 @@ class Dop853 {
       h = t_new - t;
       h_abs = std::abs(h);
       // rk_step
-      K_[0] = f;
+      K_.col(0) = f;
       for (int s = 1; s < dop853::N_STAGES; ++s) {
-        dy.setZero();
-        for (int j = 0; j < s; ++j) dy += K_[j] * dop853::A[s][j];
-        dy *= h;
-        stage_ = y + dy;
-        fun_(t + dop853::C[s] * h, stage_, K_[s]);
+        stage_of(s, h, y);
+        fun_(t + dop853::C[s] * h, stage_, dk_);
+        K_.col(s) = dk_;
       }
-      dy.setZero();
-      for (int j = 0; j < dop853::N_STAGES; ++j) dy += K_[j] * dop853::B[j];
-      y_new = y + h * dy;
-      fun_(t + h, y_new, K_[dop853::N_STAGES]);
-      scale = atol_ + y.array().abs().max(y_new.array().abs()) * rtol_;
-      const double error_norm = error_norm_of(h, scale);
+      combine(dop853::B, dop853::N_STAGES, dk_);
+      for (int i = 0; i < n_; ++i) y_new_[i] = y[i] + h * dk_[i];
+      fun_(t + h, y_new_, dk_);
+      K_.col(dop853::N_STAGES) = dk_;
+      for (int i = 0; i < n_; ++i) scale_[i] = atol_ + std::max(std::abs(y[i]), std::abs(y_new_[i])) * rtol_;
+      const double error_norm = error_norm_of(h);
       if (error_norm < 1) {
         double factor = error_norm == 0 ? 10.0 : std::min(10.0, 0.9 * std::pow(error_norm, -0.125));
         if (rejected) factor = std::min(1.0, factor);
@@ -982,34 +1184,34 @@ class Dop853 {
       }
     }
     h_previous_ = h;
-    y_old = y;
+    y_old.swap(y);
     t = t_new;
-    y = y_new;
+    y = y_new_;
     h_abs_ = h_abs;
-    f = K_[dop853::N_STAGES];
+    f = K_.col(dop853::N_STAGES);
     return true;
   }
 
-  double error_norm_of(double h, const VectorXd& scale) const {
-    VectorXd e5 = VectorXd::Zero(n_), e3 = VectorXd::Zero(n_);
-    for (int j = 0; j <= dop853::N_STAGES; ++j) {
-      e5 += K_[j] * dop853::E5[j];
-      e3 += K_[j] * dop853::E3[j];
+  double error_norm_of(double h) {
+    combine(dop853::E5, dop853::N_STAGES + 1, e5_);
+    combine(dop853::E3, dop853::N_STAGES + 1, e3_);
+    for (int i = 0; i < n_; ++i) {
+      e5_[i] /= scale_[i];
+      e3_[i] /= scale_[i];
     }
-    e5 = e5.cwiseQuotient(scale);
-    e3 = e3.cwiseQuotient(scale);
-    const double n5 = std::pow(e5.norm(), 2), n3 = std::pow(e3.norm(), 2);
+    const double r5 = e5_.norm(), r3 = e3_.norm();
+    const double n5 = r5 * r5, n3 = r3 * r3;
     if (n5 == 0 && n3 == 0) return 0.0;
     const double denom = n5 + 0.01 * n3;
     return std::abs(h) * n5 / std::sqrt(denom * n_);
   }
 
-  Fun fun_;
+  Fun& fun_;
   double t_bound_, rtol_, atol_, h_abs_ = 0.0, h_previous_ = 0.0;
   int n_ = 0;
-  VectorXd K_[dop853::N_STAGES_EXTENDED];
-  VectorXd F_[dop853::INTERPOLATOR_POWER];
-  VectorXd stage_;  // a stage's state, reused
+  MatrixXd K_;  // the stages, one per column
+  MatrixXd F_;  // the dense output's rows, one per column
+  VectorXd stage_, dk_, y_new_, scale_, e5_, e3_;
   double dense_t_old_ = 0.0, dense_h_ = 1.0;
   VectorXd dense_y_old_;
 };
@@ -1043,7 +1245,7 @@ PhaseOut integrate_with(const Core& core, Work& w, int phase, double t0, const V
     return size == (int)z.size() ? core.guard(w, g, z, min_leg) : core.guard(w, g, z.head(size), min_leg);
   };
   try {
-    Dop853 solver(fun, t0, y0, t0 + max_time, rtol, atol);
+    Dop853<decltype(fun)> solver(fun, t0, y0, t0 + max_time, rtol, atol);
     std::vector<double> g(ng), g_new(ng);
     for (int i = 0; i < ng; ++i) g[i] = guard(table.guards[i], y0);
     if (stance) out.min_leg = core.leg_length(w, y0);
@@ -1158,10 +1360,23 @@ MatrixXd stack(const std::vector<Row>& rows, int cols) {
 // t_start.
 enum Part { WHOLE = 0, TO_TOUCHDOWN = 1, FROM_TOUCHDOWN = 2, FROM_TOUCHDOWN_TO_BOTTOM = 3, FROM_BOTTOM = 4 };
 
+// This thread's Work for `core`, kept from call to call (building Pinocchio's Data costs as much as
+// a few right-hand sides); what it caches is keyed by exact states, so reuse changes no result.
+Work& thread_work(const Core& core) {
+  thread_local std::unique_ptr<Work> work;
+  thread_local std::uint64_t key = 0;
+  if (!work || key != core.id) {
+    work.reset();
+    work = std::make_unique<Work>(core);
+    key = core.id;
+  }
+  return *work;
+}
+
 Result simulate(const Core& core, const VectorXd& x, int steps, double rtol, double atol, double max_time,
                 long max_calls, double min_leg, double x0, bool record = false, int part = WHOLE,
                 const VectorXd& y_start = VectorXd(), double t_start = 0.0) {
-  Work w(core);
+  Work& w = thread_work(core);
   Result r;
   const int n2 = 2 * core.n;
   std::vector<VectorXd> apexes{x}, before, after;
@@ -1491,7 +1706,11 @@ NB_MODULE(_core, m) {
            nb::arg("section"))
       .def_ro("n", &Core::n)
       .def("load_generated", &Core::load_generated, nb::arg("path"))
-      .def("unload_generated", [](Core& c) { c.generated.reset(); })
+      .def("unload_generated",
+           [](Core& c) {
+             c.generated.reset();
+             c.id = Core::next_id();
+           })
       .def_prop_ro("has_generated", [](const Core& c) { return c.generated != nullptr; })
       .def("check_generated", &Core::check_generated, nb::arg("Y"))
       .def(
