@@ -221,7 +221,7 @@ struct SmallLU {
 // The stance and impact KKT systems [[M, J^T], [J, 0]] [x; mu] = [r; c], J the contact point's
 // x and z rows. Where J's first two columns are the identity (the planar base's aligned x and z
 // joints, for which Pinocchio gives exactly that), by the null-space method: x = Z x_r + [c; 0]
-// with Z = [-J_r; I], (Z^T M Z) x_r = Z^T (r - M [c; 0]) by Cholesky (Z^T M Z is positive
+// with Z = [-J_r; I], (Z^T M Z) x_r = Z^T (r - M [c; 0]) by L D L^T (Z^T M Z is positive
 // definite exactly when the KKT matrix is regular, also with a massless foot), and
 // mu = (r - M x)[0:2]. Otherwise by LU with partial pivoting of the whole matrix. A singular
 // system gives non-finite solutions, which the integration reports as a non-finite state.
@@ -229,10 +229,10 @@ struct KKTSolver {
   bool reduced = false;
   int n = 0, m = 0;
   MatrixXd M, J;  // (n x n), (2 x n)
-  MatrixXd L;  // Cholesky factor (lower) of Z^T M Z, (n - 2) x (n - 2)
+  MatrixXd L;  // Z^T M Z = L D L^T, (n - 2) x (n - 2): L below the diagonal (unit diagonal), 1 / D on it
   MatrixXd full;  // the whole matrix, where not reduced
   SmallLU lu;
-  VectorXd w, xr;
+  VectorXd w, xr, D;
 
   template <class Row>
   void factor(const MatrixXd& mass, const Row& j_x, const Row& j_z) {
@@ -255,6 +255,7 @@ struct KKTSolver {
     L.resize(m, m);
     w.resize(n);
     xr.resize(m);
+    D.resize(m);
     for (int j = 0; j < m; ++j) {
       const double jx = J(0, 2 + j), jz = J(1, 2 + j);
       const double mz0 = M(0, 2 + j) - M(0, 0) * jx - M(0, 1) * jz;
@@ -266,13 +267,13 @@ struct KKTSolver {
     }
     for (int j = 0; j < m; ++j) {
       double d = L(j, j);
-      for (int k = 0; k < j; ++k) d -= L(j, k) * L(j, k);
-      d = std::sqrt(d);
-      L(j, j) = d;
+      for (int k = 0; k < j; ++k) d -= L(j, k) * L(j, k) * D[k];
+      D[j] = d;
       const double inv = 1.0 / d;
+      L(j, j) = inv;
       for (int i = j + 1; i < m; ++i) {
         double v = L(i, j);
-        for (int k = 0; k < j; ++k) v -= L(i, k) * L(j, k);
+        for (int k = 0; k < j; ++k) v -= L(i, k) * L(j, k) * D[k];
         L(i, j) = v * inv;
       }
     }
@@ -289,16 +290,11 @@ struct KKTSolver {
       const double c0 = rhs(n, col), c1 = rhs(n + 1, col);
       for (int i = 0; i < n; ++i) w[i] = rhs(i, col) - M(i, 0) * c0 - M(i, 1) * c1;
       for (int i = 0; i < m; ++i) xr[i] = w[2 + i] - J(0, 2 + i) * w[0] - J(1, 2 + i) * w[1];
-      for (int i = 0; i < m; ++i) {
-        double v = xr[i];
-        for (int k = 0; k < i; ++k) v -= L(i, k) * xr[k];
-        xr[i] = v / L(i, i);
-      }
-      for (int i = m - 1; i >= 0; --i) {
-        double v = xr[i];
-        for (int k = i + 1; k < m; ++k) v -= L(k, i) * xr[k];
-        xr[i] = v / L(i, i);
-      }
+      for (int i = 0; i < m; ++i)
+        for (int k = 0; k < i; ++k) xr[i] -= L(i, k) * xr[k];
+      for (int i = 0; i < m; ++i) xr[i] *= L(i, i);
+      for (int i = m - 1; i >= 0; --i)
+        for (int k = i + 1; k < m; ++k) xr[i] -= L(k, i) * xr[k];
       double x0 = c0, x1 = c1;
       for (int i = 0; i < m; ++i) {
         x0 -= J(0, 2 + i) * xr[i];
@@ -343,10 +339,13 @@ struct Work {
   std::vector<double> gen_w;
   MatrixXd gen_M, gen_J;
   VectorXd gen_h, gen_acc;
+  MatrixXd gen_dM, gen_dhq, gen_dhv, gen_dJ, gen_daq, gen_dav;  // the stance terms' Jacobians
   // the last stance solve's state and ground force (the liftoff guard at the solver's accepted
   // point reuses it), the last configuration's hip and foot (x, z) (the guards of a point share
   // them), and a stance acceleration's scratch
   VectorXd stance_y, kin_q, qdd;
+  MatrixXd dkkt;  // the differentiated stance KKT system's right-hand side, then its solution
+  MatrixXd dkkt_y;  // dkkt times a sensitivity, then solved
   Eigen::Vector2d stance_lambda, kin_hip, kin_foot;
   explicit Work(const Core& core, bool generated = true);
 };
@@ -793,38 +792,42 @@ MatrixXd flight_jacobian(const Core& c, Work& w, const VectorXd& y, VectorXd& f)
   return out;
 }
 
-// Stance: d qdd/dy (n x 2n) and d lambda/dy (2 x 2n) from the differentiated KKT system, and
-// the accelerations themselves.
-void stance_jacobians(const Core& c, Work& w, const VectorXd& y, MatrixXd& dqdd, MatrixXd& dlam, VectorXd& qdd) {
+// Stance, the differentiated KKT system: K d[qdd; mu]/dy = rhs (rhs: (n + 2) x 2n, into w.dkkt;
+// mu = -lambda), with K the stance's KKT matrix, left factored in w.kkt; and the accelerations.
+void stance_jacobian_rhs(const Core& c, Work& w, const VectorXd& y, VectorXd& qdd) {
   const int n = c.n;
   Eigen::Vector2d lam;
   c.stance(w, y, qdd, lam);  // leaves the KKT system factored in w.kkt, the Jacobians in w.data
+  MatrixXd& rhs = w.dkkt;
   const VectorXd q = y.head(n), v = y.tail(n);
   if (w.use_generated) {
     // d/dy of M qdd + J^T mu = tau - h, J qdd = -a (mu = -lambda) with the generated tensors
-    MatrixXd dM(n * n, n), dhq(n, n), dhv(n, n), dJ(2 * n, n), daq(2, n), dav(2, n);
+    MatrixXd &dM = w.gen_dM, &dhq = w.gen_dhq, &dhv = w.gen_dhv, &dJ = w.gen_dJ, &daq = w.gen_daq, &dav = w.gen_dav;
+    dM.resize(n * n, n);
+    dhq.resize(n, n);
+    dhv.resize(n, n);
+    dJ.resize(2 * n, n);
+    daq.resize(2, n);
+    dav.resize(2, n);
     const double* in[2] = {y.data(), y.data() + n};
     double* out[6] = {dM.data(), dhq.data(), dhv.data(), dJ.data(), daq.data(), dav.data()};
     Core::call(c.generated->terms_jac, w, in, 2, out, 6);
     const MatrixXd ds = spring_jacobian(c, q);
     const Eigen::Vector2d mu = -lam;
-    MatrixXd rhs(n + 2, 2 * n);
+    rhs.resize(n + 2, 2 * n);
     for (int k = 0; k < n; ++k) {
       const Eigen::Map<const MatrixXd> Mk(dM.col(k).data(), n, n), Jk(dJ.col(k).data(), 2, n);
-      rhs.col(k).head(n) = ds.col(k) - dhq.col(k) - Mk * qdd - Jk.transpose() * mu;
-      rhs.col(k).tail(2) = -daq.col(k) - Jk * qdd;
+      rhs.col(k).head(n) = ds.col(k) - dhq.col(k) - Mk.lazyProduct(qdd) - Jk.transpose().lazyProduct(mu);
+      rhs.col(k).tail(2) = -daq.col(k) - Jk.lazyProduct(qdd);
       rhs.col(n + k).head(n) = -dhv.col(k);
       rhs.col(n + k).tail(2) = -dav.col(k);
     }
-    const MatrixXd sol = w.kkt.solve(rhs);
-    dqdd = sol.topRows(n);
-    dlam = -sol.bottomRows(2);
     return;
   }
   const Kinematics k = contact_kinematics(c, w, q, true);
   auto [dq, dv] = rnea_derivatives(c, w, q, v, qdd);
   static const int rows[2] = {0, 2};
-  MatrixXd rhs = MatrixXd::Zero(n + 2, 2 * n);
+  rhs.setZero(n + 2, 2 * n);
   const MatrixXd ds = spring_jacobian(c, q);
   for (int i = 0; i < n; ++i)
     for (int j = 0; j < n; ++j) {
@@ -844,9 +847,15 @@ void stance_jacobians(const Core& c, Work& w, const VectorXd& y, MatrixXd& dqdd,
       rhs(n + cc, n + kk) = -2.0 * cv[rows[cc]];
     }
   }
-  const MatrixXd sol = w.kkt.solve(rhs);
-  dqdd = sol.topRows(n);
-  dlam = -sol.bottomRows(2);
+}
+
+// Stance: d qdd/dy (n x 2n) and d lambda/dy (2 x 2n), and the accelerations themselves.
+void stance_jacobians(const Core& c, Work& w, const VectorXd& y, MatrixXd& dqdd, MatrixXd& dlam, VectorXd& qdd) {
+  const int n = c.n;
+  stance_jacobian_rhs(c, w, y, qdd);
+  w.kkt.solve_in_place(w.dkkt);
+  dqdd = w.dkkt.topRows(n);
+  dlam = -w.dkkt.bottomRows(2);
 }
 
 MatrixXd stance_jacobian(const Core& c, Work& w, const VectorXd& y, VectorXd& f) {
@@ -866,6 +875,27 @@ MatrixXd stance_jacobian(const Core& c, Work& w, const VectorXd& y, VectorXd& f)
 // d f/dy of the phase's flow; the flow goes to `f`.
 MatrixXd flow_jacobian(const Core& c, Work& w, Mode mode, const VectorXd& y, VectorXd& f) {
   return mode == STANCE ? stance_jacobian(c, w, y, f) : flight_jacobian(c, w, y, f);
+}
+
+// The variational equations' right-hand side: f(y) into f and (df/dy) Y into dY (Y, dY: 2n x cols,
+// row-major). In stance the differentiated KKT system is solved for (d rhs/dy) Y, cols columns
+// instead of 2n.
+template <class In, class Out>
+void flow_sensitivity(const Core& c, Work& w, Mode mode, const VectorXd& y, const In& Y, VectorXd& f, Out& dY) {
+  const int n = c.n;
+  if (mode == FLIGHT) {
+    const MatrixXd jac = flight_jacobian(c, w, y, f);
+    dY.noalias() = jac.lazyProduct(Y);
+    return;
+  }
+  stance_jacobian_rhs(c, w, y, w.qdd);
+  f.resize(2 * n);
+  f.head(n) = y.tail(n);
+  f.tail(n) = w.qdd;
+  w.dkkt_y.noalias() = w.dkkt.lazyProduct(Y);
+  w.kkt.solve_in_place(w.dkkt_y);
+  dY.topRows(n) = Y.bottomRows(n);
+  dY.bottomRows(n) = w.dkkt_y.topRows(n);
 }
 
 // The largest difference, relative to the larger magnitude (at least 1), between the generated
@@ -1112,8 +1142,19 @@ class Dop853 {
   }
 
  private:
-  // out = sum_j K_j c[j] (j < count), each entry's sum in stage order
+  // out = sum_j K_j c[j] (j < count), each entry's sum in stage order; unrolled for the sizes of
+  // planar hoppers' states (2 to 8 joints)
   void combine(const double* c, int count, VectorXd& out) const {
+    switch (n_) {
+      case 4: return combine_n<4>(c, count, out.data());
+      case 6: return combine_n<6>(c, count, out.data());
+      case 8: return combine_n<8>(c, count, out.data());
+      case 10: return combine_n<10>(c, count, out.data());
+      case 12: return combine_n<12>(c, count, out.data());
+      case 14: return combine_n<14>(c, count, out.data());
+      case 16: return combine_n<16>(c, count, out.data());
+      default: break;
+    }
     double* o = out.data();
     for (int i = 0; i < n_; ++i) o[i] = 0.0;
     for (int j = 0; j < count; ++j) {
@@ -1121,6 +1162,18 @@ class Dop853 {
       const double* k = &K_(0, j);
       for (int i = 0; i < n_; ++i) o[i] += k[i] * cj;
     }
+  }
+
+  template <int N>
+  void combine_n(const double* c, int count, double* o) const {
+    double acc[N];
+    for (int i = 0; i < N; ++i) acc[i] = 0.0;
+    const double* k = K_.data();
+    for (int j = 0; j < count; ++j, k += N) {
+      const double cj = c[j];
+      for (int i = 0; i < N; ++i) acc[i] += k[i] * cj;
+    }
+    for (int i = 0; i < N; ++i) o[i] = acc[i];
   }
 
   // stage_ = base + h * sum_j A[s][j] K_j (j < s)
@@ -1529,15 +1582,14 @@ VarResult variational(const Core& core, const VectorXd& x, int steps, double rto
       VectorXd z(size + size * cols);
       z.head(size) = y;
       Eigen::Map<RowMatrix>(z.data() + size, size, cols) = Y;
+      VectorXd yy(size), f(size);
       auto rhs = [&](double, const VectorXd& zz, VectorXd& dz) {
-        const VectorXd yy = zz.head(size);
+        yy = zz.head(size);
         Eigen::Map<const RowMatrix> YY(zz.data() + size, size, cols);
         dz.resize(zz.size());
-        VectorXd f;
-        const MatrixXd jac = flow_jacobian(core, w, mode, yy, f);
-        dz.head(size) = f;
         Eigen::Map<RowMatrix> dY(dz.data() + size, size, cols);
-        dY.noalias() = jac * YY;
+        flow_sensitivity(core, w, mode, yy, YY, f, dY);
+        dz.head(size) = f;
         if (np) dY.rightCols(np) += d_dp([&](const Core& c, Work& cw) {
           VectorXd fc;
           c.flow(cw, mode, yy, fc);
