@@ -447,11 +447,16 @@ class Core {
       acc_x = w.gen_acc[0];
       acc_z = w.gen_acc[1];
     } else {
-      const MatrixXd& M = mass_matrix(w, q);
+      // crba in the WORLD convention leaves the placements and joint Jacobians in data, and the
+      // RNEA of nonLinearEffects the joints' velocities and their accelerations at qdd = 0 with
+      // gravity (a_gf): the contact joint's without gravity is a_gf + oMi^-1 g. Two passes fewer
+      // than forwardKinematics and computeJointJacobians.
+      pinocchio::crba(model, w.data, q, pinocchio::Convention::WORLD);
+      w.data.M.triangularView<Eigen::StrictlyLower>() = w.data.M.transpose().triangularView<Eigen::StrictlyLower>();
       w.h = pinocchio::nonLinearEffects(model, w.data, q, v);
-      pinocchio::forwardKinematics(model, w.data, q, v, CRef(w.zero));
-      pinocchio::computeJointJacobians(model, w.data);
-      contact_kkt(w, M);
+      const pinocchio::JointIndex joint = model.frames[contact].parentJoint;
+      w.data.a[joint] = w.data.a_gf[joint] + w.data.oMi[joint].actInv(pinocchio::Motion(model.gravity));
+      contact_kkt(w, w.data.M);
       const Eigen::Vector3d acc =
           pinocchio::getFrameClassicalAcceleration(model, w.data, contact, pinocchio::LOCAL_WORLD_ALIGNED).linear();
       acc_x = acc[0];
