@@ -24,6 +24,13 @@ from hopper_pin.codegen import unavailable as generated_unavailable
 from hopper_pin.compiled import CompiledDynamics, GeneratedDynamics, unavailable
 from hopper_pin.compiled import backend as backend_class
 from hopper_pin.dynamics import PinocchioDynamics
+from hopper_pin.hybrid import (
+    DEFAULT_ATOL,
+    DEFAULT_RTOL,
+    MAX_PHASE_EVALUATIONS,
+    MAX_PHASE_TIME,
+    collapsed_leg_length,
+)
 from hopper_pin.poincare import DEFAULT_FD_ATOL, DEFAULT_FD_RTOL, monodromy, return_map
 from hopper_pin.reference import ClosedFormDynamics
 from hopper_pin.search import GaitProblem, newton
@@ -50,21 +57,34 @@ def machine() -> str:
     return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}, pin {__import__('pinocchio').__version__}"
 
 
-def bench_one(hopper, backend, repeat: int, method: str = "fd") -> tuple[float, float, float, int]:
-    """Seconds for one return map, one monodromy matrix and one search (Newton with that
-    method's Jacobian); Newton iterations."""
+def bench_one(
+    hopper, backend, repeat: int, method: str = "fd"
+) -> tuple[float, float | None, float, float, int]:
+    """Seconds for one return map (through the API, and the core's call alone where there is a
+    core), one monodromy matrix and one search (Newton with that method's Jacobian); Newton
+    iterations."""
     dyn = backend(hopper)
     problem = GaitProblem(hopper, (("xdot", 5.0),), backend=backend, monodromy=method)
     u0 = problem.unknowns(hopper.guess)
     result = newton(problem, u0)
     x = problem.apex(result.u)
     t_map = best_of(lambda: return_map(dyn, x), repeat)
+    core = getattr(dyn, "core", None)
+    t_core = None
+    if core is not None:
+        leg_min = collapsed_leg_length(hopper)
+        t_core = best_of(
+            lambda: core.simulate(
+                x, 1, DEFAULT_RTOL, DEFAULT_ATOL, MAX_PHASE_TIME, MAX_PHASE_EVALUATIONS, leg_min, 0.0
+            ),
+            repeat,
+        )
     t_dp = best_of(lambda: monodromy(dyn, x, 1e-6, DEFAULT_FD_RTOL, DEFAULT_FD_ATOL, method=method), repeat)
     t_search = best_of(
         lambda: newton(GaitProblem(hopper, (("xdot", 5.0),), backend=backend, monodromy=method), u0),
         max(1, repeat // 2),
     )
-    return t_map, t_dp, t_search, result.nit
+    return t_map, t_core, t_dp, t_search, result.nit
 
 
 def _no_work(task) -> list[dict]:
@@ -204,8 +224,8 @@ def main() -> int:
         bench_stabilize(args.repeat)
         return 0
     print(
-        f"{'model':<6} {'backend':<12} {'DP by':<12} {'return map':>12} {'monodromy':>12} {'in maps':>8} "
-        f"{'search':>10} {'iters':>6}"
+        f"{'model':<6} {'backend':<12} {'DP by':<12} {'return map':>12} {'(core)':>10} {'monodromy':>12} "
+        f"{'in maps':>8} {'search':>10} {'iters':>6}"
     )
     runs = (
         ("generated", GeneratedDynamics, "fd"),
@@ -225,9 +245,10 @@ def main() -> int:
     for name in ("chls", "utcs"):
         hopper = hp.load(name)
         for label, backend, method in runs:
-            t_map, t_dp, t_search, nit = bench_one(hopper, backend, args.repeat, method)
+            t_map, t_core, t_dp, t_search, nit = bench_one(hopper, backend, args.repeat, method)
+            core = "" if t_core is None else f"{t_core * 1e3:.3f} ms"
             print(
-                f"{name:<6} {label:<12} {method:<12} {t_map * 1e3:>9.2f} ms {t_dp * 1e3:>9.2f} ms "
+                f"{name:<6} {label:<12} {method:<12} {t_map * 1e3:>9.3f} ms {core:>10} {t_dp * 1e3:>9.2f} ms "
                 f"{t_dp / t_map:>8.1f} {t_search:>8.3f} s {nit:>6}"
             )
     if args.branch:
