@@ -340,6 +340,8 @@ struct Work {
   MatrixXd gen_M, gen_J;
   VectorXd gen_h, gen_acc;
   MatrixXd gen_dM, gen_dhq, gen_dhv, gen_dJ, gen_daq, gen_dav;  // the stance terms' Jacobians
+  MatrixXd gen_fdq, gen_fdv, gen_fdt;  // the flight ABA's Jacobians
+  VectorXd flight_y;  // a flight state with the held joints at rest
   // the last stance solve's state and ground force (the liftoff guard at the solver's accepted
   // point reuses it), the last configuration's hip and foot (x, z) (the guards of a point share
   // them), and a stance acceleration's scratch
@@ -888,9 +890,36 @@ MatrixXd flow_jacobian(const Core& c, Work& w, Mode mode, const VectorXd& y, Vec
 template <class In, class Out>
 void flow_sensitivity(const Core& c, Work& w, Mode mode, const VectorXd& y, const In& Y, VectorXd& f, Out& dY) {
   const int n = c.n;
-  if (mode == FLIGHT) {
+  if (mode == FLIGHT && !(w.use_generated && c.generated_flight && c.has_flight_model)) {
     const MatrixXd jac = flight_jacobian(c, w, y, f);
     dY.noalias() = jac.lazyProduct(Y);
+    return;
+  }
+  if (mode == FLIGHT) {
+    // Only the free joints' rows are nonzero: d q_f/dt = v_f and d v_f/dt = (da/dq + da/dtau
+    // dtau/dq) Y_q + da/dv Y_v, from the generated ABA Jacobians on the locked model (the springs'
+    // dtau/dq is diagonal).
+    const int nf = (int)c.free_.size();
+    w.flight_y = y;
+    for (size_t j = 0; j < c.held.size(); ++j) w.flight_y[c.held[j]] = c.rest[j];
+    c.flight_flow(w, w.flight_y, f);
+    MatrixXd &dq = w.gen_fdq, &dv = w.gen_fdv, &dt = w.gen_fdt;
+    dq.resize(nf, nf);
+    dv.resize(nf, nf);
+    dt.resize(nf, nf);
+    const double* in[3] = {w.qf.data(), w.vf.data(), w.tauf.data()};
+    double* out[3] = {dq.data(), dv.data(), dt.data()};
+    Core::call(c.generated->flight_jac, w, in, 3, out, 3);
+    const MatrixXd ds = spring_jacobian(c, w.flight_y.head(n));
+    dY.setZero();
+    for (int a = 0; a < nf; ++a) {
+      const int ia = c.free_[a];
+      dY.row(ia) = Y.row(n + ia);
+      for (int b = 0; b < nf; ++b) {
+        const int ib = c.free_[b];
+        dY.row(n + ia) += (dq(a, b) + dt(a, b) * ds(ib, ib)) * Y.row(ib) + dv(a, b) * Y.row(n + ib);
+      }
+    }
     return;
   }
   stance_jacobian_rhs(c, w, y, w.qdd);
