@@ -5,7 +5,8 @@ finite differences; and the cost of one parameter change applied to the model in
 
 For CHLS and UTCS at the paper's tolerances (rtol 1e-8, atol 1e-10; the finite-difference
 monodromy at the search's finite-difference tolerances 1e-10/1e-12, the variational one at
-1e-12/1e-14), each timed as the best of ``--repeat`` runs.
+1e-12/1e-14), each timed as its best over ``--repeat`` rounds through all the rows (so that the
+rows sample the same stretch of time on a machine whose speed drifts).
 """
 
 from __future__ import annotations
@@ -57,34 +58,48 @@ def machine() -> str:
     return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}, pin {__import__('pinocchio').__version__}"
 
 
-def bench_one(
-    hopper, backend, repeat: int, method: str = "fd"
-) -> tuple[float, float | None, float, float, int]:
-    """Seconds for one return map (through the API, and the core's call alone where there is a
-    core), one monodromy matrix and one search (Newton with that method's Jacobian); Newton
-    iterations."""
+def bench_row(hopper, backend, method: str = "fd") -> tuple[dict, int]:
+    """The timed calls of one row: one return map (through the API, and the core's call alone
+    where there is a core), one monodromy matrix and one search (Newton with that method's
+    Jacobian); and the search's Newton iterations."""
     dyn = backend(hopper)
     problem = GaitProblem(hopper, (("xdot", 5.0),), backend=backend, monodromy=method)
     u0 = problem.unknowns(hopper.guess)
     result = newton(problem, u0)
     x = problem.apex(result.u)
-    t_map = best_of(lambda: return_map(dyn, x), repeat)
+    calls = {"map": lambda: return_map(dyn, x)}
     core = getattr(dyn, "core", None)
-    t_core = None
     if core is not None:
         leg_min = collapsed_leg_length(hopper)
-        t_core = best_of(
-            lambda: core.simulate(
-                x, 1, DEFAULT_RTOL, DEFAULT_ATOL, MAX_PHASE_TIME, MAX_PHASE_EVALUATIONS, leg_min, 0.0
-            ),
-            repeat,
+        calls["core"] = lambda: core.simulate(
+            x, 1, DEFAULT_RTOL, DEFAULT_ATOL, MAX_PHASE_TIME, MAX_PHASE_EVALUATIONS, leg_min, 0.0
         )
-    t_dp = best_of(lambda: monodromy(dyn, x, 1e-6, DEFAULT_FD_RTOL, DEFAULT_FD_ATOL, method=method), repeat)
-    t_search = best_of(
-        lambda: newton(GaitProblem(hopper, (("xdot", 5.0),), backend=backend, monodromy=method), u0),
-        max(1, repeat // 2),
+    calls["dp"] = lambda: monodromy(dyn, x, 1e-6, DEFAULT_FD_RTOL, DEFAULT_FD_ATOL, method=method)
+    calls["search"] = lambda: newton(
+        GaitProblem(hopper, (("xdot", 5.0),), backend=backend, monodromy=method), u0
     )
-    return t_map, t_core, t_dp, t_search, result.nit
+    return calls, result.nit
+
+
+BATCH_SECONDS = 0.005
+"""A fast call is repeated for this long in each round (one call right after the others' runs
+ran with cold caches, up to 3x slower)."""
+
+
+def best_in_rounds(rows: list[dict], rounds: int) -> list[dict]:
+    """Each call's best mean time in a round over ``rounds`` rounds through all rows, so that
+    every row's samples spread over the whole run (this machine's speed drifted by up to 2x over
+    seconds)."""
+    best = [dict.fromkeys(calls, float("inf")) for calls in rows]
+    for _ in range(rounds):
+        for calls, out in zip(rows, best):
+            for name, call in calls.items():
+                count, t0 = 0, time.perf_counter()
+                while count == 0 or time.perf_counter() - t0 < BATCH_SECONDS:
+                    call()
+                    count += 1
+                out[name] = min(out[name], (time.perf_counter() - t0) / count)
+    return best
 
 
 def _no_work(task) -> list[dict]:
@@ -242,15 +257,19 @@ def main() -> int:
     elif generated_unavailable():
         print(f"(no generated rows: {generated_unavailable()})")
         runs = runs[2:]
+    labels, rows = [], []
     for name in ("chls", "utcs"):
         hopper = hp.load(name)
         for label, backend, method in runs:
-            t_map, t_core, t_dp, t_search, nit = bench_one(hopper, backend, args.repeat, method)
-            core = "" if t_core is None else f"{t_core * 1e3:.3f} ms"
-            print(
-                f"{name:<6} {label:<12} {method:<12} {t_map * 1e3:>9.3f} ms {core:>10} {t_dp * 1e3:>9.2f} ms "
-                f"{t_dp / t_map:>8.1f} {t_search:>8.3f} s {nit:>6}"
-            )
+            calls, nit = bench_row(hopper, backend, method)
+            labels.append((name, label, method, nit))
+            rows.append(calls)
+    for (name, label, method, nit), t in zip(labels, best_in_rounds(rows, args.repeat)):
+        core = f"{t['core'] * 1e3:.3f} ms" if "core" in t else ""
+        print(
+            f"{name:<6} {label:<12} {method:<12} {t['map'] * 1e3:>9.3f} ms {core:>10} {t['dp'] * 1e3:>9.2f} ms "
+            f"{t['dp'] / t['map']:>8.1f} {t['search']:>8.3f} s {nit:>6}"
+        )
     if args.branch:
         from hopper_pin.continuation import GaitBranch, both_ways
 
