@@ -751,13 +751,24 @@ std::pair<MatrixXd, MatrixXd> rnea_derivatives(const Core& c, Work& w, const Vec
 
 // The flight Jacobian from the generated ABA Jacobians on the locked model (flight_flow has just
 // filled w.qf, w.vf, w.tauf): d qdd_f/d q_f = da/dq + da/dtau dtau/dq.
+// The generated ABA's Jacobians on the locked model into w.gen_fdq, w.gen_fdv, w.gen_fdt (d a/d q_f,
+// d a/d v_f, d a/d tau_f; flight_flow has just filled w.qf, w.vf, w.tauf), and the springs'
+// d tau/d q (diagonal) at yy.
+MatrixXd generated_flight_terms(const Core& c, Work& w, const VectorXd& yy) {
+  const int nf = (int)c.free_.size();
+  w.gen_fdq.resize(nf, nf);
+  w.gen_fdv.resize(nf, nf);
+  w.gen_fdt.resize(nf, nf);
+  const double* in[3] = {w.qf.data(), w.vf.data(), w.tauf.data()};
+  double* out[3] = {w.gen_fdq.data(), w.gen_fdv.data(), w.gen_fdt.data()};
+  Core::call(c.generated->flight_jac, w, in, 3, out, 3);
+  return spring_jacobian(c, yy.head(c.n));
+}
+
 MatrixXd generated_flight_jacobian(const Core& c, Work& w, const VectorXd& yy) {
   const int n = c.n, nf = (int)c.free_.size();
-  MatrixXd dq(nf, nf), dv(nf, nf), dt(nf, nf);
-  const double* in[3] = {w.qf.data(), w.vf.data(), w.tauf.data()};
-  double* out[3] = {dq.data(), dv.data(), dt.data()};
-  Core::call(c.generated->flight_jac, w, in, 3, out, 3);
-  const MatrixXd ds = spring_jacobian(c, yy.head(n));
+  const MatrixXd ds = generated_flight_terms(c, w, yy);
+  const MatrixXd &dq = w.gen_fdq, &dv = w.gen_fdv, &dt = w.gen_fdt;
   MatrixXd J = MatrixXd::Zero(2 * n, 2 * n);
   for (int a = 0; a < nf; ++a) {
     J(c.free_[a], n + c.free_[a]) = 1.0;
@@ -903,14 +914,8 @@ void flow_sensitivity(const Core& c, Work& w, Mode mode, const VectorXd& y, cons
     w.flight_y = y;
     for (size_t j = 0; j < c.held.size(); ++j) w.flight_y[c.held[j]] = c.rest[j];
     c.flight_flow(w, w.flight_y, f);
-    MatrixXd &dq = w.gen_fdq, &dv = w.gen_fdv, &dt = w.gen_fdt;
-    dq.resize(nf, nf);
-    dv.resize(nf, nf);
-    dt.resize(nf, nf);
-    const double* in[3] = {w.qf.data(), w.vf.data(), w.tauf.data()};
-    double* out[3] = {dq.data(), dv.data(), dt.data()};
-    Core::call(c.generated->flight_jac, w, in, 3, out, 3);
-    const MatrixXd ds = spring_jacobian(c, w.flight_y.head(n));
+    const MatrixXd ds = generated_flight_terms(c, w, w.flight_y);
+    const MatrixXd &dq = w.gen_fdq, &dv = w.gen_fdv, &dt = w.gen_fdt;
     dY.setZero();
     for (int a = 0; a < nf; ++a) {
       const int ia = c.free_[a];
