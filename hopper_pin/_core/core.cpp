@@ -342,6 +342,8 @@ struct Work {
   MatrixXd gen_dM, gen_dhq, gen_dhv, gen_dJ, gen_daq, gen_dav;  // the stance terms' Jacobians
   MatrixXd gen_fdq, gen_fdv, gen_fdt;  // the flight ABA's Jacobians
   VectorXd flight_y;  // a flight state with the held joints at rest
+  VectorXd flight_acc;  // the locked model's accelerations
+  Eigen::LLT<MatrixXd> flight_llt;  // its mass matrix, factored
   // the last stance solve's state and ground force (the liftoff guard at the solver's accepted
   // point reuses it), the last configuration's hip and foot (x, z) (the guards of a point share
   // them), and a stance acceleration's scratch
@@ -558,8 +560,19 @@ class Core {
         for (int j = 0; j < nf; ++j) dy[n + free_[j]] = w.gen_acc[j];
         return;
       }
-      const VectorXd& a = pinocchio::aba(flight_model, w.flight_data, CRef(w.qf), CRef(w.vf), CRef(w.tauf));
-      for (int j = 0; j < nf; ++j) dy[n + free_[j]] = a[j];
+      // M_f qdd_f = tau_f - h_f on the locked model by Cholesky (the loader checks that M_f is
+      // regular; where it is not, the accelerations are NaN, a non-finite state), about a fifth
+      // cheaper than Pinocchio's ABA on these short chains
+      pinocchio::crba(flight_model, w.flight_data, CRef(w.qf));
+      MatrixXd& Mf = w.flight_data.M;
+      Mf.triangularView<Eigen::StrictlyLower>() = Mf.transpose().triangularView<Eigen::StrictlyLower>();
+      w.flight_acc = w.tauf - pinocchio::nonLinearEffects(flight_model, w.flight_data, CRef(w.qf), CRef(w.vf));
+      w.flight_llt.compute(Mf);
+      if (w.flight_llt.info() == Eigen::Success)
+        w.flight_llt.solveInPlace(w.flight_acc);
+      else
+        w.flight_acc.setConstant(std::numeric_limits<double>::quiet_NaN());
+      for (int j = 0; j < nf; ++j) dy[n + free_[j]] = w.flight_acc[j];
       return;
     }
     for (size_t j = 0; j < held.size(); ++j) q[held[j]] = rest[j];
