@@ -13,7 +13,6 @@
 #include <array>
 #include <atomic>
 #include <exception>
-#include <functional>
 #include <cmath>
 #include <memory>
 #include <cstdint>
@@ -762,8 +761,6 @@ std::pair<MatrixXd, MatrixXd> rnea_derivatives(const Core& c, Work& w, const Vec
   return {dq, dv};
 }
 
-// The flight Jacobian from the generated ABA Jacobians on the locked model (flight_flow has just
-// filled w.qf, w.vf, w.tauf): d qdd_f/d q_f = da/dq + da/dtau dtau/dq.
 // The generated ABA's Jacobians on the locked model into w.gen_fdq, w.gen_fdv, w.gen_fdt (d a/d q_f,
 // d a/d v_f, d a/d tau_f; flight_flow has just filled w.qf, w.vf, w.tauf), and the springs'
 // d tau/d q (diagonal) at yy.
@@ -778,6 +775,8 @@ MatrixXd generated_flight_terms(const Core& c, Work& w, const VectorXd& yy) {
   return spring_jacobian(c, yy.head(c.n));
 }
 
+// The flight Jacobian from the generated ABA Jacobians on the locked model (flight_flow has just
+// filled w.qf, w.vf, w.tauf): d qdd_f/d q_f = da/dq + da/dtau dtau/dq.
 MatrixXd generated_flight_jacobian(const Core& c, Work& w, const VectorXd& yy) {
   const int n = c.n, nf = (int)c.free_.size();
   const MatrixXd ds = generated_flight_terms(c, w, yy);
