@@ -209,12 +209,6 @@ struct SmallLU {
       }
     }
   }
-
-  MatrixXd solve(const MatrixXd& b) const {
-    MatrixXd x = b;
-    solve_in_place(x);
-    return x;
-  }
 };
 
 // The stance and impact KKT systems [[M, J^T], [J, 0]] [x; mu] = [r; c], J the contact point's
@@ -1162,9 +1156,10 @@ class Dop853 {
     dense_y_old_ = y_old;
   }
 
-  // The dense output at tt into out (sized n).
-  void sol(double tt, VectorXd& out) const {
+  // The dense output at tt.
+  VectorXd sol(double tt) const {
     const double x = (tt - dense_t_old_) / dense_h_;
+    VectorXd out(n_);
     for (int i = 0; i < n_; ++i) {
       double v = 0.0;
       for (int r = 0; r < dop853::INTERPOLATOR_POWER; ++r) {
@@ -1173,11 +1168,6 @@ class Dop853 {
       }
       out[i] = v + dense_y_old_[i];
     }
-  }
-
-  VectorXd sol(double tt) const {
-    VectorXd out(n_);
-    sol(tt, out);
     return out;
   }
 
