@@ -319,7 +319,7 @@ class Core;
 struct Work {
   pinocchio::Data data;
   pinocchio::Data flight_data;
-  VectorXd tau, qf, vf, tauf, q, h, zero, sol;
+  VectorXd tau, qf, vf, tauf, q, h, sol;
   VectorXd rhs;
   pinocchio::Data::Matrix6x J6;
   KKTSolver kkt;  // the last stance or impact system, factored
@@ -438,8 +438,6 @@ class Core {
       double* out[4] = {w.gen_M.data(), w.gen_h.data(), w.gen_J.data(), w.gen_acc.data()};
       call(generated->terms, w, in, 2, out, 4);
       w.h = w.gen_h;
-      w.J6.row(0) = w.gen_J.row(0);
-      w.J6.row(2) = w.gen_J.row(1);
       w.kkt.factor(w.gen_M, w.gen_J.row(0), w.gen_J.row(1));
       acc_x = w.gen_acc[0];
       acc_z = w.gen_acc[1];
@@ -677,7 +675,6 @@ class Core {
 Work::Work(const Core& core, bool generated)
     : data(core.model),
       flight_data(core.has_flight_model ? core.flight_model : core.model),
-      zero(VectorXd::Zero(core.n)),
       rhs(VectorXd::Zero(core.n + 2)),
       J6(pinocchio::Data::Matrix6x::Zero(6, core.n)) {
   if (generated && core.generated) {
