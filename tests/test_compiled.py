@@ -118,8 +118,9 @@ def assert_same_simulation(a, b, atol: float) -> None:
 @pytest.mark.parametrize("name,hopper", ROBOTS, ids=[n for n, _ in ROBOTS])
 def test_one_step_takes_the_same_steps(name, hopper):
     """Same number of right-hand side evaluations (the same DOP853 steps), events to 1e-10 (the
-    core's agreement target; 1e-11 to 4e-11 measured, with the Python path's BLAS kernels
-    changing its round-off from one CPU to another)."""
+    core's agreement target; at most 3.5e-13 measured after the hot loop's rewrite, 1e-11 to
+    4e-11 before it, with the Python path's BLAS kernels changing its round-off from one CPU to
+    another)."""
     x = np.array(REGRESSION[name]["apex"]) if name in REGRESSION else start_of(hopper)
     a = simulate(PinocchioDynamics(hopper), x, 1)
     b = simulate(CompiledDynamics(hopper), x, 1)
