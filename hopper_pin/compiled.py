@@ -219,9 +219,10 @@ def _simulate(
     from .hybrid import Simulation, Step
 
     apex = np.asarray(apex, dtype=float)
-    dyn.layout.full(apex)  # the Python path's check of the section's size
+    if apex.shape != (dyn.layout.section_size,):
+        dyn.layout.full(apex)  # the Python path's error for a section of the wrong size
     r = core.simulate(apex, steps, rtol, atol, max_phase_time, max_calls, leg_min, x0, record)
-    apexes = [row.copy() for row in r.apexes]
+    apexes = list(r.apexes.copy())
     events = _events(r)
     done = []
     for k, (start, leg) in enumerate(zip(r.step_start, r.min_leg)):
@@ -250,19 +251,20 @@ def _simulate(
 
 
 def _events(r) -> list[Event]:
-    """The core's events in today's type."""
+    """The core's events in today's type. The core's arrays are views of its result, so each is
+    copied once; an event's states are rows of those copies."""
+    before, after, impulse = r.event_before.copy(), r.event_after.copy(), r.impulse.copy()
     events = []
-    for kind, t, before, after, (e0, e1), impulse in zip(
-        r.event_kind, r.event_t, r.event_before, r.event_after, r.event_energy, r.impulse
+    for i, (kind, t, (e0, e1)) in enumerate(
+        zip(r.event_kind.tolist(), r.event_t.tolist(), r.event_energy.tolist())
     ):
         if kind in (2, 3):
-            y = before.copy()
-            events.append(Event(EVENT_KINDS[kind], float(t), y, y, float(e0), float(e1)))
+            y = before[i]
+            events.append(Event(EVENT_KINDS[kind], t, y, y, e0, e1))
         else:
-            events.append(Event(
-                EVENT_KINDS[kind], float(t), before.copy(), after.copy(), float(e0), float(e1),
-                impulse.copy() if kind == 0 else None,
-            ))  # fmt: skip
+            events.append(
+                Event(EVENT_KINDS[kind], t, before[i], after[i], e0, e1, impulse[i] if kind == 0 else None)
+            )
     return events
 
 
