@@ -5,7 +5,8 @@ Two programs are compiled with the system C++ compiler, both cached under :func:
 
 1. once per machine (per version of ``_core/codegen.cpp``, CasADi and Pinocchio), the generator:
    ``_core/codegen.cpp`` against the ``pin`` wheel's headers and libraries and the ``casadi``
-   wheel's C++ library. It takes about 5 minutes (templates of Pinocchio on ``casadi::SX``);
+   wheel's C++ library, in three parts at once (:data:`GENERATOR_PARTS`). It takes about 2
+   minutes on 2 cores, 4.5 on one (templates of Pinocchio on ``casadi::SX``);
 2. once per model (its serialization, so every parameter set is its own model), the generator's
    C output as a shared library (``cc -O3``, about a second): ``hopper_stance_terms(q, v)``
    (M, h, the contact point's x and z Jacobian rows, its drift acceleration),
@@ -28,9 +29,11 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
+import time
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -42,6 +45,8 @@ CHECK_TOLERANCE = 1e-9
 SOURCE = Path(__file__).resolve().parent / "_core" / "codegen.cpp"
 GENERATOR_TIMEOUT = 3600.0
 """Seconds the generator's compilation may take before it is given up."""
+GENERATOR_PARTS = (1, 2, 3)
+"""The generator's source in parts compiled at once (``HOPPER_CODEGEN_PART`` in codegen.cpp)."""
 LIBRARY_TIMEOUT = 300.0
 """Seconds one model's generation and compilation may take."""
 # Pinocchio's compile definitions (its CMake package's INTERFACE_COMPILE_DEFINITIONS).
@@ -115,19 +120,53 @@ def _private_dir(path: Path) -> Path:
 
 
 def _run(command: list[str], what: str, timeout: float, cwd: Path | None = None) -> None:
-    try:
-        done = subprocess.run(command, cwd=cwd, capture_output=True, text=True, timeout=timeout)
-    except subprocess.TimeoutExpired:
-        raise GenerationError(f"{what}: gave up after {timeout:g} s") from None
-    except OSError as err:
-        raise GenerationError(f"{what}: {err}") from None
-    if done.returncode != 0:
-        errors = [line for line in done.stderr.splitlines() if "error" in line.lower()]
-        raise GenerationError(f"{what} failed ({(errors or done.stderr.splitlines() or ['?'])[0][:300]})")
+    _run_all([command], what, timeout, cwd)
+
+
+def _run_all(commands: list[list[str]], what: str, timeout: float, cwd: Path | None = None) -> None:
+    """Run ``commands`` at once; GenerationError with the first failure's first error line, or
+    after ``timeout`` seconds for them all. Each runs in a process group of its own, which ends
+    (the compiler with the programs it started) on an error, a timeout or Ctrl-C."""
+    with tempfile.TemporaryDirectory() as logs:
+        running = []
+        try:
+            for k, command in enumerate(commands):
+                log = open(Path(logs) / f"{k}.txt", "w+")
+                try:
+                    process = subprocess.Popen(
+                        command, cwd=cwd, stdout=subprocess.DEVNULL, stderr=log, process_group=0
+                    )
+                except OSError as err:
+                    log.close()
+                    raise GenerationError(f"{what}: {err}") from None
+                running.append((process, log))
+            end = time.monotonic() + timeout
+            waiting = list(running)
+            while waiting:
+                for process, log in list(waiting):
+                    code = process.poll()
+                    if code is None:
+                        continue
+                    waiting.remove((process, log))
+                    if code != 0:
+                        log.seek(0)
+                        lines = log.read().splitlines()
+                        errors = [line for line in lines if "error" in line.lower()]
+                        raise GenerationError(f"{what} failed ({(errors or lines or ['?'])[0][:300]})")
+                if waiting:
+                    if time.monotonic() > end:
+                        raise GenerationError(f"{what}: gave up after {timeout:g} s")
+                    time.sleep(0.05)
+        finally:
+            for process, log in running:
+                if process.poll() is None:
+                    os.killpg(process.pid, signal.SIGKILL)  # the compiler driver and its cc1plus
+                    process.wait()
+                log.close()
 
 
 def generator(quiet: bool = False) -> Path:
-    """The generator program, compiled on first use (about 5 minutes, said on stderr unless
+    """The generator program, compiled on first use (about 2 minutes on 2 cores, said on stderr unless
     ``quiet``) and cached."""
     why = unavailable()
     if why is not None:
@@ -159,19 +198,26 @@ def _build_generator(target: Path, quiet: bool) -> None:
     cxx, _ = _compilers()
     if not quiet:
         print(
-            f"hopper-pin: compiling the code generator once for this machine (about 5 minutes) into {folder}",
+            f"hopper-pin: compiling the code generator once for this machine (about 2 minutes on 2 cores, 4.5 on one) into {folder}",
             file=sys.stderr,
             flush=True,
         )
+    flags = ["-std=c++17", "-O1", *_DEFINES, f"-I{cmeel_prefix / 'include'}",
+             f"-I{cmeel_prefix / 'include' / 'pinocchio' / 'deprecated'}", f"-I{cmeel_prefix / 'include' / 'eigen3'}",
+             f"-I{casadi_dir / 'include'}"]  # fmt: skip
     with tempfile.TemporaryDirectory(dir=folder) as tmp:
         built = Path(tmp) / "codegen"
-        _run(
-            [cxx, "-std=c++17", "-O1", *_DEFINES, f"-I{cmeel_prefix / 'include'}",
-             f"-I{cmeel_prefix / 'include' / 'pinocchio' / 'deprecated'}", f"-I{cmeel_prefix / 'include' / 'eigen3'}",
-             f"-I{casadi_dir / 'include'}", str(SOURCE), "-o", str(built), f"-L{cmeel_prefix / 'lib'}",
-             f"-L{casadi_dir}", "-lpinocchio_default", "-lboost_serialization", "-lcasadi",
-             f"-Wl,-rpath,{cmeel_prefix / 'lib'}", f"-Wl,-rpath,{casadi_dir}"],
+        parts = [Path(tmp) / f"part{k}.o" for k in GENERATOR_PARTS]
+        _run_all(
+            [[cxx, *flags, f"-DHOPPER_CODEGEN_PART={k}", "-c", str(SOURCE), "-o", str(o)]
+             for k, o in zip(GENERATOR_PARTS, parts)],
             "compiling the code generator", GENERATOR_TIMEOUT,
+        )  # fmt: skip
+        _run(
+            [cxx, *map(str, parts), "-o", str(built), f"-L{cmeel_prefix / 'lib'}", f"-L{casadi_dir}",
+             "-lpinocchio_default", "-lboost_serialization", "-lcasadi",
+             f"-Wl,-rpath,{cmeel_prefix / 'lib'}", f"-Wl,-rpath,{casadi_dir}"],
+            "linking the code generator", GENERATOR_TIMEOUT,
         )  # fmt: skip
         _publish(built, target)
 

@@ -2,7 +2,7 @@
 at random states, whole gaits of the paper's models, refusal of code that does not fit the model,
 the cache, and the CLI's ``--backend generated``.
 
-The generator is compiled once per machine (about 5 minutes) into the user's cache
+The generator is compiled once per machine (about 2 minutes on 2 cores) into the user's cache
 (``codegen.cache_dir``); CI installs CasADi with the test extra and sets
 HOPPER_REQUIRE_COMPILED=1, so that these tests cannot skip there.
 """
@@ -120,6 +120,23 @@ def test_find_gait_runs_on_generated_code_from_the_cli(tmp_path):
         [sys.executable, "-m", "hopper_pin.cli", "--version"], capture_output=True, text=True
     )
     assert version.returncode == 0 and "generated code available" in version.stdout
+
+
+def test_a_part_that_fails_to_compile_ends_the_others_and_says_why(tmp_path):
+    """The generator's parts compile at once (``codegen._run_all``): the first failure is the
+    error, with its compiler line, and the parts still compiling end at once with the programs
+    they started (here a shell's ``sleep``, as a compiler driver's ``cc1plus``)."""
+    sleeper = f"sleep 30 & echo $! > {tmp_path}/pid; wait; touch {tmp_path}/finished"
+    failing = f"while [ ! -s {tmp_path}/pid ]; do sleep 0.01; done; echo 'part.cpp:9: error: expected ;' >&2; exit 1"
+    with pytest.raises(
+        codegen.GenerationError, match=r"^compiling failed \(part.cpp:9: error: expected ;\)$"
+    ):
+        codegen._run_all([["sh", "-c", sleeper], ["sh", "-c", failing]], "compiling", 60)
+    stat = f"/proc/{int((tmp_path / 'pid').read_text())}/stat"
+    assert (
+        not os.path.exists(stat) or open(stat).read().split(") ")[-1][0] in "ZX"
+    )  # gone, or dead and unreaped
+    assert not (tmp_path / "finished").exists()
 
 
 def test_where_the_code_cannot_be_built_the_core_runs_on_direct_calls(tmp_path, monkeypatch):

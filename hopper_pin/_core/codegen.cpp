@@ -12,6 +12,15 @@
 // hopper_flight_acc(q, v, tau) -> ABA's accelerations; and hopper_stance_jac, hopper_flight_jac,
 // their exact Jacobians (CasADi's algorithmic differentiation of the same expressions) for the
 // variational equations. Every output is dense and column-major.
+//
+// Most of the compile time is Pinocchio's templates on SX, so codegen.py compiles the file in
+// three parts at once and links them: HOPPER_CODEGEN_PART 1 is the stance terms, 2 the flight
+// ABA, 3 main (the models' loading); 0, the default, is the whole program in one.
+#ifndef HOPPER_CODEGEN_PART
+#define HOPPER_CODEGEN_PART 0
+#endif
+#define HOPPER_PART(k) (HOPPER_CODEGEN_PART == 0 || HOPPER_CODEGEN_PART == (k))
+
 #include <pinocchio/autodiff/casadi.hpp>
 
 #include <pinocchio/algorithm/aba.hpp>
@@ -22,7 +31,9 @@
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/multibody/data.hpp>
 #include <pinocchio/multibody/model.hpp>
+#if HOPPER_PART(3)
 #include <pinocchio/serialization/model.hpp>
+#endif
 
 #include <casadi/casadi.hpp>
 
@@ -37,14 +48,12 @@ using ADModel = pinocchio::ModelTpl<SX>;
 using ADData = pinocchio::DataTpl<SX>;
 using ADVector = Eigen::Matrix<SX, Eigen::Dynamic, 1>;
 
-static std::string slurp(const char* path) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) throw std::runtime_error(std::string("cannot read ") + path);
-  std::stringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
+casadi::Function stance_terms(const pinocchio::Model& model, pinocchio::FrameIndex contact);
+casadi::Function stance_jacobians(const casadi::Function& terms);
+casadi::Function flight_acc(const pinocchio::Model& model);
+casadi::Function flight_jacobians(const casadi::Function& acc);
 
+#if HOPPER_PART(1) || HOPPER_PART(2)
 // An entry of an Eigen matrix of SX: storage an algorithm never wrote is an empty SX, a zero.
 static SX entry(const SX& s) { return s.is_empty() ? SX(0) : s; }
 
@@ -53,8 +62,10 @@ static ADVector symbols(const SX& s, int n) {
   for (int i = 0; i < n; ++i) v[i] = s(i);
   return v;
 }
+#endif
 
-static casadi::Function stance_terms(const pinocchio::Model& model, pinocchio::FrameIndex contact) {
+#if HOPPER_PART(1)
+casadi::Function stance_terms(const pinocchio::Model& model, pinocchio::FrameIndex contact) {
   const int n = model.nv;
   ADModel ad = model.cast<SX>();
   ADData d(ad);
@@ -88,7 +99,7 @@ static casadi::Function stance_terms(const pinocchio::Model& model, pinocchio::F
 
 // The exact Jacobians of the stance terms for the variational equations: d vec(M)/dq (n^2 x n),
 // dh/dq, dh/dv (n x n), d vec(J)/dq (2n x n), da/dq, da/dv (2 x n); vec is column-major.
-static casadi::Function stance_jacobians(const casadi::Function& terms) {
+casadi::Function stance_jacobians(const casadi::Function& terms) {
   const SX q = SX::sym("q", terms.size1_in(0)), v = SX::sym("v", terms.size1_in(1));
   const std::vector<SX> out = terms(std::vector<SX>{q, v});
   auto vec = [](const SX& m) { return SX::reshape(m, m.numel(), 1); };
@@ -97,8 +108,10 @@ static casadi::Function stance_jacobians(const casadi::Function& terms) {
       {densify(jacobian(vec(out[0]), q)), densify(jacobian(out[1], q)), densify(jacobian(out[1], v)),
        densify(jacobian(vec(out[2]), q)), densify(jacobian(out[3], q)), densify(jacobian(out[3], v))});
 }
+#endif
 
-static casadi::Function flight_acc(const pinocchio::Model& model) {
+#if HOPPER_PART(2)
+casadi::Function flight_acc(const pinocchio::Model& model) {
   const int n = model.nv;
   ADModel ad = model.cast<SX>();
   ADData d(ad);
@@ -110,12 +123,22 @@ static casadi::Function flight_acc(const pinocchio::Model& model) {
 }
 
 // The flight ABA's exact Jacobians da/dq, da/dv, da/dtau (each n x n).
-static casadi::Function flight_jacobians(const casadi::Function& acc) {
+casadi::Function flight_jacobians(const casadi::Function& acc) {
   const int n = (int)acc.size1_in(0);
   const SX q = SX::sym("q", n), v = SX::sym("v", n), t = SX::sym("tau", n);
   const SX a = acc(std::vector<SX>{q, v, t})[0];
   return casadi::Function("hopper_flight_jac", {q, v, t},
                           {densify(jacobian(a, q)), densify(jacobian(a, v)), densify(jacobian(a, t))});
+}
+#endif
+
+#if HOPPER_PART(3)
+static std::string slurp(const char* path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw std::runtime_error(std::string("cannot read ") + path);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
 }
 
 int main(int argc, char** argv) {
@@ -147,3 +170,4 @@ int main(int argc, char** argv) {
   }
   return 0;
 }
+#endif
