@@ -151,24 +151,32 @@ def test_a_real_dask_cluster_gives_the_same_table(serial, tmp_path):
 
 
 def test_killed_with_sigkill_then_resumed_gives_the_same_table(serial, tmp_path):
+    """The kill lands between the first and the second slice's commits: the store is polled
+    every millisecond (the commits are about 0.2 s apart here, on the compiled core), and the
+    count after the kill is what the resume must find."""
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "hopper_pin.cli", "atlas", *FAST, *GRID, "--workers", "1", "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     db = out / "atlas.sqlite"
-    done = 0
+
+    def stored(con) -> int:
+        try:
+            return con.execute("SELECT COUNT(*) FROM tasks").fetchone()[0]
+        except sqlite3.OperationalError:  # the schema is not written yet
+            return 0
+
     deadline = time.monotonic() + 120
-    while proc.poll() is None and time.monotonic() < deadline:
-        if db.exists():
-            try:
-                with sqlite3.connect(f"file:{db}?mode=ro", uri=True) as con:
-                    done = con.execute("SELECT COUNT(*) FROM tasks").fetchone()[0]
-            except sqlite3.OperationalError:  # the schema is not written yet
-                done = 0
-            if done >= 1:
-                break
-        time.sleep(0.02)
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
+    while not db.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.001)
+    con = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
+    try:
+        while proc.poll() is None and time.monotonic() < deadline and stored(con) < 1:
+            time.sleep(0.001)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        done = stored(con)
+    finally:
+        con.close()
     assert done == 1, "the kill should land between the first and the second slice"
     r = run_cli("atlas", *FAST, *GRID, "--workers", "1", "--out", str(out))
     assert r.returncode == 0, r.stderr
