@@ -45,6 +45,7 @@ LAW_CODES = {"linear": 0, "cubic": 1, "exponential": 2}
 """The spring laws the core knows (``springs.LAWS``); a model with another law runs on Python."""
 
 EVENT_KINDS = (EventKind.TOUCHDOWN, EventKind.LIFTOFF, EventKind.APEX, EventKind.BOTTOM)
+"""The core's event codes, in order (core.cpp: EventKind)."""
 # The core's codes for how a phase or a step ended (core.cpp: PhaseEnd, StepFall).
 HIT, TIMEOUT, FAILED, WORK_LIMIT, NOT_FINITE_HIT, NOT_FINITE_APEX, FOOT_BELOW_APEX = range(7)
 
@@ -255,16 +256,16 @@ def _events(r) -> list[Event]:
     copied once; an event's states are rows of those copies."""
     before, after, impulse = r.event_before.copy(), r.event_after.copy(), r.impulse.copy()
     events = []
-    for i, (kind, t, (e0, e1)) in enumerate(
+    for i, (code, t, (e0, e1)) in enumerate(
         zip(r.event_kind.tolist(), r.event_t.tolist(), r.event_energy.tolist())
     ):
-        if kind in (2, 3):
+        kind = EVENT_KINDS[code]
+        if kind in (EventKind.APEX, EventKind.BOTTOM):  # no reset
             y = before[i]
-            events.append(Event(EVENT_KINDS[kind], t, y, y, e0, e1))
+            events.append(Event(kind, t, y, y, e0, e1))
         else:
-            events.append(
-                Event(EVENT_KINDS[kind], t, before[i], after[i], e0, e1, impulse[i] if kind == 0 else None)
-            )
+            touchdown = kind is EventKind.TOUCHDOWN
+            events.append(Event(kind, t, before[i], after[i], e0, e1, impulse[i] if touchdown else None))
     return events
 
 

@@ -107,6 +107,8 @@ const PhaseTable PHASES[4] = {
 enum PhaseEnd { HIT = 0, TIMEOUT = 1, FAILED = 2, WORK_LIMIT = 3, NOT_FINITE_HIT = 4 };
 // How a simulation fell outside a phase.
 enum StepFall { NOT_FINITE_APEX = 5, FOOT_BELOW_APEX = 6 };
+// The events of a step (compiled.py: EVENT_KINDS).
+enum EventKind { EV_TOUCHDOWN = 0, EV_LIFTOFF = 1, EV_APEX = 2, EV_BOTTOM = 3 };
 
 struct WorkLimit {};
 
@@ -1515,18 +1517,18 @@ Result simulate(const Core& core, const VectorXd& x, int steps, double rtol, dou
     double t_plus = t_start;
     if (!within) {
       if (!all_finite(y)) {
-        fell(NOT_FINITE_APEX, 0, -1, t, y);
+        fell(NOT_FINITE_APEX, DESCENT, -1, t, y);
         break;
       }
       if (core.guard(w, TOUCHDOWN, y, min_leg) <= 0.0) {
-        fell(FOOT_BELOW_APEX, 0, -1, t, y);
+        fell(FOOT_BELOW_APEX, DESCENT, -1, t, y);
         break;
       }
-      const PhaseOut down = run(0, t, y);
+      const PhaseOut down = run(DESCENT, t, y);
       if (r.fall_kind >= 0) break;
       Eigen::Vector2d impulse;
       core.impact(w, down.y, y_plus, impulse);
-      event(0, down.t, down.y, y_plus, impulse);
+      event(EV_TOUCHDOWN, down.t, down.y, y_plus, impulse);
       t_plus = down.t;
       if (part == TO_TOUCHDOWN) break;
     }
@@ -1535,7 +1537,7 @@ Result simulate(const Core& core, const VectorXd& x, int steps, double rtol, dou
       st = run(COMPRESSION, t_plus, y_plus);
       if (r.fall_kind >= 0) break;
       if (st.exit == 0) {
-        event(3, st.t, st.y, st.y, none);
+        event(EV_BOTTOM, st.t, st.y, st.y, none);
         r.part_min_leg = st.min_leg;
         break;
       }
@@ -1545,12 +1547,12 @@ Result simulate(const Core& core, const VectorXd& x, int steps, double rtol, dou
     }
     VectorXd y_reset = st.y;
     core.reset_held(y_reset);
-    event(1, st.t, st.y, y_reset, none);
-    const PhaseOut up = run(2, st.t, y_reset);
+    event(EV_LIFTOFF, st.t, st.y, y_reset, none);
+    const PhaseOut up = run(ASCENT, st.t, y_reset);
     if (r.fall_kind >= 0) break;
     t = up.t;
     y = up.y;
-    event(2, up.t, up.y, up.y, none);
+    event(EV_APEX, up.t, up.y, up.y, none);
     starts.push_back(start);
     legs.push_back(st.min_leg);
     apexes.push_back(core.project(y));
@@ -1615,7 +1617,7 @@ VarResult variational(const Core& core, const VectorXd& x, int steps, double rto
   if (np) Y.rightCols(np) = d_dp([&](const Core& c, Work&) { return c.embed(x, 0.0); });
   double t = 0.0;
   for (int k = 0; k < steps; ++k) {
-    for (int phase = 0; phase < 3; ++phase) {
+    for (int phase = DESCENT; phase <= ASCENT; ++phase) {
       const Mode mode = PHASES[phase].mode;
       VectorXd z(size + size * cols);
       z.head(size) = y;
@@ -1650,13 +1652,13 @@ VarResult variational(const Core& core, const VectorXd& x, int steps, double rto
       VectorXd f_minus, f_plus = VectorXd::Zero(size), grad;
       core.flow(w, mode, y_minus, f_minus);
       MatrixXd DR = MatrixXd::Identity(size, size);
-      if (phase == 0) {
+      if (phase == DESCENT) {
         Eigen::Vector2d impulse;
         core.impact(w, y_minus, y, impulse);
         DR = impact_jacobian(core, w, y_minus);
         core.stance_flow(w, y, f_plus);
         grad = touchdown_gradient(core, w, y_minus);
-      } else if (phase == 1) {
+      } else if (phase == STANCE_PHASE) {
         y = y_minus;
         core.reset_held(y);
         for (size_t j = 0; j < core.held.size(); ++j) {
@@ -1674,10 +1676,10 @@ VarResult variational(const Core& core, const VectorXd& x, int steps, double rto
       const double speed = grad.dot(f_minus);
       const MatrixXd S = DR + jump * grad.transpose() / speed;
       Y = S * Y_minus;
-      if (np && phase != 2) {
+      if (np && phase != ASCENT) {
         const MatrixXd reset_p = d_dp([&](const Core& c, Work& cw) {
           VectorXd yp = y_minus;
-          if (phase == 0) {
+          if (phase == DESCENT) {
             Eigen::Vector2d impulse;
             c.impact(cw, y_minus, yp, impulse);
           } else {
@@ -1686,7 +1688,7 @@ VarResult variational(const Core& core, const VectorXd& x, int steps, double rto
           return yp;
         });
         const MatrixXd guard_p = d_dp([&](const Core& c, Work& cw) {
-          return VectorXd::Constant(size, c.guard(cw, phase == 0 ? TOUCHDOWN : LIFTOFF, y_minus, min_leg));
+          return VectorXd::Constant(size, c.guard(cw, phase == DESCENT ? TOUCHDOWN : LIFTOFF, y_minus, min_leg));
         });
         Y.rightCols(np) += reset_p + jump * guard_p.row(0) / speed;
       }
@@ -1877,7 +1879,7 @@ NB_MODULE(_core, m) {
             VectorXd e(Y.rows());
             for (long i = 0; i < Y.rows(); ++i) {
               const VectorXd y = Y.row(i).transpose();
-              if (phase[i] == 1) {
+              if (phase[i] == STANCE) {
                 VectorXd qdd;
                 Eigen::Vector2d lambda;
                 c.stance(w, y, qdd, lambda);
