@@ -34,7 +34,7 @@ from .phases import hopper_system
 DEFAULT_RTOL = 1e-12
 DEFAULT_ATOL = 1e-14
 """The leading multipliers at 1e-12 are within 5e-12 of their converged values; at 1e-10 within
-1.4e-9 (CHLS)."""
+7e-10 (CHLS, UTLS; README, "Exact monodromy")."""
 
 
 @dataclass(frozen=True)
