@@ -5,7 +5,7 @@
 The commands own the process pools and the progress bars; the library is silent and serial.
 
 Exit status: 0 success, 1 no result (a fall, no fixed point), 2 bad arguments, robot or result
-file (one line on stderr), 3 an internal error (one line; ``--debug`` shows the traceback),
+file, or an OSError (a file, a server that does not start; one line on stderr), 3 an internal error (one line; ``--debug`` shows the traceback),
 130 interrupted.
 """
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import selectors
 import subprocess
 import sys
 import time
@@ -37,39 +38,60 @@ SHIFTED = ("hopper", "world")
 VIEW_HEIGHT = 0.5
 
 
-class MeshcatServer:
-    """A Meshcat server subprocess on 127.0.0.1 (context manager; ends the process on exit)."""
+SERVER = (sys.executable, "-u", "-m", "hopper_pin.meshcat_server")
+"""The loopback server's command (``meshcat_server.py``)."""
 
-    def __init__(self, startup_timeout: float = 20.0) -> None:
+
+class MeshcatServer:
+    """A Meshcat server subprocess on 127.0.0.1 (context manager; ends the process on exit).
+
+    A server that has not printed both URLs within ``startup_timeout`` seconds is ended and
+    ``TimeoutError`` raised; one that exits first raises ``ChildProcessError`` (both OSErrors:
+    the commands report them in one line). ``command`` is the server's (for tests)."""
+
+    def __init__(self, startup_timeout: float = 20.0, command: Sequence[str] = SERVER) -> None:
         self.startup_timeout = startup_timeout
+        self.command = list(command)
         self.proc: subprocess.Popen | None = None
         self.zmq_url = ""
         self.web_url = ""
 
     def __enter__(self) -> MeshcatServer:
         self.proc = subprocess.Popen(
-            [sys.executable, "-u", "-m", "hopper_pin.meshcat_server"],
+            self.command,
             stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,
             stdin=subprocess.DEVNULL,
-            text=True,
             env=_child_env(),
         )
-        deadline = time.monotonic() + self.startup_timeout
-        while not (self.zmq_url and self.web_url):
-            line = self.proc.stdout.readline()
-            if not line:
-                self.close()
-                raise RuntimeError("the Meshcat server exited before it printed its URLs")
-            key, _, value = line.strip().partition("=")
-            if key == "zmq_url":
-                self.zmq_url = value
-            elif key == "web_url":
-                self.web_url = value
-            if time.monotonic() > deadline:
-                self.close()
-                raise RuntimeError("the Meshcat server did not start in time")
+        try:
+            self._read_urls()
+        except BaseException:
+            self.close()
+            raise
         return self
+
+    def _read_urls(self) -> None:
+        """Read the server's ``zmq_url=`` and ``web_url=`` lines, waiting at most until the
+        deadline (the pipe is polled, so a silent server cannot hang the caller)."""
+        deadline = time.monotonic() + self.startup_timeout
+        fd, text = self.proc.stdout.fileno(), b""
+        with selectors.DefaultSelector() as sel:
+            sel.register(fd, selectors.EVENT_READ)
+            while not (self.zmq_url and self.web_url):
+                left = deadline - time.monotonic()
+                if left <= 0 or not sel.select(left):
+                    raise TimeoutError(f"the Meshcat server did not start within {self.startup_timeout:g} s")
+                chunk = os.read(fd, 4096)
+                if not chunk:
+                    raise ChildProcessError("the Meshcat server exited before it printed its URLs")
+                *lines, text = (text + chunk).split(b"\n")  # whole lines; the rest waits
+                for line in lines:
+                    key, _, value = line.decode(errors="replace").strip().partition("=")
+                    if key == "zmq_url":
+                        self.zmq_url = value
+                    elif key == "web_url":
+                        self.web_url = value
 
     def visualizer(self) -> meshcat.Visualizer:
         with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL itself

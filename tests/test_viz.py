@@ -109,6 +109,25 @@ def test_view_open_loop_is_labelled(tmp_path, capsys):
     assert "utcs: open loop from the fixed point: fell after 4 step(s): hip_on_ground" in out
 
 
+def test_a_server_that_does_not_start_is_ended_with_a_one_line_error(tmp_path):
+    """A silent server is ended at the startup timeout (TimeoutError), one that exits first is
+    reported (ChildProcessError); both are OSErrors, which the commands print in one line."""
+    pid = tmp_path / "pid"
+    silent = [
+        sys.executable,
+        "-c",
+        f"import os, time; open({str(pid)!r}, 'w').write(str(os.getpid())); time.sleep(60)",
+    ]
+    with pytest.raises(TimeoutError, match=r"^the Meshcat server did not start within 1 s$"):
+        with MeshcatServer(startup_timeout=1.0, command=silent):
+            pass
+    if pid.exists() and pid.read_text():  # it got as far as writing its pid: it must be gone now
+        assert not os.path.exists(f"/proc/{pid.read_text()}")
+    with pytest.raises(ChildProcessError, match="exited before it printed its URLs"):
+        with MeshcatServer(command=[sys.executable, "-c", "print('zmq_url=tcp://127.0.0.1:1')"]):
+            pass
+
+
 @pytest.fixture(scope="module")
 def utcs_html(tmp_path_factory):
     """The offline page of the UTCS gait, and the same scene without the hopper."""
