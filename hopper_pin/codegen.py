@@ -5,8 +5,9 @@ Two programs are compiled with the system C++ compiler, both cached under :func:
 
 1. once per machine (per version of ``_core/codegen.cpp``, CasADi and Pinocchio), the generator:
    ``_core/codegen.cpp`` against the ``pin`` wheel's headers and libraries and the ``casadi``
-   wheel's C++ library, in three parts at once (:data:`GENERATOR_PARTS`). It takes about 2
-   minutes on 2 cores, 4.5 on one (templates of Pinocchio on ``casadi::SX``);
+   wheel's C++ library, in three parts at once where the memory holds them
+   (:data:`GENERATOR_PARTS`). It takes about 2 minutes on 2 cores, 4.5 on one (templates of
+   Pinocchio on ``casadi::SX``);
 2. once per model (its serialization, so every parameter set is its own model), the generator's
    C output as a shared library (``cc -O3``, about a second): ``hopper_stance_terms(q, v)``
    (M, h, the contact point's x and z Jacobian rows, its drift acceleration),
@@ -47,6 +48,8 @@ GENERATOR_TIMEOUT = 3600.0
 """Seconds the generator's compilation may take before it is given up."""
 GENERATOR_PARTS = (1, 2, 3)
 """The generator's source in parts compiled at once (``HOPPER_CODEGEN_PART`` in codegen.cpp)."""
+GENERATOR_PART_MEMORY = 3.5e9
+"""Bytes one part's compiler may need (the stance part peaked at 3.4 GB with GCC 12)."""
 LIBRARY_TIMEOUT = 300.0
 """Seconds one model's generation and compilation may take."""
 # Pinocchio's compile definitions (its CMake package's INTERFACE_COMPILE_DEFINITIONS).
@@ -123,26 +126,32 @@ def _run(command: list[str], what: str, timeout: float, cwd: Path | None = None)
     _run_all([command], what, timeout, cwd)
 
 
-def _run_all(commands: list[list[str]], what: str, timeout: float, cwd: Path | None = None) -> None:
-    """Run ``commands`` at once; GenerationError with the first failure's first error line, or
-    after ``timeout`` seconds for them all. Each runs in a process group of its own, which ends
-    (the compiler with the programs it started) on an error, a timeout or Ctrl-C."""
+def _run_all(
+    commands: list[list[str]], what: str, timeout: float, cwd: Path | None = None, jobs: int | None = None
+) -> None:
+    """Run ``commands``, at most ``jobs`` at once (default all); GenerationError with the first
+    failure's first error line, or after ``timeout`` seconds for them all. Each runs in a process
+    group of its own, which ends (the compiler with the programs it started) on an error, a
+    timeout or Ctrl-C."""
+    jobs = len(commands) if jobs is None else max(1, jobs)
+    end = time.monotonic() + timeout
     with tempfile.TemporaryDirectory() as logs:
-        running = []
+        running, queued = [], list(enumerate(commands))
         try:
-            for k, command in enumerate(commands):
-                log = open(Path(logs) / f"{k}.txt", "w+")
-                try:
-                    process = subprocess.Popen(
-                        command, cwd=cwd, stdout=subprocess.DEVNULL, stderr=log, process_group=0
-                    )
-                except OSError as err:
-                    log.close()
-                    raise GenerationError(f"{what}: {err}") from None
-                running.append((process, log))
-            end = time.monotonic() + timeout
-            waiting = list(running)
-            while waiting:
+            waiting = []
+            while queued or waiting:
+                while queued and len(waiting) < jobs:
+                    k, command = queued.pop(0)
+                    log = open(Path(logs) / f"{k}.txt", "w+")
+                    try:
+                        process = subprocess.Popen(
+                            command, cwd=cwd, stdout=subprocess.DEVNULL, stderr=log, process_group=0
+                        )
+                    except OSError as err:
+                        log.close()
+                        raise GenerationError(f"{what}: {err}") from None
+                    running.append((process, log))
+                    waiting.append((process, log))
                 for process, log in list(waiting):
                     code = process.poll()
                     if code is None:
@@ -211,7 +220,7 @@ def _build_generator(target: Path, quiet: bool) -> None:
         _run_all(
             [[cxx, *flags, f"-DHOPPER_CODEGEN_PART={k}", "-c", str(SOURCE), "-o", str(o)]
              for k, o in zip(GENERATOR_PARTS, parts)],
-            "compiling the code generator", GENERATOR_TIMEOUT,
+            "compiling the code generator", GENERATOR_TIMEOUT, jobs=_compile_jobs(),
         )  # fmt: skip
         _run(
             [cxx, *map(str, parts), "-o", str(built), f"-L{cmeel_prefix / 'lib'}", f"-L{casadi_dir}",
@@ -220,6 +229,19 @@ def _build_generator(target: Path, quiet: bool) -> None:
             "linking the code generator", GENERATOR_TIMEOUT,
         )  # fmt: skip
         _publish(built, target)
+
+
+def _compile_jobs() -> int:
+    """How many of the generator's parts to compile at once: as many as the available memory
+    holds (:data:`GENERATOR_PART_MEMORY` each), at least one. More parts than cores still finish
+    sooner (the short part fills the gaps), so the cores do not limit it."""
+    try:
+        with open("/proc/meminfo") as f:
+            fields = dict(line.split(":", 1) for line in f)
+        memory = int(fields["MemAvailable"].split()[0]) * 1024
+    except (OSError, KeyError, ValueError):
+        return 1
+    return max(1, int(memory // GENERATOR_PART_MEMORY))
 
 
 def _publish(built: Path, target: Path) -> None:

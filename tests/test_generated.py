@@ -139,6 +139,15 @@ def test_a_part_that_fails_to_compile_ends_the_others_and_says_why(tmp_path):
     assert not (tmp_path / "finished").exists()
 
 
+def test_parts_beyond_the_memory_for_them_wait_for_a_free_slot(tmp_path):
+    """``jobs=1`` (too little memory for two compilers) runs the parts one after another."""
+    log = tmp_path / "log"
+    part = "echo start {k} >> {log}; sleep 0.1; echo end {k} >> {log}"
+    codegen._run_all([["sh", "-c", part.format(k=k, log=log)] for k in range(3)], "compiling", 60, jobs=1)
+    assert log.read_text().split("\n")[:-1] == [f"{w} {k}" for k in range(3) for w in ("start", "end")]
+    assert codegen._compile_jobs() >= 1
+
+
 def test_where_the_code_cannot_be_built_the_core_runs_on_direct_calls(tmp_path, monkeypatch):
     blocker = tmp_path / "not-a-folder"
     blocker.write_text("")
