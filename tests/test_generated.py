@@ -9,6 +9,7 @@ HOPPER_REQUIRE_COMPILED=1, so that these tests cannot skip there.
 
 import json
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -132,11 +133,9 @@ def test_a_part_that_fails_to_compile_ends_the_others_and_says_why(tmp_path):
         codegen.GenerationError, match=r"^compiling failed \(part.cpp:9: error: expected ;\)$"
     ):
         codegen._run_all([["sh", "-c", sleeper], ["sh", "-c", failing]], "compiling", 60)
-    stat = f"/proc/{int((tmp_path / 'pid').read_text())}/stat"
-    assert (
-        not os.path.exists(stat) or open(stat).read().split(") ")[-1][0] in "ZX"
-    )  # gone, or dead and unreaped
-    assert not (tmp_path / "finished").exists()
+    stat = Path(f"/proc/{int((tmp_path / 'pid').read_text())}/stat")
+    ended = not stat.exists() or stat.read_text().split(") ")[-1][0] in "ZX"  # gone, or dead and unreaped
+    assert ended and not (tmp_path / "finished").exists()
 
 
 def test_parts_beyond_the_memory_for_them_wait_for_a_free_slot(tmp_path):
