@@ -219,9 +219,7 @@ def _simulate(
 ):
     from .hybrid import Simulation, Step
 
-    apex = np.asarray(apex, dtype=float)
-    if apex.shape != (dyn.layout.section_size,):
-        dyn.layout.full(apex)  # the Python path's error for a section of the wrong size
+    apex = dyn.layout.check_section(apex)
     r = core.simulate(apex, steps, rtol, atol, max_phase_time, max_calls, leg_min, x0, record)
     apexes = list(r.apexes.copy())
     events = _events(r)
@@ -312,8 +310,7 @@ def _simulate_controlled(dyn: CompiledDynamics, core, apex, steps, controller, *
     path carries the whole state on: the two differ by round-off."""
     from .hybrid import Simulation, Step
 
-    apex = np.asarray(apex, dtype=float)
-    dyn.layout.full(apex)
+    apex = dyn.layout.check_section(apex)
     cores = _StepCores(dyn, core)
     at_touchdown = getattr(controller, "at_touchdown", None)
     at_bottom = getattr(controller, "at_bottom", None)
@@ -398,8 +395,7 @@ def _variational(dyn, apex, rtol, atol, max_phase_time, leg_min, steps, paramete
     from .phases import hopper_system
     from .variational import VariationalResult
 
-    apex = np.asarray(apex, dtype=float)
-    dyn.layout.full(apex)
+    apex = dyn.layout.check_section(apex)
     r = dyn.core.variational(
         apex, steps, rtol, atol, max_phase_time, MAX_PHASE_EVALUATIONS, leg_min, cores,
         [list(p.weights) for p in parameters], [float(p.h) for p in parameters],

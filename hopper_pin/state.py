@@ -90,13 +90,19 @@ class StateLayout:
             raise InputError(f"unknown apex coordinate {name!r}; expected one of {', '.join(names)}")
         return names.index(name)
 
-    def full(self, section: np.ndarray, x: float = 0.0) -> np.ndarray:
-        """Full state (2n,) at apex from a section state: ``zdot = 0``, held joints at rest."""
+    def check_section(self, section: np.ndarray) -> np.ndarray:
+        """``section`` as a float array; ValueError naming the entries where its shape is not
+        ``(section_size,)``."""
         section = np.asarray(section, dtype=float)
         if section.shape != (self.section_size,):
             raise ValueError(
                 f"apex state must have {self.section_size} entries {self.section_names}, got shape {section.shape}"
             )
+        return section
+
+    def full(self, section: np.ndarray, x: float = 0.0) -> np.ndarray:
+        """Full state (2n,) at apex from a section state: ``zdot = 0``, held joints at rest."""
+        section = self.check_section(section)
         y = np.zeros(2 * self.nq)
         y[list(self.section_index)] = section
         y[X] = x
