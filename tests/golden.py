@@ -33,7 +33,16 @@ def cases() -> dict[str, tuple[list[str], str]]:
             "branch.json",
         )
         out[f"stabilize_{m}"] = (
-            ["stabilize", *common, "--hops", "20", "--ground-noise", "0.002", "--json", "{out}/stabilize.json"],
+            [
+                "stabilize",
+                *common,
+                "--hops",
+                "20",
+                "--ground-noise",
+                "0.002",
+                "--json",
+                "{out}/stabilize.json",
+            ],
             "stabilize.json",
         )
     out["atlas_utcs"] = (

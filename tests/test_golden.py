@@ -10,7 +10,6 @@ import json
 import math
 
 import pytest
-
 from golden import GOLDEN, cases, run
 
 REL = 1e-9
