@@ -1,11 +1,11 @@
-# The compiled core (hopper_pin/_core), built by scikit-build-core from pyproject.toml against the
+# The compiled core (hopper_pin/engine/_core), built by scikit-build-core from pyproject.toml against the
 # Pinocchio that the `pin` wheel installs (its cmeel prefix) plus cmeel-eigen and
 # cmeel-urdfdom-headers. Where a dependency is missing, the core is skipped with a warning and
 # hopper-pin runs on its Python path.
 cmake_minimum_required(VERSION 3.18)
 project(hopper_pin_core LANGUAGES NONE)
 
-# The bundled robot files, inside the installed package (hopper_pin.files.robots_dir).
+# The bundled robot files, inside the installed package (hopper_pin.model.files.robots_dir).
 install(DIRECTORY robots/ DESTINATION hopper_pin/robots)
 
 include(CheckLanguage)
@@ -56,18 +56,18 @@ endif()
 message(STATUS "hopper-pin: compiled core against Pinocchio ${pinocchio_VERSION} in ${CMEEL_PREFIX}")
 
 # NOMINSIZE: nanobind's default -Os makes Pinocchio's calls about 10x slower.
-nanobind_add_module(_core NOMINSIZE hopper_pin/_core/core.cpp)
+nanobind_add_module(_core NOMINSIZE hopper_pin/engine/_core/core.cpp)
 target_link_libraries(_core PRIVATE pinocchio::pinocchio_default)
-target_include_directories(_core PRIVATE hopper_pin/_core)
-# The sources' fingerprint: hopper_pin.compiled refuses a core built from other sources than the
+target_include_directories(_core PRIVATE hopper_pin/engine/_core)
+# The sources' fingerprint: hopper_pin.engine.compiled refuses a core built from other sources than the
 # ones beside it (an editable install whose C++ changed since it was built).
 # (Configured again whenever they change, so that an incremental build cannot keep a stale one.)
-set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS hopper_pin/_core/core.cpp
-                                                              hopper_pin/_core/dop853_tables.hpp)
-file(SHA256 "${CMAKE_CURRENT_SOURCE_DIR}/hopper_pin/_core/core.cpp" CORE_CPP_SHA)
-file(SHA256 "${CMAKE_CURRENT_SOURCE_DIR}/hopper_pin/_core/dop853_tables.hpp" CORE_TABLES_SHA)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS hopper_pin/engine/_core/core.cpp
+                                                              hopper_pin/engine/_core/dop853_tables.hpp)
+file(SHA256 "${CMAKE_CURRENT_SOURCE_DIR}/hopper_pin/engine/_core/core.cpp" CORE_CPP_SHA)
+file(SHA256 "${CMAKE_CURRENT_SOURCE_DIR}/hopper_pin/engine/_core/dop853_tables.hpp" CORE_TABLES_SHA)
 string(SHA256 CORE_SOURCE_SHA "${CORE_CPP_SHA}${CORE_TABLES_SHA}")
 target_compile_definitions(_core PRIVATE HOPPER_CORE_SOURCE="${CORE_SOURCE_SHA}")
 # The wheel's libraries, found from site-packages/hopper_pin/ at run time.
-set_target_properties(_core PROPERTIES INSTALL_RPATH "$ORIGIN/../cmeel.prefix/lib" BUILD_RPATH "${CMEEL_PREFIX}/lib")
-install(TARGETS _core LIBRARY DESTINATION hopper_pin)
+set_target_properties(_core PROPERTIES INSTALL_RPATH "$ORIGIN/../../cmeel.prefix/lib" BUILD_RPATH "${CMEEL_PREFIX}/lib")
+install(TARGETS _core LIBRARY DESTINATION hopper_pin/engine)

@@ -21,20 +21,15 @@ from pathlib import Path
 import numpy as np
 
 import hopper_pin as hp
-from hopper_pin.codegen import unavailable as generated_unavailable
-from hopper_pin.compiled import CompiledDynamics, GeneratedDynamics, unavailable
-from hopper_pin.compiled import backend as backend_class
-from hopper_pin.dynamics import PinocchioDynamics
-from hopper_pin.hybrid import (
-    DEFAULT_ATOL,
-    DEFAULT_RTOL,
-    MAX_PHASE_EVALUATIONS,
-    MAX_PHASE_TIME,
-    collapsed_leg_length,
-)
-from hopper_pin.poincare import DEFAULT_FD_ATOL, DEFAULT_FD_RTOL, monodromy, return_map
-from hopper_pin.reference import ClosedFormDynamics
-from hopper_pin.search import GaitProblem, newton
+from hopper_pin.dynamics.closed_form_reference import ClosedFormDynamics
+from hopper_pin.dynamics.terms import PinocchioDynamics
+from hopper_pin.engine.codegen import unavailable as generated_unavailable
+from hopper_pin.engine.compiled import CompiledDynamics, GeneratedDynamics, unavailable
+from hopper_pin.engine.compiled import backend as backend_class
+from hopper_pin.gaits.newton import GaitProblem, newton
+from hopper_pin.hybrid.simulation import MAX_PHASE_EVALUATIONS, MAX_PHASE_TIME, collapsed_leg_length
+from hopper_pin.maps.poincare import monodromy, return_map
+from hopper_pin.settings import DEFAULT_ATOL, DEFAULT_RTOL, FD_ATOL, FD_RTOL
 
 
 def best_of(fn, repeat: int) -> float:
@@ -74,7 +69,7 @@ def bench_row(hopper, backend, method: str = "fd") -> tuple[dict, int]:
         calls["core"] = lambda: core.simulate(
             x, 1, DEFAULT_RTOL, DEFAULT_ATOL, MAX_PHASE_TIME, MAX_PHASE_EVALUATIONS, leg_min, 0.0
         )
-    calls["dp"] = lambda: monodromy(dyn, x, 1e-6, DEFAULT_FD_RTOL, DEFAULT_FD_ATOL, method=method)
+    calls["dp"] = lambda: monodromy(dyn, x, 1e-6, FD_RTOL, FD_ATOL, method=method)
     calls["search"] = lambda: newton(
         GaitProblem(hopper, (("xdot", 5.0),), backend=backend, monodromy=method), u0
     )
@@ -114,8 +109,8 @@ def bench_atlas() -> None:
     import tempfile
     from concurrent.futures import ProcessPoolExecutor
 
-    from hopper_pin.atlas import AtlasGrid, AtlasSettings, AtlasTask, Axis, run
-    from hopper_pin.atlas_store import AtlasStore
+    from hopper_pin.atlas.run import AtlasGrid, AtlasSettings, AtlasTask, Axis, run
+    from hopper_pin.atlas.store import AtlasStore
 
     spec = hp.load("chls").spec
     grid = AtlasGrid((Axis.parse("speed=4.6:5.4:4"), Axis.parse("hip.stiffness=8:12:8")))
@@ -177,7 +172,7 @@ def bench_stabilize(repeat: int) -> None:
     """Milliseconds per simulated hop of closed-loop runs over 1 cm of ground noise (seed 0, 20
     hops): CHLS under LQR, UTCS under LQR with updates within the step and under the predictive law,
     on each backend (``HOPPER_PIN_BACKEND``)."""
-    from hopper_pin.stabilize import (
+    from hopper_pin.control.stabilize import (
         design,
         ground_profile,
         linearized,
@@ -271,7 +266,7 @@ def main() -> int:
             f"{t['dp'] / t['map']:>8.1f} {t['search']:>8.3f} s {nit:>6}"
         )
     if args.branch:
-        from hopper_pin.continuation import GaitBranch, both_ways
+        from hopper_pin.continuation.branches import GaitBranch, both_ways
 
         hopper = hp.load("utcs")
         problem = GaitBranch(hopper, "speed", backend=backend_class(args.backend))

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Regenerate robots/{chls,chcs,utls,utcs,utes}.urdf from robots/hopper.urdf.xacro.
 
-Parameters: the paper's Table I (hopper_pin.paper.TABLE_I); stored guesses: STORED_GUESSES
+Parameters: the paper's Table I (hopper_pin.model.paper_tables.TABLE_I); stored guesses: STORED_GUESSES
 below. ``--check`` exits 1 (naming the files) when the checked-in files differ from the xacro.
 """
 
@@ -14,7 +14,7 @@ from pathlib import Path
 
 import xacro
 
-from hopper_pin.paper import TABLE_I
+from hopper_pin.model.paper_tables import TABLE_I
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -1,4 +1,4 @@
-"""Write ``hopper_pin/_core/dop853_tables.hpp``: scipy's DOP853 tables as C++ constants.
+"""Write ``hopper_pin/engine/_core/dop853_tables.hpp``: scipy's DOP853 tables as C++ constants.
 
 The compiled core's integrator follows scipy's ``DOP853`` step for step; its tables come from
 scipy's own module (``scipy.integrate._ivp.dop853_coefficients``), printed with ``repr`` so that
@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 from scipy.integrate._ivp import dop853_coefficients as c
 
-OUT = Path(__file__).resolve().parents[1] / "hopper_pin" / "_core" / "dop853_tables.hpp"
+OUT = Path(__file__).resolve().parents[1] / "hopper_pin" / "engine" / "_core" / "dop853_tables.hpp"
 
 
 def array(name: str, values: np.ndarray) -> str:

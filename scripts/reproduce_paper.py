@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 import hopper_pin as hp
-from hopper_pin.paper import ENERGY_CHANGE, STEPS_BEFORE_FAILURE, TABLE_I, TABLE_II, TABLE_III
+from hopper_pin.model.paper_tables import ENERGY_CHANGE, STEPS_BEFORE_FAILURE, TABLE_I, TABLE_II, TABLE_III
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -21,9 +21,7 @@ from pathlib import Path
 import numpy as np
 
 import hopper_pin as hp
-from hopper_pin.errors import InputError
-from hopper_pin.stabilize import (
-    DEFAULT_INPUTS,
+from hopper_pin.control.stabilize import (
     StepInputs,
     basin,
     default_bounds,
@@ -34,6 +32,8 @@ from hopper_pin.stabilize import (
     passive_loop,
     run_closed_loop,
 )
+from hopper_pin.errors import InputError
+from hopper_pin.settings import DEFAULT_INPUTS
 
 MODELS = ("chls", "chcs", "utls", "utcs", "utes")
 

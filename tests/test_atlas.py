@@ -19,7 +19,7 @@ import pytest
 from conftest import run_cli
 
 import hopper_pin as hp
-from hopper_pin.atlas import AtlasGrid, AtlasSettings, AtlasTask, Axis, fingerprint, run
+from hopper_pin.atlas.run import AtlasGrid, AtlasSettings, AtlasTask, Axis, fingerprint, run
 from hopper_pin.errors import InputError
 
 needs_browser = pytest.mark.skipif(
@@ -155,7 +155,18 @@ def test_killed_with_sigkill_then_resumed_gives_the_same_table(serial, tmp_path)
     every millisecond (the commits are about 0.2 s apart here, on the compiled core), and the
     count after the kill is what the resume must find."""
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "hopper_pin.cli", "atlas", *FAST, *GRID, "--workers", "1", "--out", str(out)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "hopper_pin.cli",
+        "atlas",
+        *FAST,
+        *GRID,
+        "--workers",
+        "1",
+        "--out",
+        str(out),
+    ]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     db = out / "atlas.sqlite"
 
@@ -222,7 +233,7 @@ def test_in_flight_tasks_are_bounded():
 def test_pictures_of_a_three_axis_grid(tmp_path):
     """One static map per value of the third axis, and a slider over it in the page; a cell is
     coloured by its most stable passive cycle and hatched when that cycle needs a pulling ground."""
-    from hopper_pin.atlas_plots import _maps, atlas_html, map_figures
+    from hopper_pin.viz.atlas_plots import _maps, atlas_html, map_figures
 
     grid = AtlasGrid((Axis.parse("speed=2:4:3"), Axis.parse("d=0.1:0.2:2"), Axis.parse("trunk.mass=8:10:2")))
     rows = []
@@ -274,7 +285,7 @@ def test_ctrl_c_ends_the_run_and_its_workers_promptly(tmp_path):
 
 
 def test_a_second_run_into_the_same_folder_is_refused_while_the_first_writes(tmp_path):
-    from hopper_pin.atlas_store import AtlasStore
+    from hopper_pin.atlas.store import AtlasStore
 
     with AtlasStore(tmp_path, "abc"):
         with pytest.raises(InputError, match="another hopper atlas is writing"):
@@ -359,7 +370,7 @@ def _hover_in_chromium(page: Path, where: tuple[float, float]) -> dict:
 def test_hovering_a_cell_shows_its_slice_in_chromium(serial):
     """The page's slice diagram follows the mouse: hovering a cell of the second row of the map
     replaces the first slice's branch with the second's."""
-    from hopper_pin.atlas_plots import _slices
+    from hopper_pin.viz.atlas_plots import _slices
 
     out, rows = serial
     grid = AtlasGrid((Axis.parse(GRID[1]), Axis.parse(GRID[3])))
@@ -370,7 +381,7 @@ def test_hovering_a_cell_shows_its_slice_in_chromium(serial):
 
 
 def test_a_failing_slice_is_a_row_not_the_end_of_the_atlas():
-    from hopper_pin.atlas import solve_slice
+    from hopper_pin.atlas.run import solve_slice
 
     grid = AtlasGrid((Axis.parse("speed=4.9:5.1:2"), Axis.parse("leg.rest=-1")))
     (row,) = solve_slice(AtlasTask(hp.load("chls").spec, grid, AtlasSettings(), 0))

@@ -14,12 +14,12 @@ import numpy as np
 import pytest
 
 import hopper_pin as hp
-from hopper_pin import compiled
-from hopper_pin.compiled import CompiledDynamics
-from hopper_pin.derivatives import Derivatives
-from hopper_pin.dynamics import PinocchioDynamics, energy, impact, stance_solution
-from hopper_pin.hybrid import simulate
-from hopper_pin.phases import PhaseDynamics
+from hopper_pin.dynamics.derivatives import Derivatives
+from hopper_pin.dynamics.terms import PinocchioDynamics, energy, impact, stance_solution
+from hopper_pin.engine import compiled
+from hopper_pin.engine.compiled import CompiledDynamics
+from hopper_pin.hybrid.phases import PhaseDynamics
+from hopper_pin.hybrid.simulation import simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 REGRESSION = json.loads((Path(__file__).parent / "data" / "regression_paper.json").read_text())["cases"]
@@ -307,10 +307,10 @@ def test_a_recorded_controlled_run_stays_on_python():
 def test_backend_names(monkeypatch):
     assert compiled.backend("python") is PinocchioDynamics
     assert compiled.backend("compiled") is CompiledDynamics
-    monkeypatch.setenv(compiled.ENVIRONMENT, "python")
+    monkeypatch.setenv(compiled.BACKEND_ENVIRONMENT, "python")
     assert compiled.backend() is PinocchioDynamics
     assert hp.ApexMap(paper("chls_r0")).backend is PinocchioDynamics
-    monkeypatch.setenv(compiled.ENVIRONMENT, "auto")
+    monkeypatch.setenv(compiled.BACKEND_ENVIRONMENT, "auto")
     assert compiled.backend() is CompiledDynamics
     with pytest.raises(hp.InputError, match="backend: expected one of auto, python, compiled"):
         compiled.backend("fast")
@@ -323,7 +323,7 @@ def test_dop853_tables_are_scipys():
     spec = importlib.util.spec_from_file_location("gen", ROOT / "scripts" / "gen_dop853.py")
     gen = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(gen)
-    assert (ROOT / "hopper_pin" / "_core" / "dop853_tables.hpp").read_text() == gen.header()
+    assert (ROOT / "hopper_pin" / "engine" / "_core" / "dop853_tables.hpp").read_text() == gen.header()
 
 
 @pytest.mark.parametrize("name,hopper", ROBOTS, ids=[n for n, _ in ROBOTS])
@@ -404,7 +404,7 @@ def test_a_core_built_from_other_sources_is_refused(tmp_path, monkeypatch):
     folder = tmp_path / "_core"
     folder.mkdir()
     for name in compiled.SOURCES:
-        text = (ROOT / "hopper_pin" / "_core" / name).read_text()
+        text = (ROOT / "hopper_pin" / "engine" / "_core" / name).read_text()
         (folder / name).write_text(text + ("\n// changed\n" if name == "core.cpp" else ""))
     monkeypatch.setattr(compiled, "__file__", str(tmp_path / "compiled.py"))
     assert compiled._source_sha256() != core.SOURCE_SHA256

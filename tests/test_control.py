@@ -5,9 +5,16 @@ import numpy as np
 import pytest
 
 import hopper_pin as hp
-from hopper_pin.control import StepFeedback, closed_loop_multipliers, controllability, dlqr, linearize
-from hopper_pin.dynamics import PinocchioDynamics
-from hopper_pin.poincare import central_jacobian
+from hopper_pin.control import (
+    StepFeedback,
+    StepInputs,
+    closed_loop_multipliers,
+    controllability,
+    dlqr,
+    linearize,
+)
+from hopper_pin.dynamics.terms import PinocchioDynamics
+from hopper_pin.maps.poincare import central_jacobian
 
 
 def test_scalar_lqr_is_the_textbook_gain():
@@ -61,7 +68,7 @@ def test_closed_loop_multipliers_match_the_simulated_closed_loop_map(utcs):
     K, _ = dlqr(lin.A, lin.B, np.eye(6), 10.0 * np.eye(2))
     predicted = closed_loop_multipliers(lin.A, lin.B, K)
     assert np.abs(predicted).max() < 1  # stabilized, the energy mode left where it was
-    law = StepFeedback(lin.x, lin.inputs, lin.u, K)
+    law = StepFeedback(StepInputs.parse(hopper, lin.inputs), lin.x, lin.u, K)
     dyn = PinocchioDynamics(hopper)
 
     def closed(xk):

@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 
 import hopper_pin as hp
-from hopper_pin.analysis import eigen_analysis, energy_gradient
-from hopper_pin.derivatives import Derivatives
-from hopper_pin.dynamics import PinocchioDynamics
-from hopper_pin.phases import hopper_system
-from hopper_pin.poincare import monodromy
-from hopper_pin.resets import ImpactReset
-from hopper_pin.variational import variational_monodromy
+from hopper_pin.dynamics.derivatives import Derivatives
+from hopper_pin.dynamics.terms import PinocchioDynamics
+from hopper_pin.gaits.analysis import eigen_analysis, energy_gradient
+from hopper_pin.hybrid.phases import hopper_system
+from hopper_pin.hybrid.resets import ImpactReset
+from hopper_pin.hybrid.variational import variational_monodromy
+from hopper_pin.maps.poincare import monodromy
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "robots" / "examples"
 MODELS = ["chls", "chcs", "utls", "utcs", "utes"]
@@ -146,7 +146,7 @@ def test_newton_with_the_exact_jacobian_converges_quadratically():
 
 
 def test_variational_needs_the_pinocchio_backend():
-    from hopper_pin.reference import ClosedFormDynamics
+    from hopper_pin.dynamics.closed_form_reference import ClosedFormDynamics
 
     with pytest.raises(hp.InputError, match="needs the Pinocchio backend"):
         hp.ApexMap(hp.load("chls"), backend=ClosedFormDynamics, method="variational")
@@ -213,7 +213,7 @@ def _flow_for(phase, der, size, until, y0, t0, with_jacobian):
 def test_saltation_matrix_through_an_event(fixed_points, name, event):
     """The map from a state 2 ms before an event to the time 2 ms after it: its Jacobian is
     Phi_after S Phi_before; central differences of the map over a sweep of steps show the V."""
-    from hopper_pin.derivatives import saltation
+    from hopper_pin.dynamics.derivatives import saltation
 
     hopper, x = fixed_points[name]
     dyn = PinocchioDynamics(hopper)

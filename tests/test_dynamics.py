@@ -5,9 +5,9 @@ import pytest
 from conftest import assert_terms_agree, random_state
 
 import hopper_pin as hp
-from hopper_pin.dynamics import PinocchioDynamics, energy, impact, spring_forces, stance_accelerations
-from hopper_pin.reference import ClosedFormDynamics
-from hopper_pin.springs import LAWS, Spring
+from hopper_pin.dynamics.closed_form_reference import ClosedFormDynamics
+from hopper_pin.dynamics.terms import PinocchioDynamics, energy, impact, spring_forces, stance_accelerations
+from hopper_pin.model.springs import LAWS, Spring
 
 
 @pytest.mark.parametrize("d", [0.0, 0.2])
@@ -92,7 +92,7 @@ def test_energy_split(models):
 
 @pytest.mark.parametrize("name", ["chls", "utes"])
 def test_flight_aba_on_locked_leg_equals_the_mass_matrix_solve(models, name, rng):
-    from hopper_pin.dynamics import flight_accelerations
+    from hopper_pin.dynamics.terms import flight_accelerations
 
     dyn = PinocchioDynamics(models[name])
     for _ in range(10):
@@ -108,7 +108,7 @@ def test_flight_aba_on_locked_leg_equals_the_mass_matrix_solve(models, name, rng
 
 def test_flight_falls_back_to_the_mass_matrix_when_the_leg_cannot_be_locked(tmp_path, models, rng):
     """Pinocchio refuses to lock a joint whose name a link shares; flight then solves with M."""
-    text = (hp.files.robots_dir() / "chls.urdf").read_text().replace("upper_leg", "leg")
+    text = (hp.model.files.robots_dir() / "chls.urdf").read_text().replace("upper_leg", "leg")
     path = tmp_path / "same_names.urdf"
     path.write_text(text)
     fallback, normal = PinocchioDynamics(hp.load(path)), PinocchioDynamics(models["chls"])

@@ -11,10 +11,10 @@ from conftest import assert_terms_agree, random_state
 from test_regression import FD_MULTIPLIERS
 
 import hopper_pin as hp
-from hopper_pin.cli import find_gait_main
-from hopper_pin.dynamics import PinocchioDynamics, impact
-from hopper_pin.hybrid import FLIGHT, STANCE, simulate
-from hopper_pin.reference import ClosedFormDynamics
+from hopper_pin.cli.main import find_gait_main
+from hopper_pin.dynamics.closed_form_reference import ClosedFormDynamics
+from hopper_pin.dynamics.terms import PinocchioDynamics, impact
+from hopper_pin.hybrid.simulation import FLIGHT, STANCE, simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "robots" / "examples"

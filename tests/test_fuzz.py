@@ -12,9 +12,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from hopper_pin.cli import main
+from hopper_pin.cli.main import main
 from hopper_pin.errors import HopperModelError
-from hopper_pin.model import from_urdf
+from hopper_pin.model.hopper import from_urdf
 
 ROOT = Path(__file__).resolve().parent.parent
 CHLS = (ROOT / "robots" / "chls.urdf").read_text()

@@ -25,8 +25,8 @@ from test_compiled import (
 )
 
 import hopper_pin as hp
-from hopper_pin import codegen, compiled
-from hopper_pin.compiled import CompiledDynamics, GeneratedDynamics
+from hopper_pin.engine import codegen, compiled
+from hopper_pin.engine.compiled import CompiledDynamics, GeneratedDynamics
 
 WHY = compiled.unavailable() or codegen.unavailable()
 if WHY is not None:
@@ -169,7 +169,7 @@ def test_processes_that_start_together_build_a_model_once(tmp_path, monkeypatch)
     (cache / program.parent.name).mkdir(parents=True)
     shutil.copy2(program, cache / program.parent.name / program.name)
     script = (
-        "import hopper_pin as hp; from hopper_pin import codegen; from hopper_pin.compiled import CompiledDynamics; "
+        "import hopper_pin as hp; from hopper_pin.engine import codegen; from hopper_pin.engine.compiled import CompiledDynamics; "
         "h = hp.load('utes'); print(codegen.library(*CompiledDynamics(h).serialized, h.foot.contact_frame))"
     )
     env = {**os.environ, codegen.CACHE_ENVIRONMENT: str(cache)}

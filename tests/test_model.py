@@ -9,13 +9,13 @@ import pytest
 from conftest import run_cli
 
 import hopper_pin as hp
-from hopper_pin.files import robots_dir
-from hopper_pin.model import HopperModelError
-from hopper_pin.paper import TABLE_I
+from hopper_pin.model.files import robots_dir
+from hopper_pin.model.hopper import HopperModelError
+from hopper_pin.model.paper_tables import TABLE_I
 
 ROOT = Path(__file__).resolve().parent.parent
 CHLS = (ROOT / "robots" / "chls.urdf").read_text()
-SCHEMAS = ROOT / "hopper_pin" / "schemas"
+SCHEMAS = ROOT / "hopper_pin" / "io" / "schemas"
 
 
 def test_checked_in_robot_files_match_the_xacro():
@@ -240,7 +240,7 @@ def test_cli_simulate_prints_apexes_and_writes_json(tmp_path):
     assert len(data["apexes"]) == 4 and len(data["apexes"][0]) == 6
     assert data["fall"] is None and len(data["steps"]) == 3
     assert [e["kind"] for e in data["events"][:3]] == ["touchdown", "liftoff", "apex"]
-    back = hp.Simulation.from_json(data)
+    back = hp.io.simulation_from_json(data)
     np.testing.assert_array_equal(back.apexes[-1], data["apexes"][-1])
     assert back.steps[1].touchdown.impulse.shape == (2,) and back.success
 

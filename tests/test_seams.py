@@ -8,14 +8,14 @@ import pinocchio as pin
 import pytest
 
 import hopper_pin as hp
-from hopper_pin.analysis import eigen_analysis
-from hopper_pin.dynamics import PinocchioDynamics
-from hopper_pin.events import FallReason
-from hopper_pin.guesses import ScanGrid, scan
-from hopper_pin.phases import hopper_system
-from hopper_pin.poincare import ApexMap, monodromy, return_map
-from hopper_pin.resets import ImpactReset
-from hopper_pin.search import GaitProblem, NewtonStatus, newton
+from hopper_pin.dynamics.terms import PinocchioDynamics
+from hopper_pin.gaits.analysis import eigen_analysis
+from hopper_pin.gaits.newton import GaitProblem, NewtonStatus, newton
+from hopper_pin.gaits.scan import ScanGrid, scan
+from hopper_pin.hybrid.events import FallReason
+from hopper_pin.hybrid.phases import hopper_system
+from hopper_pin.hybrid.resets import ImpactReset
+from hopper_pin.maps.poincare import ApexMap, monodromy, return_map
 
 CHLS_FIXED_POINT = np.array([0.5597, 0.0, 0.0, 5.0, -1.842, 11.0])
 
@@ -272,8 +272,8 @@ def test_paper_models_are_unstable_and_utcs_needs_a_pulling_ground(chls):
     utcs = hp.find_gait(hp.load("utcs"), 5.0)
     m = utcs.best.measures
     assert m.min_grf_z < 0 and m.negative_grf_time > 0
-    assert utcs.to_json()["fixed_points"][0]["grf_negative"] is True
-    from hopper_pin.report import gait_table
+    assert hp.io.gait_result_to_json(utcs)["fixed_points"][0]["grf_negative"] is True
+    from hopper_pin.viz.report import gait_table
 
     assert "NEGATIVE: the ground would have to pull" in gait_table(utcs)
 

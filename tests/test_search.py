@@ -8,10 +8,10 @@ import pytest
 from conftest import run_cli
 
 import hopper_pin as hp
-from hopper_pin.dynamics import PinocchioDynamics
-from hopper_pin.paper import CHLS_LEADING_EIGENVALUES_TEXT, TABLE_II
-from hopper_pin.poincare import monodromy, return_map
-from hopper_pin.search import GaitProblem, newton
+from hopper_pin.dynamics.terms import PinocchioDynamics
+from hopper_pin.gaits.newton import GaitProblem, newton
+from hopper_pin.maps.poincare import monodromy, return_map
+from hopper_pin.model.paper_tables import CHLS_LEADING_EIGENVALUES_TEXT, TABLE_II
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -36,7 +36,7 @@ def test_fixed_point_is_a_fixed_point(gaits, name):
     assert abs(fp.eigen.values[k] - 1.0) < 1e-3
     assert fp.eigen.energy_alignment > 0.999
     # the split adds up to the apex-to-apex change within the phases' integration error (1e-7 relative)
-    total = hp.dynamics.energy(fresh, fp.full_state[:5], fp.full_state[5:]).total
+    total = hp.dynamics.terms.energy(fresh, fp.full_state[:5], fp.full_state[5:]).total
     assert fp.measures.energy_change == pytest.approx(
         fp.measures.impact_loss + fp.measures.liftoff_loss, abs=1e-7 * total
     )
@@ -98,7 +98,7 @@ def test_free_hip_stiffness_is_reproducible_across_tolerances(free_stiffness):
 
 def test_free_parameter_at_loose_tolerance_reports_no_root(gaits):
     problem = GaitProblem(hp.load("chls"), (("xdot", 5.0),), ("hip.stiffness",))
-    from hopper_pin.search import NewtonStatus, newton_free_parameter
+    from hopper_pin.gaits.newton import NewtonStatus, newton_free_parameter
 
     res = newton_free_parameter(problem, problem.unknowns(gaits["chls"].best.apex))
     assert res.status is NewtonStatus.NO_ROOT and "tighten --rtol" in res.message
@@ -136,7 +136,7 @@ def test_cli_finds_utcs_and_json_validates(tmp_path):
     assert out.returncode == 0, out.stderr
     assert "energy direction" in out.stdout and "fixed point at apex" in out.stdout
     data = json.loads((tmp_path / "g.json").read_text())
-    schema = json.loads((ROOT / "hopper_pin" / "schemas" / "gait_result.schema.json").read_text())
+    schema = json.loads((ROOT / "hopper_pin" / "io" / "schemas" / "gait_result.schema.json").read_text())
     jsonschema.validate(data, schema)
     assert data["version"] == hp.__version__ and data["settings"]["speed"] == 5.0
     readme = (ROOT / "README.md").read_text()
@@ -220,7 +220,7 @@ def test_energy_neutral_cycle_is_the_root_of_the_liftoff_stretch_along_a_branch(
     """Two formulations of the energy-neutral CHLS cycle agree: the vertex of the speed balance
     (the free-parameter search) and the located sign change of the leg's stretch at liftoff on
     the branch in K_h (continuation, label EN), where both losses vanish."""
-    from hopper_pin.continuation import GaitBranch, branch_rows, continue_branch
+    from hopper_pin.continuation.branches import GaitBranch, branch_rows, continue_branch
 
     hopper = hp.load("chls")
     start = hp.find_gait(hopper, 5.0, rtol=1e-10, atol=1e-11, analysis="fixed_point")

@@ -6,7 +6,7 @@ def test_absurd_deflections_overflow_to_infinity_instead_of_raising():
     law's force, energy and stiffness are infinite (with the deflection's sign) far out."""
     import math
 
-    from hopper_pin.springs import LAWS
+    from hopper_pin.model.springs import LAWS
 
     for law in LAWS.values():
         for d in (1e3, -1e3, 1e200, -1e200):

@@ -11,12 +11,8 @@ import scipy.optimize
 from conftest import run_cli
 
 import hopper_pin as hp
-from hopper_pin.analysis import apex_energy
-from hopper_pin.compiled import backend
-from hopper_pin.control import dlqr
-from hopper_pin.dynamics import PinocchioDynamics
-from hopper_pin.stabilize import (
-    DEFAULT_INPUTS,
+from hopper_pin.control.linear import dlqr
+from hopper_pin.control.stabilize import (
     ControlledCycle,
     EventState,
     PredictiveFeedback,
@@ -35,6 +31,10 @@ from hopper_pin.stabilize import (
     run_closed_loop,
     step_map,
 )
+from hopper_pin.dynamics.terms import PinocchioDynamics
+from hopper_pin.engine.compiled import backend
+from hopper_pin.gaits.analysis import apex_energy
+from hopper_pin.settings import DEFAULT_INPUTS
 
 
 @pytest.fixture(scope="module")

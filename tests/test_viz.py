@@ -16,10 +16,10 @@ import pytest
 import umsgpack
 
 import hopper_pin as hp
-from hopper_pin.cli import plot_main
-from hopper_pin.dynamics import PinocchioDynamics
-from hopper_pin.plots import virtual_pivot_point
-from hopper_pin.viz import HopperScene, MeshcatServer, frames_from, write_html
+from hopper_pin.cli.main import plot_main
+from hopper_pin.dynamics.terms import PinocchioDynamics
+from hopper_pin.viz.plots import virtual_pivot_point
+from hopper_pin.viz.scene import HopperScene, MeshcatServer, frames_from, write_html
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 needs_browser = pytest.mark.skipif(
@@ -89,7 +89,7 @@ def test_the_view_shows_the_periodic_orbit_repeated(models):
     one = frames_from(sim, dyn, 30.0)
     step = sim.steps[0]
     stride = step.apex.after[0]
-    frames = hp.viz.repeat_period(one, 3, step.period, stride)
+    frames = hp.viz.scene.repeat_period(one, 3, step.period, stride)
     n = len(one.t)
     assert len(frames.t) == 3 * n and np.all(np.diff(frames.t) > 0)
     np.testing.assert_array_equal(frames.y[n : 2 * n, 1:], one.y[:, 1:])
@@ -102,7 +102,7 @@ def test_the_view_shows_the_periodic_orbit_repeated(models):
 
 
 def test_view_open_loop_is_labelled(tmp_path, capsys):
-    from hopper_pin.cli import view_main
+    from hopper_pin.cli.main import view_main
 
     assert view_main(["--model", "utcs", "--open-loop", "--quiet", "--html", str(tmp_path / "o.html")]) == 0
     out = capsys.readouterr().out
@@ -142,7 +142,7 @@ def utcs_html(tmp_path_factory):
     with MeshcatServer() as server:
         scene = HopperScene(hopper, server.visualizer(), com_trace=sim.trajectory.y[:, :2])
         scene.vis["hopper"].delete()
-        scene.vis[hp.viz.ARROW_PATH].delete()
+        scene.vis[hp.viz.scene.ARROW_PATH].delete()
         empty = write_html(scene, frames, 30.0, folder / "empty.html")
     return gait, empty, len(frames.t), scene.paths
 
@@ -314,7 +314,7 @@ def test_the_meshcat_server_ends_when_hopper_view_is_killed():
 
 
 def test_hopper_view_shows_a_saved_result(tmp_path, capsys):
-    from hopper_pin.cli import find_gait_main, view_main
+    from hopper_pin.cli.main import find_gait_main, view_main
 
     result = tmp_path / "gait.json"
     assert (

@@ -1,0 +1,439 @@
+"""The compiled core (``hopper_pin/engine/_core``, C++ on Pinocchio's C++ API) behind today's types.
+
+:class:`CompiledDynamics` is :class:`~hopper_pin.dynamics.terms.PinocchioDynamics` with a C++ twin of
+its hybrid step: ``hybrid.simulate`` hands it every simulation without a controller (recorded
+ones too: the trajectory comes back with scipy's own dense-output objects around the core's
+coefficients), and gets back a :class:`~hopper_pin.hybrid.simulation.Simulation` of the same events, steps
+and falls; ``variational.variational_monodromy`` hands it the exact ``DP`` and ``dP/dp``. The C++ integrator follows scipy's DOP853 step for step, so the two paths agree to
+round-off (``tests/test_compiled.py``: 1e-10 on the paper's models and the example robots). The
+Python path stays the reference, and the fallback wherever the extension does not import.
+
+The model crosses to C++ as Pinocchio's own serialization of the model the Python loader built
+and checked (``Model.saveToString``), so the two paths cannot disagree about the robot; the
+extension must be built against the same ``pin`` version as the one installed (it is checked at
+import).
+
+Backends by name: ``"python"`` (:class:`PinocchioDynamics`), ``"compiled"``
+(:class:`CompiledDynamics`), ``"generated"`` (:class:`GeneratedDynamics`: the compiled core with
+its right-hand sides and the variational equations' flow Jacobians from code that CasADi
+generates from Pinocchio's algorithms, ``codegen.py``; needs the ``casadi`` extra), ``"auto"``
+(compiled where it imports, else Python). The default
+comes from the environment variable ``HOPPER_PIN_BACKEND`` (``auto`` when unset), which the
+commands' ``--backend`` option sets, so that worker processes inherit it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from dataclasses import replace
+from functools import cached_property
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+
+from hopper_pin.dynamics.terms import PinocchioDynamics
+from hopper_pin.errors import InputError
+from hopper_pin.hybrid.events import Event, EventKind, Fall, FallReason
+from hopper_pin.settings import BACKEND_ENVIRONMENT, BACKENDS
+
+SOURCES = ("core.cpp", "dop853_tables.hpp")
+"""The core's sources, in the order of CMakeLists.txt's fingerprint."""
+LAW_CODES = {"linear": 0, "cubic": 1, "exponential": 2}
+"""The spring laws the core knows (``springs.LAWS``); a model with another law runs on Python."""
+
+EVENT_KINDS = (EventKind.TOUCHDOWN, EventKind.LIFTOFF, EventKind.APEX, EventKind.BOTTOM)
+"""The core's event codes, in order (core.cpp: EventKind)."""
+# The core's codes for how a phase or a step ended (core.cpp: PhaseEnd, StepFall).
+HIT, TIMEOUT, FAILED, WORK_LIMIT, NOT_FINITE_HIT, NOT_FINITE_APEX, FOOT_BELOW_APEX = range(7)
+
+
+def _import_core():
+    """The extension module, or the reason it is not usable (a string)."""
+    try:
+        from hopper_pin.engine import _core
+    except ImportError as err:
+        return f"the compiled core is not installed ({err})"
+    import pinocchio as pin
+
+    if _core.PINOCCHIO_VERSION != pin.__version__:
+        return (
+            f"the compiled core was built against Pinocchio {_core.PINOCCHIO_VERSION} but {pin.__version__} "
+            "is installed; reinstall hopper-pin"
+        )
+    source = _source_sha256()
+    if source is not None and source != getattr(_core, "SOURCE_SHA256", None):
+        return "the compiled core was built from other sources than these; rebuild it with pip install -e ."
+    return _core
+
+
+def _source_sha256() -> str | None:
+    """The fingerprint CMake gives the core's sources, from the sources beside this module (an
+    editable install); None where they are not there (a wheel ships only the built core)."""
+    folder = Path(__file__).resolve().parent / "_core"
+    try:
+        parts = [hashlib.sha256((folder / name).read_bytes()).hexdigest() for name in SOURCES]
+    except OSError:
+        return None
+    return hashlib.sha256("".join(parts).encode()).hexdigest()
+
+
+def unavailable() -> str | None:
+    """None when the compiled core imports and matches the installed Pinocchio, else why not."""
+    core = _import_core()
+    return core if isinstance(core, str) else None
+
+
+def backend_name(name: str | None = None) -> str:
+    """The backend ``name`` resolves to (``"python"`` or ``"compiled"``): ``None`` reads
+    ``HOPPER_PIN_BACKEND``; ``"auto"`` is compiled where the core imports. InputError for an
+    unknown name, or for ``"compiled"`` when the core does not import (naming why)."""
+    if name is None:
+        name = os.environ.get(BACKEND_ENVIRONMENT, "auto") or "auto"
+    if name not in BACKENDS:
+        raise InputError(f"backend: expected one of {', '.join(BACKENDS)}, got {name!r}")
+    why = unavailable()
+    if name in ("compiled", "generated") and why is not None:
+        raise InputError(f"backend {name}: {why}; use --backend python")
+    if name == "generated":
+        from hopper_pin.engine import codegen
+
+        why = codegen.unavailable()
+        if why is not None:
+            raise InputError(f"backend generated: {why}; or use --backend compiled")
+    if name == "auto":
+        return "python" if why is not None else "compiled"
+    return name
+
+
+def backend(name: str | None = None) -> type[PinocchioDynamics]:
+    """The dynamics class of the backend ``name`` (see :func:`backend_name`)."""
+    return {"compiled": CompiledDynamics, "generated": GeneratedDynamics}.get(
+        backend_name(name), PinocchioDynamics
+    )
+
+
+class CompiledDynamics(PinocchioDynamics):
+    """Pinocchio dynamics with the compiled hybrid step beside it (built on first use)."""
+
+    @cached_property
+    def core(self):
+        """The C++ model, or None where the core cannot run this model (then Python runs it)."""
+        return self._make_core()
+
+    @cached_property
+    def serialized(self) -> tuple[str, str]:
+        """``Model.saveToString()`` of the model and of its flight model ("" for none): what
+        crosses to C++ (the core, the generated tier's generator)."""
+        flight = self._flight_model
+        return self.hopper.model.saveToString(), "" if flight is None else flight.saveToString()
+
+    def _make_core(self):
+        module = _import_core()
+        return None if isinstance(module, str) else _build(module, self)
+
+    def simulate(self, apex: np.ndarray, steps: int, controller=None, **options):
+        """``hybrid.simulate`` on the compiled core (None when the core cannot run this model, or
+        for a recorded run with a controller)."""
+        core = self.core
+        if core is None or (controller is not None and options.get("record")):
+            return None
+        if controller is not None:
+            options.pop("record", None)
+            return _simulate_controlled(self, core, apex, steps, controller, **options)
+        return _simulate(self, core, apex, steps, **options)
+
+    def variational(self, apex: np.ndarray, rtol: float, atol: float, *, max_phase_time: float, leg_min: float,
+                    steps: int, parameters):  # fmt: skip
+        """``variational.variational_monodromy`` on the compiled core: the same equations,
+        saltation matrices and difference formulas for the parameter columns (None when a model
+        involved has no core)."""
+        cores = [[getattr(d, "core", None) for d in p.models] for p in parameters]
+        if self.core is None or any(c is None for group in cores for c in group):
+            return None
+        return _variational(self, apex, rtol, atol, max_phase_time, leg_min, steps, parameters, cores)
+
+
+class GeneratedDynamics(CompiledDynamics):
+    """The compiled core with the generated tier attached (``codegen.attach``: built on first
+    use, cached, checked against the direct calls). Where it cannot be built or fails its check,
+    the core runs on its direct calls, with a warning that says why."""
+
+    def _make_core(self):
+        core = super()._make_core()
+        if core is not None:
+            import warnings
+
+            from hopper_pin.engine import codegen
+
+            try:
+                codegen.attach(core, *self.serialized, self.hopper.foot.contact_frame)
+            except codegen.GenerationError as err:
+                warnings.warn(f"{err}; the compiled core runs on direct Pinocchio calls", stacklevel=2)
+        return core
+
+    @property
+    def generated(self) -> bool:
+        """Whether the core runs on generated code."""
+        core = self.core
+        return core is not None and core.has_generated
+
+
+def _build(module, dyn: CompiledDynamics):
+    """The core of ``dyn``'s model and its flight model (the held joints locked)."""
+    hopper = dyn.hopper
+    if any(s.law.name not in LAW_CODES for s in hopper.springs):
+        return None
+    layout = hopper.layout
+    return module.Core(
+        *dyn.serialized,
+        hopper.foot.contact_frame,
+        hopper.foot.centre_frame,
+        hopper.hip_joint,
+        float(hopper.foot.radius),
+        [s.index for s in hopper.springs],
+        [LAW_CODES[s.law.name] for s in hopper.springs],
+        [float(s.stiffness) for s in hopper.springs],
+        [float(s.rest) for s in hopper.springs],
+        list(layout.held),
+        [float(r) for r in layout.rest],
+        list(layout.section_index),
+    )
+
+
+def _simulate(
+    dyn: CompiledDynamics,
+    core,
+    apex,
+    steps,
+    *,
+    rtol,
+    atol,
+    max_phase_time,
+    leg_min,
+    x0,
+    max_calls,
+    record=False,
+):
+    from hopper_pin.hybrid.simulation import Simulation, Step
+
+    apex = dyn.layout.check_section(apex)
+    r = core.simulate(apex, steps, rtol, atol, max_phase_time, max_calls, leg_min, x0, record)
+    apexes = list(r.apexes.copy())
+    events = _events(r)
+    done = []
+    for k, (start, leg) in enumerate(zip(r.step_start, r.min_leg)):
+        td, lo, ap = events[3 * k : 3 * k + 3]
+        done.append(
+            Step(
+                apex_before=apexes[k],
+                apex_after=apexes[k + 1].copy(),
+                touchdown=td,
+                liftoff=lo,
+                apex=ap,
+                flight_time=(td.t - start) + (ap.t - lo.t),
+                stance_time=lo.t - td.t,
+                min_leg_length=float(leg),
+            )
+        )
+    fall = None if r.fall_kind < 0 else _fall(dyn, r, leg_min, max_phase_time, max_calls)
+    trajectory = None
+    if record:
+        rec = _recorded(core, r, events)
+        for k, step in enumerate(done):
+            low, negative = rec.stance_stats(step.touchdown.t, step.liftoff.t)
+            done[k] = replace(step, min_grf_z=low, negative_grf_time=negative)
+        trajectory = rec.finish()
+    return Simulation(apexes, done, events, fall, trajectory, int(r.nfev), steps)
+
+
+def _events(r) -> list[Event]:
+    """The core's events in today's type. The core's arrays are views of its result, so each is
+    copied once; an event's states are rows of those copies."""
+    before, after, impulse = r.event_before.copy(), r.event_after.copy(), r.impulse.copy()
+    events = []
+    for i, (code, t, (e0, e1)) in enumerate(
+        zip(r.event_kind.tolist(), r.event_t.tolist(), r.event_energy.tolist())
+    ):
+        kind = EVENT_KINDS[code]
+        if kind in (EventKind.APEX, EventKind.BOTTOM):  # no reset
+            y = before[i]
+            events.append(Event(kind, t, y, y, e0, e1))
+        else:
+            touchdown = kind is EventKind.TOUCHDOWN
+            events.append(Event(kind, t, before[i], after[i], e0, e1, impulse[i] if touchdown else None))
+    return events
+
+
+TO_TOUCHDOWN, FROM_TOUCHDOWN, FROM_TOUCHDOWN_TO_BOTTOM, FROM_BOTTOM = 1, 2, 3, 4
+"""The core's parts of a step (core.cpp: Part)."""
+COMPRESSION = 3
+"""The core's index of the compression phase (core.cpp: PhaseIndex)."""
+
+
+class _StepCores:
+    """The core for a controller's parameter values: spring rests (the held joints' too) changed
+    on a copy of the base core, in microseconds (``Hopper.rest_changes`` checks them); any other
+    parameter through ``Hopper.with_parameters`` and a core of its own (milliseconds)."""
+
+    def __init__(self, dyn: CompiledDynamics, core) -> None:
+        self.hopper, self.core = dyn.hopper, core
+        self.spring = {s.joint: (j, s.index) for j, s in enumerate(dyn.hopper.springs)}
+        self.held = {i: j for j, i in enumerate(dyn.hopper.layout.held)}
+        self.data = dyn.hopper.model.createData()
+
+    def __call__(self, values: dict[str, float]):
+        rests = self.hopper.rest_changes(values, self.data)
+        if rests is None:
+            core = CompiledDynamics(self.hopper.with_parameters(values)).core
+            if core is None:
+                raise InputError(f"{values}: the compiled core cannot run this model; use --backend python")
+            return core
+        spring, held = list(self.core.spring_rest), list(self.core.held_rest)
+        for joint, x in rests.items():
+            j, i = self.spring[joint]
+            spring[j] = x
+            if i in self.held:
+                held[self.held[i]] = x
+        return self.core.with_rest(spring, held)
+
+
+def _simulate_controlled(dyn: CompiledDynamics, core, apex, steps, controller, *, rtol, atol, max_phase_time,
+                         leg_min, x0, max_calls):  # fmt: skip
+    """``hybrid.simulate`` with a controller: one core call per step, or two where the controller
+    acts at touchdown (to just after the impact, then on to the apex), or three where it also acts
+    at the bottom (the second call stops there), each on the core of the parameter values in force;
+    the Python path's events, steps, inputs, injected energy and falls. Each step starts from the
+    section state of the apex before it (``zdot = 0``, the held joints at rest), where the Python
+    path carries the whole state on: the two differ by round-off."""
+    from hopper_pin.hybrid.simulation import Simulation, Step
+
+    apex = dyn.layout.check_section(apex)
+    cores = _StepCores(dyn, core)
+    at_touchdown = getattr(controller, "at_touchdown", None)
+    at_bottom = getattr(controller, "at_bottom", None)
+    first = 0 if at_touchdown is None and at_bottom is None else TO_TOUCHDOWN
+    args = (rtol, atol, max_phase_time, max_calls, leg_min)
+    apexes, done, events, inputs, nfev, fall = [apex.copy()], [], [], {}, 0, None
+    t, x = 0.0, float(x0)
+
+    def act(hook, k: int, event: Event) -> float:
+        """Apply a within-step hook's parameters after ``event``: the energy they add (J)."""
+        nonlocal inputs, core
+        new = {**inputs, **{name: float(v) for name, v in hook(k, event.after.copy()).items()}}
+        if new == inputs:
+            return 0.0
+        inputs = new
+        core = cores(inputs)
+        return core.energy(event.after) - event.energy_after
+
+    for k in range(steps):
+        new = {**inputs, **{name: float(v) for name, v in controller(k, apexes[-1]).items()}}
+        if new != inputs:
+            inputs = new
+            core = cores(inputs)
+        r = core.simulate(apexes[-1], 1, *args, x, False, first, t_start=t)
+        nfev += r.nfev
+        events.extend(_events(r))
+        injected, min_leg = 0.0, np.inf
+        if r.fall_kind < 0 and first == TO_TOUCHDOWN:
+            td = events[-1]
+            if at_touchdown is not None:
+                injected += act(at_touchdown, k, td)
+            part = FROM_TOUCHDOWN if at_bottom is None else FROM_TOUCHDOWN_TO_BOTTOM
+            r = core.simulate(apexes[-1], 1, *args, x, False, part, td.after, td.t)
+            nfev += r.nfev
+            events.extend(_events(r))
+            if r.fall_kind < 0 and events[-1].kind is EventKind.BOTTOM:
+                bottom = events.pop()
+                min_leg = float(r.part_min_leg)
+                injected += act(at_bottom, k, bottom)
+                r = core.simulate(apexes[-1], 1, *args, x, False, FROM_BOTTOM, bottom.after, bottom.t)
+                nfev += r.nfev
+                events.extend(_events(r))
+        if r.fall_kind >= 0:
+            fall = _fall(dyn, r, leg_min, max_phase_time, max_calls)
+            break
+        td, lo, ap = events[-3:]
+        apexes.append(r.apexes[-1].copy())
+        done.append(Step(
+            apex_before=apexes[-2], apex_after=apexes[-1].copy(), touchdown=td, liftoff=lo, apex=ap,
+            flight_time=(td.t - t) + (ap.t - lo.t), stance_time=lo.t - td.t,
+            min_leg_length=min(min_leg, float(r.min_leg[0])),
+            inputs=dict(inputs), injected=injected,
+        ))  # fmt: skip
+        t, x = ap.t, float(ap.after[0])
+    return Simulation(apexes, done, events, fall, None, nfev, steps)
+
+
+def _recorded(core, r, events):
+    """The Python path's recorder fed with the core's solver points and dense outputs (scipy's
+    own ``Dop853DenseOutput`` and ``OdeSolution`` around them, so that ``Trajectory.sample``
+    interpolates exactly as on the Python path), with the ground force and energy of the
+    samples from the core."""
+    from scipy.integrate import OdeSolution
+    from scipy.integrate._ivp.rk import Dop853DenseOutput
+
+    from hopper_pin.hybrid.simulation import FLIGHT, STANCE, _Recorder
+
+    rec = _Recorder(None, terms=core.sample_terms)
+    for i, (phase, ts, t_old, t_new, y_old, F) in enumerate(
+        zip(r.seg_phase, r.seg_ts, r.seg_t_old, r.seg_t, r.seg_y_old, r.seg_F)
+    ):
+        parts = [Dop853DenseOutput(a, b, y0, f.reshape(7, -1)) for a, b, y0, f in zip(t_old, t_new, y_old, F)]
+        rec.add(phase, SimpleNamespace(t=np.array(ts), sol=OdeSolution(ts, parts) if parts else None))
+        if i < len(events):
+            event = events[i]
+            rec.jump(event.t, event.after, STANCE if event.kind is EventKind.TOUCHDOWN else FLIGHT)
+    return rec
+
+
+def _variational(dyn, apex, rtol, atol, max_phase_time, leg_min, steps, parameters, cores):
+    from hopper_pin.hybrid.phases import hopper_system
+    from hopper_pin.hybrid.simulation import MAX_PHASE_EVALUATIONS
+    from hopper_pin.hybrid.variational import VariationalResult
+
+    apex = dyn.layout.check_section(apex)
+    r = dyn.core.variational(
+        apex, steps, rtol, atol, max_phase_time, MAX_PHASE_EVALUATIONS, leg_min, cores,
+        [list(p.weights) for p in parameters], [float(p.h) for p in parameters],
+    )  # fmt: skip
+    if r.fall_kind >= 0:
+        phase = hopper_system(dyn, leg_min).phases[r.fall_phase]
+        reason = {
+            HIT: phase.exits[r.fall_exit].fall if r.fall_exit >= 0 else None,
+            TIMEOUT: phase.timeout,
+            FAILED: FallReason.INTEGRATION_FAILED,
+            WORK_LIMIT: FallReason.WORK_LIMIT,
+            NOT_FINITE_HIT: FallReason.NOT_FINITE,
+        }[r.fall_kind]
+        message = f"{reason} in the variational {phase.name}"
+        fall = Fall(reason, float(r.fall_t), phase.mode, message, np.array(r.fall_y))
+        return VariationalResult(None, None, fall, int(r.nfev))
+    return VariationalResult(
+        np.array(r.matrix), np.array(r.apex), None, int(r.nfev), np.array(r.parameter_jacobian)
+    )
+
+
+def _fall(dyn, r, leg_min: float, max_phase_time: float, max_calls: int) -> Fall:
+    """The core's fall codes as the Python path words them (``hybrid.phase_fall``)."""
+    from hopper_pin.hybrid.phases import hopper_system
+    from hopper_pin.hybrid.simulation import apex_fall, phase_fall
+
+    t, y = float(r.fall_t), np.array(r.fall_y)
+    if r.fall_kind == NOT_FINITE_APEX:
+        return apex_fall(FallReason.NOT_FINITE, t, y)
+    if r.fall_kind == FOOT_BELOW_APEX:
+        return apex_fall(FallReason.NO_TOUCHDOWN, t, y)
+    system = hopper_system(dyn, leg_min)
+    phase = system.compression if r.fall_phase == COMPRESSION else system.phases[r.fall_phase]
+    kind = {
+        HIT: "exit",
+        TIMEOUT: "timeout",
+        FAILED: "failed",
+        WORK_LIMIT: "work_limit",
+        NOT_FINITE_HIT: "not_finite",
+    }
+    return phase_fall(phase, kind[r.fall_kind], t, y, exit=r.fall_exit, max_phase_time=max_phase_time,
+                      max_phase_evaluations=max_calls)  # fmt: skip

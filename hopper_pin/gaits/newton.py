@@ -1,0 +1,390 @@
+"""Newton's method on the apex Poincare map and the monodromy matrix (paper, "Gait search").
+
+Unknowns are the free apex coordinates plus any free model parameters; equations are
+``P_i(x) - x_i`` for the free coordinates plus, for each free parameter, one fixed coordinate's
+equation put back (by default ``xdot``: a free hip stiffness makes the cycle lose no energy).
+Newton: ``[I - DP] dx = P(x) - x``, ``x += rho dx``, with the step halved while a trial point
+falls or does not lower the residual.
+
+The Jacobians are central differences of ``P`` integrated at ``fd_rtol``/``fd_atol`` (default
+1e-10/1e-12, tighter than the map itself), so that the differences over ``2 eps`` are not
+integration noise: at the CHLS cycle ``DP`` at rtol 1e-8 carries 2e-6 relative noise, at 1e-10 it
+agrees with 1e-12 and 1e-13 to 2e-8 (``scripts/check_monodromy.py``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from hopper_pin.dynamics.terms import Dynamics
+from hopper_pin.engine.compiled import backend as default_backend
+from hopper_pin.errors import InputError
+from hopper_pin.hybrid.events import Name
+from hopper_pin.maps.poincare import ApexMap, central_jacobian, parameter_steps
+from hopper_pin.model.hopper import Hopper
+from hopper_pin.settings import DEFAULT_ATOL, DEFAULT_EPS, DEFAULT_RTOL, FD_ATOL, FD_RTOL
+
+
+class NewtonStatus(Name):
+    """How :func:`newton` ended."""
+
+    CONVERGED = "converged"
+    MAX_ITER = "max_iter"
+    """The iteration limit was reached."""
+    FALLS = "falls"
+    """The start, or a finite-difference point of the Jacobian, falls before the next apex."""
+    LINE_SEARCH = "line_search"
+    """No step length down to ``rho / 2^max_halvings`` lowered the residual."""
+    SINGULAR = "singular"
+    """The Jacobian ``D(P(x) - x)`` is singular."""
+    NO_ROOT = "no_root"
+    """Free parameter: the put-back equation has an extremum short of zero (no such cycle)."""
+
+
+@dataclass(frozen=True)
+class GaitProblem:
+    """A fixed-point problem: which apex coordinates are fixed, which parameters are free.
+
+    ``fixed`` maps apex coordinate names to their values (default: ``xdot`` at the speed);
+    ``free_parameters`` are registry parameter names (``hopper.registry``).
+    """
+
+    hopper: Hopper
+    fixed: tuple[tuple[str, float], ...]
+    free_parameters: tuple[str, ...] = ()
+    rtol: float = DEFAULT_RTOL
+    atol: float = DEFAULT_ATOL
+    fd_rtol: float = FD_RTOL
+    fd_atol: float = FD_ATOL
+    backend: Callable[[Hopper], Dynamics] | None = None
+    """Builds the dynamics of a hopper: None is the default backend (``compiled.backend()``:
+    the compiled core where it imports); :class:`~hopper_pin.dynamics.closed_form_reference.ClosedFormDynamics` for
+    comparisons."""
+    steps: int = 1
+    """Apex-to-apex steps of one map evaluation (``k`` for a period-k orbit)."""
+    monodromy: str = "fd"
+    """How Newton's Jacobian is computed: ``"fd"`` (central differences of the residual) or
+    ``"variational"`` (the exact ``DP``; parameter columns by central differences)."""
+    map: ApexMap = field(init=False, compare=False, repr=False)
+    """The return map the problem evaluates."""
+
+    def __post_init__(self) -> None:
+        if self.backend is None:
+            object.__setattr__(self, "backend", default_backend())
+        object.__setattr__(
+            self,
+            "map",
+            ApexMap(
+                self.hopper,
+                backend=self.backend,
+                rtol=self.rtol,
+                atol=self.atol,
+                fd_rtol=self.fd_rtol,
+                fd_atol=self.fd_atol,
+                steps=self.steps,
+                method=self.monodromy,
+            ),
+        )
+        layout = self.hopper.layout
+        for name, _ in self.fixed:
+            layout.index(name)
+        numeric = [k for k, p in self.hopper.registry.items() if p.numeric and p.field != "speed"]
+        for p in self.free_parameters:
+            if p not in numeric:
+                raise InputError(f"--free {p}: expected a numeric parameter, one of {', '.join(numeric)}")
+        if len(self.free_parameters) > len(self.fixed):
+            raise InputError(
+                f"{len(self.free_parameters)} free parameter(s) need as many fixed apex coordinates, got {len(self.fixed)}"
+            )
+
+    @property
+    def free_coordinates(self) -> tuple[str, ...]:
+        fixed = {n for n, _ in self.fixed}
+        return tuple(n for n in self.hopper.layout.section_names if n not in fixed)
+
+    @property
+    def equation_names(self) -> tuple[str, ...]:
+        return self.free_coordinates + tuple(n for n, _ in self.fixed[: len(self.free_parameters)])
+
+    def apex(self, u: np.ndarray) -> np.ndarray:
+        """The apex section state from the unknowns."""
+        layout = self.hopper.layout
+        x = np.empty(layout.section_size)
+        for name, value in self.fixed:
+            x[layout.index(name)] = value
+        for name, value in zip(self.free_coordinates, u):
+            x[layout.index(name)] = value
+        return x
+
+    def unknowns(self, apex: np.ndarray, params: Sequence[float] | None = None) -> np.ndarray:
+        """Unknown vector from an apex section state and free parameter values."""
+        coords = [apex[self.hopper.layout.index(n)] for n in self.free_coordinates]
+        if params is None:
+            params = [float(self.hopper.value(p)) for p in self.free_parameters]
+        return np.array(coords + list(params), dtype=float)
+
+    def parameters(self, u: np.ndarray) -> dict[str, float]:
+        """The free parameters' values in the unknowns ``u``."""
+        return dict(zip(self.free_parameters, map(float, u[len(self.free_coordinates) :])))
+
+    def dynamics(self, u: np.ndarray) -> Dynamics:
+        return self.map.dynamics(self.parameters(u))
+
+    def residual(self, u: np.ndarray, fd: bool = False) -> np.ndarray | None:
+        """``P(x) - x`` on the equations, or None when the hopper falls; ``fd`` integrates at
+        the finite-difference tolerances."""
+        x = self.apex(u)
+        rtol, atol = (self.fd_rtol, self.fd_atol) if fd else (self.rtol, self.atol)
+        value = self.map(x, self.parameters(u), rtol=rtol, atol=atol).apex
+        return None if value is None else self.equations(x, value)
+
+    def equations(self, x: np.ndarray, value: np.ndarray) -> np.ndarray:
+        """``P(x) - x`` on the equations, from the section state ``x`` and ``value = P(x)``."""
+        index = self.hopper.layout.index
+        return np.array([value[index(n)] - x[index(n)] for n in self.equation_names])
+
+    def jacobian(self, u: np.ndarray, eps: float) -> tuple[np.ndarray | None, int]:
+        """``d(P(x) - x)/du`` on the equations and the return-map evaluations it took (None when
+        a point falls)."""
+        if self.monodromy == "fd":
+            count = 0
+
+            def residual(w: np.ndarray) -> np.ndarray | None:
+                nonlocal count
+                count += 1
+                return self.residual(w, fd=True)
+
+            D, _ = central_jacobian(residual, u, self.steps_for(u, eps))
+            return D, count
+        tolerances = (self.fd_rtol, self.fd_atol)
+        mono = self.map.jacobian(
+            self.apex(u), self.parameters(u), self.free_parameters, eps=eps, tolerances=tolerances
+        )
+        if not mono.success:
+            return None, mono.evaluations
+        index = self.hopper.layout.index
+        rows = [index(n) for n in self.equation_names]
+        cols = [index(n) for n in self.free_coordinates]
+        D = mono.matrix[np.ix_(rows, cols)] - np.eye(self.hopper.layout.section_size)[np.ix_(rows, cols)]
+        return np.hstack((D, mono.parameter_jacobian[rows])), mono.evaluations
+
+    def steps_for(self, u: np.ndarray, eps: float) -> np.ndarray:
+        """Finite-difference steps of the unknowns: ``eps`` for coordinates, scaled for parameters."""
+        n = len(self.free_coordinates)
+        return np.concatenate((np.full(n, eps), parameter_steps(u[n:], eps)))
+
+
+@dataclass(frozen=True)
+class NewtonResult:
+    """Outcome of :func:`newton`. ``residuals`` holds ``max|P(x) - x|`` per iterate."""
+
+    u: np.ndarray
+    success: bool
+    status: NewtonStatus
+    message: str
+    nit: int
+    nfev: int
+    residuals: tuple[float, ...]
+    steps: tuple[float, ...]
+    """The relaxation ``rho`` actually taken at each iteration."""
+    jacobian: np.ndarray | None = None
+    """The last Jacobian ``d(P(x) - x)/du`` of the equations Newton solved with (None if none)."""
+
+
+def newton(
+    problem: GaitProblem,
+    u0: np.ndarray,
+    *,
+    rho: float = 1.0,
+    tol: float = 1e-10,
+    max_iter: int = 30,
+    eps: float = DEFAULT_EPS,
+    max_halvings: int = 12,
+) -> NewtonResult:
+    """Find ``u`` with ``max|P(x(u)) - x(u)| < tol`` on the problem's equations.
+
+    The Jacobian is ``problem.jacobian(u, eps)``: central differences of the residual at the
+    problem's finite-difference tolerances with steps ``problem.steps_for(u, eps)``, or the
+    variational ``DP`` (``problem.monodromy``). ``status`` is a :class:`NewtonStatus`.
+    """
+    if not 0 < rho <= 1:
+        raise InputError(f"rho must be in (0, 1], got {rho}")
+    if not tol > 0 or max_iter < 0 or not eps > 0:
+        raise InputError(
+            f"tol and eps must be positive and max_iter >= 0, got tol={tol}, eps={eps}, max_iter={max_iter}"
+        )
+    nfev = 0
+
+    def F(u, fd=False):
+        nonlocal nfev
+        nfev += 1
+        return problem.residual(u, fd)
+
+    u = np.asarray(u0, dtype=float).copy()
+    r = F(u)
+    norms: list[float] = []
+    taken: list[float] = []
+    D = None
+
+    def result(status: NewtonStatus, message: str, it: int) -> NewtonResult:
+        ok = status is NewtonStatus.CONVERGED
+        return NewtonResult(u, ok, status, message, it, nfev, tuple(norms), tuple(taken), D)
+
+    if r is None:
+        return result(NewtonStatus.FALLS, "the initial guess falls before the next apex", 0)
+    norms.append(float(np.abs(r).max()))
+    for it in range(max_iter + 1):
+        if norms[-1] < tol:
+            return result(NewtonStatus.CONVERGED, _converged_message(norms, tol, it), it)
+        if it == max_iter:
+            break
+        D, count = problem.jacobian(u, eps)
+        nfev += count
+        if D is None:
+            msg = "a finite-difference point falls (eps too large or at the edge of the basin)"
+            return result(NewtonStatus.FALLS, msg, it)
+        try:
+            du = np.linalg.solve(D, -r)
+        except np.linalg.LinAlgError:
+            return result(NewtonStatus.SINGULAR, "I - DP is singular", it)
+        step = rho
+        for _ in range(max_halvings + 1):
+            trial = u + step * du
+            rt = F(trial)
+            if rt is not None and np.abs(rt).max() < norms[-1]:
+                break
+            step *= 0.5
+        else:
+            msg = f"no step down to rho = {step * 2:.1e} lowered the residual {norms[-1]:.2e}"
+            return result(NewtonStatus.LINE_SEARCH, msg, it)
+        u, r = trial, rt
+        norms.append(float(np.abs(r).max()))
+        taken.append(step)
+    return result(NewtonStatus.MAX_ITER, _max_iter_message(norms, tol, max_iter), max_iter)
+
+
+def _converged_message(norms: Sequence[float], tol: float, it: int) -> str:
+    return f"residual {norms[-1]:.2e} < tol {tol:.0e} after {it} iteration(s)"
+
+
+def _max_iter_message(norms: Sequence[float], tol: float, max_iter: int, hint: str = "") -> str:
+    return f"residual {norms[-1]:.2e} >= tol {tol:.0e} after {max_iter} iterations{hint}"
+
+
+def newton_free_parameter(
+    problem: GaitProblem,
+    u0: np.ndarray,
+    *,
+    rho: float = 1.0,
+    tol: float = 1e-10,
+    max_iter: int = 30,
+    eps: float = DEFAULT_EPS,
+    step: float = 0.01,
+    inner_max_iter: int = 30,
+    xtol: float = 1e-7,
+) -> NewtonResult:
+    """Solve a problem with one free parameter ``p`` along the branch of fixed points.
+
+    The augmented Newton system is degenerate here: a fixed coordinate's equation put back (the
+    ``xdot`` equation, i.e. the energy balance) is ``g(p) = -c (p - p*)^2`` near an energy
+    conserving cycle, because both losses (impact, liftoff reset) are squares, so the cycle is a
+    tangency and the Jacobian is singular there; worse, ``|g| < tol`` holds on a whole band
+    ``|p - p*| < sqrt(tol / c)`` (for CHLS about 1e-3 Nm/rad), so "the first ``p`` with a small
+    residual" is not reproducible. The well-posed condition at a tangency is ``g'(p) = 0``.
+
+    For each ``p`` the regular problem with ``p`` fixed is solved by :func:`newton` (the
+    corrector); ``g`` is sampled at ``p`` and ``p +- h`` (``h`` from ``step |p|`` down to
+    ``1e-3 |p|``, which keeps integration noise in the vertex below 1e-6) and ``p`` moves to the
+    vertex of the interpolating parabola when its value there is at most ``tol`` (a tangency),
+    else to the parabola's nearest root (a transversal crossing). It stops when the move is
+    below ``xtol * max(1, |p|)`` and ``|g| < tol`` (``converged``), or when the move is that small
+    but ``g`` at the vertex stays below ``-tol`` (``no_root``: the energy balance has a maximum
+    short of zero). ``residuals`` are ``|g|`` per iterate, ``steps`` the moves of ``p``.
+    """
+    if len(problem.free_parameters) != 1:
+        raise InputError("newton_free_parameter needs exactly one free parameter")
+    n = len(problem.free_coordinates)
+    nfev = 0
+    state = {"coords": np.asarray(u0[:n], float)}
+
+    def branch(p: float) -> tuple[float | None, np.ndarray | None]:
+        """``g(p)`` on the fixed-point branch, and the branch point."""
+        nonlocal nfev
+        fixed_problem = replace(
+            problem,
+            hopper=problem.hopper.with_parameters({problem.free_parameters[0]: p}),
+            free_parameters=(),
+        )
+        res = newton(fixed_problem, state["coords"], rho=rho, tol=tol, max_iter=inner_max_iter, eps=eps)
+        nfev += res.nfev
+        if not res.success:
+            return None, None
+        full = problem.residual(np.append(res.u, p))
+        nfev += 1
+        if full is None:
+            return None, None
+        return float(full[n]), np.append(res.u, p)
+
+    name = problem.free_parameters[0]
+    p = float(u0[n])
+    g, u = branch(p)
+    norms: list[float] = []
+    taken: list[float] = []
+
+    def result(status: NewtonStatus, message: str, it: int) -> NewtonResult:
+        ok = status is NewtonStatus.CONVERGED
+        return NewtonResult(u, ok, status, message, it, nfev, tuple(norms), tuple(taken))
+
+    if g is None:
+        u = np.asarray(u0, float)
+        return result(NewtonStatus.FALLS, f"no fixed point with {name} = {p:g} to start from", 0)
+    state["coords"] = u[:n]
+    norms.append(abs(g))
+    scale = max(abs(p), 1.0)
+    h, h_min = step * scale, 1e-3 * scale
+    for it in range(max_iter):
+        g_minus, _ = branch(p - h)
+        g_plus, _ = branch(p + h)
+        state["coords"] = u[:n]
+        if g_minus is None or g_plus is None:
+            h *= 0.5
+            continue
+        a = (g_plus - 2 * g + g_minus) / (2 * h * h)
+        b = (g_plus - g_minus) / (2 * h)
+        vertex = -b / (2 * a) if a != 0.0 else None
+        at_vertex = None if vertex is None else g + b * vertex / 2  # g - b^2 / (4a)
+        disc = b * b - 4 * a * g
+        tangency = a < 0 and at_vertex <= tol
+        if tangency or (vertex is not None and disc < 0):
+            dp = vertex
+        elif a == 0.0:
+            dp = -g / b
+        else:
+            dp = min(((-b + np.sqrt(disc)) / (2 * a), (-b - np.sqrt(disc)) / (2 * a)), key=abs)
+        dp = float(np.clip(dp, -25 * h, 25 * h))
+        g_new, u_new = branch(p + dp)
+        if g_new is None:
+            h *= 0.5
+            continue
+        p, g, u = p + dp, g_new, u_new
+        state["coords"] = u[:n]
+        norms.append(abs(g))
+        taken.append(dp)
+        scale = max(abs(p), 1.0)
+        if abs(dp) < xtol * scale:
+            if abs(g) < tol:
+                kind = "the tangency (energy balance at its maximum)" if tangency else "a root"
+                msg = f"{name} = {p:.9g} at {kind}: |g| = {abs(g):.2e} < tol {tol:.0e} after {it + 1} iteration(s)"
+                return result(NewtonStatus.CONVERGED, msg, it + 1)
+            if tangency or disc < 0:
+                msg = (
+                    f"the put-back equation has its maximum {g:.3e} at {name} = {p:.9g}, not 0: no such "
+                    "cycle nearby, or integration drift above tol (tighten --rtol/--atol)"
+                )
+                return result(NewtonStatus.NO_ROOT, msg, it + 1)
+        h = max(min(h, 4 * abs(dp)), h_min)
+    msg = _max_iter_message(norms, tol, max_iter)
+    return result(NewtonStatus.MAX_ITER, msg, max_iter)

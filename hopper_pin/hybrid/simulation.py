@@ -1,0 +1,487 @@
+"""Hybrid simulation: walk the phase table (``phases.py``) step after step from an apex state.
+
+One step: descent (flight) -> touchdown (impact) -> stance -> liftoff (reset) -> ascent
+(flight) -> apex. Each phase is integrated with :func:`scipy.integrate.solve_ivp`; its guards
+are located on the dense output to the solver's accuracy. Held joints (``state.py``) stay at
+rest in flight and are reset there at liftoff.
+
+A fall ends the simulation and is reported in the result; it is never raised. An optional
+controller sets model parameters at every apex for the step that follows (step-to-step
+feedback). Times in s, energies in J, forces in N, impulses in N s.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from hopper_pin.dynamics.terms import Dynamics, energy
+from hopper_pin.errors import InputError
+from hopper_pin.hybrid.events import Event, EventKind, Fall, FallReason, PhaseName
+from hopper_pin.hybrid.phases import Exit, Phase, PhaseDynamics, hopper_system
+from hopper_pin.settings import DEFAULT_ATOL, DEFAULT_RTOL, check_tolerances
+
+FLIGHT, STANCE = 0, 1
+"""Phase codes of :attr:`Trajectory.phase`."""
+LEG_COLLAPSE = 0.2
+"""The leg counts as collapsed below this fraction of its rest length (hip to foot centre)."""
+MAX_PHASE_TIME = 5.0
+"""Simulated time a phase may take before it ends in its timeout fall, s."""
+MAX_PHASE_EVALUATIONS = 100_000
+"""Right-hand side evaluations one phase may take (a normal phase takes a few hundred)."""
+
+
+def collapsed_leg_length(hopper) -> float:
+    """The hip to foot-centre distance (m) below which the leg counts as collapsed by default."""
+    return LEG_COLLAPSE * hopper.rest_leg_length
+
+
+@dataclass(frozen=True)
+class Step:
+    """One apex-to-apex step."""
+
+    apex_before: np.ndarray
+    apex_after: np.ndarray
+    touchdown: Event
+    liftoff: Event
+    apex: Event
+    flight_time: float
+    """Total time in flight (descent and ascent), s."""
+    stance_time: float
+    min_leg_length: float
+    """Minimum hip to foot-centre distance over the solver's points in stance, m."""
+    min_grf_z: float | None = None
+    """Minimum vertical ground reaction force in stance (N); only with ``record=True``."""
+    negative_grf_time: float | None = None
+    """Time in stance with ``f_z < 0`` (s); only with ``record=True``."""
+    inputs: dict[str, float] = field(default_factory=dict)
+    """Parameters a controller set for this step (registry names); empty in open loop."""
+    injected: float = 0.0
+    """Energy added by parameters changed within the step, at touchdown or at the bottom of the
+    stance (J): the total energy just after each change minus just before it, summed."""
+
+    @property
+    def impact_loss(self) -> float:
+        return self.touchdown.energy_change
+
+    @property
+    def liftoff_loss(self) -> float:
+        return self.liftoff.energy_change
+
+    @property
+    def period(self) -> float:
+        return self.flight_time + self.stance_time
+
+
+@dataclass
+class Trajectory:
+    """Samples of the hybrid trajectory; states at events appear twice (before and after).
+
+    ``t`` (N,), ``y`` (N, 2n) full states, ``phase`` (N,) 0 flight / 1 stance, ``grf`` (N, 2)
+    ground reaction force (zero in flight), ``energy`` (N,) total energy. ``segments`` keeps each
+    phase's dense output ``(phase, t0, t1, OdeSolution)`` for resampling.
+    """
+
+    t: np.ndarray
+    y: np.ndarray
+    phase: np.ndarray
+    grf: np.ndarray
+    energy: np.ndarray
+    segments: list[tuple[int, float, float, object]] = field(repr=False)
+
+    def sample(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """States (len(times), 2n) and phases at ``times`` from the dense output."""
+        times = np.asarray(times, dtype=float)
+        ys = np.empty((len(times), self.y.shape[1]))
+        phases = np.empty(len(times), dtype=int)
+        for i, t in enumerate(times):
+            for phase, t0, t1, sol in self.segments:
+                if t <= t1 or (phase, t0, t1, sol) == self.segments[-1]:
+                    ys[i] = sol(min(max(t, t0), t1))
+                    phases[i] = phase
+                    break
+        return ys, phases
+
+
+@dataclass
+class Simulation:
+    """Result of :func:`simulate`: apex states reached, steps, events, and the fall if any."""
+
+    apexes: list[np.ndarray]
+    steps: list[Step]
+    events: list[Event]
+    fall: Fall | None
+    trajectory: Trajectory | None
+    nfev: int
+    steps_requested: int
+
+    @property
+    def success(self) -> bool:
+        return self.fall is None and len(self.steps) == self.steps_requested
+
+    @property
+    def message(self) -> str:
+        if self.fall is not None:
+            return f"fell after {len(self.steps)} step(s): {self.fall.reason} ({self.fall.message})"
+        return f"completed {len(self.steps)} step(s)"
+
+
+Controller = Callable[[int, np.ndarray], Mapping[str, float]]
+"""``controller(k, apex) -> {parameter: value}``: called at the ``k``-th apex crossing (``k = 0``
+at the start) with the section state; the registry parameters it returns hold from then on
+(until it returns them again), i.e. for step ``k + 1`` and after.
+
+A controller may also have a method ``at_touchdown(k, y) -> {parameter: value}``, called in
+step ``k`` right after the touchdown impact with the full state ``y``: the parameters it returns
+hold from there on (stance, the following flight, until changed). A spring's rest changed there
+changes the stored energy at once, by an amount linear in the change where the spring is loaded
+(a hip spring at touchdown): that is an input that can hold the speed against the losses, which
+no parameter held over a whole step from apex can (``control.py``). The energy it adds is
+``Step.injected``.
+
+Likewise ``at_bottom(k, y)`` (an attribute that may be None: no split), called at the bottom of
+the stance (the base's ``zdot`` coming up through 0, ``phases.py``) where the leg spring is near
+its largest compression: a leg rest length changed there adds ``k d`` per metre (``d`` the
+spring's deflection). If liftoff comes before the bottom, it is not called in that step."""
+
+
+class _WorkLimit(Exception):
+    """Internal: a phase exceeded its right-hand side evaluations."""
+
+
+class _Fell(Exception):
+    """Internal: a phase ended in a fall (carried to :func:`simulate`, which returns it)."""
+
+    def __init__(self, fall: Fall) -> None:
+        self.fall = fall
+
+
+APEX_FALLS = {
+    FallReason.NOT_FINITE: "apex state is not finite",
+    FallReason.NO_TOUCHDOWN: "foot at or below the ground at apex",
+}
+
+
+def apex_fall(reason: FallReason, t: float, y: np.ndarray) -> Fall:
+    """A fall found at an apex, before the step's descent (``reason`` in :data:`APEX_FALLS`)."""
+    return Fall(reason, t, PhaseName.FLIGHT, APEX_FALLS[reason], y)
+
+
+def phase_fall(
+    phase: Phase,
+    kind: str,
+    t: float,
+    y: np.ndarray,
+    *,
+    exit: int = 0,
+    max_phase_time: float,
+    max_phase_evaluations: int,
+    message: str | None = None,
+) -> Fall:
+    """How a phase ended in a fall, worded once for the Python and the compiled paths: ``kind``
+    ``"exit"`` (the phase's exit number ``exit`` was met), ``"timeout"``, ``"failed"`` (the solver
+    gave up; ``message`` is its own), ``"work_limit"`` or ``"not_finite"`` (at an event)."""
+    if kind == "exit":
+        way = phase.exits[exit]
+        return Fall(way.fall, t, phase.mode, way.message, y)
+    if kind == "timeout":
+        text = f"{str(phase.timeout).replace('_', ' ')} within {max_phase_time} s"
+        return Fall(phase.timeout, t, phase.mode, text, y)
+    if kind == "failed":
+        return Fall(FallReason.INTEGRATION_FAILED, t, phase.mode, message or TOO_SMALL_STEP, y)
+    if kind == "work_limit":
+        text = message or f"more than {max_phase_evaluations} right-hand side evaluations in {phase.name}"
+        return Fall(FallReason.WORK_LIMIT, t, phase.mode, text, y)
+    return Fall(FallReason.NOT_FINITE, t, phase.mode, "state is not finite", y)
+
+
+TOO_SMALL_STEP = "Required step size is less than spacing between numbers."
+"""solve_ivp's message when its step size underflows (the compiled core's one failure)."""
+
+
+def _energy(dyn: Dynamics, y: np.ndarray) -> float:
+    n = dyn.layout.nq
+    return energy(dyn, y[:n], y[n:]).total
+
+
+def simulate(
+    dyn: Dynamics,
+    apex: np.ndarray,
+    steps: int = 1,
+    *,
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
+    method: str = "DOP853",
+    record: bool = False,
+    max_phase_time: float = MAX_PHASE_TIME,
+    min_leg_length: float | None = None,
+    x0: float = 0.0,
+    controller: Controller | None = None,
+    max_phase_evaluations: int = MAX_PHASE_EVALUATIONS,
+    max_phase_seconds: float | None = None,
+) -> Simulation:
+    """Simulate ``steps`` apex-to-apex steps from the apex section state ``apex``.
+
+    ``apex`` is in the order of ``dyn.layout.section_names`` (for the paper's models
+    ``[z, theta, phi, xdot, thetadot, phidot]``); the full initial state has ``x = x0``,
+    ``zdot = 0`` and the held joints at rest. ``rtol``/``atol`` go to solve_ivp (defaults are the
+    paper's). With ``record=True`` the result carries a :class:`Trajectory` and GRF statistics.
+    The leg counts as collapsed below ``min_leg_length`` (default ``0.2`` times the hip to
+    foot-centre distance at rest, ``0.2 l0`` for the paper's models). ``controller`` (see
+    :data:`Controller`) changes parameters between steps; the dynamics for the new values are
+    built with ``type(dyn)(hopper)``, and the held joints move to their (new) rest at that apex
+    (on the compiled core: a core for the new values, ``compiled.py``; recorded controlled runs
+    stay here).
+    A phase that needs more than ``max_phase_evaluations`` right-hand side evaluations ends in the
+    fall ``work_limit`` (absurd states: the work per call is bounded); so does one that takes more
+    than ``max_phase_seconds`` of wall time, a bound that is off by default because it makes the
+    result depend on the machine.
+    """
+    if steps < 1:
+        raise InputError(f"steps must be >= 1, got {steps}")
+    check_tolerances(rtol, atol)
+    leg_min = collapsed_leg_length(dyn.hopper) if min_leg_length is None else min_leg_length
+    compiled = getattr(dyn, "simulate", None)
+    if compiled is not None and max_phase_seconds is None and method == "DOP853":
+        sim = compiled(
+            apex, steps, controller, rtol=rtol, atol=atol, max_phase_time=max_phase_time, leg_min=leg_min, x0=x0,
+            max_calls=max_phase_evaluations, record=record,
+        )  # fmt: skip
+        if sim is not None:
+            return sim
+    limits = {"max_phase_time": max_phase_time, "max_phase_evaluations": max_phase_evaluations}
+    system = hopper_system(dyn, leg_min)
+    base, inputs = dyn.hopper, {}
+    y = system.section.embed(apex, x0)
+    t = 0.0
+    apexes = [system.section.project(y)]
+    done: list[Step] = []
+    events: list[Event] = []
+    rec = _Recorder(system.flows) if record else None
+    nfev = 0
+
+    def run(phase: Phase, y0: np.ndarray, t0: float) -> tuple[float, np.ndarray, object, Exit]:
+        """Integrate one phase to an exit that is not a fall: ``(t, y, solution, exit)``, or raise
+        _Fell."""
+        nonlocal nfev
+        calls = 0
+        deadline = None if max_phase_seconds is None else time.monotonic() + max_phase_seconds
+
+        def flow(t: float, y: np.ndarray) -> np.ndarray:
+            nonlocal calls
+            calls += 1
+            if calls > max_phase_evaluations or (deadline is not None and time.monotonic() > deadline):
+                raise _WorkLimit
+            return phase.flow(t, y)
+
+        try:
+            sol = solve_ivp(
+                flow,
+                (t0, t0 + max_phase_time),
+                y0,
+                method=method,
+                rtol=rtol,
+                atol=atol,
+                events=phase.guards,
+                dense_output=record,
+            )
+        except _WorkLimit:
+            nfev += calls
+            message = None
+            if calls <= max_phase_evaluations:
+                message = f"more than {max_phase_seconds:g} s of wall time in {phase.name}"
+            raise _Fell(phase_fall(phase, "work_limit", t0, y0, **limits, message=message)) from None
+        nfev += sol.nfev
+        if rec is not None:
+            rec.add(STANCE if phase.mode is PhaseName.STANCE else FLIGHT, sol)
+        if sol.status == -1:
+            raise _Fell(phase_fall(phase, "failed", t0, y0, **limits, message=sol.message))
+        for i, (way, te, ye) in enumerate(zip(phase.exits, sol.t_events, sol.y_events)):
+            if len(te):
+                t_hit, y_hit = float(te[0]), ye[0].copy()
+                if not np.all(np.isfinite(y_hit)):
+                    raise _Fell(phase_fall(phase, "not_finite", t_hit, y_hit, **limits))
+                if way.fall is None:
+                    return t_hit, y_hit, sol, way
+                raise _Fell(phase_fall(phase, "exit", t_hit, y_hit, exit=i, **limits))
+        raise _Fell(phase_fall(phase, "timeout", float(sol.t[-1]), sol.y[:, -1], **limits))
+
+    def log(event: Event, next_phase: int) -> None:
+        """Keep an event, and its state after the reset as the next phase's first sample."""
+        events.append(event)
+        if rec is not None:
+            rec.jump(event.t, event.after, next_phase)
+
+    def act(hook, k: int, y_now: np.ndarray) -> float:
+        """Apply a within-step hook's parameters at ``y_now``: the energy they add (J)."""
+        nonlocal inputs, dyn, system
+        new = {**inputs, **{name: float(v) for name, v in hook(k, y_now).items()}}
+        if new == inputs:
+            return 0.0
+        before = _energy(dyn, y_now)
+        inputs = new
+        dyn = type(dyn)(base.with_parameters(inputs))
+        system = hopper_system(dyn, leg_min)
+        if rec is not None:
+            rec.flows = system.flows
+        return _energy(dyn, y_now) - before
+
+    try:
+        for k in range(steps):
+            if controller is not None:
+                new = {**inputs, **{name: float(v) for name, v in controller(k, apexes[-1]).items()}}
+                if new != inputs:
+                    inputs = new
+                    dyn = type(dyn)(base.with_parameters(inputs))
+                    system = hopper_system(dyn, leg_min)
+                    y = dyn.layout.reset_held(y)
+                    if rec is not None:
+                        rec.flows = system.flows
+            start = t
+            if not np.all(np.isfinite(y)):
+                raise _Fell(apex_fall(FallReason.NOT_FINITE, t, y))
+            if system.touchdown.value(y) <= 0.0:
+                raise _Fell(apex_fall(FallReason.NO_TOUCHDOWN, t, y))
+            descent, stance, ascent = system.phases
+            t_td, y_minus, _, _ = run(descent, y, t)
+            y_plus, impulse = descent.transition.reset.apply(y_minus)
+            td = Event(
+                EventKind.TOUCHDOWN,
+                t_td,
+                y_minus,
+                y_plus,
+                _energy(dyn, y_minus),
+                _energy(dyn, y_plus),
+                impulse,
+            )
+            log(td, STANCE)
+            injected = 0.0
+            at_touchdown = getattr(controller, "at_touchdown", None)
+            if at_touchdown is not None:
+                injected += act(at_touchdown, k, y_plus)
+            at_bottom = getattr(controller, "at_bottom", None)
+            t_st, y_st, stance_sols, way = t_td, y_plus, [], None
+            if at_bottom is not None:
+                t_st, y_st, sol, way = run(system.compression, y_plus, t_td)
+                stance_sols.append(sol)
+                if way.event is EventKind.BOTTOM:
+                    injected += act(at_bottom, k, y_st)
+            _, stance, ascent = system.phases  # the hooks may have changed the model
+            if way is not None and way.event is EventKind.LIFTOFF:
+                t_lo, y_lo = t_st, y_st
+            else:
+                t_lo, y_lo, sol, _ = run(stance, y_st, t_st)
+                stance_sols.append(sol)
+            y_reset, _ = stance.transition.reset.apply(y_lo)
+            lo = Event(EventKind.LIFTOFF, t_lo, y_lo, y_reset, _energy(dyn, y_lo), _energy(dyn, y_reset))
+            log(lo, FLIGHT)
+            t, y, _, _ = run(ascent, y_reset, t_lo)
+            e_apex = _energy(dyn, y)
+            ap = Event(EventKind.APEX, t, y, y, e_apex, e_apex)
+            stats = rec.stance_stats(t_td, t_lo) if rec is not None else (None, None)
+            leg = system.flows.leg_length
+            done.append(
+                Step(
+                    apex_before=apexes[-1],
+                    apex_after=system.section.project(y),
+                    touchdown=td,
+                    liftoff=lo,
+                    apex=ap,
+                    flight_time=(t_td - start) + (t - t_lo),
+                    stance_time=t_lo - t_td,
+                    min_leg_length=min(
+                        min(leg(p) for sol in stance_sols for p in np.ascontiguousarray(sol.y.T)), leg(y_lo)
+                    ),
+                    min_grf_z=stats[0],
+                    negative_grf_time=stats[1],
+                    inputs=dict(inputs),
+                    injected=injected,
+                )
+            )
+            apexes.append(system.section.project(y))
+            log(ap, FLIGHT)
+    except _Fell as fell:
+        return Simulation(apexes, done, events, fell.fall, rec.finish() if rec else None, nfev, steps)
+    return Simulation(apexes, done, events, None, rec.finish() if rec else None, nfev, steps)
+
+
+class _Recorder:
+    """Collects the trajectory of a recorded simulation."""
+
+    SAMPLES_PER_STEP = 8
+
+    def __init__(self, flows: PhaseDynamics | None, terms=None) -> None:
+        self.flows = flows
+        """The flows of the current step (a controller may change them at an apex)."""
+        self.terms = terms
+        """``terms(y (N, 2n), phase (N,)) -> (grf (N, 2), energy (N,))`` for many samples at once
+        (the compiled core's), instead of the flows one sample at a time."""
+        self.t: list[float] = []
+        self.y: list[np.ndarray] = []
+        self.phase: list[int] = []
+        self.owner: list[PhaseDynamics] = []
+        self.segments: list[tuple[int, float, float, object]] = []
+
+    def add(self, phase: int, sol) -> None:
+        ts = sol.t
+        if sol.sol is not None and len(ts) > 1:
+            fine = np.linspace(0.0, 1.0, self.SAMPLES_PER_STEP, endpoint=False)
+            ts = np.concatenate([a + (b - a) * fine for a, b in zip(ts[:-1], ts[1:])])
+            t_last = sol.t[-1]  # the terminal event's time, where solve_ivp stops
+            ts = np.append(ts, t_last)
+            ys = sol.sol(ts).T
+            self.segments.append((phase, float(sol.t[0]), float(t_last), sol.sol))
+        else:
+            ys = sol.y.T
+        self.t.extend(ts)
+        self.y.extend(ys)
+        self.phase.extend([phase] * len(ts))
+        self.owner.extend([self.flows] * len(ts))
+
+    def jump(self, t: float, y: np.ndarray, phase: int) -> None:
+        self.t.append(t)
+        self.y.append(y.copy())
+        self.phase.append(phase)
+        self.owner.append(self.flows)
+
+    @staticmethod
+    def _grf(flows: PhaseDynamics, y: np.ndarray, phase: int) -> np.ndarray:
+        return flows.stance(np.ascontiguousarray(y))[1] if phase == STANCE else np.zeros(2)
+
+    def stance_stats(self, t0: float, t1: float) -> tuple[float, float]:
+        """Minimum ``f_z`` before liftoff (where it is 0 by the guard) and time with ``f_z < 0``."""
+        ts = np.array(self.t)
+        idx = [i for i in range(len(ts)) if self.phase[i] == STANCE and t0 <= ts[i] < t1]
+        if self.terms is not None and idx:
+            grf = self.terms(np.array([self.y[i] for i in idx]), np.full(len(idx), STANCE))[0]
+            fz = np.append(grf[:, 1], 0.0)
+        else:
+            fz = np.array([self._grf(self.flows, self.y[i], STANCE)[1] for i in idx] + [0.0])
+        tt = np.append(ts[idx], t1)
+        a, b, dt = fz[:-1], fz[1:], np.diff(tt)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            frac = np.where(
+                (a < 0) & (b < 0),
+                1.0,
+                np.where(a < 0, a / (a - b), np.where(b < 0, b / (b - a), 0.0)),
+            )
+        return float(fz[:-1].min()), float(np.sum(dt * frac))
+
+    def finish(self) -> Trajectory:
+        y = np.array(self.y).reshape(len(self.y), -1)
+        phase = np.array(self.phase, dtype=int)
+        owners = self.owner
+        if self.terms is not None and len(y):
+            grf, e = self.terms(y, phase)
+            return Trajectory(np.array(self.t), y, phase, np.array(grf), np.array(e), self.segments)
+        grf = (
+            np.array([self._grf(f, yi, p) for f, yi, p in zip(owners, y, phase)])
+            if len(y)
+            else np.zeros((0, 2))
+        )
+        e = np.array([_energy(f.dyn, yi) for f, yi in zip(owners, y)])
+        return Trajectory(np.array(self.t), y, phase, grf, e, self.segments)

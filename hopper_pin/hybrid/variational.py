@@ -1,0 +1,182 @@
+"""The exact monodromy: variational equations per phase and saltation matrices at the events.
+
+Each phase integrates the state ``y`` together with ``Y = dy/dx`` (2n x section size),
+``dY/dt = (df/dy) Y``, with the flow Jacobians of ``derivatives.py``, to its event; there
+``Y+ = S Y-`` with the saltation matrix ``S = DR + (f+ - DR f-) grad g^T / (grad g . f-)`` of
+the guard ``g`` and reset ``R``: touchdown (the impact and the foot-height guard), liftoff (the
+held joints' reset and the vertical-force guard, a KKT multiplier), apex (no reset: ``S`` moves
+the point along the flow onto ``zdot = 0``). Then ``DP = project_jacobian Y`` and
+``DP`` starts from ``Y = embed_jacobian`` at the apex. One integration replaces the twelve
+return maps of central differences; the integrator's error control covers ``Y`` as well.
+
+Parameter sensitivities ride along as more columns ``Y_p = dy/dp``: ``dY_p/dt = (df/dy) Y_p +
+df/dp``, ``Y_p+ = S Y_p- + dR/dp + (f+ - DR f-) (dg/dp) / (grad g . f-)``, starting from
+``d embed/dp`` (a rest length moves the held leg at the apex). The explicit ``df/dp``, ``dR/dp``,
+``dg/dp`` and ``d embed/dp`` are central differences between the models at ``p +- h`` evaluated
+at the same state (smooth functions of ``p``: about ten digits), so ``dP/dp`` comes from the same
+integration as ``DP``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from hopper_pin.dynamics.derivatives import Derivatives, saltation
+from hopper_pin.dynamics.terms import PinocchioDynamics
+from hopper_pin.hybrid.events import Fall, FallReason, PhaseName
+from hopper_pin.hybrid.phases import hopper_system
+from hopper_pin.hybrid.simulation import collapsed_leg_length
+from hopper_pin.settings import VARIATIONAL_ATOL, VARIATIONAL_RTOL
+
+
+@dataclass(frozen=True)
+class VariationalResult:
+    """``DP`` (section size squared) and the apex reached, or the fall; ``nfev`` counts
+    right-hand side evaluations of the augmented system."""
+
+    matrix: np.ndarray | None
+    apex: np.ndarray | None
+    fall: Fall | None
+    nfev: int
+    parameter_jacobian: np.ndarray | None = None
+    """``dP/dp`` (section size x parameters), in the order given."""
+
+
+@dataclass(frozen=True)
+class Perturbed:
+    """A parameter's models near ``p`` (same backend) and the weights of a difference formula:
+    ``df/dp = sum(w_i f(model_i)) / h`` (central: ``p +- h`` with ``+-1/2``; at a bound such as a
+    radius of 0, one-sided: ``p, p + h, p + 2h`` with ``-3/2, 2, -1/2``)."""
+
+    name: str
+    models: tuple[PinocchioDynamics, ...]
+    weights: tuple[float, ...]
+    h: float
+
+
+class _Guard:
+    """A guard of the state evaluated on the augmented state ``[y, vec(Y)]``."""
+
+    def __init__(self, guard, size: int) -> None:
+        self.guard, self.size = guard, size
+        self.terminal, self.direction = True, guard.direction
+
+    def __call__(self, t: float, z: np.ndarray) -> float:
+        return self.guard.value(np.ascontiguousarray(z[: self.size]))
+
+
+def variational_monodromy(
+    dyn: PinocchioDynamics,
+    apex: np.ndarray,
+    rtol: float = VARIATIONAL_RTOL,
+    atol: float = VARIATIONAL_ATOL,
+    *,
+    method: str = "DOP853",
+    max_phase_time: float = 5.0,
+    min_leg_length: float | None = None,
+    steps: int = 1,
+    parameters: Sequence[Perturbed] = (),
+) -> VariationalResult:
+    """``DP`` at the apex section state ``apex`` (and ``dP/dp`` for ``parameters``) from one
+    integration of the variational equations over ``steps`` apex-to-apex steps (tolerances for
+    state and sensitivities alike). A :class:`~hopper_pin.engine.compiled.CompiledDynamics` runs it on
+    the compiled core (the same equations in C++)."""
+    leg_min = collapsed_leg_length(dyn.hopper) if min_leg_length is None else min_leg_length
+    compiled = getattr(dyn, "variational", None)
+    if compiled is not None and method == "DOP853":
+        var = compiled(
+            apex,
+            rtol,
+            atol,
+            max_phase_time=max_phase_time,
+            leg_min=leg_min,
+            steps=steps,
+            parameters=parameters,
+        )
+        if var is not None:
+            return var
+    der = Derivatives(dyn)
+    system = hopper_system(dyn, leg_min)
+    section = system.section
+    size = 2 * dyn.layout.nq
+    m = dyn.layout.section_size
+    cols = m + len(parameters)
+    around = [([hopper_system(d, leg_min) for d in p.models], p.weights, p.h) for p in parameters]
+
+    def d_dp(pick) -> np.ndarray:
+        """(size, len(parameters)): the difference formula of ``pick(system)`` over the models."""
+        out = np.zeros((size, len(around)))
+        for k, (systems, weights, h) in enumerate(around):
+            out[:, k] = sum(w * pick(s) for s, w in zip(systems, weights)) / h
+        return out
+
+    y = section.embed(apex)
+    Y = np.hstack((section.embed_jacobian, d_dp(lambda s: s.section.embed(apex))))
+    t, nfev = 0.0, 0
+    descent, stance, ascent = system.phases
+    jacobians = {PhaseName.FLIGHT: der.flight_jacobian, PhaseName.STANCE: der.stance_jacobian}
+    for phase in [p for _ in range(steps) for p in system.phases]:
+        jac = jacobians[phase.mode]
+        index = system.phases.index(phase)
+
+        def rhs(t: float, z: np.ndarray, flow=phase.flow, jac=jac, index=index) -> np.ndarray:
+            yy = np.ascontiguousarray(z[:size])
+            dY = jac(yy) @ z[size:].reshape(size, cols)
+            if around:
+                dY[:, m:] += d_dp(lambda s: s.phases[index].flow(t, yy))
+            return np.concatenate((flow(t, yy), dY.ravel()))
+
+        sol = solve_ivp(
+            rhs,
+            (t, t + max_phase_time),
+            np.concatenate((y, Y.ravel())),
+            method=method,
+            rtol=rtol,
+            atol=atol,
+            events=[_Guard(e.guard, size) for e in phase.exits],
+        )
+        nfev += sol.nfev
+        hit = [k for k, te in enumerate(sol.t_events) if len(te)]
+        if sol.status == -1 or not hit or phase.exits[hit[0]].fall is not None:
+            if sol.status == -1:
+                reason = FallReason.INTEGRATION_FAILED
+            else:
+                reason = phase.exits[hit[0]].fall if hit else phase.timeout
+            fall = Fall(
+                reason,
+                float(sol.t[-1]),
+                phase.mode,
+                f"{reason} in the variational {phase.name}",
+                sol.y[:size, -1],
+            )
+            return VariationalResult(None, None, fall, nfev)
+        t = float(sol.t_events[hit[0]][0])
+        z = sol.y_events[hit[0]][0]
+        y_minus, Y_minus = z[:size].copy(), z[size:].reshape(size, cols)
+        f_minus = phase.flow(t, y_minus)
+        if phase is descent:
+            y, _ = descent.transition.reset.apply(y_minus)
+            DR, f_plus, grad = (
+                der.impact_jacobian(y_minus),
+                stance.flow(t, y),
+                der.touchdown_gradient(y_minus),
+            )
+        elif phase is stance:
+            y, _ = stance.transition.reset.apply(y_minus)
+            DR, grad = stance.transition.reset.jacobian(y_minus), der.liftoff_gradient(y_minus)
+            f_plus = ascent.flow(t, y)
+        else:
+            y, DR, f_plus, grad = y_minus, np.eye(size), np.zeros(size), der.apex_gradient()
+        Y = saltation(DR, f_minus, f_plus, grad) @ Y_minus
+        if around and phase is not ascent:  # the reset and the guard depend on p too
+            reset_p = d_dp(lambda s, i=index, ym=y_minus: s.phases[i].transition.reset(ym))
+            guard_p = d_dp(
+                lambda s, i=index, ym=y_minus: np.full(size, s.phases[i].transition.guard.value(ym))
+            )[0]
+            Y[:, m:] += reset_p + np.outer(f_plus - DR @ f_minus, guard_p) / (grad @ f_minus)
+    DY = section.project_jacobian @ Y
+    return VariationalResult(DY[:, :m], section.project(y), None, nfev, DY[:, m:])

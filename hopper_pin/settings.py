@@ -1,0 +1,70 @@
+"""The defaults and limits that the library's layers and the command line share, in one place.
+
+Standard library only, so that the ``hopper`` command's parsers read their defaults from here
+without loading Pinocchio, NumPy or SciPy. Tolerances are solve_ivp's (relative, absolute);
+speeds in m/s.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from hopper_pin.errors import InputError
+
+MODEL_NAMES = ("chls", "chcs", "utls", "utcs", "utes")
+"""The paper's five models, bundled as ``robots/NAME.urdf``."""
+
+DEFAULT_RTOL = 1e-8
+DEFAULT_ATOL = 1e-10
+"""The integration tolerances of a simulation and a return map (the paper's)."""
+RTOL_MIN = 100 * sys.float_info.epsilon
+"""solve_ivp raises anything tighter to this (with a warning)."""
+TOL_MAX = 1e-3
+"""Looser tolerances misplace the events and the results mean nothing."""
+
+VARIATIONAL_RTOL = 1e-12
+VARIATIONAL_ATOL = 1e-14
+"""The tolerances of the variational equations (the exact monodromy)."""
+FD_RTOL = 1e-10
+FD_ATOL = 1e-12
+"""The tolerances of the return maps whose central differences give the ``fd`` monodromy."""
+DEFAULT_EPS = 1e-6
+"""The central differences' relative step."""
+MONODROMY_METHODS = ("variational", "fd")
+DEFAULT_MONODROMY = "variational"
+"""How Newton's Jacobian and the monodromy are computed: the variational equations with
+saltation matrices (exact) or central differences."""
+
+DEFAULT_SPEED = 5.0
+"""m/s, the paper's forward speed."""
+MAX_SPEED = 100.0
+"""m/s: the largest forward speed searched (a hopper of the paper's size runs at 3.5-8 m/s)."""
+DEFAULT_MAX_SPEED_MISMATCH = 1e-3
+"""m/s: a fixed point is a passive cycle only if ``xdot`` comes back to within this."""
+SURVIVAL_CAP = 50
+"""Steps of the open-loop run from a fixed point that count as surviving."""
+ANALYSES = ("fixed_point", "stability", "full")
+"""How much :func:`~hopper_pin.gaits.find_gait` computes at each fixed point."""
+
+BACKENDS = ("auto", "python", "compiled", "generated")
+"""The engines of a return map: the compiled core where installed (auto), the Python reference
+path, the core, the core on generated code."""
+BACKEND_ENVIRONMENT = "HOPPER_PIN_BACKEND"
+"""The environment variable that picks the default backend."""
+
+DEFAULT_INPUTS = ("hip.rest", "leg.rest", "hip.rest@touchdown", "leg.rest@bottom")
+"""The step-to-step controller's default inputs."""
+LQR_R = 10.0
+"""The default input weight of ``lqr``, ``lqr-within`` and ``mpc`` (times the identity; the state
+weight is the identity)."""
+
+
+def check_tolerances(rtol: float, atol: float, names: tuple[str, str] = ("rtol", "atol")) -> None:
+    """InputError unless ``RTOL_MIN <= rtol <= TOL_MAX`` and ``0 < atol <= TOL_MAX``."""
+    if not RTOL_MIN <= rtol <= TOL_MAX:
+        raise InputError(
+            f"{names[0]}: expected {RTOL_MIN:.1e} <= {names[0]} <= {TOL_MAX:g} (solve_ivp honours nothing "
+            f"tighter; looser misplaces the events), got {rtol:g}"
+        )
+    if not 0 < atol <= TOL_MAX:
+        raise InputError(f"{names[1]}: expected 0 < {names[1]} <= {TOL_MAX:g}, got {atol:g}")
