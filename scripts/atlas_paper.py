@@ -18,7 +18,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 
 import hopper_pin as hp
-from hopper_pin.cli.main import main as hopper
+from hopper_pin.cli.command import main as hopper
 
 MODELS = ("chls", "chcs", "utls", "utcs", "utes")
 

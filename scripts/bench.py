@@ -26,7 +26,7 @@ from hopper_pin.dynamics.terms import PinocchioDynamics
 from hopper_pin.engine.codegen import unavailable as generated_unavailable
 from hopper_pin.engine.compiled import CompiledDynamics, GeneratedDynamics, unavailable
 from hopper_pin.engine.compiled import backend as backend_class
-from hopper_pin.gaits.newton import GaitProblem, newton
+from hopper_pin.gaits.solver import GaitProblem, newton
 from hopper_pin.hybrid.simulation import MAX_PHASE_EVALUATIONS, MAX_PHASE_TIME, collapsed_leg_length
 from hopper_pin.maps.poincare import monodromy, return_map
 from hopper_pin.settings import DEFAULT_ATOL, DEFAULT_RTOL, FD_ATOL, FD_RTOL
@@ -109,8 +109,8 @@ def bench_atlas() -> None:
     import tempfile
     from concurrent.futures import ProcessPoolExecutor
 
-    from hopper_pin.atlas.run import AtlasGrid, AtlasSettings, AtlasTask, Axis, run
-    from hopper_pin.atlas.store import AtlasStore
+    from hopper_pin.atlas.tasks import AtlasGrid, AtlasSettings, AtlasTask, Axis, run
+    from hopper_pin.io import AtlasStore
 
     spec = hp.load("chls").spec
     grid = AtlasGrid((Axis.parse("speed=4.6:5.4:4"), Axis.parse("hip.stiffness=8:12:8")))
@@ -172,7 +172,7 @@ def bench_stabilize(repeat: int) -> None:
     """Milliseconds per simulated hop of closed-loop runs over 1 cm of ground noise (seed 0, 20
     hops): CHLS under LQR, UTCS under LQR with updates within the step and under the predictive law,
     on each backend (``HOPPER_PIN_BACKEND``)."""
-    from hopper_pin.control.stabilize import (
+    from hopper_pin.control import (
         design,
         ground_profile,
         linearized,
@@ -266,7 +266,7 @@ def main() -> int:
             f"{t['dp'] / t['map']:>8.1f} {t['search']:>8.3f} s {nit:>6}"
         )
     if args.branch:
-        from hopper_pin.continuation.branches import GaitBranch, both_ways
+        from hopper_pin.continuation import GaitBranch, both_ways
 
         hopper = hp.load("utcs")
         problem = GaitBranch(hopper, "speed", backend=backend_class(args.backend))

@@ -16,7 +16,7 @@ import time
 import hopper_pin as hp
 from hopper_pin.engine.codegen import unavailable as generated_unavailable
 from hopper_pin.engine.compiled import CompiledDynamics, GeneratedDynamics, unavailable
-from hopper_pin.gaits.newton import GaitProblem, newton
+from hopper_pin.gaits.solver import GaitProblem, newton
 from hopper_pin.hybrid.simulation import MAX_PHASE_EVALUATIONS, MAX_PHASE_TIME, collapsed_leg_length
 
 

@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 import hopper_pin as hp
-from hopper_pin.continuation.branches import GaitBranch, both_ways, branch_rows
+from hopper_pin.continuation import GaitBranch, both_ways, branch_rows
 
 ROOT = Path(__file__).resolve().parent.parent
 

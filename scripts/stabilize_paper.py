@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 import hopper_pin as hp
-from hopper_pin.control.stabilize import (
+from hopper_pin.control import (
     StepInputs,
     basin,
     default_bounds,

@@ -15,7 +15,7 @@ import sys
 import numpy as np
 
 import hopper_pin as hp
-from hopper_pin.control.stabilize import default_bounds, design, ground_profile, linearized, run_closed_loop
+from hopper_pin.control import default_bounds, design, ground_profile, linearized, run_closed_loop
 from hopper_pin.settings import DEFAULT_INPUTS
 
 

@@ -53,7 +53,7 @@ class CliRun:
 
 def run_cli(*args: str) -> CliRun:
     """``hopper ARGS...`` in this process (stdout and stderr captured), as a subprocess would see it."""
-    from hopper_pin.cli.main import main
+    from hopper_pin.cli.command import main
 
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):

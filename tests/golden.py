@@ -80,7 +80,7 @@ def read_output(path: Path):
 
 def run(name: str, folder: Path):
     """Run the case ``name`` with its output in ``folder``; ``(exit status, the output as data)``."""
-    from hopper_pin.cli.main import main
+    from hopper_pin.cli.command import main
 
     argv, file = cases()[name]
     folder.mkdir(parents=True, exist_ok=True)

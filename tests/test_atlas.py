@@ -19,7 +19,7 @@ import pytest
 from conftest import run_cli
 
 import hopper_pin as hp
-from hopper_pin.atlas.run import AtlasGrid, AtlasSettings, AtlasTask, Axis, fingerprint, run
+from hopper_pin.atlas.tasks import AtlasGrid, AtlasSettings, AtlasTask, Axis, fingerprint, run
 from hopper_pin.errors import InputError
 
 needs_browser = pytest.mark.skipif(
@@ -285,7 +285,7 @@ def test_ctrl_c_ends_the_run_and_its_workers_promptly(tmp_path):
 
 
 def test_a_second_run_into_the_same_folder_is_refused_while_the_first_writes(tmp_path):
-    from hopper_pin.atlas.store import AtlasStore
+    from hopper_pin.io import AtlasStore
 
     with AtlasStore(tmp_path, "abc"):
         with pytest.raises(InputError, match="another hopper atlas is writing"):
@@ -381,7 +381,7 @@ def test_hovering_a_cell_shows_its_slice_in_chromium(serial):
 
 
 def test_a_failing_slice_is_a_row_not_the_end_of_the_atlas():
-    from hopper_pin.atlas.run import solve_slice
+    from hopper_pin.atlas.tasks import solve_slice
 
     grid = AtlasGrid((Axis.parse("speed=4.9:5.1:2"), Axis.parse("leg.rest=-1")))
     (row,) = solve_slice(AtlasTask(hp.load("chls").spec, grid, AtlasSettings(), 0))

@@ -6,8 +6,8 @@ import os
 import pytest
 from conftest import run_cli
 
-import hopper_pin.gaits.find
-from hopper_pin.cli.main import find_gait_main, main
+import hopper_pin.gaits
+from hopper_pin.cli.command import find_gait_main, main
 
 
 def test_no_subcommand_prints_help_and_exits_2(capsys):
@@ -30,7 +30,7 @@ def test_an_internal_error_is_not_bad_input(monkeypatch):
     def broken(*args, **kwargs):
         raise ZeroDivisionError("float division by zero")
 
-    monkeypatch.setattr(hopper_pin.gaits.find, "find_gait", broken)
+    monkeypatch.setattr(hopper_pin.gaits, "find_gait", broken)
     out = run_cli("find-gait", "--model", "chls", "--quiet")
     lines = out.stderr.strip().splitlines()
     assert out.returncode == 3 and len(lines) == 1

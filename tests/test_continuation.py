@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import hopper_pin as hp
-from hopper_pin.continuation.branches import GaitBranch, continue_branch
+from hopper_pin.continuation import GaitBranch, continue_branch
 
 
 class _Map:
@@ -152,7 +152,7 @@ def test_a_restart_from_a_label_continues_the_same_branch(tmp_path):
 
 
 def test_branch_switching_at_a_transcritical_branch_point():
-    from hopper_pin.continuation.branches import crossing_tangent, switch_branch
+    from hopper_pin.continuation import crossing_tangent, switch_branch
 
     # P(z) = z + z (lam - z) / 2: the branches z = 0 and z = lam cross at (0, 0)
     trans = _Map(
@@ -170,7 +170,7 @@ def test_branch_switching_at_a_transcritical_branch_point():
 
 
 def test_branch_switching_at_period_doubling_onto_the_period_two_branch():
-    from hopper_pin.continuation.branches import doubling_tangent, switch_branch
+    from hopper_pin.continuation import doubling_tangent, switch_branch
 
     def f(z, r):
         return r * z * (1 - z)
@@ -264,7 +264,7 @@ def test_doubled_gait_jacobian_against_central_differences(chls_period_doubling)
     """The chain rule through two steps and the energy restored between them, in speed and in a
     registry parameter, against central differences of the residual (a V over the step size
     with its minimum below 1e-7 relative)."""
-    from hopper_pin.continuation.branches import DoubledGaitBranch
+    from hopper_pin.continuation import DoubledGaitBranch
     from hopper_pin.maps.poincare import central_jacobian
 
     hopper, _, pd = chls_period_doubling
@@ -281,7 +281,7 @@ def test_doubled_gait_jacobian_against_central_differences(chls_period_doubling)
 
 
 def test_a_hopper_switches_at_period_doubling_onto_its_period_two_branch(chls_period_doubling):
-    from hopper_pin.continuation.branches import switch_gait_branch
+    from hopper_pin.continuation import switch_gait_branch
     from hopper_pin.gaits.analysis import apex_energy
 
     hopper, problem, pd = chls_period_doubling

@@ -11,7 +11,7 @@ from conftest import assert_terms_agree, random_state
 from test_regression import FD_MULTIPLIERS
 
 import hopper_pin as hp
-from hopper_pin.cli.main import find_gait_main
+from hopper_pin.cli.command import find_gait_main
 from hopper_pin.dynamics.closed_form_reference import ClosedFormDynamics
 from hopper_pin.dynamics.terms import PinocchioDynamics, impact
 from hopper_pin.hybrid.simulation import FLIGHT, STANCE, simulate

@@ -12,7 +12,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from hopper_pin.cli.main import main
+from hopper_pin.cli.command import COMMANDS, exit_status, parse
 from hopper_pin.errors import HopperModelError
 from hopper_pin.model.hopper import from_urdf
 
@@ -146,9 +146,11 @@ def argvs(draw):
 @FUZZ
 @given(argvs())
 def test_command_line_parsing(argv):
+    """Parsing (the arguments, robot and result files read and checked, nothing run) accepts the
+    command line or refuses it in one line with exit status 2, as ``hopper`` itself does."""
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(argv, dry_run=True)
+        code = exit_status(f"hopper {argv[0]}", lambda: parse(argv) and 0)
     lines = err.getvalue().strip().splitlines()
     assert "Traceback" not in err.getvalue()
     assert code in (0, 2), (argv, err.getvalue())
@@ -161,5 +163,20 @@ def test_fuzz_settings_run_thousands_of_inputs():
 
 
 @pytest.mark.parametrize("argv", [["find-gait", "--model", "chls"], ["view", "--model", "utcs"]])
-def test_dry_run_accepts_good_arguments(argv):
-    assert main(argv, dry_run=True) == 0
+def test_good_arguments_parse_into_settings(argv):
+    invocation = parse(argv)
+    assert (
+        invocation.command == argv[0] and invocation.settings.hopper.name == argv[1 + argv.index("--model")]
+    )
+
+
+def test_every_command_parses_into_frozen_settings():
+    import dataclasses
+
+    for command in COMMANDS:
+        argv = [command] + (
+            ["--grid", "speed=4:5:2", "--grid", "hip.stiffness=9:11:2"] if command == "atlas" else []
+        )
+        argv += ["--param", "speed"] if command == "continue" else []
+        settings = parse(argv).settings
+        assert dataclasses.is_dataclass(settings) and settings.__dataclass_params__.frozen, command

@@ -9,8 +9,8 @@ import pytest
 from conftest import run_cli
 
 import hopper_pin as hp
+from hopper_pin.errors import HopperModelError
 from hopper_pin.model.files import robots_dir
-from hopper_pin.model.hopper import HopperModelError
 from hopper_pin.model.paper_tables import TABLE_I
 
 ROOT = Path(__file__).resolve().parent.parent

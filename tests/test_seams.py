@@ -10,8 +10,8 @@ import pytest
 import hopper_pin as hp
 from hopper_pin.dynamics.terms import PinocchioDynamics
 from hopper_pin.gaits.analysis import eigen_analysis
-from hopper_pin.gaits.newton import GaitProblem, NewtonStatus, newton
-from hopper_pin.gaits.scan import ScanGrid, scan
+from hopper_pin.gaits.solver import GaitProblem, NewtonStatus, newton
+from hopper_pin.gaits.starts import ScanGrid, scan
 from hopper_pin.hybrid.events import FallReason
 from hopper_pin.hybrid.phases import hopper_system
 from hopper_pin.hybrid.resets import ImpactReset

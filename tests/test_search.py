@@ -9,7 +9,7 @@ from conftest import run_cli
 
 import hopper_pin as hp
 from hopper_pin.dynamics.terms import PinocchioDynamics
-from hopper_pin.gaits.newton import GaitProblem, newton
+from hopper_pin.gaits.solver import GaitProblem, newton
 from hopper_pin.maps.poincare import monodromy, return_map
 from hopper_pin.model.paper_tables import CHLS_LEADING_EIGENVALUES_TEXT, TABLE_II
 
@@ -98,7 +98,7 @@ def test_free_hip_stiffness_is_reproducible_across_tolerances(free_stiffness):
 
 def test_free_parameter_at_loose_tolerance_reports_no_root(gaits):
     problem = GaitProblem(hp.load("chls"), (("xdot", 5.0),), ("hip.stiffness",))
-    from hopper_pin.gaits.newton import NewtonStatus, newton_free_parameter
+    from hopper_pin.gaits.solver import NewtonStatus, newton_free_parameter
 
     res = newton_free_parameter(problem, problem.unknowns(gaits["chls"].best.apex))
     assert res.status is NewtonStatus.NO_ROOT and "tighten --rtol" in res.message
@@ -220,7 +220,7 @@ def test_energy_neutral_cycle_is_the_root_of_the_liftoff_stretch_along_a_branch(
     """Two formulations of the energy-neutral CHLS cycle agree: the vertex of the speed balance
     (the free-parameter search) and the located sign change of the leg's stretch at liftoff on
     the branch in K_h (continuation, label EN), where both losses vanish."""
-    from hopper_pin.continuation.branches import GaitBranch, branch_rows, continue_branch
+    from hopper_pin.continuation import GaitBranch, branch_rows, continue_branch
 
     hopper = hp.load("chls")
     start = hp.find_gait(hopper, 5.0, rtol=1e-10, atol=1e-11, analysis="fixed_point")

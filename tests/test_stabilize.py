@@ -11,8 +11,7 @@ import scipy.optimize
 from conftest import run_cli
 
 import hopper_pin as hp
-from hopper_pin.control.linear import dlqr
-from hopper_pin.control.stabilize import (
+from hopper_pin.control import (
     ControlledCycle,
     EventState,
     PredictiveFeedback,
@@ -22,6 +21,7 @@ from hopper_pin.control.stabilize import (
     basin,
     controlled_cycle,
     design,
+    dlqr,
     feedback,
     ground_profile,
     linearize_step,

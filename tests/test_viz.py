@@ -16,7 +16,7 @@ import pytest
 import umsgpack
 
 import hopper_pin as hp
-from hopper_pin.cli.main import plot_main
+from hopper_pin.cli.command import plot_main
 from hopper_pin.dynamics.terms import PinocchioDynamics
 from hopper_pin.viz.plots import virtual_pivot_point
 from hopper_pin.viz.scene import HopperScene, MeshcatServer, frames_from, write_html
@@ -102,7 +102,7 @@ def test_the_view_shows_the_periodic_orbit_repeated(models):
 
 
 def test_view_open_loop_is_labelled(tmp_path, capsys):
-    from hopper_pin.cli.main import view_main
+    from hopper_pin.cli.command import view_main
 
     assert view_main(["--model", "utcs", "--open-loop", "--quiet", "--html", str(tmp_path / "o.html")]) == 0
     out = capsys.readouterr().out
@@ -314,7 +314,7 @@ def test_the_meshcat_server_ends_when_hopper_view_is_killed():
 
 
 def test_hopper_view_shows_a_saved_result(tmp_path, capsys):
-    from hopper_pin.cli.main import find_gait_main, view_main
+    from hopper_pin.cli.command import find_gait_main, view_main
 
     result = tmp_path / "gait.json"
     assert (
@@ -335,7 +335,9 @@ def test_stabilized_view_shows_the_run_over_the_ground_step(tmp_path):
     from conftest import run_cli
 
     page = tmp_path / "stab.html"
-    r = run_cli("view", "--model", "chls", "--stabilized", "--hops", "14", "--html", str(page))
+    r = run_cli(
+        "view", "--model", "chls", "--stabilized", "--hops", "14", "--step-down", "0.05", "--html", str(page)
+    )
     assert r.returncode == 0, r.stderr
     assert "14 of 14 hops" in r.stdout
     commands = _commands(page.read_text())

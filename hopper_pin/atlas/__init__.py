@@ -1,23 +1,25 @@
 """Atlases: every fixed point over a grid of parameters, resumable, on a process pool or Dask."""
 
-from hopper_pin.atlas.run import (
+from hopper_pin.atlas.tasks import (
+    SCANS,
     AtlasGrid,
     AtlasSettings,
     AtlasTask,
     Axis,
+    atlas_meta,
     cycles_in,
     fingerprint,
     run,
     solve_slice,
 )
-from hopper_pin.atlas.store import AtlasStore
 
 __all__ = [
+    "SCANS",
     "AtlasGrid",
     "AtlasSettings",
-    "AtlasStore",
     "AtlasTask",
     "Axis",
+    "atlas_meta",
     "cycles_in",
     "fingerprint",
     "run",

@@ -2,6 +2,6 @@
 
 import sys
 
-from hopper_pin.cli.main import main
+from hopper_pin.cli.command import main
 
 sys.exit(main())

@@ -1,21 +1,32 @@
 """Pseudo-arclength continuation of gaits, special points and branch switching."""
 
-from hopper_pin.continuation.branches import (
+from hopper_pin.continuation.engine import (
+    CHORD_ITERATIONS,
+    CHORD_RATE,
+    LABELS,
+    MONITORS,
     Branch,
     BranchPoint,
     BranchProblem,
-    DoubledGaitBranch,
-    GaitBranch,
     both_ways,
-    branch_rows,
     continue_branch,
     crossing_tangent,
     doubling_tangent,
+    evaluate_point,
     switch_branch,
+)
+from hopper_pin.continuation.gait_branches import (
+    DoubledGaitBranch,
+    GaitBranch,
+    branch_rows,
     switch_gait_branch,
 )
 
 __all__ = [
+    "CHORD_ITERATIONS",
+    "CHORD_RATE",
+    "LABELS",
+    "MONITORS",
     "Branch",
     "BranchPoint",
     "BranchProblem",
@@ -26,6 +37,7 @@ __all__ = [
     "continue_branch",
     "crossing_tangent",
     "doubling_tangent",
+    "evaluate_point",
     "switch_branch",
     "switch_gait_branch",
 ]

@@ -1,5 +1,47 @@
 """Step-to-step control of gaits: linearization, LQR, MPC and deadbeat laws, closed-loop runs."""
 
+from hopper_pin.control.closed_loop import (
+    ClosedLoopRun,
+    basin,
+    ground_profile,
+    largest_step,
+    recovers,
+    run_closed_loop,
+)
+from hopper_pin.control.controllers import (
+    PredictiveFeedback,
+    StepFeedback,
+    WithinStepFeedback,
+    feedback,
+)
+from hopper_pin.control.cycle import (
+    ControlledCycle,
+    EventState,
+    StepLinearization,
+    controlled_cycle,
+    linearize_step,
+    linearized,
+    passive_loop,
+    state_entries,
+    step_map,
+)
+from hopper_pin.control.inputs import (
+    Fixed,
+    StepInputs,
+    base_name,
+    default_bounds,
+    within_step,
+)
+from hopper_pin.control.laws import (
+    Design,
+    Law,
+    Predictive,
+    Update,
+    WithinStepLQR,
+    design,
+    gait_sensitivity_norm,
+    within_step_updates,
+)
 from hopper_pin.control.linear import (
     Controllability,
     LinearizedGait,
@@ -8,37 +50,6 @@ from hopper_pin.control.linear import (
     dlqr,
     linearize,
 )
-from hopper_pin.control.stabilize import (
-    ClosedLoopRun,
-    ControlledCycle,
-    Design,
-    EventState,
-    Predictive,
-    PredictiveFeedback,
-    StepFeedback,
-    StepInputs,
-    StepLinearization,
-    Update,
-    WithinStepFeedback,
-    WithinStepLQR,
-    base_name,
-    basin,
-    controlled_cycle,
-    default_bounds,
-    design,
-    feedback,
-    gait_sensitivity_norm,
-    ground_profile,
-    largest_step,
-    linearize_step,
-    linearized,
-    passive_loop,
-    recovers,
-    run_closed_loop,
-    step_map,
-    within_step,
-    within_step_updates,
-)
 
 __all__ = [
     "ClosedLoopRun",
@@ -46,6 +57,8 @@ __all__ = [
     "ControlledCycle",
     "Design",
     "EventState",
+    "Fixed",
+    "Law",
     "LinearizedGait",
     "Predictive",
     "PredictiveFeedback",
@@ -73,6 +86,7 @@ __all__ = [
     "passive_loop",
     "recovers",
     "run_closed_loop",
+    "state_entries",
     "step_map",
     "within_step",
     "within_step_updates",

@@ -25,6 +25,7 @@ commands' ``--backend`` option sets, so that worker processes inherit it.
 from __future__ import annotations
 
 import hashlib
+import importlib
 import os
 from dataclasses import replace
 from functools import cached_property
@@ -33,9 +34,22 @@ from types import SimpleNamespace
 
 import numpy as np
 
+import hopper_pin.engine.codegen as codegen
 from hopper_pin.dynamics.terms import PinocchioDynamics
 from hopper_pin.errors import InputError
 from hopper_pin.hybrid.events import Event, EventKind, Fall, FallReason
+from hopper_pin.hybrid.phases import hopper_system
+from hopper_pin.hybrid.simulation import (
+    FLIGHT,
+    MAX_PHASE_EVALUATIONS,
+    STANCE,
+    Recorder,
+    Simulation,
+    Step,
+    apex_fall,
+    phase_fall,
+)
+from hopper_pin.hybrid.variational import VariationalResult
 from hopper_pin.settings import BACKEND_ENVIRONMENT, BACKENDS
 
 SOURCES = ("core.cpp", "dop853_tables.hpp")
@@ -52,7 +66,7 @@ HIT, TIMEOUT, FAILED, WORK_LIMIT, NOT_FINITE_HIT, NOT_FINITE_APEX, FOOT_BELOW_AP
 def _import_core():
     """The extension module, or the reason it is not usable (a string)."""
     try:
-        from hopper_pin.engine import _core
+        _core = importlib.import_module("hopper_pin.engine._core")
     except ImportError as err:
         return f"the compiled core is not installed ({err})"
     import pinocchio as pin
@@ -97,8 +111,6 @@ def backend_name(name: str | None = None) -> str:
     if name in ("compiled", "generated") and why is not None:
         raise InputError(f"backend {name}: {why}; use --backend python")
     if name == "generated":
-        from hopper_pin.engine import codegen
-
         why = codegen.unavailable()
         if why is not None:
             raise InputError(f"backend generated: {why}; or use --backend compiled")
@@ -165,8 +177,6 @@ class GeneratedDynamics(CompiledDynamics):
         if core is not None:
             import warnings
 
-            from hopper_pin.engine import codegen
-
             try:
                 codegen.attach(core, *self.serialized, self.hopper.foot.contact_frame)
             except codegen.GenerationError as err:
@@ -216,7 +226,6 @@ def _simulate(
     max_calls,
     record=False,
 ):
-    from hopper_pin.hybrid.simulation import Simulation, Step
 
     apex = dyn.layout.check_section(apex)
     r = core.simulate(apex, steps, rtol, atol, max_phase_time, max_calls, leg_min, x0, record)
@@ -307,7 +316,6 @@ def _simulate_controlled(dyn: CompiledDynamics, core, apex, steps, controller, *
     the Python path's events, steps, inputs, injected energy and falls. Each step starts from the
     section state of the apex before it (``zdot = 0``, the held joints at rest), where the Python
     path carries the whole state on: the two differ by round-off."""
-    from hopper_pin.hybrid.simulation import Simulation, Step
 
     apex = dyn.layout.check_section(apex)
     cores = _StepCores(dyn, core)
@@ -375,9 +383,7 @@ def _recorded(core, r, events):
     from scipy.integrate import OdeSolution
     from scipy.integrate._ivp.rk import Dop853DenseOutput
 
-    from hopper_pin.hybrid.simulation import FLIGHT, STANCE, _Recorder
-
-    rec = _Recorder(None, terms=core.sample_terms)
+    rec = Recorder(None, terms=core.sample_terms)
     for i, (phase, ts, t_old, t_new, y_old, F) in enumerate(
         zip(r.seg_phase, r.seg_ts, r.seg_t_old, r.seg_t, r.seg_y_old, r.seg_F)
     ):
@@ -390,9 +396,6 @@ def _recorded(core, r, events):
 
 
 def _variational(dyn, apex, rtol, atol, max_phase_time, leg_min, steps, parameters, cores):
-    from hopper_pin.hybrid.phases import hopper_system
-    from hopper_pin.hybrid.simulation import MAX_PHASE_EVALUATIONS
-    from hopper_pin.hybrid.variational import VariationalResult
 
     apex = dyn.layout.check_section(apex)
     r = dyn.core.variational(
@@ -418,8 +421,6 @@ def _variational(dyn, apex, rtol, atol, max_phase_time, leg_min, steps, paramete
 
 def _fall(dyn, r, leg_min: float, max_phase_time: float, max_calls: int) -> Fall:
     """The core's fall codes as the Python path words them (``hybrid.phase_fall``)."""
-    from hopper_pin.hybrid.phases import hopper_system
-    from hopper_pin.hybrid.simulation import apex_fall, phase_fall
 
     t, y = float(r.fall_t), np.array(r.fall_y)
     if r.fall_kind == NOT_FINITE_APEX:

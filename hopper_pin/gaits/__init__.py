@@ -12,8 +12,8 @@ from hopper_pin.gaits.analysis import (
     touchdown_slip,
 )
 from hopper_pin.gaits.find import FixedPoint, GaitResult, analyse, find_gait
-from hopper_pin.gaits.newton import GaitProblem, NewtonResult, NewtonStatus, newton, newton_free_parameter
-from hopper_pin.gaits.scan import ScanGrid, scan
+from hopper_pin.gaits.solver import GaitProblem, NewtonResult, NewtonStatus, newton, newton_free_parameter
+from hopper_pin.gaits.starts import ScanGrid, scan
 
 __all__ = [
     "CycleMeasures",

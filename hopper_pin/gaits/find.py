@@ -20,8 +20,8 @@ from hopper_pin.gaits.analysis import (
     eigen_analysis,
     energy_gradient,
 )
-from hopper_pin.gaits.newton import GaitProblem, NewtonResult, newton, newton_free_parameter
-from hopper_pin.gaits.scan import Progress, ScanGrid, scan
+from hopper_pin.gaits.solver import GaitProblem, NewtonResult, newton, newton_free_parameter
+from hopper_pin.gaits.starts import Progress, ScanGrid, scan
 from hopper_pin.hybrid.events import FallReason
 from hopper_pin.hybrid.simulation import simulate
 from hopper_pin.maps.poincare import Monodromy

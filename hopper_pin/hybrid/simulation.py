@@ -261,7 +261,7 @@ def simulate(
     apexes = [system.section.project(y)]
     done: list[Step] = []
     events: list[Event] = []
-    rec = _Recorder(system.flows) if record else None
+    rec = Recorder(system.flows) if record else None
     nfev = 0
 
     def run(phase: Phase, y0: np.ndarray, t0: float) -> tuple[float, np.ndarray, object, Exit]:
@@ -409,7 +409,7 @@ def simulate(
     return Simulation(apexes, done, events, None, rec.finish() if rec else None, nfev, steps)
 
 
-class _Recorder:
+class Recorder:
     """Collects the trajectory of a recorded simulation."""
 
     SAMPLES_PER_STEP = 8

@@ -1,5 +1,9 @@
-"""Result files: JSON (with schemas), CSV and Parquet payloads, read and written."""
+"""Result files: every JSON payload (with its schema under ``schemas/``), CSV and Parquet tables,
+read and written. Reading never runs code and never opens another file."""
 
+from hopper_pin.io.atlas_store import AtlasStore
+from hopper_pin.io.branches import branch_point_from_json, branch_point_to_json, branch_to_json
+from hopper_pin.io.closed_loop import stabilize_to_json
 from hopper_pin.io.results import (
     check_writable,
     complex_from_json,
@@ -15,6 +19,10 @@ from hopper_pin.io.results import (
 )
 
 __all__ = [
+    "AtlasStore",
+    "branch_point_from_json",
+    "branch_point_to_json",
+    "branch_to_json",
     "check_writable",
     "complex_from_json",
     "complex_to_json",
@@ -23,6 +31,7 @@ __all__ = [
     "read_json",
     "simulation_from_json",
     "simulation_to_json",
+    "stabilize_to_json",
     "strict_json",
     "write",
     "write_table",

@@ -25,10 +25,11 @@ from hopper_pin._version import __version__
 from hopper_pin.errors import InputError
 from hopper_pin.gaits.analysis import CycleMeasures, Eigenvalues
 from hopper_pin.gaits.find import FixedPoint, GaitResult
-from hopper_pin.gaits.newton import NewtonResult, NewtonStatus
+from hopper_pin.gaits.solver import NewtonResult, NewtonStatus
 from hopper_pin.hybrid.events import Event, EventKind, Fall, FallReason, PhaseName
 from hopper_pin.hybrid.simulation import Simulation, Step
 from hopper_pin.maps.poincare import Monodromy
+from hopper_pin.model.hopper import HopperSpec
 from hopper_pin.settings import SURVIVAL_CAP
 
 MAX_RESULT_BYTES = 50_000_000
@@ -219,8 +220,6 @@ def gait_result_from_json(data: dict, hopper=None) -> GaitResult:
     robot (or from ``hopper`` when given), so no file other than this one is read."""
     try:
         if hopper is None:
-            from hopper_pin.model.spec import HopperSpec
-
             hopper = HopperSpec.from_json(data["robot"]).load()
         names, state_names = hopper.layout.section_names, hopper.layout.names
         fixed = set(data["settings"].get("fixed", {"xdot": None}))

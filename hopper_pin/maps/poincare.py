@@ -33,6 +33,7 @@ from hopper_pin.hybrid.simulation import (
     collapsed_leg_length,
     simulate,
 )
+from hopper_pin.hybrid.variational import Perturbed, variational_monodromy
 from hopper_pin.model.hopper import Hopper
 from hopper_pin.model.layout import StateLayout
 from hopper_pin.settings import (
@@ -354,8 +355,6 @@ class ApexMap:
         )  # fmt: skip
 
     def _variational(self, x, parameters, wrt, check, eps, tolerances) -> Monodromy:
-        from hopper_pin.hybrid.variational import Perturbed, variational_monodromy
-
         rtol, atol = tolerances or (VARIATIONAL_RTOL, VARIATIONAL_ATOL)
         base = dict(parameters or {})
         around = []

@@ -16,7 +16,7 @@ import numpy as np
 from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 
-from hopper_pin.atlas.run import AtlasGrid
+from hopper_pin.atlas.tasks import AtlasGrid
 
 
 def best_cycles(rows: Sequence[dict], grid: AtlasGrid) -> dict[tuple[int, ...], dict]:

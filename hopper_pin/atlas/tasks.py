@@ -4,14 +4,14 @@ The grid's first axis is the continuation axis. Each line of the grid along it (
 every other axis) is one task, a *slice*: at the first grid value no branch has reached, the
 gait search (``find_gait``: the model's stored guess, then a scan) looks for fixed points; each
 one found is followed both ways by pseudo-arclength continuation
-(:func:`~hopper_pin.continuation.branches.both_ways`) to the slice's ends, and wherever the branch
+(:func:`~hopper_pin.continuation.engine.both_ways`) to the slice's ends, and wherever the branch
 crosses a grid value the fixed point there is corrected by Newton's method at that value. Every
 distinct fixed point of a cell is kept: a branch that folds back crosses a grid value twice, and
 two branches can overlap. The search starts at the grid value nearest the model's own (where its
 stored guess holds) and runs again only at grid values no branch crossed. The special
 points of the slice's branches (LP, PD, NS, BP, SC, NG, EP) are rows of their own.
 
-A task carries a :class:`~hopper_pin.model.spec.HopperSpec` and plain settings, never a built model,
+A task carries a :class:`~hopper_pin.model.hopper.HopperSpec` and plain settings, never a built model,
 so it runs the same in this process, a process pool or on a Dask worker, and its rows (plain
 dicts of numbers and strings, in a canonical order) do not depend on where it ran.
 """
@@ -28,13 +28,12 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from hopper_pin._version import __version__
-from hopper_pin.continuation.branches import Branch, GaitBranch, _point, both_ways, branch_rows
+from hopper_pin.continuation import Branch, GaitBranch, both_ways, branch_rows, evaluate_point
 from hopper_pin.engine.compiled import backend as dynamics_class
 from hopper_pin.errors import InputError
 from hopper_pin.gaits.find import find_gait
-from hopper_pin.gaits.scan import ScanGrid
-from hopper_pin.model.hopper import Hopper
-from hopper_pin.model.spec import HopperSpec
+from hopper_pin.gaits.starts import ScanGrid
+from hopper_pin.model.hopper import Hopper, HopperSpec
 from hopper_pin.settings import (
     DEFAULT_ATOL,
     DEFAULT_MAX_SPEED_MISMATCH,
@@ -371,7 +370,7 @@ def _correct(problem: GaitBranch, u: np.ndarray, tol: float, max_iter: int = 10)
         if r is None:
             return None
         if np.abs(r).max() < tol:
-            return _point(problem, w, None, 1.0, it, tol)
+            return evaluate_point(problem, w, None, 1.0, it, tol)
         if it == max_iter:
             return None
         J = problem.jacobian(w)

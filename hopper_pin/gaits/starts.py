@@ -17,7 +17,7 @@ from functools import partial
 
 import numpy as np
 
-from hopper_pin.gaits.newton import GaitProblem
+from hopper_pin.gaits.solver import GaitProblem
 from hopper_pin.model.hopper import Hopper
 
 
@@ -73,7 +73,7 @@ def scan(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Residual norms at every grid point: returns ``(points (N, section size), norms (N,))`` best
     first (a point that falls has norm ``inf``). Chunks of 8 points go to ``executor`` when one
-    is given, each rebuilt there from the hopper's :class:`~hopper_pin.model.spec.HopperSpec` with the
+    is given, each rebuilt there from the hopper's :class:`~hopper_pin.model.hopper.HopperSpec` with the
     problem's dynamics backend; the result does not depend on the executor."""
     pts = grid.points(problem.hopper)
     for name, value in problem.fixed:

@@ -1,0 +1,164 @@
+"""``hopper find-gait``: a passive limit cycle by Newton's method on the apex Poincare map."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from hopper_pin.cli.common import (
+    UsageError,
+    add_guess,
+    add_monodromy,
+    add_speed,
+    add_tol,
+    add_workers,
+    check_shared,
+    check_speed,
+    guess,
+    load_hopper,
+    pool,
+    positive,
+    progress_bar,
+    shared_options,
+    workers,
+)
+from hopper_pin.settings import ANALYSES, DEFAULT_EPS, DEFAULT_MAX_SPEED_MISMATCH
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from hopper_pin.model import Hopper
+
+
+@dataclass(frozen=True)
+class FindGaitSettings:
+    """What ``hopper find-gait`` searches: the robot, the section's fixed and free coordinates,
+    Newton's settings and the analysis (``hopper_pin.gaits.find_gait``'s arguments)."""
+
+    hopper: Hopper
+    speed: float
+    guess: np.ndarray | None
+    free: tuple[str, ...]
+    fix: Mapping[str, float]
+    rho: float
+    tol: float
+    max_iter: int
+    eps: float
+    rtol: float
+    atol: float
+    analysis: str
+    max_speed_mismatch: float
+    monodromy: str
+    backend: str | None
+    workers: int
+    quiet: bool
+    json: str | None
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "find-gait",
+        parents=[shared_options(progress=True)],
+        help="find a passive limit cycle",
+        description="Find a passive limit cycle by Newton's method on the apex Poincare map.",
+    )
+    add_speed(p)
+    add_guess(p)
+    p.add_argument(
+        "--fix",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="also hold an apex coordinate fixed (z, theta, phi, thetadot, phidot); xdot is --speed",
+    )
+    p.add_argument(
+        "--free",
+        action="append",
+        default=[],
+        metavar="PARAM",
+        help="add a parameter to the unknowns (e.g. hip.stiffness)",
+    )
+    p.add_argument("--rho", type=float, default=1.0, help="Newton relaxation 0 < rho <= 1 (default 1)")
+    add_tol(p)
+    p.add_argument("--max-iter", type=int, default=30, help="Newton iteration limit (default 30)")
+    p.add_argument(
+        "--eps",
+        type=float,
+        default=DEFAULT_EPS,
+        help=f"finite-difference step for DP (default {DEFAULT_EPS:g})",
+    )
+    p.add_argument(
+        "--analysis",
+        choices=ANALYSES,
+        default="full",
+        help="fixed point only, with stability (eigenvalues), or full report (default full)",
+    )
+    add_monodromy(p)
+    p.add_argument(
+        "--max-speed-mismatch",
+        type=float,
+        default=DEFAULT_MAX_SPEED_MISMATCH,
+        metavar="M_PER_S",
+        help="a fixed point is a passive cycle only if xdot comes back to within this, m/s "
+        f"(default {DEFAULT_MAX_SPEED_MISMATCH:g})",
+    )
+    add_workers(p, "the scan")
+    p.set_defaults(module=__name__)
+
+
+def _fix(items: list[str], hopper: Hopper) -> dict[str, float]:
+    layout, out = hopper.layout, {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        try:
+            layout.index(name.strip())
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise UsageError(
+                f"--fix {item!r}: expected NAME=VALUE with NAME one of {', '.join(layout.section_names)}"
+            ) from None
+        if not sep or name.strip() == "xdot":
+            raise UsageError(f"--fix {item!r}: expected NAME=VALUE; fix xdot with --speed")
+    return out
+
+
+def settings(args: argparse.Namespace) -> FindGaitSettings:
+    check_shared(args)
+    for name in ("tol", "eps"):
+        positive(f"--{name}", getattr(args, name))
+    if not 0 < args.rho <= 1:
+        raise UsageError(f"--rho: expected 0 < rho <= 1, got {args.rho}")
+    if args.max_iter < 0:
+        raise UsageError(f"--max-iter: expected a whole number >= 0, got {args.max_iter}")
+    if not (args.max_speed_mismatch >= 0 and math.isfinite(args.max_speed_mismatch)):
+        raise UsageError(f"--max-speed-mismatch: expected a number >= 0 (m/s), got {args.max_speed_mismatch}")
+    check_speed(args.speed)
+    count = workers(args.workers)
+    hopper = load_hopper(args, "utcs")
+    start = guess(args.guess, hopper) if args.guess else None
+    return FindGaitSettings(
+        hopper, args.speed, start, tuple(args.free), _fix(args.fix, hopper), args.rho, args.tol, args.max_iter,
+        args.eps, args.rtol, args.atol, args.analysis, args.max_speed_mismatch, args.monodromy, args.backend,
+        count, args.quiet, args.json,
+    )  # fmt: skip
+
+
+def run(s: FindGaitSettings) -> int:
+    from hopper_pin.gaits import find_gait
+    from hopper_pin.io import gait_result_to_json, write
+    from hopper_pin.viz import gait_table
+
+    with pool(s.workers) as executor, progress_bar(s.quiet, "scan") as progress:
+        result = find_gait(
+            s.hopper, s.speed, guess=s.guess, free=s.free, fix=dict(s.fix), rho=s.rho, tol=s.tol,
+            max_iter=s.max_iter, eps=s.eps, rtol=s.rtol, atol=s.atol, analysis=s.analysis,
+            max_speed_mismatch=s.max_speed_mismatch, monodromy=s.monodromy, backend=s.backend,
+            executor=executor, progress=progress,
+        )  # fmt: skip
+    print(gait_table(result))
+    if s.json:
+        write(s.json, gait_result_to_json(result))
+    return 0 if result.success else 1

@@ -1,0 +1,129 @@
+"""``hopper plot``: the paper's figures for one or several models, as PNG, PDF or SVG."""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from hopper_pin.cli.common import (
+    UsageError,
+    add_monodromy,
+    add_out,
+    add_speed,
+    check_shared,
+    check_speed,
+    overrides,
+    passive_cycle,
+    shared_options,
+)
+from hopper_pin.settings import MODEL_NAMES, SURVIVAL_CAP
+
+if TYPE_CHECKING:
+    from hopper_pin.model import Hopper
+
+
+@dataclass(frozen=True)
+class PlotSettings:
+    """What ``hopper plot`` draws: the models (loaded), their gait's speed and the formats."""
+
+    hoppers: tuple[Hopper, ...]
+    speed: float
+    monodromy: str
+    open_loop: bool
+    out: Path
+    formats: tuple[str, ...]
+    rtol: float
+    atol: float
+    backend: str | None
+    quiet: bool
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "plot",
+        parents=[shared_options(models=False, json_output=False, progress=True)],
+        help="the paper's figures",
+        description="The paper's figures for one or several models, as PNG and PDF.",
+    )
+    p.add_argument(
+        "--models",
+        nargs="+",
+        choices=MODEL_NAMES,
+        default=list(MODEL_NAMES),
+        help="models (default: all five)",
+    )
+    add_speed(p)
+    add_monodromy(p)
+    p.add_argument(
+        "--open-loop",
+        action="store_true",
+        help="phase portraits and energy over the open-loop run from the fixed point until it falls "
+        f"(at most {SURVIVAL_CAP} steps) instead of one period",
+    )
+    add_out(p, "figures", "the figures")
+    p.add_argument("--formats", default="png,pdf", help="comma-separated formats (default png,pdf)")
+    p.set_defaults(module=__name__)
+
+
+def settings(args: argparse.Namespace) -> PlotSettings:
+    from hopper_pin.model import load
+
+    check_shared(args)
+    check_speed(args.speed)
+    formats = tuple(f.strip() for f in args.formats.split(",") if f.strip())
+    if not formats or any(f not in ("png", "pdf", "svg") for f in formats):
+        raise UsageError(f"--formats {args.formats!r}: expected a comma-separated list of png, pdf, svg")
+    changes = overrides(args.set)
+    hoppers = tuple(load(name, overrides=changes) for name in args.models)
+    return PlotSettings(
+        hoppers, args.speed, args.monodromy, args.open_loop, Path(args.out), formats, args.rtol, args.atol,
+        args.backend, args.quiet,
+    )  # fmt: skip
+
+
+def run(s: PlotSettings) -> int:
+    from hopper_pin.dynamics import PinocchioDynamics
+    from hopper_pin.hybrid import simulate
+    from hopper_pin.viz import (
+        energy_figure,
+        grf_figure,
+        grf_in_com_frame,
+        height_words,
+        phase_portraits,
+        save,
+        trajectories_figure,
+    )
+
+    written: list[Path] = []
+    grfs = []
+    for hopper in s.hoppers:
+        name = hopper.name
+        result = passive_cycle(
+            hopper, s.speed, (s.rtol, s.atol), s.quiet, f"{name} scan", monodromy=s.monodromy
+        )
+        if not result.success:
+            print(f"{name}: no cycle ({result.message}); no figures")
+            continue
+        dyn = PinocchioDynamics(hopper)
+        one = simulate(dyn, result.x, 1, rtol=s.rtol, atol=s.atol, record=True)
+        title = name.upper()
+        base = s.out / name
+        run, run_title = one, title
+        if s.open_loop:
+            run = simulate(dyn, result.x, SURVIVAL_CAP, rtol=s.rtol, atol=s.atol, record=True)
+            run_title = f"{title}, open loop from the fixed point"
+        written += save(phase_portraits(run, dyn, run_title), f"{base}_phase", s.formats)
+        written += save(energy_figure(run, dyn, run_title), f"{base}_energy", s.formats)
+        written += save(trajectories_figure(one, dyn, title), f"{base}_trajectories", s.formats)
+        g = grf_in_com_frame(one, dyn)
+        grfs.append((f"{title}: VPP {height_words(g.vpp[1])} the CoM", g))
+        ahead = f"{abs(g.vpp[0]):.4f} m {'ahead of' if g.vpp[0] >= 0 else 'behind'}"
+        what = f"open loop: {run.message}" if s.open_loop else "one period of the cycle"
+        print(f"{name}: {what}; virtual pivot point {height_words(g.vpp[1], 4)} and {ahead} the CoM")
+    if grfs:
+        written += save(grf_figure(grfs), s.out / "grf", s.formats)
+    for path in written:
+        print(f"wrote {path}")
+    return 0 if grfs else 1

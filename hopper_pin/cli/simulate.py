@@ -1,0 +1,69 @@
+"""``hopper simulate``: the hybrid dynamics from an apex state, each apex reached."""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from hopper_pin.cli.common import UsageError, check_shared, load_hopper, shared_options
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from hopper_pin.model import Hopper
+
+
+@dataclass(frozen=True)
+class SimulateSettings:
+    """What ``hopper simulate`` runs: the robot, the start and the number of steps."""
+
+    hopper: Hopper
+    apex: np.ndarray
+    steps: int
+    rtol: float
+    atol: float
+    backend: str | None
+    json: str | None
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "simulate",
+        parents=[shared_options()],
+        help="simulate from an apex state",
+        description="Simulate the hybrid dynamics from an apex state and print each apex reached.",
+    )
+    p.add_argument(
+        "--apex", help="apex state, e.g. z,theta,phi,xdot,thetadot,phidot (default: the stored guess)"
+    )
+    p.add_argument("--steps", type=int, default=5, help="number of apex-to-apex steps (default 5)")
+    p.set_defaults(module=__name__)
+
+
+def settings(args: argparse.Namespace) -> SimulateSettings:
+    if args.steps < 1:
+        raise UsageError(f"--steps: expected a whole number >= 1, got {args.steps}")
+    check_shared(args)
+    hopper = load_hopper(args, "chls")
+    if args.apex is not None:
+        apex = hopper.layout.parse(args.apex)
+    elif hopper.guess is not None:
+        apex = hopper.guess
+    else:
+        raise UsageError(f"--apex: required, {hopper.source} stores no guess")
+    return SimulateSettings(hopper, apex, args.steps, args.rtol, args.atol, args.backend, args.json)
+
+
+def run(s: SimulateSettings) -> int:
+    from hopper_pin.engine import backend
+    from hopper_pin.hybrid import simulate
+    from hopper_pin.io import simulation_to_json, write
+    from hopper_pin.viz import simulation_table
+
+    dyn = backend(s.backend)(s.hopper)
+    sim = simulate(dyn, s.apex, s.steps, rtol=s.rtol, atol=s.atol)
+    print(simulation_table(sim, dyn, s.rtol, s.atol))
+    if s.json:
+        write(s.json, simulation_to_json(sim, s.hopper, {"rtol": s.rtol, "atol": s.atol, "steps": s.steps}))
+    return 0 if sim.success else 1
