@@ -114,6 +114,7 @@ def _dask(*args, cwd):
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
 
 
+@pytest.mark.dask
 def test_a_real_dask_cluster_gives_the_same_table(serial, tmp_path):
     pytest.importorskip("distributed")
     import json
@@ -150,6 +151,7 @@ def test_a_real_dask_cluster_gives_the_same_table(serial, tmp_path):
     assert all(p.poll() is not None for p in procs)
 
 
+@pytest.mark.kill
 def test_killed_with_sigkill_then_resumed_gives_the_same_table(serial, tmp_path):
     """The kill lands between the first and the second slice's commits: the store is polled
     every millisecond (the commits are about 0.2 s apart here, on the compiled core), and the
@@ -257,6 +259,7 @@ def test_pictures_of_a_three_axis_grid(tmp_path):
     assert "trunk.mass = " in page and page.count('"method":"restyle"') == 2
 
 
+@pytest.mark.kill
 def test_ctrl_c_ends_the_run_and_its_workers_promptly(tmp_path):
     """SIGINT to the command's process group (a terminal's Ctrl-C): exit status 130 within
     seconds, though a slice takes longer (on the Python path: on the compiled core this atlas
@@ -366,6 +369,7 @@ def _hover_in_chromium(page: Path, where: tuple[float, float]) -> dict:
     return asyncio.run(session())
 
 
+@pytest.mark.browser
 @needs_browser
 def test_hovering_a_cell_shows_its_slice_in_chromium(serial):
     """The page's slice diagram follows the mouse: hovering a cell of the second row of the map

@@ -85,6 +85,7 @@ def test_view_speed_is_the_forward_speed(tmp_path):
     assert bad.returncode == 2 and "--playback" in bad.stderr
 
 
+@pytest.mark.kill
 def test_ctrl_c_ends_a_search_and_its_worker_pool_promptly():
     """SIGINT to the whole foreground process group, as a terminal's Ctrl-C sends it, during the scan
     on two worker processes: exit 130, one line, no traceback, no process left. (On the Python

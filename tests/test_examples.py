@@ -14,7 +14,7 @@ import hopper_pin as hp
 from hopper_pin.cli.command import find_gait_main
 from hopper_pin.dynamics.closed_form_reference import ClosedFormDynamics
 from hopper_pin.dynamics.terms import PinocchioDynamics, impact
-from hopper_pin.hybrid.simulation import FLIGHT, STANCE, simulate
+from hopper_pin.hybrid import FLIGHT, STANCE, simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "robots" / "examples"

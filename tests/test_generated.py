@@ -123,6 +123,7 @@ def test_find_gait_runs_on_generated_code_from_the_cli(tmp_path):
     assert version.returncode == 0 and "generated code available" in version.stdout
 
 
+@pytest.mark.compiler
 def test_a_part_that_fails_to_compile_ends_the_others_and_says_why(tmp_path):
     """The generator's parts compile at once (``codegen._run_all``): the first failure is the
     error, with its compiler line, and the parts still compiling end at once with the programs
@@ -138,6 +139,7 @@ def test_a_part_that_fails_to_compile_ends_the_others_and_says_why(tmp_path):
     assert ended and not (tmp_path / "finished").exists()
 
 
+@pytest.mark.compiler
 def test_parts_beyond_the_memory_for_them_wait_for_a_free_slot(tmp_path):
     """``jobs=1`` (too little memory for two compilers) runs the parts one after another."""
     log = tmp_path / "log"
@@ -157,6 +159,7 @@ def test_where_the_code_cannot_be_built_the_core_runs_on_direct_calls(tmp_path, 
     assert dyn.core is not None and not dyn.core.has_generated
 
 
+@pytest.mark.compiler
 def test_processes_that_start_together_build_a_model_once(tmp_path, monkeypatch):
     """Two processes ask for the same model's code in an empty cache at the same time: both get
     the one complete library (a lock and an atomic rename), and no temporary file is left."""

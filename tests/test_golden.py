@@ -12,6 +12,8 @@ import math
 import pytest
 from golden import GOLDEN, cases, run
 
+pytestmark = pytest.mark.golden
+
 REL = 1e-9
 """Numbers agree to this, relative (absolute below 1): the files were written on the compiled
 core, where the same machine reproduces them to the bit; another CPU's BLAS kernels round

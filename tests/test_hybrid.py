@@ -7,8 +7,8 @@ import pytest
 import hopper_pin as hp
 from hopper_pin.dynamics.closed_form_reference import ClosedFormDynamics
 from hopper_pin.dynamics.terms import PinocchioDynamics, stance_solution
+from hopper_pin.hybrid import FLIGHT, STANCE, simulate
 from hopper_pin.hybrid.events import FallReason
-from hopper_pin.hybrid.simulation import FLIGHT, STANCE, simulate
 
 CHLS_APEX = np.array([0.5597, 0.0, 0.0, 5.0, -1.842, 11.0])
 UTCS_APEX = np.array([0.9025, 0.0, 0.0, 5.0, -0.5567, 7.206])

@@ -1,6 +1,6 @@
 """The shape of the package that import-linter cannot see: no private name used across modules,
 no import of the package inside a function outside the command line's lazy loading, small
-modules, and a ``hopper --help`` that loads none of the library."""
+modules and functions, no import cycles, and a ``hopper --help`` that loads none of the library."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "hopper_pin"
 MAX_MODULE_LINES = 500
+MAX_FUNCTION_LINES = 80
 
 
 def _sources(*folders: Path) -> list[Path]:
@@ -62,6 +63,17 @@ def test_no_module_is_longer_than_500_lines():
         for p in _sources(PACKAGE)
         if (n := len(p.read_text().splitlines())) > MAX_MODULE_LINES
     }
+    assert not long, long
+
+
+def test_no_function_is_longer_than_80_lines():
+    long = [
+        f"{p.relative_to(ROOT)}: {f.name} ({f.end_lineno - f.lineno + 1} lines)"
+        for p in _sources(PACKAGE)
+        for f in ast.walk(ast.parse(p.read_text()))
+        if isinstance(f, (ast.FunctionDef, ast.AsyncFunctionDef))
+        and f.end_lineno - f.lineno + 1 > MAX_FUNCTION_LINES
+    ]
     assert not long, long
 
 

@@ -109,6 +109,7 @@ def test_view_open_loop_is_labelled(tmp_path, capsys):
     assert "utcs: open loop from the fixed point: fell after 4 step(s): hip_on_ground" in out
 
 
+@pytest.mark.server
 def test_a_server_that_does_not_start_is_ended_with_a_one_line_error(tmp_path):
     """A silent server is ended at the startup timeout (TimeoutError), one that exits first is
     reported (ChildProcessError); both are OSErrors, which the commands print in one line."""
@@ -185,6 +186,7 @@ def _screenshot(page: Path, out: Path) -> np.ndarray:
     return mpimg.imread(out)[..., :3]
 
 
+@pytest.mark.browser
 @needs_browser
 def test_offline_page_shows_the_hopper_in_chromium(utcs_html, tmp_path):
     assert CHROMIUM is not None, "HOPPER_REQUIRE_BROWSER is set but chromium is not installed"
@@ -271,6 +273,7 @@ def _hopper_view(*args):
             proc.wait()
 
 
+@pytest.mark.server
 def test_hopper_view_serves_on_loopback_only_and_leaves_no_process():
     with _hopper_view("--wait", "4", "--loops", "1") as (proc, url):
         assert url is not None and url.startswith("http://127.0.0.1:"), url
@@ -288,6 +291,7 @@ def test_hopper_view_serves_on_loopback_only_and_leaves_no_process():
         assert _session_pids(proc.pid) == []
 
 
+@pytest.mark.kill
 def test_hopper_view_stops_its_server_on_ctrl_c():
     with _hopper_view("--wait", "60") as (proc, url):
         assert url is not None
@@ -299,6 +303,7 @@ def test_hopper_view_stops_its_server_on_ctrl_c():
         assert _session_pids(proc.pid) == []
 
 
+@pytest.mark.kill
 def test_the_meshcat_server_ends_when_hopper_view_is_killed():
     """SIGKILL cannot be caught: the server notices its parent is gone and ends by itself."""
     with _hopper_view("--wait", "60") as (proc, url):

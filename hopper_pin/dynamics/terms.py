@@ -253,3 +253,9 @@ def energy(dyn: Dynamics, q: np.ndarray, v: np.ndarray) -> Energy:
         dyn.gravity_energy(q),
         tuple((s.joint, s.energy(q[s.index])) for s in dyn.hopper.springs),
     )
+
+
+def state_energy(dyn: Dynamics, y: np.ndarray) -> float:
+    """Total mechanical energy (J) of the full state ``y = [q, v]``."""
+    n = dyn.layout.nq
+    return energy(dyn, y[:n], y[n:]).total

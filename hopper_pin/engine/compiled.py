@@ -27,7 +27,8 @@ from __future__ import annotations
 import hashlib
 import importlib
 import os
-from dataclasses import replace
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
 from functools import cached_property
 from pathlib import Path
 from types import SimpleNamespace
@@ -54,13 +55,31 @@ from hopper_pin.settings import BACKEND_ENVIRONMENT, BACKENDS
 
 SOURCES = ("core.cpp", "dop853_tables.hpp")
 """The core's sources, in the order of CMakeLists.txt's fingerprint."""
-LAW_CODES = {"linear": 0, "cubic": 1, "exponential": 2}
-"""The spring laws the core knows (``springs.LAWS``); a model with another law runs on Python."""
 
-EVENT_KINDS = (EventKind.TOUCHDOWN, EventKind.LIFTOFF, EventKind.APEX, EventKind.BOTTOM)
-"""The core's event codes, in order (core.cpp: EventKind)."""
-# The core's codes for how a phase or a step ended (core.cpp: PhaseEnd, StepFall).
-HIT, TIMEOUT, FAILED, WORK_LIMIT, NOT_FINITE_HIT, NOT_FINITE_APEX, FOOT_BELOW_APEX = range(7)
+
+@dataclass(frozen=True)
+class CoreCodes:
+    """The codes the core exports for its inputs and results: the spring laws it knows (a model
+    with another law runs on Python), its event kinds, how a phase or a step ended (named as
+    :func:`hopper_pin.hybrid.phase_fall` names them, and ``not_finite_apex`` and
+    ``foot_below_apex`` for a step that cannot start) the parts of a step it runs (a controller's
+    stance split at touchdown and at the bottom) and the index of its compression phase."""
+
+    laws: Mapping[str, int]
+    events: Mapping[int, EventKind]
+    ends: Mapping[int, str]
+    parts: Mapping[str, int]
+    compression: int
+
+    @classmethod
+    def of(cls, module) -> CoreCodes:
+        return cls(
+            dict(module.LAW_CODES),
+            {int(code): EventKind(name) for name, code in module.EVENT_CODES.items()},
+            {int(code): name for name, code in module.END_CODES.items()},
+            dict(module.PART_CODES),
+            int(module.COMPRESSION_PHASE),
+        )
 
 
 def _import_core():
@@ -141,6 +160,12 @@ class CompiledDynamics(PinocchioDynamics):
         flight = self._flight_model
         return self.hopper.model.saveToString(), "" if flight is None else flight.saveToString()
 
+    @cached_property
+    def codes(self) -> CoreCodes | None:
+        """The core's codes (None where the core does not import)."""
+        module = _import_core()
+        return None if isinstance(module, str) else CoreCodes.of(module)
+
     def _make_core(self):
         module = _import_core()
         return None if isinstance(module, str) else _build(module, self)
@@ -192,8 +217,8 @@ class GeneratedDynamics(CompiledDynamics):
 
 def _build(module, dyn: CompiledDynamics):
     """The core of ``dyn``'s model and its flight model (the held joints locked)."""
-    hopper = dyn.hopper
-    if any(s.law.name not in LAW_CODES for s in hopper.springs):
+    hopper, codes = dyn.hopper, dyn.codes
+    if any(s.law.name not in codes.laws for s in hopper.springs):
         return None
     layout = hopper.layout
     return module.Core(
@@ -203,7 +228,7 @@ def _build(module, dyn: CompiledDynamics):
         hopper.hip_joint,
         float(hopper.foot.radius),
         [s.index for s in hopper.springs],
-        [LAW_CODES[s.law.name] for s in hopper.springs],
+        [codes.laws[s.law.name] for s in hopper.springs],
         [float(s.stiffness) for s in hopper.springs],
         [float(s.rest) for s in hopper.springs],
         list(layout.held),
@@ -230,7 +255,7 @@ def _simulate(
     apex = dyn.layout.check_section(apex)
     r = core.simulate(apex, steps, rtol, atol, max_phase_time, max_calls, leg_min, x0, record)
     apexes = list(r.apexes.copy())
-    events = _events(r)
+    events = _events(r, dyn.codes)
     done = []
     for k, (start, leg) in enumerate(zip(r.step_start, r.min_leg)):
         td, lo, ap = events[3 * k : 3 * k + 3]
@@ -257,7 +282,7 @@ def _simulate(
     return Simulation(apexes, done, events, fall, trajectory, int(r.nfev), steps)
 
 
-def _events(r) -> list[Event]:
+def _events(r, codes: CoreCodes) -> list[Event]:
     """The core's events in today's type. The core's arrays are views of its result, so each is
     copied once; an event's states are rows of those copies."""
     before, after, impulse = r.event_before.copy(), r.event_after.copy(), r.impulse.copy()
@@ -265,7 +290,7 @@ def _events(r) -> list[Event]:
     for i, (code, t, (e0, e1)) in enumerate(
         zip(r.event_kind.tolist(), r.event_t.tolist(), r.event_energy.tolist())
     ):
-        kind = EVENT_KINDS[code]
+        kind = codes.events[code]
         if kind in (EventKind.APEX, EventKind.BOTTOM):  # no reset
             y = before[i]
             events.append(Event(kind, t, y, y, e0, e1))
@@ -273,12 +298,6 @@ def _events(r) -> list[Event]:
             touchdown = kind is EventKind.TOUCHDOWN
             events.append(Event(kind, t, before[i], after[i], e0, e1, impulse[i] if touchdown else None))
     return events
-
-
-TO_TOUCHDOWN, FROM_TOUCHDOWN, FROM_TOUCHDOWN_TO_BOTTOM, FROM_BOTTOM = 1, 2, 3, 4
-"""The core's parts of a step (core.cpp: Part)."""
-COMPRESSION = 3
-"""The core's index of the compression phase (core.cpp: PhaseIndex)."""
 
 
 class _StepCores:
@@ -321,7 +340,8 @@ def _simulate_controlled(dyn: CompiledDynamics, core, apex, steps, controller, *
     cores = _StepCores(dyn, core)
     at_touchdown = getattr(controller, "at_touchdown", None)
     at_bottom = getattr(controller, "at_bottom", None)
-    first = 0 if at_touchdown is None and at_bottom is None else TO_TOUCHDOWN
+    parts = dyn.codes.parts
+    first = parts["whole"] if at_touchdown is None and at_bottom is None else parts["to_touchdown"]
     args = (rtol, atol, max_phase_time, max_calls, leg_min)
     apexes, done, events, inputs, nfev, fall = [apex.copy()], [], [], {}, 0, None
     t, x = 0.0, float(x0)
@@ -343,23 +363,25 @@ def _simulate_controlled(dyn: CompiledDynamics, core, apex, steps, controller, *
             core = cores(inputs)
         r = core.simulate(apexes[-1], 1, *args, x, False, first, t_start=t)
         nfev += r.nfev
-        events.extend(_events(r))
+        events.extend(_events(r, dyn.codes))
         injected, min_leg = 0.0, np.inf
-        if r.fall_kind < 0 and first == TO_TOUCHDOWN:
+        if r.fall_kind < 0 and first == parts["to_touchdown"]:
             td = events[-1]
             if at_touchdown is not None:
                 injected += act(at_touchdown, k, td)
-            part = FROM_TOUCHDOWN if at_bottom is None else FROM_TOUCHDOWN_TO_BOTTOM
+            part = parts["from_touchdown"] if at_bottom is None else parts["from_touchdown_to_bottom"]
             r = core.simulate(apexes[-1], 1, *args, x, False, part, td.after, td.t)
             nfev += r.nfev
-            events.extend(_events(r))
+            events.extend(_events(r, dyn.codes))
             if r.fall_kind < 0 and events[-1].kind is EventKind.BOTTOM:
                 bottom = events.pop()
                 min_leg = float(r.part_min_leg)
                 injected += act(at_bottom, k, bottom)
-                r = core.simulate(apexes[-1], 1, *args, x, False, FROM_BOTTOM, bottom.after, bottom.t)
+                r = core.simulate(
+                    apexes[-1], 1, *args, x, False, parts["from_bottom"], bottom.after, bottom.t
+                )
                 nfev += r.nfev
-                events.extend(_events(r))
+                events.extend(_events(r, dyn.codes))
         if r.fall_kind >= 0:
             fall = _fall(dyn, r, leg_min, max_phase_time, max_calls)
             break
@@ -405,12 +427,12 @@ def _variational(dyn, apex, rtol, atol, max_phase_time, leg_min, steps, paramete
     if r.fall_kind >= 0:
         phase = hopper_system(dyn, leg_min).phases[r.fall_phase]
         reason = {
-            HIT: phase.exits[r.fall_exit].fall if r.fall_exit >= 0 else None,
-            TIMEOUT: phase.timeout,
-            FAILED: FallReason.INTEGRATION_FAILED,
-            WORK_LIMIT: FallReason.WORK_LIMIT,
-            NOT_FINITE_HIT: FallReason.NOT_FINITE,
-        }[r.fall_kind]
+            "exit": phase.exits[r.fall_exit].fall if r.fall_exit >= 0 else None,
+            "timeout": phase.timeout,
+            "failed": FallReason.INTEGRATION_FAILED,
+            "work_limit": FallReason.WORK_LIMIT,
+            "not_finite": FallReason.NOT_FINITE,
+        }[dyn.codes.ends[r.fall_kind]]
         message = f"{reason} in the variational {phase.name}"
         fall = Fall(reason, float(r.fall_t), phase.mode, message, np.array(r.fall_y))
         return VariationalResult(None, None, fall, int(r.nfev))
@@ -423,18 +445,13 @@ def _fall(dyn, r, leg_min: float, max_phase_time: float, max_calls: int) -> Fall
     """The core's fall codes as the Python path words them (``hybrid.phase_fall``)."""
 
     t, y = float(r.fall_t), np.array(r.fall_y)
-    if r.fall_kind == NOT_FINITE_APEX:
+    codes = dyn.codes
+    kind = codes.ends[r.fall_kind]
+    if kind == "not_finite_apex":
         return apex_fall(FallReason.NOT_FINITE, t, y)
-    if r.fall_kind == FOOT_BELOW_APEX:
+    if kind == "foot_below_apex":
         return apex_fall(FallReason.NO_TOUCHDOWN, t, y)
     system = hopper_system(dyn, leg_min)
-    phase = system.compression if r.fall_phase == COMPRESSION else system.phases[r.fall_phase]
-    kind = {
-        HIT: "exit",
-        TIMEOUT: "timeout",
-        FAILED: "failed",
-        WORK_LIMIT: "work_limit",
-        NOT_FINITE_HIT: "not_finite",
-    }
-    return phase_fall(phase, kind[r.fall_kind], t, y, exit=r.fall_exit, max_phase_time=max_phase_time,
+    phase = system.compression if r.fall_phase == codes.compression else system.phases[r.fall_phase]
+    return phase_fall(phase, kind, t, y, exit=r.fall_exit, max_phase_time=max_phase_time,
                       max_phase_evaluations=max_calls)  # fmt: skip

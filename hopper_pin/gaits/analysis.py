@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from hopper_pin.dynamics.terms import Dynamics, energy
+from hopper_pin.dynamics.terms import Dynamics, state_energy
 from hopper_pin.hybrid.simulation import Simulation
 from hopper_pin.maps.poincare import central_jacobian
 
@@ -139,6 +139,4 @@ def leg_angle(dyn: Dynamics, y: np.ndarray) -> float:
 
 def apex_energy(dyn: Dynamics, apex: np.ndarray) -> float:
     """Total energy (J) of the full state at the apex section state ``apex``."""
-    y = dyn.layout.full(apex)
-    n = dyn.layout.nq
-    return energy(dyn, y[:n], y[n:]).total
+    return state_energy(dyn, dyn.layout.full(apex))

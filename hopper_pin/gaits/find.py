@@ -180,6 +180,42 @@ def find_gait(
     ``backend`` (``"python"``, ``"compiled"``, ``"auto"``; None: ``HOPPER_PIN_BACKEND``, else
     auto) says which implementation evaluates the return maps (``compiled.py``).
     """
+    _check_arguments(speed, max_speed_mismatch, monodromy, analysis)
+    fixed = {"xdot": float(speed), **{k: float(v) for k, v in (fix or {}).items() if k != "xdot"}}
+    backend = backend_name(backend)
+    problem = GaitProblem(
+        hopper, tuple(fixed.items()), tuple(free), rtol, atol, fd_rtol, fd_atol,
+        backend=dynamics_class(backend), monodromy=monodromy,
+    )  # fmt: skip
+    settings = {
+        "speed": speed, "fixed": fixed, "free": list(free), "rho": rho, "tol": tol, "max_iter": max_iter, "eps": eps,
+        "rtol": rtol, "atol": atol, "fd_rtol": fd_rtol, "fd_atol": fd_atol, "analysis": analysis,
+        "max_speed_mismatch": max_speed_mismatch, "monodromy": monodromy, "backend": backend,
+    }  # fmt: skip
+    starts: list[tuple[str, np.ndarray]] = []
+    if guess is not None:
+        starts.append(("guess", _with_fixed(hopper, guess, fixed)))
+    elif hopper.guess is not None:
+        starts.append(("stored", _with_fixed(hopper, hopper.guess, fixed)))
+    search = _Search(problem, rho, tol, max_iter, eps, analysis, max_speed_mismatch)
+    for origin, x0 in starts:
+        search.attempt(origin, x0)
+    if not any(fp.passive for fp in search.found) and guess is None:
+        points, norms = scan(problem, scan_grid or ScanGrid(), executor, progress)
+        for x0, n in zip(points[:scan_candidates], norms[:scan_candidates]):
+            if np.isfinite(n):
+                search.attempt("scan", x0)
+    found, tried = search.found, search.tried
+    found.sort(key=lambda fp: (not fp.passive, abs(fp.speed_mismatch), fp.residual_check))
+    cycles = [fp for fp in found if fp.passive]
+    status, msg = _outcome(found, cycles, tried, max_speed_mismatch)
+    return GaitResult(
+        bool(cycles), status, msg, hopper.name, hopper.source, dict(hopper.values), settings, found, tried,
+        hopper.spec.to_json(), hopper.units, __version__, dict(zip(hopper.layout.names, hopper.state_units)),
+    )  # fmt: skip
+
+
+def _check_arguments(speed: float, max_speed_mismatch: float, monodromy: str, analysis: str) -> None:
     if not abs(speed) <= MAX_SPEED:
         raise InputError(f"speed: expected a forward speed of at most {MAX_SPEED:g} m/s in size, got {speed}")
     if not max_speed_mismatch >= 0:
@@ -188,41 +224,25 @@ def find_gait(
         raise InputError(f"monodromy: expected one of {', '.join(MONODROMY_METHODS)}, got {monodromy!r}")
     if analysis not in ANALYSES:
         raise InputError(f"analysis: expected one of {', '.join(ANALYSES)}, got {analysis!r}")
-    fixed = {"xdot": float(speed), **{k: float(v) for k, v in (fix or {}).items() if k != "xdot"}}
-    backend = backend_name(backend)
-    problem = GaitProblem(
-        hopper, tuple(fixed.items()), tuple(free), rtol, atol, fd_rtol, fd_atol,
-        backend=dynamics_class(backend), monodromy=monodromy,
-    )  # fmt: skip
-    settings = {
-        "speed": speed,
-        "fixed": fixed,
-        "free": list(free),
-        "rho": rho,
-        "tol": tol,
-        "max_iter": max_iter,
-        "eps": eps,
-        "rtol": rtol,
-        "atol": atol,
-        "fd_rtol": fd_rtol,
-        "fd_atol": fd_atol,
-        "analysis": analysis,
-        "max_speed_mismatch": max_speed_mismatch,
-        "monodromy": monodromy,
-        "backend": backend,
-    }
-    starts: list[tuple[str, np.ndarray]] = []
-    if guess is not None:
-        starts.append(("guess", _with_fixed(hopper, guess, fixed)))
-    elif hopper.guess is not None:
-        starts.append(("stored", _with_fixed(hopper, hopper.guess, fixed)))
-    tried: list[dict] = []
-    found: list[FixedPoint] = []
 
-    def attempt(origin: str, x0: np.ndarray) -> None:
+
+class _Search:
+    """Newton from one start after another: the distinct fixed points found (analysed) and
+    every start tried."""
+
+    def __init__(self, problem: GaitProblem, rho, tol, max_iter, eps, analysis, max_speed_mismatch) -> None:
+        self.problem, self.rho, self.tol, self.max_iter, self.eps = problem, rho, tol, max_iter, eps
+        self.analysis, self.max_speed_mismatch = analysis, max_speed_mismatch
+        self.found: list[FixedPoint] = []
+        self.tried: list[dict] = []
+
+    def attempt(self, origin: str, x0: np.ndarray) -> None:
+        problem = self.problem
         solve = newton_free_parameter if problem.free_parameters else newton
-        res = solve(problem, problem.unknowns(x0), rho=rho, tol=tol, max_iter=max_iter, eps=eps)
-        tried.append(
+        res = solve(
+            problem, problem.unknowns(x0), rho=self.rho, tol=self.tol, max_iter=self.max_iter, eps=self.eps
+        )
+        self.tried.append(
             {
                 "origin": origin,
                 "start": x0.tolist(),
@@ -231,50 +251,27 @@ def find_gait(
                 "nfev": res.nfev,
             }
         )
-        if res.success and not any(np.abs(fp.newton.u - res.u).max() < 1e-6 for fp in found):
-            found.append(analyse(problem, res, eps, analysis, max_speed_mismatch))
+        if res.success and not any(np.abs(fp.newton.u - res.u).max() < 1e-6 for fp in self.found):
+            self.found.append(analyse(problem, res, self.eps, self.analysis, self.max_speed_mismatch))
 
-    for origin, x0 in starts:
-        attempt(origin, x0)
-    if not any(fp.passive for fp in found) and guess is None:
-        points, norms = scan(problem, scan_grid or ScanGrid(), executor, progress)
-        for x0, n in zip(points[:scan_candidates], norms[:scan_candidates]):
-            if np.isfinite(n):
-                attempt("scan", x0)
-    found.sort(key=lambda fp: (not fp.passive, abs(fp.speed_mismatch), fp.residual_check))
-    cycles = [fp for fp in found if fp.passive]
+
+def _outcome(
+    found: list[FixedPoint], cycles: list[FixedPoint], tried: list[dict], max_speed_mismatch: float
+) -> tuple[str, str]:
+    """The search's status and message."""
     bound = f"|speed mismatch| <= {max_speed_mismatch:g} m/s"
     if cycles:
-        status = "found"
-        msg = (
+        return "found", (
             f"found {len(cycles)} passive cycle(s) ({bound}) among {len(found)} fixed point(s); "
             f"best residual {cycles[0].residual_check:.1e}"
         )
-    elif found:
-        status = "not_passive"
-        msg = (
+    if found:
+        return "not_passive", (
             f"no passive cycle: {len(found)} fixed point(s) of the map, none with {bound} "
             f"(smallest {abs(found[0].speed_mismatch):.3g} m/s)"
         )
-    else:
-        status = "not_found"
-        msg = f"no fixed point from {len(tried)} start(s): " + "; ".join(
-            f"{t['origin']}: {t['status']}" for t in tried
-        )
-    return GaitResult(
-        bool(cycles),
-        status,
-        msg,
-        hopper.name,
-        hopper.source,
-        dict(hopper.values),
-        settings,
-        found,
-        tried,
-        hopper.spec.to_json(),
-        hopper.units,
-        __version__,
-        dict(zip(hopper.layout.names, hopper.state_units)),
+    return "not_found", f"no fixed point from {len(tried)} start(s): " + "; ".join(
+        f"{t['origin']}: {t['status']}" for t in tried
     )
 
 

@@ -274,6 +274,79 @@ def _max_iter_message(norms: Sequence[float], tol: float, max_iter: int, hint: s
     return f"residual {norms[-1]:.2e} >= tol {tol:.0e} after {max_iter} iterations{hint}"
 
 
+class _FixedParameterBranch:
+    """``g(p)``, the put-back equation's residual on the branch of fixed points with the free
+    parameter held at ``p``, each solved by :func:`newton` from ``coords`` (the last branch point's
+    coordinates); ``nfev`` counts the return maps."""
+
+    def __init__(self, problem: GaitProblem, coords: np.ndarray, rho, tol, max_iter, eps) -> None:
+        self.problem, self.coords = problem, coords
+        self.rho, self.tol, self.max_iter, self.eps = rho, tol, max_iter, eps
+        self.nfev = 0
+
+    def __call__(self, p: float) -> tuple[float | None, np.ndarray | None]:
+        """``g(p)`` and the branch point (None, None where the fixed point is not found)."""
+        problem, n = self.problem, len(self.problem.free_coordinates)
+        fixed_problem = replace(
+            problem,
+            hopper=problem.hopper.with_parameters({problem.free_parameters[0]: p}),
+            free_parameters=(),
+        )
+        res = newton(
+            fixed_problem, self.coords, rho=self.rho, tol=self.tol, max_iter=self.max_iter, eps=self.eps
+        )
+        self.nfev += res.nfev
+        if not res.success:
+            return None, None
+        full = problem.residual(np.append(res.u, p))
+        self.nfev += 1
+        if full is None:
+            return None, None
+        return float(full[n]), np.append(res.u, p)
+
+
+def _parabola_step(
+    g_minus: float, g: float, g_plus: float, h: float, tol: float
+) -> tuple[float, bool, float]:
+    """The move of ``p`` from the parabola through ``g`` at ``p - h``, ``p``, ``p + h``: to its
+    vertex at a tangency (a maximum at most ``tol``) or where it has no root, else to its nearest
+    root; clipped to 25 ``h``. Also whether it is a tangency, and the discriminant."""
+    a = (g_plus - 2 * g + g_minus) / (2 * h * h)
+    b = (g_plus - g_minus) / (2 * h)
+    vertex = -b / (2 * a) if a != 0.0 else None
+    at_vertex = None if vertex is None else g + b * vertex / 2  # g - b^2 / (4a)
+    disc = b * b - 4 * a * g
+    tangency = a < 0 and at_vertex <= tol
+    if tangency or (vertex is not None and disc < 0):
+        dp = vertex
+    elif a == 0.0:
+        dp = -g / b
+    else:
+        dp = min(((-b + np.sqrt(disc)) / (2 * a), (-b - np.sqrt(disc)) / (2 * a)), key=abs)
+    return float(np.clip(dp, -25 * h, 25 * h)), tangency, disc
+
+
+def _stopped(
+    name: str, p: float, g: float, dp: float, tangency: bool, disc: float, tol: float, small: float, it: int
+) -> tuple[NewtonStatus, str] | None:
+    """How the search ends after a move ``dp`` smaller than ``small``: at a root or the tangency
+    (``|g| < tol``), or at a maximum of ``g`` short of zero; None while it goes on."""
+    if abs(dp) >= small:
+        return None
+    if abs(g) < tol:
+        kind = "the tangency (energy balance at its maximum)" if tangency else "a root"
+        return (
+            NewtonStatus.CONVERGED,
+            f"{name} = {p:.9g} at {kind}: |g| = {abs(g):.2e} < tol {tol:.0e} after {it} iteration(s)",
+        )
+    if tangency or disc < 0:
+        return NewtonStatus.NO_ROOT, (
+            f"the put-back equation has its maximum {g:.3e} at {name} = {p:.9g}, not 0: no such "
+            "cycle nearby, or integration drift above tol (tighten --rtol/--atol)"
+        )
+    return None
+
+
 def newton_free_parameter(
     problem: GaitProblem,
     u0: np.ndarray,
@@ -307,27 +380,7 @@ def newton_free_parameter(
     if len(problem.free_parameters) != 1:
         raise InputError("newton_free_parameter needs exactly one free parameter")
     n = len(problem.free_coordinates)
-    nfev = 0
-    state = {"coords": np.asarray(u0[:n], float)}
-
-    def branch(p: float) -> tuple[float | None, np.ndarray | None]:
-        """``g(p)`` on the fixed-point branch, and the branch point."""
-        nonlocal nfev
-        fixed_problem = replace(
-            problem,
-            hopper=problem.hopper.with_parameters({problem.free_parameters[0]: p}),
-            free_parameters=(),
-        )
-        res = newton(fixed_problem, state["coords"], rho=rho, tol=tol, max_iter=inner_max_iter, eps=eps)
-        nfev += res.nfev
-        if not res.success:
-            return None, None
-        full = problem.residual(np.append(res.u, p))
-        nfev += 1
-        if full is None:
-            return None, None
-        return float(full[n]), np.append(res.u, p)
-
+    branch = _FixedParameterBranch(problem, np.asarray(u0[:n], float), rho, tol, inner_max_iter, eps)
     name = problem.free_parameters[0]
     p = float(u0[n])
     g, u = branch(p)
@@ -336,55 +389,35 @@ def newton_free_parameter(
 
     def result(status: NewtonStatus, message: str, it: int) -> NewtonResult:
         ok = status is NewtonStatus.CONVERGED
-        return NewtonResult(u, ok, status, message, it, nfev, tuple(norms), tuple(taken))
+        return NewtonResult(u, ok, status, message, it, branch.nfev, tuple(norms), tuple(taken))
 
     if g is None:
         u = np.asarray(u0, float)
         return result(NewtonStatus.FALLS, f"no fixed point with {name} = {p:g} to start from", 0)
-    state["coords"] = u[:n]
+    branch.coords = u[:n]
     norms.append(abs(g))
     scale = max(abs(p), 1.0)
     h, h_min = step * scale, 1e-3 * scale
     for it in range(max_iter):
         g_minus, _ = branch(p - h)
         g_plus, _ = branch(p + h)
-        state["coords"] = u[:n]
+        branch.coords = u[:n]
         if g_minus is None or g_plus is None:
             h *= 0.5
             continue
-        a = (g_plus - 2 * g + g_minus) / (2 * h * h)
-        b = (g_plus - g_minus) / (2 * h)
-        vertex = -b / (2 * a) if a != 0.0 else None
-        at_vertex = None if vertex is None else g + b * vertex / 2  # g - b^2 / (4a)
-        disc = b * b - 4 * a * g
-        tangency = a < 0 and at_vertex <= tol
-        if tangency or (vertex is not None and disc < 0):
-            dp = vertex
-        elif a == 0.0:
-            dp = -g / b
-        else:
-            dp = min(((-b + np.sqrt(disc)) / (2 * a), (-b - np.sqrt(disc)) / (2 * a)), key=abs)
-        dp = float(np.clip(dp, -25 * h, 25 * h))
+        dp, tangency, disc = _parabola_step(g_minus, g, g_plus, h, tol)
         g_new, u_new = branch(p + dp)
         if g_new is None:
             h *= 0.5
             continue
         p, g, u = p + dp, g_new, u_new
-        state["coords"] = u[:n]
+        branch.coords = u[:n]
         norms.append(abs(g))
         taken.append(dp)
         scale = max(abs(p), 1.0)
-        if abs(dp) < xtol * scale:
-            if abs(g) < tol:
-                kind = "the tangency (energy balance at its maximum)" if tangency else "a root"
-                msg = f"{name} = {p:.9g} at {kind}: |g| = {abs(g):.2e} < tol {tol:.0e} after {it + 1} iteration(s)"
-                return result(NewtonStatus.CONVERGED, msg, it + 1)
-            if tangency or disc < 0:
-                msg = (
-                    f"the put-back equation has its maximum {g:.3e} at {name} = {p:.9g}, not 0: no such "
-                    "cycle nearby, or integration drift above tol (tighten --rtol/--atol)"
-                )
-                return result(NewtonStatus.NO_ROOT, msg, it + 1)
+        stop = _stopped(name, p, g, dp, tangency, disc, tol, xtol * scale, it + 1)
+        if stop is not None:
+            return result(*stop, it + 1)
         h = max(min(h, 4 * abs(dp)), h_min)
     msg = _max_iter_message(norms, tol, max_iter)
     return result(NewtonStatus.MAX_ITER, msg, max_iter)

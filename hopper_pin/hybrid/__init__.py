@@ -1,14 +1,15 @@
-"""The hybrid system as data (events, guards, resets, the apex section, the phase table), its simulation and its variational equations."""
+"""The hybrid system as data (events, guards, resets, the apex section, the phase table), its
+simulation (the Python path), its recorded trajectories and its variational equations."""
 
 from hopper_pin.hybrid.events import Event, EventKind, Fall, FallReason, Name, PhaseName
 from hopper_pin.hybrid.guards import Guard, coordinate_guard
 from hopper_pin.hybrid.phases import Exit, HybridSystem, Phase, PhaseDynamics, hopper_system
+from hopper_pin.hybrid.recording import FLIGHT, STANCE, Recorder, Trajectory
 from hopper_pin.hybrid.resets import ImpactReset, LiftoffReset
 from hopper_pin.hybrid.section import ApexSection
 from hopper_pin.hybrid.simulation import (
     Simulation,
     Step,
-    Trajectory,
     apex_fall,
     collapsed_leg_length,
     phase_fall,
@@ -17,6 +18,8 @@ from hopper_pin.hybrid.simulation import (
 from hopper_pin.hybrid.variational import Perturbed, VariationalResult, variational_monodromy
 
 __all__ = [
+    "FLIGHT",
+    "STANCE",
     "ApexSection",
     "Event",
     "EventKind",
@@ -32,6 +35,7 @@ __all__ = [
     "Phase",
     "PhaseDynamics",
     "PhaseName",
+    "Recorder",
     "Simulation",
     "Step",
     "Trajectory",

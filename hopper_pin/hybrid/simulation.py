@@ -19,14 +19,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from hopper_pin.dynamics.terms import Dynamics, energy
+from hopper_pin.dynamics.terms import Dynamics, state_energy
 from hopper_pin.errors import InputError
 from hopper_pin.hybrid.events import Event, EventKind, Fall, FallReason, PhaseName
-from hopper_pin.hybrid.phases import Exit, Phase, PhaseDynamics, hopper_system
+from hopper_pin.hybrid.phases import Exit, Phase, hopper_system
+from hopper_pin.hybrid.recording import FLIGHT, STANCE, Recorder, Trajectory
 from hopper_pin.settings import DEFAULT_ATOL, DEFAULT_RTOL, check_tolerances
 
-FLIGHT, STANCE = 0, 1
-"""Phase codes of :attr:`Trajectory.phase`."""
 LEG_COLLAPSE = 0.2
 """The leg counts as collapsed below this fraction of its rest length (hip to foot centre)."""
 MAX_PHASE_TIME = 5.0
@@ -75,36 +74,6 @@ class Step:
     @property
     def period(self) -> float:
         return self.flight_time + self.stance_time
-
-
-@dataclass
-class Trajectory:
-    """Samples of the hybrid trajectory; states at events appear twice (before and after).
-
-    ``t`` (N,), ``y`` (N, 2n) full states, ``phase`` (N,) 0 flight / 1 stance, ``grf`` (N, 2)
-    ground reaction force (zero in flight), ``energy`` (N,) total energy. ``segments`` keeps each
-    phase's dense output ``(phase, t0, t1, OdeSolution)`` for resampling.
-    """
-
-    t: np.ndarray
-    y: np.ndarray
-    phase: np.ndarray
-    grf: np.ndarray
-    energy: np.ndarray
-    segments: list[tuple[int, float, float, object]] = field(repr=False)
-
-    def sample(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """States (len(times), 2n) and phases at ``times`` from the dense output."""
-        times = np.asarray(times, dtype=float)
-        ys = np.empty((len(times), self.y.shape[1]))
-        phases = np.empty(len(times), dtype=int)
-        for i, t in enumerate(times):
-            for phase, t0, t1, sol in self.segments:
-                if t <= t1 or (phase, t0, t1, sol) == self.segments[-1]:
-                    ys[i] = sol(min(max(t, t0), t1))
-                    phases[i] = phase
-                    break
-        return ys, phases
 
 
 @dataclass
@@ -203,11 +172,6 @@ TOO_SMALL_STEP = "Required step size is less than spacing between numbers."
 """solve_ivp's message when its step size underflows (the compiled core's one failure)."""
 
 
-def _energy(dyn: Dynamics, y: np.ndarray) -> float:
-    n = dyn.layout.nq
-    return energy(dyn, y[:n], y[n:]).total
-
-
 def simulate(
     dyn: Dynamics,
     apex: np.ndarray,
@@ -253,51 +217,88 @@ def simulate(
         )  # fmt: skip
         if sim is not None:
             return sim
-    limits = {"max_phase_time": max_phase_time, "max_phase_evaluations": max_phase_evaluations}
-    system = hopper_system(dyn, leg_min)
-    base, inputs = dyn.hopper, {}
-    y = system.section.embed(apex, x0)
-    t = 0.0
-    apexes = [system.section.project(y)]
-    done: list[Step] = []
-    events: list[Event] = []
-    rec = Recorder(system.flows) if record else None
-    nfev = 0
+    walk = _TableWalk(
+        dyn, leg_min, rtol=rtol, atol=atol, method=method, record=record, max_phase_time=max_phase_time,
+        max_phase_evaluations=max_phase_evaluations, max_phase_seconds=max_phase_seconds,
+    )  # fmt: skip
+    return walk.run(apex, steps, x0, controller)
 
-    def run(phase: Phase, y0: np.ndarray, t0: float) -> tuple[float, np.ndarray, object, Exit]:
+
+class _TableWalk:
+    """The Python path of :func:`simulate`: the phase table walked step after step, each phase
+    integrated by solve_ivp to its first exit. Holds what changes along the run (the dynamics a
+    controller's parameters select, the recorder, the events, the evaluation count)."""
+
+    def __init__(
+        self, dyn: Dynamics, leg_min: float, *, rtol: float, atol: float, method: str, record: bool,
+        max_phase_time: float, max_phase_evaluations: int, max_phase_seconds: float | None,
+    ) -> None:  # fmt: skip
+        self.dyn, self.base, self.leg_min = dyn, dyn.hopper, leg_min
+        self.rtol, self.atol, self.method, self.record = rtol, atol, method, record
+        self.max_phase_time, self.max_phase_evaluations = max_phase_time, max_phase_evaluations
+        self.max_phase_seconds = max_phase_seconds
+        self.limits = {"max_phase_time": max_phase_time, "max_phase_evaluations": max_phase_evaluations}
+        self.system = hopper_system(dyn, leg_min)
+        self.inputs: dict[str, float] = {}
+        self.rec = Recorder(self.system.flows) if record else None
+        self.events: list[Event] = []
+        self.nfev = 0
+
+    def run(self, apex: np.ndarray, steps: int, x0: float, controller: Controller | None) -> Simulation:
+        """``steps`` steps from the apex section state ``apex`` at ``x = x0``."""
+        y = self.system.section.embed(apex, x0)
+        t = 0.0
+        apexes = [self.system.section.project(y)]
+        done: list[Step] = []
+        rec = self.rec
+        try:
+            for k in range(steps):
+                if controller is not None:
+                    y = self.at_apex(controller, k, apexes[-1], y)
+                t, y, step = self.step(k, t, y, apexes[-1], controller)
+                done.append(step)
+                apexes.append(step.apex_after)
+                self.log(step.apex, FLIGHT)
+        except _Fell as fell:
+            return Simulation(
+                apexes, done, self.events, fell.fall, rec.finish() if rec else None, self.nfev, steps
+            )
+        return Simulation(apexes, done, self.events, None, rec.finish() if rec else None, self.nfev, steps)
+
+    def phase(self, phase: Phase, y0: np.ndarray, t0: float) -> tuple[float, np.ndarray, object, Exit]:
         """Integrate one phase to an exit that is not a fall: ``(t, y, solution, exit)``, or raise
         _Fell."""
-        nonlocal nfev
         calls = 0
-        deadline = None if max_phase_seconds is None else time.monotonic() + max_phase_seconds
+        deadline = None if self.max_phase_seconds is None else time.monotonic() + self.max_phase_seconds
 
         def flow(t: float, y: np.ndarray) -> np.ndarray:
             nonlocal calls
             calls += 1
-            if calls > max_phase_evaluations or (deadline is not None and time.monotonic() > deadline):
+            if calls > self.max_phase_evaluations or (deadline is not None and time.monotonic() > deadline):
                 raise _WorkLimit
             return phase.flow(t, y)
 
+        limits = self.limits
         try:
             sol = solve_ivp(
                 flow,
-                (t0, t0 + max_phase_time),
+                (t0, t0 + self.max_phase_time),
                 y0,
-                method=method,
-                rtol=rtol,
-                atol=atol,
+                method=self.method,
+                rtol=self.rtol,
+                atol=self.atol,
                 events=phase.guards,
-                dense_output=record,
+                dense_output=self.record,
             )
         except _WorkLimit:
-            nfev += calls
+            self.nfev += calls
             message = None
-            if calls <= max_phase_evaluations:
-                message = f"more than {max_phase_seconds:g} s of wall time in {phase.name}"
+            if calls <= self.max_phase_evaluations:
+                message = f"more than {self.max_phase_seconds:g} s of wall time in {phase.name}"
             raise _Fell(phase_fall(phase, "work_limit", t0, y0, **limits, message=message)) from None
-        nfev += sol.nfev
-        if rec is not None:
-            rec.add(STANCE if phase.mode is PhaseName.STANCE else FLIGHT, sol)
+        self.nfev += sol.nfev
+        if self.rec is not None:
+            self.rec.add(STANCE if phase.mode is PhaseName.STANCE else FLIGHT, sol)
         if sol.status == -1:
             raise _Fell(phase_fall(phase, "failed", t0, y0, **limits, message=sol.message))
         for i, (way, te, ye) in enumerate(zip(phase.exits, sol.t_events, sol.y_events)):
@@ -310,178 +311,109 @@ def simulate(
                 raise _Fell(phase_fall(phase, "exit", t_hit, y_hit, exit=i, **limits))
         raise _Fell(phase_fall(phase, "timeout", float(sol.t[-1]), sol.y[:, -1], **limits))
 
-    def log(event: Event, next_phase: int) -> None:
+    def log(self, event: Event, next_phase: int) -> None:
         """Keep an event, and its state after the reset as the next phase's first sample."""
-        events.append(event)
-        if rec is not None:
-            rec.jump(event.t, event.after, next_phase)
+        self.events.append(event)
+        if self.rec is not None:
+            self.rec.jump(event.t, event.after, next_phase)
 
-    def act(hook, k: int, y_now: np.ndarray) -> float:
+    def select(self, new: dict[str, float]) -> bool:
+        """Run on the model with the parameters ``new`` from here on; whether they changed."""
+        if new == self.inputs:
+            return False
+        self.inputs = new
+        self.dyn = type(self.dyn)(self.base.with_parameters(new))
+        self.system = hopper_system(self.dyn, self.leg_min)
+        if self.rec is not None:
+            self.rec.flows = self.system.flows
+        return True
+
+    def at_apex(self, controller: Controller, k: int, apex: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """The controller's parameters for step ``k`` set at its apex, the held joints moved to
+        their (new) rest: the state to go on from."""
+        if self.select({**self.inputs, **{name: float(v) for name, v in controller(k, apex).items()}}):
+            return self.dyn.layout.reset_held(y)
+        return y
+
+    def act(self, hook, k: int, y_now: np.ndarray) -> float:
         """Apply a within-step hook's parameters at ``y_now``: the energy they add (J)."""
-        nonlocal inputs, dyn, system
-        new = {**inputs, **{name: float(v) for name, v in hook(k, y_now).items()}}
-        if new == inputs:
+        before = state_energy(self.dyn, y_now)
+        if not self.select({**self.inputs, **{name: float(v) for name, v in hook(k, y_now).items()}}):
             return 0.0
-        before = _energy(dyn, y_now)
-        inputs = new
-        dyn = type(dyn)(base.with_parameters(inputs))
-        system = hopper_system(dyn, leg_min)
-        if rec is not None:
-            rec.flows = system.flows
-        return _energy(dyn, y_now) - before
+        return state_energy(self.dyn, y_now) - before
 
-    try:
-        for k in range(steps):
-            if controller is not None:
-                new = {**inputs, **{name: float(v) for name, v in controller(k, apexes[-1]).items()}}
-                if new != inputs:
-                    inputs = new
-                    dyn = type(dyn)(base.with_parameters(inputs))
-                    system = hopper_system(dyn, leg_min)
-                    y = dyn.layout.reset_held(y)
-                    if rec is not None:
-                        rec.flows = system.flows
-            start = t
-            if not np.all(np.isfinite(y)):
-                raise _Fell(apex_fall(FallReason.NOT_FINITE, t, y))
-            if system.touchdown.value(y) <= 0.0:
-                raise _Fell(apex_fall(FallReason.NO_TOUCHDOWN, t, y))
-            descent, stance, ascent = system.phases
-            t_td, y_minus, _, _ = run(descent, y, t)
-            y_plus, impulse = descent.transition.reset.apply(y_minus)
-            td = Event(
-                EventKind.TOUCHDOWN,
-                t_td,
-                y_minus,
-                y_plus,
-                _energy(dyn, y_minus),
-                _energy(dyn, y_plus),
-                impulse,
-            )
-            log(td, STANCE)
-            injected = 0.0
-            at_touchdown = getattr(controller, "at_touchdown", None)
-            if at_touchdown is not None:
-                injected += act(at_touchdown, k, y_plus)
-            at_bottom = getattr(controller, "at_bottom", None)
-            t_st, y_st, stance_sols, way = t_td, y_plus, [], None
-            if at_bottom is not None:
-                t_st, y_st, sol, way = run(system.compression, y_plus, t_td)
-                stance_sols.append(sol)
-                if way.event is EventKind.BOTTOM:
-                    injected += act(at_bottom, k, y_st)
-            _, stance, ascent = system.phases  # the hooks may have changed the model
-            if way is not None and way.event is EventKind.LIFTOFF:
-                t_lo, y_lo = t_st, y_st
-            else:
-                t_lo, y_lo, sol, _ = run(stance, y_st, t_st)
-                stance_sols.append(sol)
-            y_reset, _ = stance.transition.reset.apply(y_lo)
-            lo = Event(EventKind.LIFTOFF, t_lo, y_lo, y_reset, _energy(dyn, y_lo), _energy(dyn, y_reset))
-            log(lo, FLIGHT)
-            t, y, _, _ = run(ascent, y_reset, t_lo)
-            e_apex = _energy(dyn, y)
-            ap = Event(EventKind.APEX, t, y, y, e_apex, e_apex)
-            stats = rec.stance_stats(t_td, t_lo) if rec is not None else (None, None)
-            leg = system.flows.leg_length
-            done.append(
-                Step(
-                    apex_before=apexes[-1],
-                    apex_after=system.section.project(y),
-                    touchdown=td,
-                    liftoff=lo,
-                    apex=ap,
-                    flight_time=(t_td - start) + (t - t_lo),
-                    stance_time=t_lo - t_td,
-                    min_leg_length=min(
-                        min(leg(p) for sol in stance_sols for p in np.ascontiguousarray(sol.y.T)), leg(y_lo)
-                    ),
-                    min_grf_z=stats[0],
-                    negative_grf_time=stats[1],
-                    inputs=dict(inputs),
-                    injected=injected,
-                )
-            )
-            apexes.append(system.section.project(y))
-            log(ap, FLIGHT)
-    except _Fell as fell:
-        return Simulation(apexes, done, events, fell.fall, rec.finish() if rec else None, nfev, steps)
-    return Simulation(apexes, done, events, None, rec.finish() if rec else None, nfev, steps)
-
-
-class Recorder:
-    """Collects the trajectory of a recorded simulation."""
-
-    SAMPLES_PER_STEP = 8
-
-    def __init__(self, flows: PhaseDynamics | None, terms=None) -> None:
-        self.flows = flows
-        """The flows of the current step (a controller may change them at an apex)."""
-        self.terms = terms
-        """``terms(y (N, 2n), phase (N,)) -> (grf (N, 2), energy (N,))`` for many samples at once
-        (the compiled core's), instead of the flows one sample at a time."""
-        self.t: list[float] = []
-        self.y: list[np.ndarray] = []
-        self.phase: list[int] = []
-        self.owner: list[PhaseDynamics] = []
-        self.segments: list[tuple[int, float, float, object]] = []
-
-    def add(self, phase: int, sol) -> None:
-        ts = sol.t
-        if sol.sol is not None and len(ts) > 1:
-            fine = np.linspace(0.0, 1.0, self.SAMPLES_PER_STEP, endpoint=False)
-            ts = np.concatenate([a + (b - a) * fine for a, b in zip(ts[:-1], ts[1:])])
-            t_last = sol.t[-1]  # the terminal event's time, where solve_ivp stops
-            ts = np.append(ts, t_last)
-            ys = sol.sol(ts).T
-            self.segments.append((phase, float(sol.t[0]), float(t_last), sol.sol))
-        else:
-            ys = sol.y.T
-        self.t.extend(ts)
-        self.y.extend(ys)
-        self.phase.extend([phase] * len(ts))
-        self.owner.extend([self.flows] * len(ts))
-
-    def jump(self, t: float, y: np.ndarray, phase: int) -> None:
-        self.t.append(t)
-        self.y.append(y.copy())
-        self.phase.append(phase)
-        self.owner.append(self.flows)
-
-    @staticmethod
-    def _grf(flows: PhaseDynamics, y: np.ndarray, phase: int) -> np.ndarray:
-        return flows.stance(np.ascontiguousarray(y))[1] if phase == STANCE else np.zeros(2)
-
-    def stance_stats(self, t0: float, t1: float) -> tuple[float, float]:
-        """Minimum ``f_z`` before liftoff (where it is 0 by the guard) and time with ``f_z < 0``."""
-        ts = np.array(self.t)
-        idx = [i for i in range(len(ts)) if self.phase[i] == STANCE and t0 <= ts[i] < t1]
-        if self.terms is not None and idx:
-            grf = self.terms(np.array([self.y[i] for i in idx]), np.full(len(idx), STANCE))[0]
-            fz = np.append(grf[:, 1], 0.0)
-        else:
-            fz = np.array([self._grf(self.flows, self.y[i], STANCE)[1] for i in idx] + [0.0])
-        tt = np.append(ts[idx], t1)
-        a, b, dt = fz[:-1], fz[1:], np.diff(tt)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            frac = np.where(
-                (a < 0) & (b < 0),
-                1.0,
-                np.where(a < 0, a / (a - b), np.where(b < 0, b / (b - a), 0.0)),
-            )
-        return float(fz[:-1].min()), float(np.sum(dt * frac))
-
-    def finish(self) -> Trajectory:
-        y = np.array(self.y).reshape(len(self.y), -1)
-        phase = np.array(self.phase, dtype=int)
-        owners = self.owner
-        if self.terms is not None and len(y):
-            grf, e = self.terms(y, phase)
-            return Trajectory(np.array(self.t), y, phase, np.array(grf), np.array(e), self.segments)
-        grf = (
-            np.array([self._grf(f, yi, p) for f, yi, p in zip(owners, y, phase)])
-            if len(y)
-            else np.zeros((0, 2))
+    def step(
+        self, k: int, t: float, y: np.ndarray, apex: np.ndarray, controller: Controller | None
+    ) -> tuple[float, np.ndarray, Step]:
+        """Step ``k`` from the apex state ``y`` at time ``t``: ``(t, y)`` at the next apex and the
+        step's record (its apex event not yet logged)."""
+        start = t
+        if not np.all(np.isfinite(y)):
+            raise _Fell(apex_fall(FallReason.NOT_FINITE, t, y))
+        if self.system.touchdown.value(y) <= 0.0:
+            raise _Fell(apex_fall(FallReason.NO_TOUCHDOWN, t, y))
+        descent = self.system.phases[0]
+        t_td, y_minus, _, _ = self.phase(descent, y, t)
+        y_plus, impulse = descent.transition.reset.apply(y_minus)
+        dyn = self.dyn
+        td = Event(
+            EventKind.TOUCHDOWN,
+            t_td,
+            y_minus,
+            y_plus,
+            state_energy(dyn, y_minus),
+            state_energy(dyn, y_plus),
+            impulse,
         )
-        e = np.array([_energy(f.dyn, yi) for f, yi in zip(owners, y)])
-        return Trajectory(np.array(self.t), y, phase, grf, e, self.segments)
+        self.log(td, STANCE)
+        injected = 0.0
+        at_touchdown = getattr(controller, "at_touchdown", None)
+        if at_touchdown is not None:
+            injected += self.act(at_touchdown, k, y_plus)
+        injected, t_lo, y_lo, stance_sols = self.stance(controller, k, t_td, y_plus, injected)
+        dyn, system = self.dyn, self.system
+        _, stance, ascent = system.phases
+        y_reset, _ = stance.transition.reset.apply(y_lo)
+        lo = Event(
+            EventKind.LIFTOFF, t_lo, y_lo, y_reset, state_energy(dyn, y_lo), state_energy(dyn, y_reset)
+        )
+        self.log(lo, FLIGHT)
+        t, y, _, _ = self.phase(ascent, y_reset, t_lo)
+        e_apex = state_energy(dyn, y)
+        stats = self.rec.stance_stats(t_td, t_lo) if self.rec is not None else (None, None)
+        leg = system.flows.leg_length
+        step = Step(
+            apex_before=apex,
+            apex_after=system.section.project(y),
+            touchdown=td,
+            liftoff=lo,
+            apex=Event(EventKind.APEX, t, y, y, e_apex, e_apex),
+            flight_time=(t_td - start) + (t - t_lo),
+            stance_time=t_lo - t_td,
+            min_leg_length=min(
+                min(leg(p) for sol in stance_sols for p in np.ascontiguousarray(sol.y.T)), leg(y_lo)
+            ),
+            min_grf_z=stats[0],
+            negative_grf_time=stats[1],
+            inputs=dict(self.inputs),
+            injected=injected,
+        )
+        return t, y, step
+
+    def stance(
+        self, controller: Controller | None, k: int, t_td: float, y_plus: np.ndarray, injected: float
+    ) -> tuple[float, float, np.ndarray, list]:
+        """The stance from touchdown to liftoff, split at its bottom where the controller acts
+        there: ``(energy injected so far, J; liftoff time; state at liftoff; the solutions)``."""
+        at_bottom = getattr(controller, "at_bottom", None)
+        t_st, y_st, stance_sols, way = t_td, y_plus, [], None
+        if at_bottom is not None:
+            t_st, y_st, sol, way = self.phase(self.system.compression, y_plus, t_td)
+            stance_sols.append(sol)
+            if way.event is EventKind.BOTTOM:
+                injected += self.act(at_bottom, k, y_st)
+        if way is not None and way.event is EventKind.LIFTOFF:
+            return injected, t_st, y_st, stance_sols
+        t_lo, y_lo, sol, _ = self.phase(self.system.phases[1], y_st, t_st)  # the hooks may have changed it
+        stance_sols.append(sol)
+        return injected, t_lo, y_lo, stance_sols

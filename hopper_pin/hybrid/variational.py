@@ -99,11 +99,8 @@ def variational_monodromy(
         )
         if var is not None:
             return var
-    der = Derivatives(dyn)
-    system = hopper_system(dyn, leg_min)
-    section = system.section
-    size = 2 * dyn.layout.nq
-    m = dyn.layout.section_size
+    der, system = Derivatives(dyn), hopper_system(dyn, leg_min)
+    section, size, m = system.section, 2 * dyn.layout.nq, dyn.layout.section_size
     cols = m + len(parameters)
     around = [([hopper_system(d, leg_min) for d in p.models], p.weights, p.h) for p in parameters]
 
@@ -117,7 +114,7 @@ def variational_monodromy(
     y = section.embed(apex)
     Y = np.hstack((section.embed_jacobian, d_dp(lambda s: s.section.embed(apex))))
     t, nfev = 0.0, 0
-    descent, stance, ascent = system.phases
+    ascent = system.phases[2]
     jacobians = {PhaseName.FLIGHT: der.flight_jacobian, PhaseName.STANCE: der.stance_jacobian}
     for phase in [p for _ in range(steps) for p in system.phases]:
         jac = jacobians[phase.mode]
@@ -130,47 +127,17 @@ def variational_monodromy(
                 dY[:, m:] += d_dp(lambda s: s.phases[index].flow(t, yy))
             return np.concatenate((flow(t, yy), dY.ravel()))
 
-        sol = solve_ivp(
-            rhs,
-            (t, t + max_phase_time),
-            np.concatenate((y, Y.ravel())),
-            method=method,
-            rtol=rtol,
-            atol=atol,
-            events=[_Guard(e.guard, size) for e in phase.exits],
-        )
+        z0 = np.concatenate((y, Y.ravel()))
+        guards = [_Guard(e.guard, size) for e in phase.exits]
+        sol = solve_ivp(rhs, (t, t + max_phase_time), z0, method=method, rtol=rtol, atol=atol, events=guards)
         nfev += sol.nfev
         hit = [k for k, te in enumerate(sol.t_events) if len(te)]
         if sol.status == -1 or not hit or phase.exits[hit[0]].fall is not None:
-            if sol.status == -1:
-                reason = FallReason.INTEGRATION_FAILED
-            else:
-                reason = phase.exits[hit[0]].fall if hit else phase.timeout
-            fall = Fall(
-                reason,
-                float(sol.t[-1]),
-                phase.mode,
-                f"{reason} in the variational {phase.name}",
-                sol.y[:size, -1],
-            )
-            return VariationalResult(None, None, fall, nfev)
-        t = float(sol.t_events[hit[0]][0])
-        z = sol.y_events[hit[0]][0]
+            return VariationalResult(None, None, _fall(sol, phase, hit, size), nfev)
+        t, z = float(sol.t_events[hit[0]][0]), sol.y_events[hit[0]][0]
         y_minus, Y_minus = z[:size].copy(), z[size:].reshape(size, cols)
         f_minus = phase.flow(t, y_minus)
-        if phase is descent:
-            y, _ = descent.transition.reset.apply(y_minus)
-            DR, f_plus, grad = (
-                der.impact_jacobian(y_minus),
-                stance.flow(t, y),
-                der.touchdown_gradient(y_minus),
-            )
-        elif phase is stance:
-            y, _ = stance.transition.reset.apply(y_minus)
-            DR, grad = stance.transition.reset.jacobian(y_minus), der.liftoff_gradient(y_minus)
-            f_plus = ascent.flow(t, y)
-        else:
-            y, DR, f_plus, grad = y_minus, np.eye(size), np.zeros(size), der.apex_gradient()
+        y, DR, f_plus, grad = _jump(der, system, phase, t, y_minus)
         Y = saltation(DR, f_minus, f_plus, grad) @ Y_minus
         if around and phase is not ascent:  # the reset and the guard depend on p too
             reset_p = d_dp(lambda s, i=index, ym=y_minus: s.phases[i].transition.reset(ym))
@@ -180,3 +147,29 @@ def variational_monodromy(
             Y[:, m:] += reset_p + np.outer(f_plus - DR @ f_minus, guard_p) / (grad @ f_minus)
     DY = section.project_jacobian @ Y
     return VariationalResult(DY[:, :m], section.project(y), None, nfev, DY[:, m:])
+
+
+def _fall(sol, phase, hit: list[int], size: int) -> Fall:
+    """How the variational integration of ``phase`` ended where it did not reach its exit: the
+    solver failed, a fall's guard was hit, or the phase timed out."""
+    if sol.status == -1:
+        reason = FallReason.INTEGRATION_FAILED
+    else:
+        reason = phase.exits[hit[0]].fall if hit else phase.timeout
+    return Fall(
+        reason, float(sol.t[-1]), phase.mode, f"{reason} in the variational {phase.name}", sol.y[:size, -1]
+    )
+
+
+def _jump(der: Derivatives, system, phase, t: float, y_minus: np.ndarray):
+    """At the exit of ``phase`` at ``(t, y_minus)``: the state after the reset, the reset's
+    Jacobian, the next flow there and the guard's gradient (for the saltation matrix)."""
+    descent, stance, ascent = system.phases
+    if phase is descent:
+        y, _ = descent.transition.reset.apply(y_minus)
+        return y, der.impact_jacobian(y_minus), stance.flow(t, y), der.touchdown_gradient(y_minus)
+    if phase is stance:
+        y, _ = stance.transition.reset.apply(y_minus)
+        return y, stance.transition.reset.jacobian(y_minus), ascent.flow(t, y), der.liftoff_gradient(y_minus)
+    size = len(y_minus)
+    return y_minus, np.eye(size), np.zeros(size), der.apex_gradient()

@@ -12,7 +12,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from hopper_pin.dynamics.terms import Dynamics, energy
-from hopper_pin.hybrid.simulation import STANCE, Simulation
+from hopper_pin.hybrid import STANCE, Simulation
 from hopper_pin.model.layout import THETA, X, Z
 
 

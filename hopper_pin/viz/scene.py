@@ -27,7 +27,7 @@ from meshcat.animation import Animation
 from pinocchio.visualize import MeshcatVisualizer
 
 from hopper_pin.dynamics.terms import stance_solution
-from hopper_pin.hybrid.simulation import STANCE, Simulation
+from hopper_pin.hybrid import STANCE, Simulation
 from hopper_pin.model.hopper import Hopper
 
 ARROW_M_PER_N = 1.0 / 400.0

@@ -1752,6 +1752,32 @@ NB_MODULE(_core, m) {
   m.attr("SOURCE_SHA256") = HOPPER_CORE_SOURCE;
   m.attr("EIGEN_VERSION") = std::to_string(EIGEN_WORLD_VERSION) + "." + std::to_string(EIGEN_MAJOR_VERSION) +
                             "." + std::to_string(EIGEN_MINOR_VERSION);
+  // The codes of the core's inputs and results, by the names the Python side uses for them.
+  nb::dict laws, events, ends, parts;
+  laws["linear"] = int(LINEAR);
+  laws["cubic"] = int(CUBIC);
+  laws["exponential"] = int(EXPONENTIAL);
+  events["touchdown"] = int(EV_TOUCHDOWN);
+  events["liftoff"] = int(EV_LIFTOFF);
+  events["apex"] = int(EV_APEX);
+  events["bottom"] = int(EV_BOTTOM);
+  ends["exit"] = int(HIT);
+  ends["timeout"] = int(TIMEOUT);
+  ends["failed"] = int(FAILED);
+  ends["work_limit"] = int(WORK_LIMIT);
+  ends["not_finite"] = int(NOT_FINITE_HIT);
+  ends["not_finite_apex"] = int(NOT_FINITE_APEX);
+  ends["foot_below_apex"] = int(FOOT_BELOW_APEX);
+  m.attr("LAW_CODES") = laws;
+  m.attr("EVENT_CODES") = events;
+  m.attr("END_CODES") = ends;
+  parts["whole"] = int(WHOLE);
+  parts["to_touchdown"] = int(TO_TOUCHDOWN);
+  parts["from_touchdown"] = int(FROM_TOUCHDOWN);
+  parts["from_touchdown_to_bottom"] = int(FROM_TOUCHDOWN_TO_BOTTOM);
+  parts["from_bottom"] = int(FROM_BOTTOM);
+  m.attr("PART_CODES") = parts;
+  m.attr("COMPRESSION_PHASE") = int(COMPRESSION);
 
   nb::class_<Result>(m, "Result")
       .def_ro("apexes", &Result::apexes)

@@ -1,0 +1,123 @@
+"""The trajectory of a recorded simulation: samples of the states, phases, ground reaction
+forces and energies, and each phase's dense output for resampling. Times in s, forces in N,
+energies in J."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hopper_pin.dynamics.terms import state_energy
+from hopper_pin.hybrid.phases import PhaseDynamics
+
+FLIGHT, STANCE = 0, 1
+"""Phase codes of :attr:`Trajectory.phase`."""
+
+
+@dataclass
+class Trajectory:
+    """Samples of the hybrid trajectory; states at events appear twice (before and after).
+
+    ``t`` (N,), ``y`` (N, 2n) full states, ``phase`` (N,) 0 flight / 1 stance, ``grf`` (N, 2)
+    ground reaction force (zero in flight), ``energy`` (N,) total energy. ``segments`` keeps each
+    phase's dense output ``(phase, t0, t1, OdeSolution)`` for resampling.
+    """
+
+    t: np.ndarray
+    y: np.ndarray
+    phase: np.ndarray
+    grf: np.ndarray
+    energy: np.ndarray
+    segments: list[tuple[int, float, float, object]] = field(repr=False)
+
+    def sample(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """States (len(times), 2n) and phases at ``times`` from the dense output."""
+        times = np.asarray(times, dtype=float)
+        ys = np.empty((len(times), self.y.shape[1]))
+        phases = np.empty(len(times), dtype=int)
+        for i, t in enumerate(times):
+            for phase, t0, t1, sol in self.segments:
+                if t <= t1 or (phase, t0, t1, sol) == self.segments[-1]:
+                    ys[i] = sol(min(max(t, t0), t1))
+                    phases[i] = phase
+                    break
+        return ys, phases
+
+
+class Recorder:
+    """Collects the trajectory of a recorded simulation."""
+
+    SAMPLES_PER_STEP = 8
+
+    def __init__(self, flows: PhaseDynamics | None, terms=None) -> None:
+        self.flows = flows
+        """The flows of the current step (a controller may change them at an apex)."""
+        self.terms = terms
+        """``terms(y (N, 2n), phase (N,)) -> (grf (N, 2), energy (N,))`` for many samples at once
+        (the compiled core's), instead of the flows one sample at a time."""
+        self.t: list[float] = []
+        self.y: list[np.ndarray] = []
+        self.phase: list[int] = []
+        self.owner: list[PhaseDynamics] = []
+        self.segments: list[tuple[int, float, float, object]] = []
+
+    def add(self, phase: int, sol) -> None:
+        ts = sol.t
+        if sol.sol is not None and len(ts) > 1:
+            fine = np.linspace(0.0, 1.0, self.SAMPLES_PER_STEP, endpoint=False)
+            ts = np.concatenate([a + (b - a) * fine for a, b in zip(ts[:-1], ts[1:])])
+            t_last = sol.t[-1]  # the terminal event's time, where solve_ivp stops
+            ts = np.append(ts, t_last)
+            ys = sol.sol(ts).T
+            self.segments.append((phase, float(sol.t[0]), float(t_last), sol.sol))
+        else:
+            ys = sol.y.T
+        self.t.extend(ts)
+        self.y.extend(ys)
+        self.phase.extend([phase] * len(ts))
+        self.owner.extend([self.flows] * len(ts))
+
+    def jump(self, t: float, y: np.ndarray, phase: int) -> None:
+        self.t.append(t)
+        self.y.append(y.copy())
+        self.phase.append(phase)
+        self.owner.append(self.flows)
+
+    @staticmethod
+    def _grf(flows: PhaseDynamics, y: np.ndarray, phase: int) -> np.ndarray:
+        return flows.stance(np.ascontiguousarray(y))[1] if phase == STANCE else np.zeros(2)
+
+    def stance_stats(self, t0: float, t1: float) -> tuple[float, float]:
+        """Minimum ``f_z`` before liftoff (where it is 0 by the guard) and time with ``f_z < 0``."""
+        ts = np.array(self.t)
+        idx = [i for i in range(len(ts)) if self.phase[i] == STANCE and t0 <= ts[i] < t1]
+        if self.terms is not None and idx:
+            grf = self.terms(np.array([self.y[i] for i in idx]), np.full(len(idx), STANCE))[0]
+            fz = np.append(grf[:, 1], 0.0)
+        else:
+            fz = np.array([self._grf(self.flows, self.y[i], STANCE)[1] for i in idx] + [0.0])
+        tt = np.append(ts[idx], t1)
+        a, b, dt = fz[:-1], fz[1:], np.diff(tt)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            frac = np.where(
+                (a < 0) & (b < 0),
+                1.0,
+                np.where(a < 0, a / (a - b), np.where(b < 0, b / (b - a), 0.0)),
+            )
+        return float(fz[:-1].min()), float(np.sum(dt * frac))
+
+    def finish(self) -> Trajectory:
+        y = np.array(self.y).reshape(len(self.y), -1)
+        phase = np.array(self.phase, dtype=int)
+        owners = self.owner
+        if self.terms is not None and len(y):
+            grf, e = self.terms(y, phase)
+            return Trajectory(np.array(self.t), y, phase, np.array(grf), np.array(e), self.segments)
+        grf = (
+            np.array([self._grf(f, yi, p) for f, yi, p in zip(owners, y, phase)])
+            if len(y)
+            else np.zeros((0, 2))
+        )
+        e = np.array([state_energy(f.dyn, yi) for f, yi in zip(owners, y)])
+        return Trajectory(np.array(self.t), y, phase, grf, e, self.segments)
