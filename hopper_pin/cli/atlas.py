@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from hopper_pin.cli.common import (
+    MapOptions,
     UsageError,
     add_max_points,
     add_out,
@@ -51,6 +52,7 @@ class AtlasCommand:
     hopper: Hopper
     grid: AtlasGrid
     settings: AtlasSettings
+    maps: MapOptions
     out: Path
     formats: tuple[str, ...]
     workers: int
@@ -93,7 +95,7 @@ def settings(args: argparse.Namespace) -> AtlasCommand:
     from hopper_pin.atlas import SCANS, AtlasGrid, AtlasSettings, Axis
     from hopper_pin.engine import backend_name
 
-    check_shared(args)
+    maps = check_shared(args)
     positive("--tol", args.tol)
     check_max_points(args.max_points)
     formats = tuple(f.strip() for f in args.export.split(",") if f.strip())
@@ -111,10 +113,10 @@ def settings(args: argparse.Namespace) -> AtlasCommand:
     hopper = load_hopper(args, "utcs")
     grid.check(hopper)
     atlas = AtlasSettings(
-        rtol=args.rtol, atol=args.atol, tol=args.tol, max_points=args.max_points, scan=SCANS[args.scan],
-        backend=backend_name(args.backend),
+        rtol=maps.rtol, atol=maps.atol, tol=args.tol, max_points=args.max_points, scan=SCANS[args.scan],
+        backend=backend_name(maps.backend),
     )  # fmt: skip
-    return AtlasCommand(hopper, grid, atlas, out, formats, count, args.scheduler, args.quiet)
+    return AtlasCommand(hopper, grid, atlas, maps, out, formats, count, args.scheduler, args.quiet)
 
 
 def run(s: AtlasCommand) -> int:

@@ -110,7 +110,7 @@ def main(argv: Sequence[str] | None = None, prog: str = "hopper") -> int:
 
     def action() -> int:
         invocation = parse(argv)
-        with _backend(getattr(invocation.settings, "backend", None)):
+        with _backend(invocation.settings.maps.backend):
             return invocation.run(invocation.settings)
 
     return exit_status(name, action, debug="--debug" in argv)

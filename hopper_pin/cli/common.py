@@ -14,6 +14,7 @@ import sys
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Executor
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -38,6 +39,16 @@ if TYPE_CHECKING:
 
 LOCAL_DASHBOARD = "127.0.0.1:8787"
 """Where a Dask LocalCluster's dashboard listens (when the port is free)."""
+
+
+@dataclass(frozen=True)
+class MapOptions:
+    """How the commands' return maps are integrated: solve_ivp's relative and absolute
+    tolerances, and the engine (``--backend``; None: as ``HOPPER_PIN_BACKEND`` says, else auto)."""
+
+    rtol: float
+    atol: float
+    backend: str | None
 
 
 class UsageError(Exception):
@@ -167,13 +178,15 @@ def positive(name: str, value: float) -> None:
         raise UsageError(f"{name}: expected a positive number, got {value}")
 
 
-def check_shared(args: argparse.Namespace) -> None:
-    """The tolerances, the backend and (``--json``) that the output file can be written."""
+def check_shared(args: argparse.Namespace) -> MapOptions:
+    """The tolerances and the backend, checked, and (``--json``) that the output file can be
+    written."""
     check_tolerances(args.rtol, args.atol, ("--rtol", "--atol"))
     if getattr(args, "json", None):
         from hopper_pin.io import check_writable
 
         check_writable(args.json, "--json")
+    return MapOptions(args.rtol, args.atol, args.backend)
 
 
 def check_speed(speed: float) -> None:
@@ -332,7 +345,7 @@ def guess(text: str, hopper: Hopper) -> np.ndarray:
 def passive_cycle(
     hopper: Hopper,
     speed: float,
-    tolerances: tuple[float, float],
+    maps: MapOptions,
     quiet: bool,
     desc: str,
     guess: np.ndarray | None = None,
@@ -341,11 +354,10 @@ def passive_cycle(
     """The gait at ``speed`` (fixed point only) that view, plot and continue start from."""
     from hopper_pin.gaits import find_gait
 
-    rtol, atol = tolerances
     with progress_bar(quiet, desc) as progress:
         return find_gait(
-            hopper, speed, guess=guess, rtol=rtol, atol=atol, analysis="fixed_point", monodromy=monodromy,
-            progress=progress,
+            hopper, speed, guess=guess, rtol=maps.rtol, atol=maps.atol, analysis="fixed_point", monodromy=monodromy,
+            progress=progress, backend=maps.backend,
         )  # fmt: skip
 
 

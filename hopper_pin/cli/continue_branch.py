@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from hopper_pin.cli.common import (
+    MapOptions,
     NoResult,
     UsageError,
     add_guess,
@@ -53,9 +54,7 @@ class ContinueSettings:
     max_points: int
     bounds: tuple[float, float]
     out: Path
-    rtol: float
-    atol: float
-    backend: str | None
+    maps: MapOptions
     quiet: bool
 
 
@@ -94,7 +93,7 @@ def add_parser(sub) -> None:
 
 
 def settings(args: argparse.Namespace) -> ContinueSettings:
-    check_shared(args)
+    maps = check_shared(args)
     check_speed(args.speed)
     if not 0 < args.ds_min <= args.ds <= args.ds_max <= 10:
         raise UsageError(
@@ -118,27 +117,29 @@ def settings(args: argparse.Namespace) -> ContinueSettings:
         if not args.param:
             raise UsageError("--param: required (or --restart FILE)")
         hopper, param, speed = load_hopper(args, "utcs"), args.param, args.speed
-    _problem(hopper, param, speed, steps, args.rtol, args.atol)  # the parameter's name, checked now
+    _problem(hopper, param, speed, steps, maps)  # the parameter's name, checked now
     start = guess(args.guess, hopper) if args.guess else None
     return ContinueSettings(
         hopper, param, speed, u0, label, steps, args.switch, start, args.direction, args.ds, args.ds_min,
-        args.ds_max, args.max_points, (args.lower, args.upper), out, args.rtol, args.atol, args.backend, args.quiet,
+        args.ds_max, args.max_points, (args.lower, args.upper), out, maps, args.quiet,
     )  # fmt: skip
 
 
-def _problem(hopper: Hopper, param: str, speed: float, steps: int, rtol: float, atol: float):
+def _problem(hopper: Hopper, param: str, speed: float, steps: int, maps: MapOptions):
     from hopper_pin.continuation import DoubledGaitBranch, GaitBranch
 
-    return (DoubledGaitBranch if steps == 2 else GaitBranch)(hopper, param, speed, rtol=rtol, atol=atol)
+    return (DoubledGaitBranch if steps == 2 else GaitBranch)(
+        hopper, param, speed, rtol=maps.rtol, atol=maps.atol
+    )
 
 
 def run(s: ContinueSettings) -> int:
     from hopper_pin.continuation import both_ways, branch_rows, continue_branch, switch_gait_branch
 
-    problem = _problem(s.hopper, s.parameter, s.speed, s.steps, s.rtol, s.atol)
+    problem = _problem(s.hopper, s.parameter, s.speed, s.steps, s.maps)
     u0 = s.u0
     if u0 is None:
-        start = passive_cycle(s.hopper, s.speed, (s.rtol, s.atol), s.quiet, "search", s.guess)
+        start = passive_cycle(s.hopper, s.speed, s.maps, s.quiet, "search", s.guess)
         if not start.success:
             raise NoResult(f"no passive cycle to start from ({start.message})")
         u0 = problem.start(start.x)
@@ -152,7 +153,7 @@ def run(s: ContinueSettings) -> int:
     with progress_bar(s.quiet, "continue") as progress:
         if s.switch:
             problem, branch = switch_gait_branch(
-                s.hopper, s.parameter, s.speed, u0, s.label, map_options={"rtol": s.rtol, "atol": s.atol},
+                s.hopper, s.parameter, s.speed, u0, s.label, map_options={"rtol": s.maps.rtol, "atol": s.maps.atol},
                 progress=progress, **options,
             )  # fmt: skip
         elif s.direction == "both":

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from hopper_pin.cli.common import (
+    MapOptions,
     UsageError,
     add_guess,
     add_monodromy,
@@ -47,12 +48,10 @@ class FindGaitSettings:
     tol: float
     max_iter: int
     eps: float
-    rtol: float
-    atol: float
+    maps: MapOptions
     analysis: str
     max_speed_mismatch: float
     monodromy: str
-    backend: str | None
     workers: int
     quiet: bool
     json: str | None
@@ -126,7 +125,7 @@ def _fix(items: list[str], hopper: Hopper) -> dict[str, float]:
 
 
 def settings(args: argparse.Namespace) -> FindGaitSettings:
-    check_shared(args)
+    maps = check_shared(args)
     for name in ("tol", "eps"):
         positive(f"--{name}", getattr(args, name))
     if not 0 < args.rho <= 1:
@@ -141,7 +140,7 @@ def settings(args: argparse.Namespace) -> FindGaitSettings:
     start = guess(args.guess, hopper) if args.guess else None
     return FindGaitSettings(
         hopper, args.speed, start, tuple(args.free), _fix(args.fix, hopper), args.rho, args.tol, args.max_iter,
-        args.eps, args.rtol, args.atol, args.analysis, args.max_speed_mismatch, args.monodromy, args.backend,
+        args.eps, maps, args.analysis, args.max_speed_mismatch, args.monodromy,
         count, args.quiet, args.json,
     )  # fmt: skip
 
@@ -154,8 +153,8 @@ def run(s: FindGaitSettings) -> int:
     with pool(s.workers) as executor, progress_bar(s.quiet, "scan") as progress:
         result = find_gait(
             s.hopper, s.speed, guess=s.guess, free=s.free, fix=dict(s.fix), rho=s.rho, tol=s.tol,
-            max_iter=s.max_iter, eps=s.eps, rtol=s.rtol, atol=s.atol, analysis=s.analysis,
-            max_speed_mismatch=s.max_speed_mismatch, monodromy=s.monodromy, backend=s.backend,
+            max_iter=s.max_iter, eps=s.eps, rtol=s.maps.rtol, atol=s.maps.atol, analysis=s.analysis,
+            max_speed_mismatch=s.max_speed_mismatch, monodromy=s.monodromy, backend=s.maps.backend,
             executor=executor, progress=progress,
         )  # fmt: skip
     print(gait_table(result))

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from hopper_pin.cli.common import (
+    MapOptions,
     UsageError,
     add_monodromy,
     add_out,
@@ -34,9 +35,7 @@ class PlotSettings:
     open_loop: bool
     out: Path
     formats: tuple[str, ...]
-    rtol: float
-    atol: float
-    backend: str | None
+    maps: MapOptions
     quiet: bool
 
 
@@ -70,7 +69,7 @@ def add_parser(sub) -> None:
 def settings(args: argparse.Namespace) -> PlotSettings:
     from hopper_pin.model import load
 
-    check_shared(args)
+    maps = check_shared(args)
     check_speed(args.speed)
     formats = tuple(f.strip() for f in args.formats.split(",") if f.strip())
     if not formats or any(f not in ("png", "pdf", "svg") for f in formats):
@@ -78,8 +77,7 @@ def settings(args: argparse.Namespace) -> PlotSettings:
     changes = overrides(args.set)
     hoppers = tuple(load(name, overrides=changes) for name in args.models)
     return PlotSettings(
-        hoppers, args.speed, args.monodromy, args.open_loop, Path(args.out), formats, args.rtol, args.atol,
-        args.backend, args.quiet,
+        hoppers, args.speed, args.monodromy, args.open_loop, Path(args.out), formats, maps, args.quiet,
     )  # fmt: skip
 
 
@@ -100,19 +98,17 @@ def run(s: PlotSettings) -> int:
     grfs = []
     for hopper in s.hoppers:
         name = hopper.name
-        result = passive_cycle(
-            hopper, s.speed, (s.rtol, s.atol), s.quiet, f"{name} scan", monodromy=s.monodromy
-        )
+        result = passive_cycle(hopper, s.speed, s.maps, s.quiet, f"{name} scan", monodromy=s.monodromy)
         if not result.success:
             print(f"{name}: no cycle ({result.message}); no figures")
             continue
         dyn = PinocchioDynamics(hopper)
-        one = simulate(dyn, result.x, 1, rtol=s.rtol, atol=s.atol, record=True)
+        one = simulate(dyn, result.x, 1, rtol=s.maps.rtol, atol=s.maps.atol, record=True)
         title = name.upper()
         base = s.out / name
         run, run_title = one, title
         if s.open_loop:
-            run = simulate(dyn, result.x, SURVIVAL_CAP, rtol=s.rtol, atol=s.atol, record=True)
+            run = simulate(dyn, result.x, SURVIVAL_CAP, rtol=s.maps.rtol, atol=s.maps.atol, record=True)
             run_title = f"{title}, open loop from the fixed point"
         written += save(phase_portraits(run, dyn, run_title), f"{base}_phase", s.formats)
         written += save(energy_figure(run, dyn, run_title), f"{base}_energy", s.formats)

@@ -6,7 +6,7 @@ import argparse
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from hopper_pin.cli.common import UsageError, check_shared, load_hopper, shared_options
+from hopper_pin.cli.common import MapOptions, UsageError, check_shared, load_hopper, shared_options
 
 if TYPE_CHECKING:
     import numpy as np
@@ -21,9 +21,7 @@ class SimulateSettings:
     hopper: Hopper
     apex: np.ndarray
     steps: int
-    rtol: float
-    atol: float
-    backend: str | None
+    maps: MapOptions
     json: str | None
 
 
@@ -44,7 +42,7 @@ def add_parser(sub) -> None:
 def settings(args: argparse.Namespace) -> SimulateSettings:
     if args.steps < 1:
         raise UsageError(f"--steps: expected a whole number >= 1, got {args.steps}")
-    check_shared(args)
+    maps = check_shared(args)
     hopper = load_hopper(args, "chls")
     if args.apex is not None:
         apex = hopper.layout.parse(args.apex)
@@ -52,7 +50,7 @@ def settings(args: argparse.Namespace) -> SimulateSettings:
         apex = hopper.guess
     else:
         raise UsageError(f"--apex: required, {hopper.source} stores no guess")
-    return SimulateSettings(hopper, apex, args.steps, args.rtol, args.atol, args.backend, args.json)
+    return SimulateSettings(hopper, apex, args.steps, maps, args.json)
 
 
 def run(s: SimulateSettings) -> int:
@@ -61,9 +59,12 @@ def run(s: SimulateSettings) -> int:
     from hopper_pin.io import simulation_to_json, write
     from hopper_pin.viz import simulation_table
 
-    dyn = backend(s.backend)(s.hopper)
-    sim = simulate(dyn, s.apex, s.steps, rtol=s.rtol, atol=s.atol)
-    print(simulation_table(sim, dyn, s.rtol, s.atol))
+    dyn = backend(s.maps.backend)(s.hopper)
+    sim = simulate(dyn, s.apex, s.steps, rtol=s.maps.rtol, atol=s.maps.atol)
+    print(simulation_table(sim, dyn, s.maps.rtol, s.maps.atol))
     if s.json:
-        write(s.json, simulation_to_json(sim, s.hopper, {"rtol": s.rtol, "atol": s.atol, "steps": s.steps}))
+        write(
+            s.json,
+            simulation_to_json(sim, s.hopper, {"rtol": s.maps.rtol, "atol": s.maps.atol, "steps": s.steps}),
+        )
     return 0 if sim.success else 1

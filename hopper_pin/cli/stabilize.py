@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from hopper_pin.cli.common import (
+    MapOptions,
     NoResult,
     UsageError,
     add_scheduler,
@@ -58,9 +59,7 @@ class StabilizeSettings:
     robustness: bool
     workers: int
     scheduler: str | None
-    rtol: float
-    atol: float
-    backend: str | None
+    maps: MapOptions
     json: str | None
 
 
@@ -154,7 +153,7 @@ def _bounds(hopper: Hopper, items: list[str], names: tuple[str, ...]) -> dict[st
 def settings(args: argparse.Namespace) -> StabilizeSettings:
     from hopper_pin.control import StepInputs
 
-    check_shared(args)
+    maps = check_shared(args)
     check_speed(args.speed)
     closed_loop = closed_loop_options(args, MAX_HOPS)
     if (args.workers is not None or args.scheduler) and not args.robustness:
@@ -170,7 +169,7 @@ def settings(args: argparse.Namespace) -> StabilizeSettings:
     inputs = StepInputs.parse(hopper, names, _bounds(hopper, args.bound, names))
     return StabilizeSettings(
         hopper, args.speed, inputs, args.q, args.r, closed_loop, args.robustness, count, args.scheduler,
-        args.rtol, args.atol, args.backend, args.json,
+        maps, args.json,
     )  # fmt: skip
 
 

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from hopper_pin.cli.common import (
+    MapOptions,
     NoResult,
     UsageError,
     add_apex,
@@ -52,9 +53,7 @@ class ViewSettings:
     loops: int
     wait: float
     stabilized: ClosedLoopOptions | None
-    rtol: float
-    atol: float
-    backend: str | None
+    maps: MapOptions
     quiet: bool
 
 
@@ -118,7 +117,7 @@ def settings(args: argparse.Namespace) -> ViewSettings:
             f"--cycles: expected 1..{MAX_CYCLES}, --loops 1..1000, --wait 0..3600 s; "
             f"got {args.cycles}, {args.loops}, {args.wait:g}"
         )
-    check_shared(args)
+    maps = check_shared(args)
     check_speed(args.speed)
     stabilized = None
     if args.stabilized:
@@ -137,7 +136,7 @@ def settings(args: argparse.Namespace) -> ViewSettings:
             apex = hopper.layout.parse(args.apex)
     return ViewSettings(
         hopper, apex, bool(args.apex), args.speed, args.monodromy, args.cycles, args.open_loop,
-        args.playback, args.fps, args.html, args.loops, args.wait, stabilized, args.rtol, args.atol, args.backend,
+        args.playback, args.fps, args.html, args.loops, args.wait, stabilized, maps,
         args.quiet,
     )  # fmt: skip
 
@@ -149,7 +148,7 @@ def run(s: ViewSettings) -> int:
 
     apex = s.apex
     if apex is None:
-        found = passive_cycle(s.hopper, s.speed, (s.rtol, s.atol), s.quiet, "scan", monodromy=s.monodromy)
+        found = passive_cycle(s.hopper, s.speed, s.maps, s.quiet, "scan", monodromy=s.monodromy)
         if not found.success:
             raise NoResult(f"no gait found for {s.hopper.name} ({found.message}); give --apex or --result")
         apex = found.x
@@ -166,7 +165,7 @@ def run(s: ViewSettings) -> int:
         return _show(s, shown.frames, shown.trace, shown.ground)
     dyn = PinocchioDynamics(s.hopper)
     open_loop = s.open_loop or s.from_apex
-    sim = simulate(dyn, apex, s.cycles if open_loop else 1, rtol=s.rtol, atol=s.atol, record=True)
+    sim = simulate(dyn, apex, s.cycles if open_loop else 1, rtol=s.maps.rtol, atol=s.maps.atol, record=True)
     if len(sim.trajectory.t) < 2 or (not open_loop and not sim.success):
         raise NoResult(f"nothing to show: {sim.message}")
     duration = sim.trajectory.t[-1] * (1 if open_loop else s.cycles)
