@@ -68,6 +68,6 @@ file(SHA256 "${CMAKE_CURRENT_SOURCE_DIR}/hopper_pin/engine/_core/core.cpp" CORE_
 file(SHA256 "${CMAKE_CURRENT_SOURCE_DIR}/hopper_pin/engine/_core/dop853_tables.hpp" CORE_TABLES_SHA)
 string(SHA256 CORE_SOURCE_SHA "${CORE_CPP_SHA}${CORE_TABLES_SHA}")
 target_compile_definitions(_core PRIVATE HOPPER_CORE_SOURCE="${CORE_SOURCE_SHA}")
-# The wheel's libraries, found from site-packages/hopper_pin/ at run time.
+# The wheel's libraries, found from site-packages/hopper_pin/engine/ at run time.
 set_target_properties(_core PROPERTIES INSTALL_RPATH "$ORIGIN/../../cmeel.prefix/lib" BUILD_RPATH "${CMEEL_PREFIX}/lib")
 install(TARGETS _core LIBRARY DESTINATION hopper_pin/engine)

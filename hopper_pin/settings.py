@@ -52,6 +52,9 @@ path, the core, the core on generated code."""
 BACKEND_ENVIRONMENT = "HOPPER_PIN_BACKEND"
 """The environment variable that picks the default backend."""
 
+SCAN_GRIDS = ("default", "coarse")
+"""The atlas's scan grids where no branch reached (``hopper atlas --scan``)."""
+
 DEFAULT_INPUTS = ("hip.rest", "leg.rest", "hip.rest@touchdown", "leg.rest@bottom")
 """The step-to-step controller's default inputs."""
 LQR_R = 10.0

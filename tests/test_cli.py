@@ -181,3 +181,14 @@ def test_a_result_file_is_self_contained_and_never_runs_xacro(tmp_path, monkeypa
     result.write_text(json.dumps(data))
     out = run_cli("view", "--result", str(result), "--html", "v.html")
     assert out.returncode == 2 and "sha256" in out.stderr
+
+
+def test_the_backend_option_holds_while_the_arguments_are_checked(monkeypatch):
+    """``--backend python`` wins over the environment also for what the checks build (the
+    continuation's maps), not only for the run."""
+    from hopper_pin.cli.command import parse
+
+    monkeypatch.setenv("HOPPER_PIN_BACKEND", "bogus")
+    invocation = parse(["continue", "--model", "chls", "--param", "hip.stiffness", "--backend", "python"])
+    assert invocation.settings.maps.backend == "python"
+    assert run_cli("continue", "--model", "chls", "--param", "hip.stiffness").returncode == 2

@@ -112,7 +112,7 @@ def test_flight_falls_back_to_the_mass_matrix_when_the_leg_cannot_be_locked(tmp_
     path = tmp_path / "same_names.urdf"
     path.write_text(text)
     fallback, normal = PinocchioDynamics(hp.load(path)), PinocchioDynamics(models["chls"])
-    assert fallback._flight_model is None and normal._flight_model is not None
+    assert fallback.flight_model is None and normal.flight_model is not None
     q, v = random_state(rng)
     q[4], v[4] = 0.5, 0.0
     tau = spring_forces(normal, q)

@@ -40,6 +40,7 @@ from hopper_pin.settings import (
     DEFAULT_RTOL,
     DEFAULT_SPEED,
     MAX_SPEED,
+    SCAN_GRIDS,
 )
 
 MAX_AXIS_POINTS = 10_000
@@ -203,7 +204,7 @@ class AtlasTask:
         return self.grid.axes[0].count
 
 
-SCANS = {"default": ScanGrid(), "coarse": ScanGrid((0.02, 0.8, 5), (-3.0, 0.0, 4), (2.0, 14.0, 4))}
+SCANS = dict(zip(SCAN_GRIDS, (ScanGrid(), ScanGrid((0.02, 0.8, 5), (-3.0, 0.0, 4), (2.0, 14.0, 4)))))
 """Scan grids of the gait search where no branch reached: 441 or 80 return maps."""
 
 

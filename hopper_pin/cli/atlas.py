@@ -34,13 +34,12 @@ from hopper_pin.cli.common import (
     shared_options,
     workers,
 )
+from hopper_pin.settings import SCAN_GRIDS
 
 if TYPE_CHECKING:
     from hopper_pin.atlas import AtlasGrid, AtlasSettings
     from hopper_pin.model import Hopper
 
-SCANS = ("default", "coarse")
-"""Scan grids of the gait search where no branch reached (``atlas.SCANS``)."""
 IN_FLIGHT_PER_WORKER = 2
 
 
@@ -81,7 +80,9 @@ def add_parser(sub) -> None:
     add_workers(p, "the slices")
     add_scheduler(p, "the slices")
     add_tol(p)
-    p.add_argument("--scan", choices=SCANS, default="default", help="scan grid where no branch reached")
+    p.add_argument(
+        "--scan", choices=SCAN_GRIDS, default=SCAN_GRIDS[0], help="scan grid where no branch reached"
+    )
     add_max_points(p)
     p.add_argument(
         "--export",

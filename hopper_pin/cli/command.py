@@ -67,7 +67,8 @@ def parse(argv: Sequence[str]) -> Invocation:
     if getattr(args, "command", None) is None:
         raise UsageError(f"expected a subcommand: {', '.join(COMMANDS)}")
     module = importlib.import_module(args.module)
-    return Invocation(args.command, module.settings(args), module.run)
+    with _backend(args.backend):  # what the checks build (e.g. a branch's maps) uses it too
+        return Invocation(args.command, module.settings(args), module.run)
 
 
 def exit_status(name: str, action: Callable[[], int], debug: bool = False) -> int:

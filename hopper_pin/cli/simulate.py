@@ -6,7 +6,7 @@ import argparse
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from hopper_pin.cli.common import MapOptions, UsageError, check_shared, load_hopper, shared_options
+from hopper_pin.cli.common import MapOptions, UsageError, add_apex, check_shared, load_hopper, shared_options
 
 if TYPE_CHECKING:
     import numpy as np
@@ -32,9 +32,7 @@ def add_parser(sub) -> None:
         help="simulate from an apex state",
         description="Simulate the hybrid dynamics from an apex state and print each apex reached.",
     )
-    p.add_argument(
-        "--apex", help="apex state, e.g. z,theta,phi,xdot,thetadot,phidot (default: the stored guess)"
-    )
+    add_apex(p)
     p.add_argument("--steps", type=int, default=5, help="number of apex-to-apex steps (default 5)")
     p.set_defaults(module=__name__)
 

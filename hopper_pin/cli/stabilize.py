@@ -63,11 +63,12 @@ class StabilizeSettings:
     json: str | None
 
 
-def add_closed_loop_options(p: argparse.ArgumentParser) -> None:
-    """The law and the ground, for ``hopper stabilize`` and ``hopper view --stabilized``."""
+def add_closed_loop_options(p: argparse.ArgumentParser, controllers: tuple[str, ...] = CONTROLLERS) -> None:
+    """The law and the ground, for ``hopper stabilize`` and ``hopper view --stabilized`` (which
+    shows ``controllers`` only)."""
     p.add_argument(
         "--controller",
-        choices=CONTROLLERS,
+        choices=controllers,
         default="lqr-within",
         help="lqr: discrete LQR on the step map, every input chosen at apex; lqr-within (default): "
         "the same gain, the inputs within the step solved for again at touchdown and at the bottom "

@@ -34,6 +34,7 @@ MAX_FRAMES = 50_000
 MAX_CYCLES = 200
 MAX_HOPS = 1000
 """Hops of a stabilized run that the view shows at most."""
+SHOWN_CONTROLLERS = ("lqr", "lqr-within", "mpc")
 
 
 @dataclass(frozen=True)
@@ -103,7 +104,7 @@ def add_parser(sub) -> None:
         action="store_true",
         help="show a run under step-to-step feedback (the default inputs) over the ground of the options below",
     )
-    add_closed_loop_options(p)
+    add_closed_loop_options(p, SHOWN_CONTROLLERS)
     p.set_defaults(module=__name__)
 
 
@@ -122,10 +123,6 @@ def settings(args: argparse.Namespace) -> ViewSettings:
     stabilized = None
     if args.stabilized:
         stabilized = closed_loop_options(args, MAX_HOPS)
-        if stabilized.controller not in ("lqr", "lqr-within", "mpc"):
-            raise UsageError(
-                f"--controller {stabilized.controller}: view --stabilized shows lqr, lqr-within or mpc"
-            )
     apex = None
     if args.result:
         hopper = load_hopper(args, "utcs") if (args.urdf or args.model) else None

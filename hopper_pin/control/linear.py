@@ -5,7 +5,7 @@ At a fixed point ``x*`` with inputs ``u*`` (registry parameters set once per ste
 ``x_{k+1} - x* = A (x_k - x*) + B (u_k - u*)`` with ``A = dP/dx`` and ``B = dP/du`` exact from
 the variational equations (``ApexMap(method="variational")``). A gain ``K`` closes the loop with
 ``u_k = u* - K (x_k - x*)``; its linear closed-loop multipliers are the eigenvalues of
-``A - B K``. :class:`~hopper_pin.control.stabilize.StepFeedback` is that law as a controller
+``A - B K``. :class:`~hopper_pin.control.controllers.StepFeedback` is that law as a controller
 for ``hybrid.simulate``.
 
 Inputs held over a whole step (a rest angle or length) do no work to first order: the energy

@@ -80,7 +80,8 @@ class PinocchioDynamics:
         self._lower = np.tril_indices(hopper.model.nv, -1)
         free = hopper.layout.free
         self._free = slice(0, len(free)) if free == tuple(range(len(free))) else np.array(free)
-        self._flight_model, self._flight_data = _locked_model(hopper)
+        self.flight_model, self._flight_data = _locked_model(hopper)
+        """The model with the held joints locked (what flies; None where no joint is held)."""
         self._held, self._rest = list(hopper.layout.held), np.array(hopper.layout.rest)
         probe = pin.crba(self._model, self._data, np.linspace(0.1, 0.5, hopper.model.nq))
         self._crba_full = bool(np.allclose(probe, probe.T))
@@ -109,7 +110,7 @@ class PinocchioDynamics:
 
     def flight_qdd(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Pinocchio's ABA on the model with the leg joint locked at ``l0``."""
-        if self._flight_model is None:
+        if self.flight_model is None:
             if self._held:  # locked at rest, as in the reduced model
                 q = q.copy()
                 q[self._held] = self._rest
@@ -118,7 +119,7 @@ class PinocchioDynamics:
             )
         qdd = np.zeros(self._model.nv)
         f = self._free
-        qdd[f] = pin.aba(self._flight_model, self._flight_data, q[f], v[f], tau[f])
+        qdd[f] = pin.aba(self.flight_model, self._flight_data, q[f], v[f], tau[f])
         return qdd
 
     def stance_terms(

@@ -40,16 +40,8 @@ from hopper_pin.dynamics.terms import PinocchioDynamics
 from hopper_pin.errors import InputError
 from hopper_pin.hybrid.events import Event, EventKind, Fall, FallReason
 from hopper_pin.hybrid.phases import hopper_system
-from hopper_pin.hybrid.simulation import (
-    FLIGHT,
-    MAX_PHASE_EVALUATIONS,
-    STANCE,
-    Recorder,
-    Simulation,
-    Step,
-    apex_fall,
-    phase_fall,
-)
+from hopper_pin.hybrid.recording import FLIGHT, STANCE, Recorder
+from hopper_pin.hybrid.simulation import MAX_PHASE_EVALUATIONS, Simulation, Step, apex_fall, phase_fall
 from hopper_pin.hybrid.variational import VariationalResult
 from hopper_pin.settings import BACKEND_ENVIRONMENT, BACKENDS
 
@@ -157,18 +149,21 @@ class CompiledDynamics(PinocchioDynamics):
     def serialized(self) -> tuple[str, str]:
         """``Model.saveToString()`` of the model and of its flight model ("" for none): what
         crosses to C++ (the core, the generated tier's generator)."""
-        flight = self._flight_model
+        flight = self.flight_model
         return self.hopper.model.saveToString(), "" if flight is None else flight.saveToString()
+
+    @cached_property
+    def _module(self):
+        """The extension module, or why it is not usable (``_import_core``), once per object."""
+        return _import_core()
 
     @cached_property
     def codes(self) -> CoreCodes | None:
         """The core's codes (None where the core does not import)."""
-        module = _import_core()
-        return None if isinstance(module, str) else CoreCodes.of(module)
+        return None if isinstance(self._module, str) else CoreCodes.of(self._module)
 
     def _make_core(self):
-        module = _import_core()
-        return None if isinstance(module, str) else _build(module, self)
+        return None if isinstance(self._module, str) else _build(self._module, self, self.codes)
 
     def simulate(self, apex: np.ndarray, steps: int, controller=None, **options):
         """``hybrid.simulate`` on the compiled core (None when the core cannot run this model, or
@@ -215,9 +210,9 @@ class GeneratedDynamics(CompiledDynamics):
         return core is not None and core.has_generated
 
 
-def _build(module, dyn: CompiledDynamics):
+def _build(module, dyn: CompiledDynamics, codes: CoreCodes):
     """The core of ``dyn``'s model and its flight model (the held joints locked)."""
-    hopper, codes = dyn.hopper, dyn.codes
+    hopper = dyn.hopper
     if any(s.law.name not in codes.laws for s in hopper.springs):
         return None
     layout = hopper.layout

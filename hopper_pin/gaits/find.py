@@ -178,7 +178,7 @@ def find_gait(
     points are all reported: passive cycles (``|speed mismatch| <= max_speed_mismatch``, m/s)
     first, then by ``|speed mismatch|``; ``success`` means a passive cycle was found.
     ``backend`` (``"python"``, ``"compiled"``, ``"auto"``; None: ``HOPPER_PIN_BACKEND``, else
-    auto) says which implementation evaluates the return maps (``compiled.py``).
+    auto) says which implementation evaluates the return maps (``hopper_pin.engine``).
     """
     _check_arguments(speed, max_speed_mismatch, monodromy, analysis)
     fixed = {"xdot": float(speed), **{k: float(v) for k, v in (fix or {}).items() if k != "xdot"}}

@@ -2,7 +2,7 @@
 
 One step: descent (flight) -> touchdown (impact) -> stance -> liftoff (reset) -> ascent
 (flight) -> apex. Each phase is integrated with :func:`scipy.integrate.solve_ivp`; its guards
-are located on the dense output to the solver's accuracy. Held joints (``state.py``) stay at
+are located on the dense output to the solver's accuracy. Held joints (``model/layout.py``) stay at
 rest in flight and are reset there at liftoff.
 
 A fall ends the simulation and is reported in the result; it is never raised. An optional
@@ -109,7 +109,7 @@ step ``k`` right after the touchdown impact with the full state ``y``: the param
 hold from there on (stance, the following flight, until changed). A spring's rest changed there
 changes the stored energy at once, by an amount linear in the change where the spring is loaded
 (a hip spring at touchdown): that is an input that can hold the speed against the losses, which
-no parameter held over a whole step from apex can (``control.py``). The energy it adds is
+no parameter held over a whole step from apex can (``hopper_pin.control``). The energy it adds is
 ``Step.injected``.
 
 Likewise ``at_bottom(k, y)`` (an attribute that may be None: no split), called at the bottom of
@@ -198,7 +198,7 @@ def simulate(
     foot-centre distance at rest, ``0.2 l0`` for the paper's models). ``controller`` (see
     :data:`Controller`) changes parameters between steps; the dynamics for the new values are
     built with ``type(dyn)(hopper)``, and the held joints move to their (new) rest at that apex
-    (on the compiled core: a core for the new values, ``compiled.py``; recorded controlled runs
+    (on the compiled core: a core for the new values, ``engine/compiled.py``; recorded controlled runs
     stay here).
     A phase that needs more than ``max_phase_evaluations`` right-hand side evaluations ends in the
     fall ``work_limit`` (absurd states: the work per call is bounded); so does one that takes more
@@ -337,9 +337,11 @@ class _TableWalk:
 
     def act(self, hook, k: int, y_now: np.ndarray) -> float:
         """Apply a within-step hook's parameters at ``y_now``: the energy they add (J)."""
-        before = state_energy(self.dyn, y_now)
-        if not self.select({**self.inputs, **{name: float(v) for name, v in hook(k, y_now).items()}}):
+        new = {**self.inputs, **{name: float(v) for name, v in hook(k, y_now).items()}}
+        if new == self.inputs:
             return 0.0
+        before = state_energy(self.dyn, y_now)
+        self.select(new)
         return state_energy(self.dyn, y_now) - before
 
     def step(

@@ -4,7 +4,7 @@ The base is three joints (prismatic x, prismatic z, revolute pitch), written in 
 (axis signs, origins, fixed joints, names), whose coordinates must come out as ``x`` forward,
 ``z`` up (the pitch joint's origin) and ``theta`` counter-clockwise in the x-z view. Below the
 trunk a serial chain of revolute and prismatic joints moving in the x-z plane carries one foot.
-Joints that move no mass or inertia are held at their spring's rest in flight (``state.py``).
+Joints that move no mass or inertia are held at their spring's rest in flight (``layout.py``).
 
 Parameters (``registry.py``) are applied to a copy of the Pinocchio model in place (link
 inertias, joint placements, springs, foot radius, gravity): the XML is parsed once per file
@@ -159,7 +159,7 @@ class Hopper:
         """The spring rests (joint -> m or rad) that ``overrides`` set, checked as
         :meth:`with_parameters` checks the values and the rest leg (on ``data``, default a new
         ``Data`` of this model); None when an override is not a spring's rest. For changing rests
-        fast (a controller's inputs, ``compiled.py``): the joints held in flight are this hopper's,
+        fast (a controller's inputs, ``engine/compiled.py``): the joints held in flight are this hopper's,
         and the mass matrix's regularity is not checked again at the new rest configuration."""
         values = resolve_overrides(self._base.registry, {k: str(v) for k, v in overrides.items()})
         if any(fld != "rest" for fld, _ in values):
