@@ -57,6 +57,9 @@ def _drift(q: np.ndarray, v: np.ndarray, d: float, length: float) -> np.ndarray:
 class ClosedFormDynamics:
     """Hand-derived terms with the same interface as :class:`~hopper_pin.dynamics.terms.PinocchioDynamics`."""
 
+    engine = None
+    """It runs on the Python path only."""
+
     def __init__(self, hopper: Hopper) -> None:
         if hopper.layout.q_names != ("x", "z", "theta", "phi", "l"):
             raise ValueError("the closed form covers the paper's chain only (q = x, z, theta, phi, l)")

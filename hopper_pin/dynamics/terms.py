@@ -21,7 +21,7 @@ forces in N.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 import pinocchio as pin
@@ -30,12 +30,17 @@ from scipy.linalg.lapack import dgesv
 from hopper_pin.model.hopper import Hopper
 from hopper_pin.model.layout import StateLayout
 
+if TYPE_CHECKING:
+    from hopper_pin.hybrid.engine import Engine
+
 
 class Dynamics(Protocol):
     """What the hybrid integrator needs from a model; :class:`PinocchioDynamics` is the main one."""
 
     hopper: Hopper
     layout: StateLayout
+    engine: Engine | None
+    """What runs the hybrid system in place of the Python path; None: the Python path."""
 
     def flight_qdd(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Accelerations (n,) in flight, held joints at rest (zero there), under forces ``tau``."""
@@ -66,6 +71,10 @@ class Dynamics(Protocol):
 
 class PinocchioDynamics:
     """Dynamics terms from Pinocchio for a loaded :class:`~hopper_pin.model.hopper.Hopper`."""
+
+    engine: Engine | None = None
+    """What runs the hybrid system of this model in place of the Python path
+    (:class:`hopper_pin.hybrid.Engine`); None: the Python path."""
 
     def __init__(self, hopper: Hopper) -> None:
         self.hopper = hopper

@@ -41,10 +41,19 @@ from hopper_pin.errors import InputError
 from hopper_pin.hybrid.events import Event, EventKind, Fall, FallReason
 from hopper_pin.hybrid.phases import hopper_system
 from hopper_pin.hybrid.recording import FLIGHT, STANCE, Recorder
-from hopper_pin.hybrid.simulation import MAX_PHASE_EVALUATIONS, Simulation, Step, apex_fall, phase_fall
+from hopper_pin.hybrid.simulation import (
+    MAX_PHASE_EVALUATIONS,
+    MAX_PHASE_TIME,
+    Simulation,
+    Step,
+    apex_fall,
+    phase_fall,
+)
 from hopper_pin.hybrid.variational import VariationalResult
 from hopper_pin.settings import BACKEND_ENVIRONMENT, BACKENDS
 
+BATCH_CHUNK = 64
+"""Rows of a batch per call of the core (``CoreEngine.apex_batch``)."""
 SOURCES = ("core.cpp", "dop853_tables.hpp")
 """The core's sources, in the order of CMakeLists.txt's fingerprint."""
 
@@ -165,26 +174,50 @@ class CompiledDynamics(PinocchioDynamics):
     def _make_core(self):
         return None if isinstance(self._module, str) else _build(self._module, self, self.codes)
 
-    def simulate(self, apex: np.ndarray, steps: int, controller=None, **options):
-        """``hybrid.simulate`` on the compiled core (None when the core cannot run this model, or
-        for a recorded run with a controller)."""
-        core = self.core
-        if core is None or (controller is not None and options.get("record")):
+    @property
+    def engine(self) -> CoreEngine | None:
+        """The compiled core as this model's engine (``hybrid.Engine``); None where the core
+        cannot run this model (then the Python path runs it)."""
+        return None if self.core is None else CoreEngine(self)
+
+
+class CoreEngine:
+    """The compiled core as an engine (:class:`hopper_pin.hybrid.Engine`) of one model: the same
+    phase table, events, resets and falls as the Python path, in C++."""
+
+    def __init__(self, dyn: CompiledDynamics) -> None:
+        self.dyn = dyn
+
+    def simulate(self, apex: np.ndarray, steps: int, controller=None, **options) -> Simulation | None:
+        """``hybrid.simulate`` on the core (None for a recorded run with a controller)."""
+        if controller is not None and options.get("record"):
             return None
         if controller is not None:
             options.pop("record", None)
-            return _simulate_controlled(self, core, apex, steps, controller, **options)
-        return _simulate(self, core, apex, steps, **options)
+            return _simulate_controlled(self.dyn, self.dyn.core, apex, steps, controller, **options)
+        return _simulate(self.dyn, self.dyn.core, apex, steps, **options)
 
     def variational(self, apex: np.ndarray, rtol: float, atol: float, *, max_phase_time: float, leg_min: float,
-                    steps: int, parameters):  # fmt: skip
-        """``variational.variational_monodromy`` on the compiled core: the same equations,
-        saltation matrices and difference formulas for the parameter columns (None when a model
-        involved has no core)."""
-        cores = [[getattr(d, "core", None) for d in p.models] for p in parameters]
-        if self.core is None or any(c is None for group in cores for c in group):
+                    steps: int, parameters) -> VariationalResult | None:  # fmt: skip
+        """``hybrid.variational_monodromy`` on the core: the same equations, saltation matrices
+        and difference formulas for the parameter columns (None when a model involved has no
+        core)."""
+        engines = [[d.engine for d in p.models] for p in parameters]
+        if any(e is None for group in engines for e in group):
             return None
-        return _variational(self, apex, rtol, atol, max_phase_time, leg_min, steps, parameters, cores)
+        cores = [[e.dyn.core for e in group] for group in engines]
+        return _variational(self.dyn, apex, rtol, atol, max_phase_time, leg_min, steps, parameters, cores)
+
+    def apex_batch(
+        self, X: np.ndarray, steps: int, rtol: float, atol: float, leg_min: float, threads: int
+    ) -> np.ndarray:
+        """The map at every row of ``X`` in one call on ``threads`` threads without the GIL, in
+        chunks of :data:`BATCH_CHUNK` rows (so that Ctrl-C is seen between them)."""
+        core = self.dyn.core
+        return np.vstack([
+            core.apex_batch(part, steps, rtol, atol, MAX_PHASE_TIME, MAX_PHASE_EVALUATIONS, leg_min, threads)[0]
+            for part in np.array_split(X, max(1, len(X) // BATCH_CHUNK))
+        ])  # fmt: skip
 
 
 class GeneratedDynamics(CompiledDynamics):

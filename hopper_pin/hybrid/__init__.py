@@ -1,6 +1,7 @@
 """The hybrid system as data (events, guards, resets, the apex section, the phase table), its
 simulation (the Python path), its recorded trajectories and its variational equations."""
 
+from hopper_pin.hybrid.engine import Engine
 from hopper_pin.hybrid.events import Event, EventKind, Fall, FallReason, Name, PhaseName
 from hopper_pin.hybrid.guards import Guard, coordinate_guard
 from hopper_pin.hybrid.phases import Exit, HybridSystem, Phase, PhaseDynamics, hopper_system
@@ -21,6 +22,7 @@ __all__ = [
     "FLIGHT",
     "STANCE",
     "ApexSection",
+    "Engine",
     "Event",
     "EventKind",
     "Exit",

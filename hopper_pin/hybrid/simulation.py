@@ -209,9 +209,8 @@ def simulate(
         raise InputError(f"steps must be >= 1, got {steps}")
     check_tolerances(rtol, atol)
     leg_min = collapsed_leg_length(dyn.hopper) if min_leg_length is None else min_leg_length
-    compiled = getattr(dyn, "simulate", None)
-    if compiled is not None and max_phase_seconds is None and method == "DOP853":
-        sim = compiled(
+    if dyn.engine is not None and max_phase_seconds is None and method == "DOP853":
+        sim = dyn.engine.simulate(
             apex, steps, controller, rtol=rtol, atol=atol, max_phase_time=max_phase_time, leg_min=leg_min, x0=x0,
             max_calls=max_phase_evaluations, record=record,
         )  # fmt: skip

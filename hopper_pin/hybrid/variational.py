@@ -86,9 +86,8 @@ def variational_monodromy(
     state and sensitivities alike). A :class:`~hopper_pin.engine.compiled.CompiledDynamics` runs it on
     the compiled core (the same equations in C++)."""
     leg_min = collapsed_leg_length(dyn.hopper) if min_leg_length is None else min_leg_length
-    compiled = getattr(dyn, "variational", None)
-    if compiled is not None and method == "DOP853":
-        var = compiled(
+    if dyn.engine is not None and method == "DOP853":
+        var = dyn.engine.variational(
             apex,
             rtol,
             atol,

@@ -27,8 +27,6 @@ from hopper_pin.engine.compiled import backend as default_backend
 from hopper_pin.errors import HopperModelError, InputError
 from hopper_pin.hybrid.events import Fall
 from hopper_pin.hybrid.simulation import (
-    MAX_PHASE_EVALUATIONS,
-    MAX_PHASE_TIME,
     Simulation,
     collapsed_leg_length,
     simulate,
@@ -52,8 +50,6 @@ VARIATIONAL_PARAMETER_STEP = 1e-5
 """Relative step of the models at ``p +- h`` whose difference gives the explicit ``df/dp``."""
 """How a Monodromy's ``DP`` is computed: the variational equations with saltation matrices
 (``variational.py``; Pinocchio backends only) or central differences of the map."""
-BATCH_CHUNK = 64
-"""Rows per call of the compiled batch (Ctrl-C is seen between calls)."""
 CHECK_FACTOR = 10.0
 """The error estimate of a finite-difference monodromy compares steps ``eps`` and ``10 eps``."""
 
@@ -236,9 +232,8 @@ class ApexMap:
         X = np.atleast_2d(np.asarray(X, dtype=float))
         rtol = self.rtol if rtol is None else rtol
         atol = self.atol if atol is None else atol
-        dyn = self.dynamics(parameters)
-        core = getattr(dyn, "core", None)
-        if core is None:
+        engine = self.dynamics(parameters).engine
+        if engine is None:
             out = np.full(X.shape, np.nan)
             for i, row in enumerate(X):
                 value = self(row, parameters, rtol=rtol, atol=atol).apex
@@ -248,14 +243,7 @@ class ApexMap:
         if X.shape[1:] != (self.layout.section_size,):
             raise ValueError(f"X: expected rows of {self.layout.section_size} entries, got shape {X.shape}")
         check_tolerances(rtol, atol)
-        leg = collapsed_leg_length(self.hopper)
-        chunks = [
-            core.apex_batch(
-                part, self.steps, rtol, atol, MAX_PHASE_TIME, MAX_PHASE_EVALUATIONS, leg, self.threads
-            )[0]
-            for part in np.array_split(X, max(1, len(X) // BATCH_CHUNK))
-        ]
-        return np.vstack(chunks)
+        return engine.apex_batch(X, self.steps, rtol, atol, collapsed_leg_length(self.hopper), self.threads)
 
     def jacobian(
         self,
@@ -306,7 +294,7 @@ class ApexMap:
             last[:] = [value]
             return value.apex
 
-        if not wrt and getattr(self.dynamics(parameters), "core", None) is not None:
+        if not wrt and self.dynamics(parameters).engine is not None:
             batched = self._batched_fd(x, base, eps, check)
             if batched is not None:
                 return batched
