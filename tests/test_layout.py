@@ -13,6 +13,9 @@ ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "hopper_pin"
 MAX_MODULE_LINES = 500
 MAX_FUNCTION_LINES = 80
+OPTIONAL = {"casadi", "cmeel", "distributed", "plotly", "pyarrow", "xacro"}
+"""What the library may import where it is first needed: optional dependencies, and xacro (it runs
+only for a ``.urdf.xacro`` file)."""
 
 
 def _sources(*folders: Path) -> list[Path]:
@@ -40,20 +43,23 @@ def test_no_private_name_is_imported_from_another_module():
     assert not found, found
 
 
-def test_the_package_is_imported_inside_functions_only_by_the_command_line():
+def test_imports_inside_functions_are_the_command_lines_or_optional_dependencies():
     found = []
     for path in _sources(PACKAGE):
         if _module(path).startswith("hopper_pin.cli"):
             continue
         for func in ast.walk(ast.parse(path.read_text())):
-            if isinstance(func, (ast.FunctionDef, ast.AsyncFunctionDef)):
-                for node, module, _ in _internal_imports(func):
-                    found.append(f"{path.relative_to(ROOT)}:{node.lineno} in {func.name}: {module}")
-                for node in ast.walk(func):
-                    if isinstance(node, ast.Import) and any(
-                        a.name.startswith("hopper_pin") for a in node.names
-                    ):
-                        found.append(f"{path.relative_to(ROOT)}:{node.lineno} in {func.name}")
+            if not isinstance(func, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            for node in ast.walk(func):
+                if isinstance(node, ast.Import):
+                    names = [a.name for a in node.names]
+                elif isinstance(node, ast.ImportFrom):
+                    names = [node.module or ""]
+                else:
+                    continue
+                if any(n.split(".")[0] not in OPTIONAL for n in names):
+                    found.append(f"{path.relative_to(ROOT)}:{node.lineno} in {func.name}: {', '.join(names)}")
     assert not found, found
 
 

@@ -27,6 +27,7 @@ from ``cmeel-eigen``, which the ``pin`` wheel does not ship) and a C/C++ compile
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import os
 import shutil
@@ -39,6 +40,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
+import pinocchio
 
 CACHE_ENVIRONMENT = "HOPPER_PIN_CACHE"
 CHECK_TOLERANCE = 1e-9
@@ -106,7 +108,6 @@ def _prefixes() -> tuple[Path, Path]:
 
 def _generator_key() -> str:
     import casadi
-    import pinocchio
 
     text = SOURCE.read_bytes() + f"|casadi {casadi.__version__}|pin {pinocchio.__version__}".encode()
     return hashlib.sha256(text).hexdigest()[:16]
@@ -194,7 +195,6 @@ def generator(quiet: bool = False) -> Path:
 @contextmanager
 def _locked(folder: Path):
     """One builder per folder at a time (processes of a pool or an atlas start together)."""
-    import fcntl
 
     with open(folder / ".lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)

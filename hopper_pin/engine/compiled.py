@@ -27,6 +27,7 @@ from __future__ import annotations
 import hashlib
 import importlib
 import os
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from functools import cached_property
@@ -34,6 +35,9 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
+import pinocchio as pin
+from scipy.integrate import OdeSolution
+from scipy.integrate._ivp.rk import Dop853DenseOutput
 
 import hopper_pin.engine.codegen as codegen
 from hopper_pin.dynamics.terms import PinocchioDynamics
@@ -89,7 +93,6 @@ def _import_core():
         _core = importlib.import_module("hopper_pin.engine._core")
     except ImportError as err:
         return f"the compiled core is not installed ({err})"
-    import pinocchio as pin
 
     if _core.PINOCCHIO_VERSION != pin.__version__:
         return (
@@ -228,8 +231,6 @@ class GeneratedDynamics(CompiledDynamics):
     def _make_core(self):
         core = super()._make_core()
         if core is not None:
-            import warnings
-
             try:
                 codegen.attach(core, *self.serialized, self.hopper.foot.contact_frame)
             except codegen.GenerationError as err:
@@ -430,8 +431,6 @@ def _recorded(core, r, events):
     own ``Dop853DenseOutput`` and ``OdeSolution`` around them, so that ``Trajectory.sample``
     interpolates exactly as on the Python path), with the ground force and energy of the
     samples from the core."""
-    from scipy.integrate import OdeSolution
-    from scipy.integrate._ivp.rk import Dop853DenseOutput
 
     rec = Recorder(None, terms=core.sample_terms)
     for i, (phase, ts, t_old, t_new, y_old, F) in enumerate(

@@ -12,9 +12,11 @@ parsed by :mod:`json`, and a malformed or too deeply nested one raises :class:`I
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 import os
+import sys
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -424,8 +426,6 @@ def write_table(
     """A tidy table, one row per dict (the columns: every key, in order of appearance), as
     ``base.csv`` and ``base.parquet`` (Parquet needs pyarrow: ``pip install 'hopper-pin[tables]'``;
     without it a note goes to stderr and no Parquet file is written)."""
-    import csv
-    import sys
 
     written = []
     keys = list(dict.fromkeys(k for r in rows for k in r))
