@@ -354,6 +354,7 @@ def test_stabilize_command(tmp_path):
     assert "basin fraction 1.00" in r.stdout, r.stdout
     for args, needle in ((("--inputs", "hip.rset"), "--inputs hip.rset"), (("--hops", "0"), "--hops"),
                          (("--bound", "hip.rest=1:0"), "--bound"), (("--workers", "2"), "--robustness"),
-                         (("--robustness", "--scheduler", "10.0.0.1:8786"), "--scheduler")):  # fmt: skip
+                         (("--robustness", "--scheduler", "10.0.0.1:8786"), "--scheduler"),
+                         (("--seed", "-1"), "--seed")):  # fmt: skip
         bad = run_cli("stabilize", "--model", "chls", *args)
         assert bad.returncode == 2 and needle in bad.stderr and bad.stderr.count("\n") == 1, bad.stderr

@@ -161,11 +161,11 @@ def _quiet_broken_pool() -> None:
 @contextmanager
 def _backend(name: str | None) -> Iterator[None]:
     """Run with the backend ``name`` (None: as the environment says) in ``HOPPER_PIN_BACKEND``,
-    which every map built in this process and its worker processes reads; restored after."""
-    from hopper_pin.engine import backend_name
-
+    which every map built in this process and its worker processes reads (and checks where it is
+    first used); restored after."""
     before = os.environ.get(BACKEND_ENVIRONMENT)
-    os.environ[BACKEND_ENVIRONMENT] = backend_name(name)
+    if name is not None:
+        os.environ[BACKEND_ENVIRONMENT] = name
     try:
         yield
     finally:

@@ -30,7 +30,15 @@ if TYPE_CHECKING:
     from hopper_pin.model import Hopper
 
 MAX_HOPS = 100_000
-CONTROLLERS = ("lqr", "lqr-within", "mpc", "deadbeat", "passive")
+LAWS = {
+    "lqr": "lqr: discrete LQR on the step map, every input chosen at apex",
+    "lqr-within": "lqr-within (default): the same gain, the inputs within the step solved for again at "
+    "touchdown and at the bottom from the state there",
+    "mpc": "mpc: LQR's cost with each step predicted by the model (one step ahead)",
+    "deadbeat": "deadbeat: every multiplier placed near zero",
+    "passive": "passive: no feedback",
+}
+CONTROLLERS = tuple(LAWS)
 
 
 @dataclass(frozen=True)
@@ -70,10 +78,7 @@ def add_closed_loop_options(p: argparse.ArgumentParser, controllers: tuple[str, 
         "--controller",
         choices=controllers,
         default="lqr-within",
-        help="lqr: discrete LQR on the step map, every input chosen at apex; lqr-within (default): "
-        "the same gain, the inputs within the step solved for again at touchdown and at the bottom "
-        "from the state there; mpc: LQR's cost with each step predicted by the model (one step ahead); "
-        "deadbeat; passive: no feedback",
+        help="; ".join(LAWS[c] for c in controllers),
     )
     p.add_argument("--hops", type=int, default=1000, help="hops to run (default 1000)")
     p.add_argument(
@@ -92,6 +97,8 @@ def closed_loop_options(args: argparse.Namespace, max_hops: int) -> ClosedLoopOp
         v = getattr(args, name)
         if not (math.isfinite(v) and 0 <= abs(v) <= 1.0) or (name == "ground_noise" and v < 0):
             raise UsageError(f"--{name.replace('_', '-')}: expected 0..1 m, got {v}")
+    if args.seed < 0:
+        raise UsageError(f"--seed: expected a whole number >= 0, got {args.seed}")
     return ClosedLoopOptions(args.controller, args.hops, args.ground_noise, args.step_down, args.seed)
 
 
@@ -152,8 +159,6 @@ def _bounds(hopper: Hopper, items: list[str], names: tuple[str, ...]) -> dict[st
 
 
 def settings(args: argparse.Namespace) -> StabilizeSettings:
-    from hopper_pin.control import StepInputs
-
     maps = check_shared(args)
     check_speed(args.speed)
     closed_loop = closed_loop_options(args, MAX_HOPS)
@@ -164,6 +169,8 @@ def settings(args: argparse.Namespace) -> StabilizeSettings:
         check_scheduler(args.scheduler)
     if not (args.q > 0 and args.r > 0 and math.isfinite(args.q) and math.isfinite(args.r)):
         raise UsageError(f"--q, --r: expected positive weights, got {args.q}, {args.r}")
+    from hopper_pin.control import StepInputs
+
     hopper = load_hopper(args, "chls")
     names = tuple(n.strip() for n in args.inputs.split(",") if n.strip())
     StepInputs.parse(hopper, names)  # the names, before their bounds read the model's values
