@@ -305,11 +305,6 @@ def progress_bar(quiet: bool, desc: str, unit: str = "it") -> Iterator[Callable[
         bar.close()
 
 
-def numbers(values: Sequence[float], width: int = 11, prec: int = 5) -> str:
-    """``values`` as one line of right-aligned columns."""
-    return " ".join(f"{v:>{width}.{prec}g}" for v in values)
-
-
 def read_result(path: str, option: str, hopper: Hopper | None = None) -> tuple[np.ndarray, Hopper]:
     """A find-gait --json file: its best apex state and the hopper it describes, rebuilt from the
     robot description embedded in the file (plain URDF and its hash; no xacro, no other file is
