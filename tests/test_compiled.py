@@ -369,9 +369,9 @@ def test_batched_finite_differences_equal_the_column_by_column_ones():
     matrix as map by map, and the Python path's batch is a loop of maps."""
     hopper = paper("utcs_r0.05")
     x = np.array(REGRESSION["utcs_r0.05"]["apex"])
-    fast = hp.ApexMap(hopper, backend=CompiledDynamics, threads=2).jacobian(x, check=True)
+    fast = hp.ApexMap(hopper, backend=CompiledDynamics, threads=2, method="fd").jacobian(x, check=True)
     assert fast.evaluations == 24
-    one = hp.ApexMap(hopper, backend=CompiledDynamics)
+    one = hp.ApexMap(hopper, backend=CompiledDynamics, method="fd")
     eps = one.eps
     cols = []
     for j in range(len(x)):

@@ -102,7 +102,7 @@ def test_whole_map_against_central_differences(fixed_points, name):
     dyn = PinocchioDynamics(hopper)
     exact = variational_monodromy(dyn, x).matrix
     errors = [
-        np.abs(monodromy(dyn, x, eps, 1e-12, 1e-14).matrix - exact).max() / np.abs(exact).max()
+        np.abs(monodromy(dyn, x, eps, 1e-12, 1e-14, method="fd").matrix - exact).max() / np.abs(exact).max()
         for eps in (1e-3, 1e-5, 1e-9)
     ]
     assert errors[1] < 1e-7 and errors[0] > errors[1] and errors[2] > errors[1], errors
@@ -119,7 +119,7 @@ def test_multipliers_against_richardson_and_in_the_tolerance(fixed_points, name)
     dyn = PinocchioDynamics(hopper)
     exact = _leading(variational_monodromy(dyn, x, 1e-12, 1e-14).matrix)
     tighter = _leading(variational_monodromy(dyn, x, 1e-13, 1e-15).matrix)
-    coarse, fine = (monodromy(dyn, x, eps, 1e-12, 1e-14).matrix for eps in (2e-5, 1e-5))
+    coarse, fine = (monodromy(dyn, x, eps, 1e-12, 1e-14, method="fd").matrix for eps in (2e-5, 1e-5))
     richardson = _leading((4 * fine - coarse) / 3)
     assert np.abs((exact - richardson) / richardson).max() < 1e-8
     assert np.abs((exact - tighter) / tighter).max() < 1e-10
@@ -171,7 +171,7 @@ def test_parameter_sensitivities_against_central_differences(fixed_points, name)
     exact = hp.ApexMap(hopper, method="variational").jacobian(x, wrt=PARAMETERS + ("speed",))
     assert exact.method == "variational" and exact.parameter_jacobian.shape == (6, 9)
     np.testing.assert_array_equal(exact.parameter_jacobian[:, -1], exact.matrix[:, 3])  # speed is xdot
-    tight = hp.ApexMap(hopper, fd_rtol=1e-12, fd_atol=1e-14)
+    tight = hp.ApexMap(hopper, fd_rtol=1e-12, fd_atol=1e-14, method="fd")
     for eps_errors in zip(*(
         [np.abs(col - ref).max() / np.abs(ref).max() for col, ref in zip(
             tight.jacobian(x, wrt=PARAMETERS, eps=eps).parameter_jacobian.T, exact.parameter_jacobian.T)]

@@ -170,7 +170,7 @@ def test_apex_map_is_a_return_map(chls):
 
 def test_monodromy_result_and_parameter_columns(chls):
     hopper, fp = chls
-    m = ApexMap(hopper)
+    m = ApexMap(hopper, method="fd")
     mono = m.jacobian(fp.apex, wrt=("leg.stiffness", "hip.stiffness"), check=True)
     assert mono.success and mono.method == "fd"
     assert mono.matrix.shape == (6, 6) and mono.parameter_jacobian.shape == (6, 2)
@@ -190,7 +190,7 @@ def test_monodromy_result_and_parameter_columns(chls):
 def test_a_fall_inside_the_jacobian_is_a_status(chls):
     hopper, fp = chls
     # the foot is 6 cm above the ground at the apex: z - 6.5 cm puts it below
-    mono = monodromy(hopper, fp.apex, eps=0.065)
+    mono = monodromy(hopper, fp.apex, eps=0.065, method="fd")
     assert not mono.success and mono.status == "falls" and mono.matrix is None
     assert mono.fall.reason is FallReason.NO_TOUCHDOWN
     assert mono.message.startswith("the point z +- 6.5e-02 falls (no_touchdown)")

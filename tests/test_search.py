@@ -56,7 +56,7 @@ def test_newton_converges_quadratically(gaits, name):
 def test_monodromy_is_consistent(gaits):
     fp = gaits["chls"].best
     dyn = PinocchioDynamics(hp.load("chls"))
-    d6, d5 = monodromy(dyn, fp.apex, 1e-6).matrix, monodromy(dyn, fp.apex, 1e-5).matrix
+    d6, d5 = (monodromy(dyn, fp.apex, eps, method="fd").matrix for eps in (1e-6, 1e-5))
     assert np.abs(d6 - d5).max() < 1e-5 * np.abs(d6).max()
     delta = 1e-5 * np.array([1.0, -0.5, 0.3, 0.2, -0.7, 0.4])
     linear = d6 @ delta

@@ -65,9 +65,10 @@ class GaitProblem:
     comparisons."""
     steps: int = 1
     """Apex-to-apex steps of one map evaluation (``k`` for a period-k orbit)."""
-    monodromy: str = "fd"
-    """How Newton's Jacobian is computed: ``"fd"`` (central differences of the residual) or
-    ``"variational"`` (the exact ``DP``; parameter columns by central differences)."""
+    monodromy: str | None = None
+    """How Newton's Jacobian is computed: ``"variational"`` (the exact ``DP``; parameter columns by
+    central differences) or ``"fd"`` (central differences of the residual); None as the
+    :class:`~hopper_pin.maps.ApexMap` chooses (variational on a Pinocchio backend)."""
     map: ApexMap = field(init=False, compare=False, repr=False)
     """The return map the problem evaluates."""
 
@@ -88,6 +89,7 @@ class GaitProblem:
                 method=self.monodromy,
             ),
         )
+        object.__setattr__(self, "monodromy", self.map.method)
         layout = self.hopper.layout
         for name, _ in self.fixed:
             layout.index(name)

@@ -37,6 +37,7 @@ from hopper_pin.model.layout import StateLayout
 from hopper_pin.settings import (
     DEFAULT_ATOL,
     DEFAULT_EPS,
+    DEFAULT_MONODROMY,
     DEFAULT_RTOL,
     FD_ATOL,
     FD_RTOL,
@@ -148,7 +149,10 @@ class ApexMap:
     ``steps`` apex-to-apex steps make one map evaluation (``steps=k`` for period-k orbits).
     Dynamics are built once per set of parameter values (``backend(hopper.with_parameters(...))``)
     and kept for the last 64 sets. ``backend`` None is the default (``compiled.backend()``: the
-    compiled core where it imports, else :class:`PinocchioDynamics`).
+    compiled core where it imports, else :class:`PinocchioDynamics`). ``method`` is how the
+    Jacobians are computed (:data:`~hopper_pin.settings.MONODROMY_METHODS`); None: the
+    variational equations (``settings.DEFAULT_MONODROMY``) on a Pinocchio backend, central
+    differences on any other.
     """
 
     def __init__(
@@ -163,17 +167,17 @@ class ApexMap:
         eps: float = DEFAULT_EPS,
         steps: int = 1,
         dynamics: Dynamics | None = None,
-        method: str = "fd",
+        method: str | None = None,
         threads: int = 1,
     ) -> None:
+        backend = default_backend() if backend is None else backend
+        if method is None:
+            method = DEFAULT_MONODROMY if _pinocchio(backend) else "fd"
         if method not in MONODROMY_METHODS:
             raise InputError(
                 f"monodromy method: expected one of {', '.join(MONODROMY_METHODS)}, got {method!r}"
             )
-        backend = default_backend() if backend is None else backend
-        if method == "variational" and not (
-            isinstance(backend, type) and issubclass(backend, PinocchioDynamics)
-        ):
+        if method == "variational" and not _pinocchio(backend):
             raise InputError("monodromy method variational: needs the Pinocchio backend; use fd")
         self.method = method
         if steps < 1:
@@ -374,6 +378,11 @@ class ApexMap:
         )  # fmt: skip
 
 
+def _pinocchio(backend) -> bool:
+    """Whether ``backend`` builds Pinocchio dynamics (which the variational equations need)."""
+    return isinstance(backend, type) and issubclass(backend, PinocchioDynamics)
+
+
 def return_map(
     dyn: Dynamics, apex: np.ndarray, rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL, steps: int = 1
 ) -> MapValue:
@@ -390,11 +399,12 @@ def monodromy(
     *,
     check: bool = False,
     steps: int = 1,
-    method: str = "fd",
+    method: str | None = None,
 ) -> Monodromy:
-    """The monodromy ``DP`` at ``apex``: by central differences with step ``eps`` integrated at
-    ``rtol``/``atol``, or by the variational equations (``method="variational"``, at 1e-12);
-    ``check`` adds the error estimate."""
+    """The monodromy ``DP`` at ``apex``: by the variational equations (``method="variational"``,
+    at their own tolerances) or by central differences with step ``eps`` integrated at
+    ``rtol``/``atol`` (``"fd"``); None as :class:`ApexMap` chooses. ``check`` adds the error
+    estimate."""
     options = {"fd_rtol": rtol, "fd_atol": atol, "eps": eps, "steps": steps, "method": method}
     if isinstance(hopper_or_dyn, Hopper):
         return ApexMap(hopper_or_dyn, **options).jacobian(apex, check=check)
