@@ -66,8 +66,11 @@ class Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
-def shared_options(models: bool = True, json_output: bool = True, progress: bool = False) -> Parser:
-    """The options every command shares (a parent parser), bound to the library's defaults."""
+def shared_options(
+    models: bool = True, json_output: bool = True, progress: bool = False, tolerances: bool = True
+) -> Parser:
+    """The options the commands share (a parent parser), bound to the library's defaults; a
+    command that integrates at tolerances of its own (``stabilize``) has no ``--rtol``/``--atol``."""
     p = Parser(add_help=False)
     if models:
         src = p.add_mutually_exclusive_group()
@@ -85,18 +88,19 @@ def shared_options(models: bool = True, json_output: bool = True, progress: bool
         metavar="NAME=VALUE",
         help="override a parameter by registry name (e.g. hip.stiffness=12, trunk.mass=10, foot.radius=0.05)",
     )
-    p.add_argument(
-        "--rtol",
-        type=float,
-        default=DEFAULT_RTOL,
-        help=f"integrator relative tolerance (default {DEFAULT_RTOL:g})",
-    )
-    p.add_argument(
-        "--atol",
-        type=float,
-        default=DEFAULT_ATOL,
-        help=f"integrator absolute tolerance (default {DEFAULT_ATOL:g})",
-    )
+    if tolerances:
+        p.add_argument(
+            "--rtol",
+            type=float,
+            default=DEFAULT_RTOL,
+            help=f"integrator relative tolerance (default {DEFAULT_RTOL:g})",
+        )
+        p.add_argument(
+            "--atol",
+            type=float,
+            default=DEFAULT_ATOL,
+            help=f"integrator absolute tolerance (default {DEFAULT_ATOL:g})",
+        )
     p.add_argument(
         "--backend",
         choices=BACKENDS,
@@ -181,12 +185,13 @@ def positive(name: str, value: float) -> None:
 def check_shared(args: argparse.Namespace) -> MapOptions:
     """The tolerances and the backend, checked, and (``--json``) that the output file can be
     written."""
-    check_tolerances(args.rtol, args.atol, ("--rtol", "--atol"))
+    rtol, atol = getattr(args, "rtol", DEFAULT_RTOL), getattr(args, "atol", DEFAULT_ATOL)
+    check_tolerances(rtol, atol, ("--rtol", "--atol"))
     if getattr(args, "json", None):
         from hopper_pin.io import check_writable
 
         check_writable(args.json, "--json")
-    return MapOptions(args.rtol, args.atol, args.backend)
+    return MapOptions(rtol, atol, args.backend)
 
 
 def check_speed(speed: float) -> None:

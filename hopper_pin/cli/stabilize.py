@@ -105,7 +105,7 @@ def closed_loop_options(args: argparse.Namespace, max_hops: int) -> ClosedLoopOp
 def add_parser(sub) -> None:
     p = sub.add_parser(
         "stabilize",
-        parents=[shared_options()],
+        parents=[shared_options(tolerances=False)],
         help="keep a gait hopping over uneven ground with step-to-step feedback (LQR, MPC or deadbeat)",
         description="Find the gait whose whole state comes back with energy inputs within the step, "
         "linearize the step map there, design a law and run the closed loop over uneven ground.",
