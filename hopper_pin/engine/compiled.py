@@ -177,7 +177,7 @@ class CompiledDynamics(PinocchioDynamics):
     def _make_core(self):
         return None if isinstance(self._module, str) else _build(self._module, self, self.codes)
 
-    @property
+    @cached_property
     def engine(self) -> CoreEngine | None:
         """The compiled core as this model's engine (``hybrid.Engine``); None where the core
         cannot run this model (then the Python path runs it)."""

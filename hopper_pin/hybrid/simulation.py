@@ -249,7 +249,7 @@ class _TableWalk:
         t = 0.0
         apexes = [self.system.section.project(y)]
         done: list[Step] = []
-        rec = self.rec
+        fall = None
         try:
             for k in range(steps):
                 if controller is not None:
@@ -259,10 +259,9 @@ class _TableWalk:
                 apexes.append(step.apex_after)
                 self.log(step.apex, FLIGHT)
         except _Fell as fell:
-            return Simulation(
-                apexes, done, self.events, fell.fall, rec.finish() if rec else None, self.nfev, steps
-            )
-        return Simulation(apexes, done, self.events, None, rec.finish() if rec else None, self.nfev, steps)
+            fall = fell.fall
+        trajectory = self.rec.finish() if self.rec is not None else None
+        return Simulation(apexes, done, self.events, fall, trajectory, self.nfev, steps)
 
     def phase(self, phase: Phase, y0: np.ndarray, t0: float) -> tuple[float, np.ndarray, object, Exit]:
         """Integrate one phase to an exit that is not a fall: ``(t, y, solution, exit)``, or raise
@@ -316,6 +315,10 @@ class _TableWalk:
         if self.rec is not None:
             self.rec.jump(event.t, event.after, next_phase)
 
+    def merged(self, changes: Mapping[str, float]) -> dict[str, float]:
+        """The parameters in force with a hook's ``changes`` (registry name -> value) applied."""
+        return {**self.inputs, **{name: float(v) for name, v in changes.items()}}
+
     def select(self, new: dict[str, float]) -> bool:
         """Run on the model with the parameters ``new`` from here on; whether they changed."""
         if new == self.inputs:
@@ -330,13 +333,13 @@ class _TableWalk:
     def at_apex(self, controller: Controller, k: int, apex: np.ndarray, y: np.ndarray) -> np.ndarray:
         """The controller's parameters for step ``k`` set at its apex, the held joints moved to
         their (new) rest: the state to go on from."""
-        if self.select({**self.inputs, **{name: float(v) for name, v in controller(k, apex).items()}}):
+        if self.select(self.merged(controller(k, apex))):
             return self.dyn.layout.reset_held(y)
         return y
 
     def act(self, hook, k: int, y_now: np.ndarray) -> float:
         """Apply a within-step hook's parameters at ``y_now``: the energy they add (J)."""
-        new = {**self.inputs, **{name: float(v) for name, v in hook(k, y_now).items()}}
+        new = self.merged(hook(k, y_now))
         if new == self.inputs:
             return 0.0
         before = state_energy(self.dyn, y_now)
