@@ -31,20 +31,22 @@ from hopper_pin.cli.common import (
 if TYPE_CHECKING:
     import numpy as np
 
+    from hopper_pin.continuation import DoubledGaitBranch, GaitBranch
     from hopper_pin.model import Hopper
 
 
 @dataclass(frozen=True)
 class ContinueSettings:
-    """What ``hopper continue`` follows: the robot, the parameter, the start (a restart point
-    ``u0`` with its label and period, or a gait to search from ``guess``) and the steps."""
+    """What ``hopper continue`` follows: the robot, the parameter, the branch problem (of period 1
+    or 2), the start (a restart point ``u0`` with its label, or a gait to search from ``guess``)
+    and the steps."""
 
     hopper: Hopper
     parameter: str
     speed: float
+    problem: GaitBranch | DoubledGaitBranch
     u0: np.ndarray | None
     label: str
-    steps: int
     switch: bool
     guess: np.ndarray | None
     direction: str
@@ -117,26 +119,22 @@ def settings(args: argparse.Namespace) -> ContinueSettings:
         if not args.param:
             raise UsageError("--param: required (or --restart FILE)")
         hopper, param, speed = load_hopper(args, "utcs"), args.param, args.speed
-    _problem(hopper, param, speed, steps, maps)  # the parameter's name, checked now
-    start = guess(args.guess, hopper) if args.guess else None
-    return ContinueSettings(
-        hopper, param, speed, u0, label, steps, args.switch, start, args.direction, args.ds, args.ds_min,
-        args.ds_max, args.max_points, (args.lower, args.upper), out, maps, args.quiet,
-    )  # fmt: skip
-
-
-def _problem(hopper: Hopper, param: str, speed: float, steps: int, maps: MapOptions):
     from hopper_pin.continuation import DoubledGaitBranch, GaitBranch
 
-    return (DoubledGaitBranch if steps == 2 else GaitBranch)(
+    problem = (DoubledGaitBranch if steps == 2 else GaitBranch)(
         hopper, param, speed, rtol=maps.rtol, atol=maps.atol
     )
+    start = guess(args.guess, hopper) if args.guess else None
+    return ContinueSettings(
+        hopper, param, speed, problem, u0, label, args.switch, start, args.direction, args.ds, args.ds_min,
+        args.ds_max, args.max_points, (args.lower, args.upper), out, maps, args.quiet,
+    )  # fmt: skip
 
 
 def run(s: ContinueSettings) -> int:
     from hopper_pin.continuation import both_ways, branch_rows, continue_branch, switch_gait_branch
 
-    problem = _problem(s.hopper, s.parameter, s.speed, s.steps, s.maps)
+    problem = s.problem
     u0 = s.u0
     if u0 is None:
         start = passive_cycle(s.hopper, s.speed, s.maps, s.quiet, "search", s.guess)
