@@ -220,13 +220,13 @@ def test_saltation_matrix_through_an_event(fixed_points, name, event):
     der = Derivatives(dyn)
     system = hopper_system(dyn, 0.2 * hopper.rest_leg_length)
     size = 2 * hopper.model.nv
-    before, after = system.phases[:2] if event == "touchdown" else system.phases[1:]
+    before, after = system.step[:2] if event == "touchdown" else system.step[1:]
     start = system.section.embed(x)
-    t_event, _, _ = _flow_for(system.phases[0], der, size, 5.0, start, 0.0, False)
+    t_event, _, _ = _flow_for(system.step[0], der, size, 5.0, start, 0.0, False)
     t0, y0 = 0.0, start
     if event == "liftoff":
-        y_td = _flow_for(system.phases[0], der, size, 5.0, start, 0.0, False)[1]
-        t0, y0 = t_event, system.phases[0].transition.reset(y_td)
+        y_td = _flow_for(system.step[0], der, size, 5.0, start, 0.0, False)[1]
+        t0, y0 = t_event, system.step[0].transition.reset(y_td)
         t_event = _flow_for(before, der, size, t0 + 5.0, y0, t0, False)[0]
     t_a, y_a, _ = _flow_for(before, der, size, t_event - 2e-3, y0, t0, False)
     t_b = t_event + 2e-3

@@ -43,7 +43,7 @@ import hopper_pin.engine.codegen as codegen
 from hopper_pin.dynamics.terms import PinocchioDynamics
 from hopper_pin.errors import InputError
 from hopper_pin.hybrid.events import Event, EventKind, Fall, FallReason
-from hopper_pin.hybrid.phases import hopper_system
+from hopper_pin.hybrid.phases import HybridSystem, hopper_system
 from hopper_pin.hybrid.recording import FLIGHT, STANCE, Recorder
 from hopper_pin.hybrid.simulation import (
     MAX_PHASE_EVALUATIONS,
@@ -67,14 +67,16 @@ class CoreCodes:
     """The codes the core exports for its inputs and results: the spring laws it knows (a model
     with another law runs on Python), its event kinds, how a phase or a step ended (named as
     :func:`hopper_pin.hybrid.phase_fall` names them, and ``not_finite_apex`` and
-    ``foot_below_apex`` for a step that cannot start) the parts of a step it runs (a controller's
-    stance split at touchdown and at the bottom) and the index of its compression phase."""
+    ``foot_below_apex`` for a step that cannot start), and the guards, modes, resets and
+    destinations (``section``, ``fall``) of the phase table it walks."""
 
     laws: Mapping[str, int]
     events: Mapping[int, EventKind]
     ends: Mapping[int, str]
-    parts: Mapping[str, int]
-    compression: int
+    guards: Mapping[str, int]
+    modes: Mapping[str, int]
+    resets: Mapping[str, int]
+    next: Mapping[str, int]
 
     @classmethod
     def of(cls, module) -> CoreCodes:
@@ -82,9 +84,35 @@ class CoreCodes:
             dict(module.LAW_CODES),
             {int(code): EventKind(name) for name, code in module.EVENT_CODES.items()},
             {int(code): name for name, code in module.END_CODES.items()},
-            dict(module.PART_CODES),
-            int(module.COMPRESSION_PHASE),
+            dict(module.GUARD_CODES),
+            dict(module.MODE_CODES),
+            dict(module.RESET_CODES),
+            dict(module.NEXT_CODES),
         )
+
+    def event(self, kind: EventKind) -> int:
+        """The core's code of the event ``kind``."""
+        return next(code for code, k in self.events.items() if k is kind)
+
+    def table(self, system: HybridSystem) -> tuple[list, ...] | None:
+        """``system``'s phases as the core's ``set_phases`` takes them (modes, and each exit's
+        guard, event, reset and next phase), or None where the core lacks a guard or reset."""
+        rows: tuple[list, ...] = ([], [], [], [], [])
+        for phase in system.phases:
+            exits = phase.exits
+            if any(e.guard.name not in self.guards for e in exits):
+                return None
+            if any(e.reset is not None and e.reset.name not in self.resets for e in exits):
+                return None
+            rows[0].append(self.modes[str(phase.mode)])
+            rows[1].append([self.guards[e.guard.name] for e in exits])
+            rows[2].append([-1 if e.event is None else self.event(e.event) for e in exits])
+            rows[3].append([self.resets["none" if e.reset is None else e.reset.name] for e in exits])
+            rows[4].append([
+                system.index(e.to) if e.to is not None else self.next["section" if e.ends_step else "fall"]
+                for e in exits
+            ])  # fmt: skip
+        return rows
 
 
 def _import_core():
@@ -250,7 +278,10 @@ def _build(module, dyn: CompiledDynamics, codes: CoreCodes):
     if any(s.law.name not in codes.laws for s in hopper.springs):
         return None
     layout = hopper.layout
-    return module.Core(
+    table = codes.table(hopper_system(dyn, 0.0))
+    if table is None:
+        return None
+    core = module.Core(
         *dyn.serialized,
         hopper.foot.contact_frame,
         hopper.foot.centre_frame,
@@ -264,6 +295,8 @@ def _build(module, dyn: CompiledDynamics, codes: CoreCodes):
         [float(r) for r in layout.rest],
         list(layout.section_index),
     )
+    core.set_phases(*table)
+    return core
 
 
 def _simulate(
@@ -369,8 +402,14 @@ def _simulate_controlled(dyn: CompiledDynamics, core, apex, steps, controller, *
     cores = _StepCores(dyn, core)
     at_touchdown = getattr(controller, "at_touchdown", None)
     at_bottom = getattr(controller, "at_bottom", None)
-    parts = dyn.codes.parts
-    first = parts["whole"] if at_touchdown is None and at_bottom is None else parts["to_touchdown"]
+    codes, system = dyn.codes, hopper_system(dyn, leg_min)
+    split = at_touchdown is not None or at_bottom is not None
+    first = codes.event(EventKind.TOUCHDOWN) if split else -1
+    stance, compression, bottom_code = (
+        system.index("stance"),
+        system.index("compression"),
+        codes.event(EventKind.BOTTOM),
+    )
     args = (rtol, atol, max_phase_time, max_calls, leg_min)
     apexes, done, events, inputs, nfev, fall = [apex.copy()], [], [], {}, 0, None
     t, x = 0.0, float(x0)
@@ -390,25 +429,23 @@ def _simulate_controlled(dyn: CompiledDynamics, core, apex, steps, controller, *
         if new != inputs:
             inputs = new
             core = cores(inputs)
-        r = core.simulate(apexes[-1], 1, *args, x, False, first, t_start=t)
+        r = core.simulate(apexes[-1], 1, *args, x, False, -1, first, t_start=t)
         nfev += r.nfev
         events.extend(_events(r, dyn.codes))
         injected, min_leg = 0.0, np.inf
-        if r.fall_kind < 0 and first == parts["to_touchdown"]:
+        if r.fall_kind < 0 and split:
             td = events[-1]
             if at_touchdown is not None:
                 injected += act(at_touchdown, k, td)
-            part = parts["from_touchdown"] if at_bottom is None else parts["from_touchdown_to_bottom"]
-            r = core.simulate(apexes[-1], 1, *args, x, False, part, td.after, td.t)
+            start, stop = (stance, -1) if at_bottom is None else (compression, bottom_code)
+            r = core.simulate(apexes[-1], 1, *args, x, False, start, stop, td.after, td.t)
             nfev += r.nfev
             events.extend(_events(r, dyn.codes))
             if r.fall_kind < 0 and events[-1].kind is EventKind.BOTTOM:
                 bottom = events.pop()
                 min_leg = float(r.part_min_leg)
                 injected += act(at_bottom, k, bottom)
-                r = core.simulate(
-                    apexes[-1], 1, *args, x, False, parts["from_bottom"], bottom.after, bottom.t
-                )
+                r = core.simulate(apexes[-1], 1, *args, x, False, stance, -1, bottom.after, bottom.t)
                 nfev += r.nfev
                 events.extend(_events(r, dyn.codes))
         if r.fall_kind >= 0:
@@ -478,7 +515,6 @@ def _fall(dyn, r, leg_min: float, max_phase_time: float, max_calls: int) -> Fall
         return apex_fall(FallReason.NOT_FINITE, t, y)
     if kind == "foot_below_apex":
         return apex_fall(FallReason.NO_TOUCHDOWN, t, y)
-    system = hopper_system(dyn, leg_min)
-    phase = system.compression if r.fall_phase == codes.compression else system.phases[r.fall_phase]
+    phase = hopper_system(dyn, leg_min).phases[r.fall_phase]
     return phase_fall(phase, kind, t, y, exit=r.fall_exit, max_phase_time=max_phase_time,
                       max_phase_evaluations=max_calls)  # fmt: skip

@@ -17,6 +17,9 @@ two: the *compression* runs from touchdown to the bottom, the base's ``zdot`` co
 comes first; the stance phase goes on from there.
 
 A phase that meets none of its guards within the time limit ends in its ``timeout`` fall.
+
+The table is data: each exit names the phase it leads to (or the section, or a fall), so that
+every engine walks the same table (the compiled core gets it as codes, ``engine/compiled.py``).
 """
 
 from __future__ import annotations
@@ -88,6 +91,13 @@ class Exit:
     reset: ImpactReset | LiftoffReset | None = None
     fall: FallReason | None = None
     message: str = ""
+    to: str | None = None
+    """The name of the phase this exit leads to; None at the section (the step ends) or a fall."""
+
+    @property
+    def ends_step(self) -> bool:
+        """Whether this exit is the section: the step ends there."""
+        return self.fall is None and self.to is None
 
 
 @dataclass(frozen=True)
@@ -111,16 +121,31 @@ class Phase:
 
 @dataclass(frozen=True)
 class HybridSystem:
-    """The phases of one step in order, the apex section, and the flows behind them."""
+    """The phases of a step (the first starts it at the section; the exits say what follows),
+    the apex section, and the flows behind them."""
 
     phases: tuple[Phase, ...]
     section: ApexSection
     flows: PhaseDynamics
     touchdown: Guard
     """The touchdown guard (also checked at the apex: the foot must be above the ground)."""
-    compression: Phase
-    """Stance from touchdown to the bottom (its transition, no reset) or to liftoff (its second
-    exit, with the liftoff reset); used only by a controller that acts at the bottom."""
+
+    def index(self, name: str) -> int:
+        """The position of the phase ``name`` in :attr:`phases`."""
+        return [p.name for p in self.phases].index(name)
+
+    def phase(self, name: str) -> Phase:
+        """The phase ``name``."""
+        return self.phases[self.index(name)]
+
+    @property
+    def step(self) -> tuple[Phase, ...]:
+        """The phases of one step without falls: from the first along each transition to the
+        section."""
+        out = [self.phases[0]]
+        while out[-1].transition.to is not None:
+            out.append(self.phase(out[-1].transition.to))
+        return tuple(out)
 
 
 def hopper_system(dyn: Dynamics, min_leg_length: float) -> HybridSystem:
@@ -147,10 +172,10 @@ def hopper_system(dyn: Dynamics, min_leg_length: float) -> HybridSystem:
         "descent",
         PhaseName.FLIGHT,
         flows.flight_flow,
-        (Exit(touchdown, EventKind.TOUCHDOWN, ImpactReset(dyn)), *falls("flight", trunk, hip)),
+        (Exit(touchdown, EventKind.TOUCHDOWN, ImpactReset(dyn), to="stance"), *falls("flight", trunk, hip)),
         FallReason.NO_TOUCHDOWN,
     )
-    lift = Exit(liftoff, EventKind.LIFTOFF, LiftoffReset(dyn.layout))
+    lift = Exit(liftoff, EventKind.LIFTOFF, LiftoffReset(dyn.layout), to="ascent")
     stance = Phase(
         "stance",
         PhaseName.STANCE,
@@ -162,7 +187,7 @@ def hopper_system(dyn: Dynamics, min_leg_length: float) -> HybridSystem:
         "compression",
         PhaseName.STANCE,
         flows.stance_flow,
-        (Exit(bottom, EventKind.BOTTOM), lift, *falls("stance", collapse, trunk, hip)),
+        (Exit(bottom, EventKind.BOTTOM, to="stance"), lift, *falls("stance", collapse, trunk, hip)),
         FallReason.NO_LIFTOFF,
     )
     again = Exit(touchdown, fall=FallReason.NO_APEX, message="touchdown again before the apex")
@@ -173,4 +198,4 @@ def hopper_system(dyn: Dynamics, min_leg_length: float) -> HybridSystem:
         (Exit(section.guard, EventKind.APEX), again, *falls("flight", trunk, hip)),
         FallReason.NO_APEX,
     )
-    return HybridSystem((descent, stance, ascent), section, flows, touchdown, compression)
+    return HybridSystem((descent, stance, ascent, compression), section, flows, touchdown)

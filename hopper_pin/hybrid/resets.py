@@ -23,6 +23,7 @@ JACOBIAN_STEP = 1e-7
 class ImpactReset:
     """Touchdown: an inelastic impact at the contact point."""
 
+    name = "impact"
     dyn: Dynamics
 
     def apply(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -60,6 +61,7 @@ class LiftoffReset:
     """Liftoff: the held joints jump to their rest position with zero rate (energy of the held
     spring is lost, ``-1/2 K (l0 - l)^2`` for the paper's leg)."""
 
+    name = "held"
     layout: StateLayout
     _jacobian: np.ndarray = field(init=False, repr=False, compare=False)
 

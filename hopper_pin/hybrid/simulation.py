@@ -376,7 +376,7 @@ class _TableWalk:
             injected += self.act(at_touchdown, k, y_plus)
         injected, t_lo, y_lo, stance_sols = self.stance(controller, k, t_td, y_plus, injected)
         dyn, system = self.dyn, self.system
-        _, stance, ascent = system.phases
+        stance, ascent = system.phase("stance"), system.phase("ascent")
         y_reset, _ = stance.transition.reset.apply(y_lo)
         lo = Event(
             EventKind.LIFTOFF, t_lo, y_lo, y_reset, state_energy(dyn, y_lo), state_energy(dyn, y_reset)
@@ -412,12 +412,14 @@ class _TableWalk:
         at_bottom = getattr(controller, "at_bottom", None)
         t_st, y_st, stance_sols, way = t_td, y_plus, [], None
         if at_bottom is not None:
-            t_st, y_st, sol, way = self.phase(self.system.compression, y_plus, t_td)
+            t_st, y_st, sol, way = self.phase(self.system.phase("compression"), y_plus, t_td)
             stance_sols.append(sol)
             if way.event is EventKind.BOTTOM:
                 injected += self.act(at_bottom, k, y_st)
         if way is not None and way.event is EventKind.LIFTOFF:
             return injected, t_st, y_st, stance_sols
-        t_lo, y_lo, sol, _ = self.phase(self.system.phases[1], y_st, t_st)  # the hooks may have changed it
+        t_lo, y_lo, sol, _ = self.phase(
+            self.system.phase("stance"), y_st, t_st
+        )  # the hooks may have changed it
         stance_sols.append(sol)
         return injected, t_lo, y_lo, stance_sols

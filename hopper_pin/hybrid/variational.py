@@ -113,9 +113,9 @@ def variational_monodromy(
     y = section.embed(apex)
     Y = np.hstack((section.embed_jacobian, d_dp(lambda s: s.section.embed(apex))))
     t, nfev = 0.0, 0
-    ascent = system.phases[2]
+    ascent = system.phase("ascent")
     jacobians = {PhaseName.FLIGHT: der.flight_jacobian, PhaseName.STANCE: der.stance_jacobian}
-    for phase in [p for _ in range(steps) for p in system.phases]:
+    for phase in [p for _ in range(steps) for p in system.step]:
         jac = jacobians[phase.mode]
         index = system.phases.index(phase)
 
@@ -163,7 +163,7 @@ def _fall(sol, phase, hit: list[int], size: int) -> Fall:
 def _jump(der: Derivatives, system, phase, t: float, y_minus: np.ndarray):
     """At the exit of ``phase`` at ``(t, y_minus)``: the state after the reset, the reset's
     Jacobian, the next flow there and the guard's gradient (for the saltation matrix)."""
-    descent, stance, ascent = system.phases
+    descent, stance, ascent = system.step
     if phase is descent:
         y, _ = descent.transition.reset.apply(y_minus)
         return y, der.impact_jacobian(y_minus), stance.flow(t, y), der.touchdown_gradient(y_minus)

@@ -84,23 +84,20 @@ struct Spring {
   }
 };
 
-// Guards of phases.py, each g(y) = 0 crossed going down.
+// The guards the core evaluates (hybrid/phases.py names them), each g(y) = 0 crossed going down.
 enum Guard { TOUCHDOWN = 0, LIFTOFF = 1, TRUNK = 2, HIP = 3, COLLAPSE = 4, APEX = 5, BOTTOM = 6 };
 enum Mode { FLIGHT = 0, STANCE = 1 };
+// The resets it applies at an exit: none, the touchdown impact, the held joints back to rest.
+enum Reset { NO_RESET = 0, IMPACT = 1, HELD = 2 };
+// Where an exit leads besides a phase of the table: the section (the step ends) or a fall.
+enum Next { TO_SECTION = -1, TO_FALL = -2 };
 
+// One phase of the hybrid system's table (hybrid/phases.py, handed over by Core::set_phases):
+// its mode and its exits in order, each a guard, the event it records (-1 for a fall), the reset
+// it applies and the phase it leads to (an index, or a Next).
 struct PhaseTable {
   Mode mode;
-  std::vector<int> guards;  // exits in the order of phases.py: the transition first
-};
-
-// descent, stance, ascent; and the compression (phases.py: HybridSystem.compression), stance to
-// the bottom or, its second exit, to liftoff.
-enum PhaseIndex { DESCENT = 0, STANCE_PHASE = 1, ASCENT = 2, COMPRESSION = 3 };
-const PhaseTable PHASES[4] = {
-    {FLIGHT, {TOUCHDOWN, TRUNK, HIP}},
-    {STANCE, {LIFTOFF, COLLAPSE, TRUNK, HIP}},
-    {FLIGHT, {APEX, TOUCHDOWN, TRUNK, HIP}},
-    {STANCE, {BOTTOM, LIFTOFF, COLLAPSE, TRUNK, HIP}},
+  std::vector<int> guards, events, resets, next;
 };
 
 // How a phase ended.
@@ -360,6 +357,7 @@ class Core {
   std::vector<Spring> springs;
   std::vector<int> held, free_, section;
   std::vector<double> rest;
+  std::vector<PhaseTable> phases;  // the hybrid system's table (set_phases)
   int n = 0;
   std::shared_ptr<const Generated> generated;
   // Changes whenever what a Work is built from changes (thread_work keys its Work by it).
@@ -409,6 +407,34 @@ class Core {
     if (has_flight_model) check(flight_model.nv == (int)free_.size(), "flight model size");
     section = section_index;
     for (int i : section) check(i >= 0 && i < 2 * n, "section index");
+  }
+
+  // The hybrid system's table, row by row (phase i: modes[i] and its exits' guards, events,
+  // resets and next phases); phase 0 starts a step at the section.
+  void set_phases(const std::vector<int>& modes, const std::vector<std::vector<int>>& guards,
+                  const std::vector<std::vector<int>>& events, const std::vector<std::vector<int>>& resets,
+                  const std::vector<std::vector<int>>& next) {
+    const size_t np = modes.size();
+    auto check = [&](bool ok, const char* what) {
+      if (!ok) throw std::invalid_argument(std::string("compiled core: bad phase table (") + what + ")");
+    };
+    check(np > 0 && guards.size() == np && events.size() == np && resets.size() == np && next.size() == np,
+          "sizes");
+    std::vector<PhaseTable> table;
+    for (size_t i = 0; i < np; ++i) {
+      const size_t ne = guards[i].size();
+      check(ne > 0 && events[i].size() == ne && resets[i].size() == ne && next[i].size() == ne, "exits");
+      check(modes[i] == FLIGHT || modes[i] == STANCE, "mode");
+      for (size_t e = 0; e < ne; ++e) {
+        check(guards[i][e] >= TOUCHDOWN && guards[i][e] <= BOTTOM, "guard");
+        check(events[i][e] >= -1 && events[i][e] <= EV_BOTTOM, "event");
+        check(resets[i][e] >= NO_RESET && resets[i][e] <= HELD, "reset");
+        check(next[i][e] >= TO_FALL && next[i][e] < (int)np, "next phase");
+        check((next[i][e] == TO_FALL) == (events[i][e] < 0), "fall without event");
+      }
+      table.push_back({(Mode)modes[i], guards[i], events[i], resets[i], next[i]});
+    }
+    phases = std::move(table);
   }
 
   // --- dynamics terms -------------------------------------------------------------------
@@ -671,6 +697,17 @@ class Core {
       y[held[j]] = rest[j];
       y[n + held[j]] = 0.0;
     }
+  }
+
+  // The reset `reset` (a Reset) at y into y_plus.
+  void apply_reset(Work& w, int reset, const VectorXd& y, VectorXd& y_plus) const {
+    if (reset == IMPACT) {
+      Eigen::Vector2d impulse;
+      impact(w, y, y_plus, impulse);
+      return;
+    }
+    y_plus = y;
+    if (reset == HELD) reset_held(y_plus);
   }
 };
 
@@ -1020,6 +1057,34 @@ VectorXd liftoff_gradient(const Core& c, Work& w, const VectorXd& y) {
   return dlam.row(1).transpose();
 }
 
+// The reset `reset` at y_minus: the state after it into `y` and its Jacobian dy+/dy-.
+MatrixXd reset_jacobian(const Core& c, Work& w, int reset, const VectorXd& y_minus, VectorXd& y) {
+  c.apply_reset(w, reset, y_minus, y);
+  if (reset == IMPACT) return impact_jacobian(c, w, y_minus);
+  MatrixXd DR = MatrixXd::Identity(y_minus.size(), y_minus.size());
+  if (reset == HELD)
+    for (int i : c.held) {
+      DR(i, i) = 0.0;
+      DR(c.n + i, c.n + i) = 0.0;
+    }
+  return DR;
+}
+
+// dg/dy of a guard that leads on (a transition): exact for each.
+VectorXd guard_gradient(const Core& c, Work& w, int guard, const VectorXd& y) {
+  switch (guard) {
+    case TOUCHDOWN: return touchdown_gradient(c, w, y);
+    case LIFTOFF: return liftoff_gradient(c, w, y);
+    case APEX:
+    case BOTTOM: {
+      VectorXd g = VectorXd::Zero(y.size());
+      g[c.n + 1] = guard == APEX ? 1.0 : -1.0;
+      return g;
+    }
+    default: throw std::invalid_argument("compiled core: a transition at a guard without a gradient");
+  }
+}
+
 // --- DOP853 as scipy.integrate.solve_ivp runs it ---------------------------------------------
 
 struct PhaseOut {
@@ -1323,7 +1388,7 @@ template <class Flow>
 PhaseOut integrate_with(const Core& core, Work& w, int phase, double t0, const VectorXd& y0, double max_time,
                         double rtol, double atol, long max_calls, double min_leg, int size, Flow&& flow,
                         bool record = false) {
-  const PhaseTable& table = PHASES[phase];
+  const PhaseTable& table = core.phases[phase];
   PhaseOut out;
   out.recorded = record;
   if (record) out.ts.push_back(t0);
@@ -1408,7 +1473,7 @@ PhaseOut integrate_with(const Core& core, Work& w, int phase, double t0, const V
 
 PhaseOut integrate(const Core& core, Work& w, int phase, double t0, const VectorXd& y0, double max_time,
                    double rtol, double atol, long max_calls, double min_leg, bool record) {
-  const Mode mode = PHASES[phase].mode;
+  const Mode mode = core.phases[phase].mode;
   return integrate_with(
       core, w, phase, t0, y0, max_time, rtol, atol, max_calls, min_leg, (int)y0.size(),
       [&](double, const VectorXd& y, VectorXd& dy) { core.flow(w, mode, y, dy); }, record);
@@ -1425,7 +1490,9 @@ struct Result {
   MatrixXd event_energy;  // (events, 2): before, after
   MatrixXd impulse;  // (events, 2): touchdown's impulse (N s), zero for the others
   VectorXd step_start, min_leg;  // (steps done): time of the step's first apex, min leg length
-  double part_min_leg = INF;  // a part that ends at the bottom: min leg length since touchdown
+  double part_min_leg = INF;  // a run stopped at an event: min leg length in stance since its start
+  VectorXd end_y;  // the state where the run ended (after the last event's reset) and its time
+  double end_t = 0.0;
   int fall_kind = -1;  // -1 none; PhaseEnd (with fall_phase) or StepFall
   int fall_phase = -1;
   int fall_exit = -1;
@@ -1445,14 +1512,6 @@ MatrixXd stack(const std::vector<Row>& rows, int cols) {
   return out;
 }
 
-// Parts of a step, for a controller that changes the model within it: the whole steps (0), or one
-// step in calls: from the apex x to just after the touchdown impact (1; the touchdown is the only
-// event), from the state y_start after an impact at t_start to the apex (2), from there to the
-// bottom of the stance (3; the bottom, event 3, ends it, or if liftoff comes first, on to the
-// apex), and from the state y_start at the bottom at t_start to the apex (4). Time starts at
-// t_start.
-enum Part { WHOLE = 0, TO_TOUCHDOWN = 1, FROM_TOUCHDOWN = 2, FROM_TOUCHDOWN_TO_BOTTOM = 3, FROM_BOTTOM = 4 };
-
 // This thread's Work for `core`, kept from call to call (building Pinocchio's Data costs as much as
 // a few right-hand sides); what it caches is keyed by exact states, so reuse changes no result.
 Work& thread_work(const Core& core) {
@@ -1466,9 +1525,13 @@ Work& thread_work(const Core& core) {
   return *work;
 }
 
+// Steps walked through the phase table from phase 0 at the apex `x` (at x = x0, t = 0), or, with
+// `start_phase` >= 0, from that phase at the full state `y_start` at `t_start`; each exit applies
+// its reset and records its event, a fall ends the run. With `stop_event` >= 0 the run stops just
+// after that event (a controller acts there), the part's min leg length since its start kept.
 Result simulate(const Core& core, const VectorXd& x, int steps, double rtol, double atol, double max_time,
-                long max_calls, double min_leg, double x0, bool record = false, int part = WHOLE,
-                const VectorXd& y_start = VectorXd(), double t_start = 0.0) {
+                long max_calls, double min_leg, double x0, bool record = false, int start_phase = -1,
+                int stop_event = -1, const VectorXd& y_start = VectorXd(), double t_start = 0.0) {
   Work& w = thread_work(core);
   Result r;
   const int n2 = 2 * core.n;
@@ -1484,78 +1547,74 @@ Result simulate(const Core& core, const VectorXd& x, int steps, double rtol, dou
     energies.push_back(Eigen::Vector2d(core.energy(w, y0), core.energy(w, y1)));
     impulses.push_back(impulse);
   };
-  VectorXd y = core.embed(x, x0);
+  VectorXd y = start_phase < 0 ? core.embed(x, x0) : y_start;
   double t = t_start;
-  auto fell = [&](int kind, int phase, int exit, double tf, const VectorXd& yf) {
+  int phase = std::max(start_phase, 0);
+  auto fell = [&](int kind, int at, int exit, double tf, const VectorXd& yf) {
     r.fall_kind = kind;
-    r.fall_phase = phase;
+    r.fall_phase = at;
     r.fall_exit = exit;
     r.fall_t = tf;
     r.fall_y = yf;
   };
-  auto run = [&](int phase, double t0, const VectorXd& y0) -> PhaseOut {
-    PhaseOut out = integrate(core, w, phase, t0, y0, max_time, rtol, atol, max_calls, min_leg, record);
+  auto run = [&](int at, double t0, const VectorXd& y0) -> PhaseOut {
+    PhaseOut out = integrate(core, w, at, t0, y0, max_time, rtol, atol, max_calls, min_leg, record);
     r.nfev += out.calls;
     if (record && out.end != WORK_LIMIT) {
       auto vec = [](const std::vector<double>& v) { return VectorXd(Eigen::Map<const VectorXd>(v.data(), v.size())); };
-      r.seg_phase.push_back(PHASES[phase].mode == STANCE ? 1 : 0);
+      r.seg_phase.push_back(core.phases[at].mode == STANCE ? 1 : 0);
       r.seg_ts.push_back(vec(out.ts));
       r.seg_t_old.push_back(vec(out.step_t_old));
       r.seg_t.push_back(vec(out.step_t));
       r.seg_y_old.push_back(stack(out.step_y_old, n2));
       r.seg_F.push_back(stack(out.step_F, 7 * n2));
     }
-    const bool lifted = phase == COMPRESSION && out.exit == 1;
-    if (out.end != HIT || (out.exit != 0 && !lifted)) fell(out.end, phase, out.exit, out.t, out.y);
+    if (out.end != HIT || core.phases[at].next[out.exit] == TO_FALL) fell(out.end, at, out.exit, out.t, out.y);
     return out;
   };
-  const Eigen::Vector2d none = Eigen::Vector2d::Zero();
-  const bool within = part == FROM_TOUCHDOWN || part == FROM_TOUCHDOWN_TO_BOTTOM || part == FROM_BOTTOM;
-  for (int k = 0; k < steps; ++k) {
-    const double start = within ? t_start : t;
-    VectorXd y_plus = y_start;
-    double t_plus = t_start;
-    if (!within) {
+  bool stopped = false;
+  for (int k = 0; k < steps && r.fall_kind < 0 && !stopped; ++k) {
+    const double start = t;
+    double step_min_leg = INF;
+    if (phase == 0) {
       if (!all_finite(y)) {
-        fell(NOT_FINITE_APEX, DESCENT, -1, t, y);
+        fell(NOT_FINITE_APEX, 0, -1, t, y);
         break;
       }
-      if (core.guard(w, TOUCHDOWN, y, min_leg) <= 0.0) {
-        fell(FOOT_BELOW_APEX, DESCENT, -1, t, y);
+      if (core.guard(w, core.phases[0].guards[0], y, min_leg) <= 0.0) {
+        fell(FOOT_BELOW_APEX, 0, -1, t, y);
         break;
       }
-      const PhaseOut down = run(DESCENT, t, y);
-      if (r.fall_kind >= 0) break;
-      Eigen::Vector2d impulse;
-      core.impact(w, down.y, y_plus, impulse);
-      event(EV_TOUCHDOWN, down.t, down.y, y_plus, impulse);
-      t_plus = down.t;
-      if (part == TO_TOUCHDOWN) break;
     }
-    PhaseOut st;
-    if (part == FROM_TOUCHDOWN_TO_BOTTOM) {
-      st = run(COMPRESSION, t_plus, y_plus);
+    while (true) {
+      const PhaseOut out = run(phase, t, y);
       if (r.fall_kind >= 0) break;
-      if (st.exit == 0) {
-        event(EV_BOTTOM, st.t, st.y, st.y, none);
-        r.part_min_leg = st.min_leg;
+      const PhaseTable& p = core.phases[phase];
+      if (p.mode == STANCE) step_min_leg = std::min(step_min_leg, out.min_leg);
+      const int e = out.exit;
+      VectorXd y_after = out.y;
+      Eigen::Vector2d impulse = Eigen::Vector2d::Zero();
+      if (p.resets[e] == IMPACT)
+        core.impact(w, out.y, y_after, impulse);
+      else if (p.resets[e] == HELD)
+        core.reset_held(y_after);
+      event(p.events[e], out.t, out.y, y_after, impulse);
+      t = out.t;
+      y = y_after;
+      if (p.events[e] == stop_event) {
+        r.part_min_leg = step_min_leg;
+        stopped = true;
         break;
       }
-    } else {
-      st = run(STANCE_PHASE, t_plus, y_plus);
-      if (r.fall_kind >= 0) break;
+      if (p.next[e] == TO_SECTION) {
+        phase = 0;
+        starts.push_back(start);
+        legs.push_back(step_min_leg);
+        apexes.push_back(core.project(y));
+        break;
+      }
+      phase = p.next[e];
     }
-    VectorXd y_reset = st.y;
-    core.reset_held(y_reset);
-    event(EV_LIFTOFF, st.t, st.y, y_reset, none);
-    const PhaseOut up = run(ASCENT, st.t, y_reset);
-    if (r.fall_kind >= 0) break;
-    t = up.t;
-    y = up.y;
-    event(EV_APEX, up.t, up.y, up.y, none);
-    starts.push_back(start);
-    legs.push_back(st.min_leg);
-    apexes.push_back(core.project(y));
   }
   r.apexes = stack(apexes, (int)x.size());
   r.event_kind = Eigen::Map<Eigen::VectorXi>(kinds.data(), kinds.size());
@@ -1566,6 +1625,8 @@ Result simulate(const Core& core, const VectorXd& x, int steps, double rtol, dou
   r.impulse = stack(impulses, 2);
   r.step_start = Eigen::Map<VectorXd>(starts.data(), starts.size());
   r.min_leg = Eigen::Map<VectorXd>(legs.data(), legs.size());
+  r.end_y = y;
+  r.end_t = t;
   return r;
 }
 
@@ -1617,8 +1678,9 @@ VarResult variational(const Core& core, const VectorXd& x, int steps, double rto
   if (np) Y.rightCols(np) = d_dp([&](const Core& c, Work&) { return c.embed(x, 0.0); });
   double t = 0.0;
   for (int k = 0; k < steps; ++k) {
-    for (int phase = DESCENT; phase <= ASCENT; ++phase) {
-      const Mode mode = PHASES[phase].mode;
+    for (int phase = 0;;) {
+      const PhaseTable& p = core.phases[phase];
+      const Mode mode = p.mode;
       VectorXd z(size + size * cols);
       z.head(size) = y;
       Eigen::Map<RowMatrix>(z.data() + size, size, cols) = Y;
@@ -1638,7 +1700,7 @@ VarResult variational(const Core& core, const VectorXd& x, int steps, double rto
       };
       const PhaseOut out = integrate_with(core, w, phase, t, z, max_time, rtol, atol, max_calls, min_leg, size, rhs);
       r.nfev += out.calls;
-      if (out.end != HIT || out.exit != 0) {
+      if (out.end != HIT || p.next[out.exit] == TO_FALL) {
         r.fall_kind = out.end;
         r.fall_phase = phase;
         r.fall_exit = out.exit;
@@ -1646,52 +1708,32 @@ VarResult variational(const Core& core, const VectorXd& x, int steps, double rto
         r.fall_y = out.y.head(size);
         return r;
       }
+      const int reset = p.resets[out.exit], guard = p.guards[out.exit], next = p.next[out.exit];
       t = out.t;
       const VectorXd y_minus = out.y.head(size);
       const RowMatrix Y_minus = Eigen::Map<const RowMatrix>(out.y.data() + size, size, cols);
-      VectorXd f_minus, f_plus = VectorXd::Zero(size), grad;
+      VectorXd f_minus, f_plus = VectorXd::Zero(size);
       core.flow(w, mode, y_minus, f_minus);
-      MatrixXd DR = MatrixXd::Identity(size, size);
-      if (phase == DESCENT) {
-        Eigen::Vector2d impulse;
-        core.impact(w, y_minus, y, impulse);
-        DR = impact_jacobian(core, w, y_minus);
-        core.stance_flow(w, y, f_plus);
-        grad = touchdown_gradient(core, w, y_minus);
-      } else if (phase == STANCE_PHASE) {
-        y = y_minus;
-        core.reset_held(y);
-        for (size_t j = 0; j < core.held.size(); ++j) {
-          DR(core.held[j], core.held[j]) = 0.0;
-          DR(n + core.held[j], n + core.held[j]) = 0.0;
-        }
-        grad = liftoff_gradient(core, w, y_minus);
-        core.flight_flow(w, y, f_plus);
-      } else {
-        y = y_minus;
-        grad = VectorXd::Zero(size);
-        grad[n + 1] = 1.0;
-      }
+      const MatrixXd DR = reset_jacobian(core, w, reset, y_minus, y);
+      if (next != TO_SECTION) core.flow(w, core.phases[next].mode, y, f_plus);
+      const VectorXd grad = guard_gradient(core, w, guard, y_minus);
       const VectorXd jump = f_plus - DR * f_minus;
       const double speed = grad.dot(f_minus);
       const MatrixXd S = DR + jump * grad.transpose() / speed;
       Y = S * Y_minus;
-      if (np && phase != ASCENT) {
+      if (np && next != TO_SECTION) {  // the reset and the guard depend on the parameters too
         const MatrixXd reset_p = d_dp([&](const Core& c, Work& cw) {
-          VectorXd yp = y_minus;
-          if (phase == DESCENT) {
-            Eigen::Vector2d impulse;
-            c.impact(cw, y_minus, yp, impulse);
-          } else {
-            c.reset_held(yp);
-          }
+          VectorXd yp;
+          c.apply_reset(cw, reset, y_minus, yp);
           return yp;
         });
         const MatrixXd guard_p = d_dp([&](const Core& c, Work& cw) {
-          return VectorXd::Constant(size, c.guard(cw, phase == DESCENT ? TOUCHDOWN : LIFTOFF, y_minus, min_leg));
+          return VectorXd::Constant(size, c.guard(cw, guard, y_minus, min_leg));
         });
         Y.rightCols(np) += reset_p + jump * guard_p.row(0) / speed;
       }
+      if (next == TO_SECTION) break;
+      phase = next;
     }
   }
   MatrixXd DY(m, cols);
@@ -1753,7 +1795,7 @@ NB_MODULE(_core, m) {
   m.attr("EIGEN_VERSION") = std::to_string(EIGEN_WORLD_VERSION) + "." + std::to_string(EIGEN_MAJOR_VERSION) +
                             "." + std::to_string(EIGEN_MINOR_VERSION);
   // The codes of the core's inputs and results, by the names the Python side uses for them.
-  nb::dict laws, events, ends, parts;
+  nb::dict laws, events, ends, guards, modes, resets, next;
   laws["linear"] = int(LINEAR);
   laws["cubic"] = int(CUBIC);
   laws["exponential"] = int(EXPONENTIAL);
@@ -1771,13 +1813,24 @@ NB_MODULE(_core, m) {
   m.attr("LAW_CODES") = laws;
   m.attr("EVENT_CODES") = events;
   m.attr("END_CODES") = ends;
-  parts["whole"] = int(WHOLE);
-  parts["to_touchdown"] = int(TO_TOUCHDOWN);
-  parts["from_touchdown"] = int(FROM_TOUCHDOWN);
-  parts["from_touchdown_to_bottom"] = int(FROM_TOUCHDOWN_TO_BOTTOM);
-  parts["from_bottom"] = int(FROM_BOTTOM);
-  m.attr("PART_CODES") = parts;
-  m.attr("COMPRESSION_PHASE") = int(COMPRESSION);
+  guards["touchdown"] = int(TOUCHDOWN);
+  guards["liftoff"] = int(LIFTOFF);
+  guards["trunk_on_ground"] = int(TRUNK);
+  guards["hip_on_ground"] = int(HIP);
+  guards["leg_collapsed"] = int(COLLAPSE);
+  guards["apex"] = int(APEX);
+  guards["bottom"] = int(BOTTOM);
+  modes["flight"] = int(FLIGHT);
+  modes["stance"] = int(STANCE);
+  resets["none"] = int(NO_RESET);
+  resets["impact"] = int(IMPACT);
+  resets["held"] = int(HELD);
+  next["section"] = int(TO_SECTION);
+  next["fall"] = int(TO_FALL);
+  m.attr("GUARD_CODES") = guards;
+  m.attr("MODE_CODES") = modes;
+  m.attr("RESET_CODES") = resets;
+  m.attr("NEXT_CODES") = next;
 
   nb::class_<Result>(m, "Result")
       .def_ro("apexes", &Result::apexes)
@@ -1790,6 +1843,8 @@ NB_MODULE(_core, m) {
       .def_ro("step_start", &Result::step_start)
       .def_ro("min_leg", &Result::min_leg)
       .def_ro("part_min_leg", &Result::part_min_leg)
+      .def_ro("end_y", &Result::end_y)
+      .def_ro("end_t", &Result::end_t)
       .def_ro("fall_kind", &Result::fall_kind)
       .def_ro("fall_phase", &Result::fall_phase)
       .def_ro("fall_exit", &Result::fall_exit)
@@ -1877,17 +1932,23 @@ NB_MODULE(_core, m) {
       .def(
           "simulate",
           [](const Core& c, const VectorXd& x, int steps, double rtol, double atol, double max_time, long max_calls,
-             double min_leg, double x0, bool record, int part, const VectorXd& y_start, double t_start) {
+             double min_leg, double x0, bool record, int start_phase, int stop_event, const VectorXd& y_start,
+             double t_start) {
+            if (c.phases.empty()) throw std::invalid_argument("compiled core: no phase table (set_phases)");
             if (x.size() != (long)c.section.size()) throw std::invalid_argument("compiled core: bad section size");
-            if (part < WHOLE || part > FROM_BOTTOM || (part != WHOLE && steps != 1) ||
-                (part != WHOLE && part != TO_TOUCHDOWN && y_start.size() != 2 * c.n))
-              throw std::invalid_argument("compiled core: bad step part");
+            if (start_phase < -1 || start_phase >= (int)c.phases.size() || stop_event < -1 ||
+                stop_event > EV_BOTTOM || (start_phase >= 0 && y_start.size() != 2 * c.n))
+              throw std::invalid_argument("compiled core: bad start phase, stop event or start state");
             nb::gil_scoped_release release;
-            return simulate(c, x, steps, rtol, atol, max_time, max_calls, min_leg, x0, record, part, y_start, t_start);
+            return simulate(c, x, steps, rtol, atol, max_time, max_calls, min_leg, x0, record, start_phase, stop_event,
+                            y_start, t_start);
           },
           nb::arg("x"), nb::arg("steps"), nb::arg("rtol"), nb::arg("atol"), nb::arg("max_time"),
-          nb::arg("max_calls"), nb::arg("min_leg"), nb::arg("x0"), nb::arg("record") = false, nb::arg("part") = 0,
-          nb::arg("y_start") = VectorXd(), nb::arg("t_start") = 0.0)
+          nb::arg("max_calls"), nb::arg("min_leg"), nb::arg("x0"), nb::arg("record") = false,
+          nb::arg("start_phase") = -1, nb::arg("stop_event") = -1, nb::arg("y_start") = VectorXd(),
+          nb::arg("t_start") = 0.0)
+      .def("set_phases", &Core::set_phases, nb::arg("modes"), nb::arg("guards"), nb::arg("events"),
+           nb::arg("resets"), nb::arg("next"))
       .def("with_rest", &Core::with_rest, nb::arg("spring_rest"), nb::arg("held_rest"))
       .def_prop_ro("spring_rest", [](const Core& c) {
         std::vector<double> out;
@@ -1922,6 +1983,7 @@ NB_MODULE(_core, m) {
              double min_leg, const std::vector<std::vector<const Core*>>& cores,
              const std::vector<std::vector<double>>& weights, const std::vector<double>& h) {
             if (x.size() != (long)c.section.size()) throw std::invalid_argument("compiled core: bad section size");
+            if (c.phases.empty()) throw std::invalid_argument("compiled core: no phase table (set_phases)");
             if (cores.size() != weights.size() || cores.size() != h.size())
               throw std::invalid_argument("compiled core: bad parameter models");
             std::vector<Perturbation> around;
@@ -1956,13 +2018,14 @@ NB_MODULE(_core, m) {
           "guard_gradient",
           [](const Core& c, int guard, const VectorXd& y) {
             Work w(c, false);
-            return guard == TOUCHDOWN ? touchdown_gradient(c, w, y) : liftoff_gradient(c, w, y);
+            return guard_gradient(c, w, guard, y);
           },
           nb::arg("guard"), nb::arg("y"))
       .def(
           "apex_batch",
           [](const Core& c, const MatrixXd& X, int steps, double rtol, double atol, double max_time, long max_calls,
              double min_leg, int threads) {
+            if (c.phases.empty()) throw std::invalid_argument("compiled core: no phase table (set_phases)");
             if (X.cols() != (long)c.section.size()) throw std::invalid_argument("compiled core: bad section size");
             nb::gil_scoped_release release;
             return apex_batch(c, X, steps, rtol, atol, max_time, max_calls, min_leg, threads);
