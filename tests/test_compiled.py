@@ -261,7 +261,9 @@ def test_controlled_runs_agree(what, case, steps, atol):
     assert_same_simulation(a, b, atol)
     for p, q in zip(a.steps, b.steps):
         assert q.inputs == p.inputs
-        assert q.injected == pytest.approx(p.injected, abs=1e-12)
+        # relative: the run at the bottom pumps energy in (about 5 J by the third step), and its
+        # injected energy inherits the states' round-off (2e-11 apart there)
+        assert q.injected == pytest.approx(p.injected, rel=1e-12, abs=1e-12)
     if "touchdown" in what:
         assert a.steps[-1].injected != 0.0
 

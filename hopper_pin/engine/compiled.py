@@ -42,17 +42,12 @@ from scipy.integrate._ivp.rk import Dop853DenseOutput
 import hopper_pin.engine.codegen as codegen
 from hopper_pin.dynamics.terms import PinocchioDynamics
 from hopper_pin.errors import InputError
+from hopper_pin.hybrid.engine import Part
 from hopper_pin.hybrid.events import Event, EventKind, Fall, FallReason
 from hopper_pin.hybrid.phases import HybridSystem, hopper_system
 from hopper_pin.hybrid.recording import FLIGHT, STANCE, Recorder
-from hopper_pin.hybrid.simulation import (
-    MAX_PHASE_EVALUATIONS,
-    MAX_PHASE_TIME,
-    Simulation,
-    Step,
-    apex_fall,
-    phase_fall,
-)
+from hopper_pin.hybrid.simulation import MAX_PHASE_EVALUATIONS, MAX_PHASE_TIME, Simulation, Step
+from hopper_pin.hybrid.table_walk import apex_fall, phase_fall
 from hopper_pin.hybrid.variational import VariationalResult
 from hopper_pin.settings import BACKEND_ENVIRONMENT, BACKENDS
 
@@ -219,14 +214,13 @@ class CoreEngine:
     def __init__(self, dyn: CompiledDynamics) -> None:
         self.dyn = dyn
 
-    def simulate(self, apex: np.ndarray, steps: int, controller=None, **options) -> Simulation | None:
-        """``hybrid.simulate`` on the core (None for a recorded run with a controller)."""
-        if controller is not None and options.get("record"):
-            return None
-        if controller is not None:
-            options.pop("record", None)
-            return _simulate_controlled(self.dyn, self.dyn.core, apex, steps, controller, **options)
+    def simulate(self, apex: np.ndarray, steps: int, **options) -> Simulation:
+        """``hybrid.simulate`` without a controller on the core, all steps in one call."""
         return _simulate(self.dyn, self.dyn.core, apex, steps, **options)
+
+    def stepper(self, **limits) -> CoreStepper:
+        """The core as the controller loop's stepper (``hybrid.run_steps``)."""
+        return CoreStepper(self.dyn, self.dyn.core, _StepCores(self.dyn, self.dyn.core), limits)
 
     def variational(self, apex: np.ndarray, rtol: float, atol: float, *, max_phase_time: float, leg_min: float,
                     steps: int, parameters) -> VariationalResult | None:  # fmt: skip
@@ -318,21 +312,10 @@ def _simulate(
     r = core.simulate(apex, steps, rtol, atol, max_phase_time, max_calls, leg_min, x0, record)
     apexes = list(r.apexes.copy())
     events = _events(r, dyn.codes)
-    done = []
-    for k, (start, leg) in enumerate(zip(r.step_start, r.min_leg)):
-        td, lo, ap = events[3 * k : 3 * k + 3]
-        done.append(
-            Step(
-                apex_before=apexes[k],
-                apex_after=apexes[k + 1].copy(),
-                touchdown=td,
-                liftoff=lo,
-                apex=ap,
-                flight_time=(td.t - start) + (ap.t - lo.t),
-                stance_time=lo.t - td.t,
-                min_leg_length=float(leg),
-            )
-        )
+    done = [
+        Step.of(start, events[3 * k : 3 * k + 3], apexes[k], apexes[k + 1].copy(), float(leg))
+        for k, (start, leg) in enumerate(zip(r.step_start, r.min_leg))
+    ]
     fall = None if r.fall_kind < 0 else _fall(dyn, r, leg_min, max_phase_time, max_calls)
     trajectory = None
     if record:
@@ -389,78 +372,45 @@ class _StepCores:
         return self.core.with_rest(spring, held)
 
 
-def _simulate_controlled(dyn: CompiledDynamics, core, apex, steps, controller, *, rtol, atol, max_phase_time,
-                         leg_min, x0, max_calls):  # fmt: skip
-    """``hybrid.simulate`` with a controller: one core call per step, or two where the controller
-    acts at touchdown (to just after the impact, then on to the apex), or three where it also acts
-    at the bottom (the second call stops there), each on the core of the parameter values in force;
-    the Python path's events, steps, inputs, injected energy and falls. Each step starts from the
-    section state of the apex before it (``zdot = 0``, the held joints at rest), where the Python
-    path carries the whole state on: the two differ by round-off."""
+class CoreStepper:
+    """The compiled core as the controller loop's stepper (:class:`hopper_pin.hybrid.Stepper`): one
+    core call a part, on the core of the parameter values in force (``_StepCores``)."""
 
-    apex = dyn.layout.check_section(apex)
-    cores = _StepCores(dyn, core)
-    at_touchdown = getattr(controller, "at_touchdown", None)
-    at_bottom = getattr(controller, "at_bottom", None)
-    codes, system = dyn.codes, hopper_system(dyn, leg_min)
-    split = at_touchdown is not None or at_bottom is not None
-    first = codes.event(EventKind.TOUCHDOWN) if split else -1
-    stance, compression, bottom_code = (
-        system.index("stance"),
-        system.index("compression"),
-        codes.event(EventKind.BOTTOM),
-    )
-    args = (rtol, atol, max_phase_time, max_calls, leg_min)
-    apexes, done, events, inputs, nfev, fall = [apex.copy()], [], [], {}, 0, None
-    t, x = 0.0, float(x0)
+    def __init__(self, dyn: CompiledDynamics, core, cores: _StepCores, limits: Mapping[str, float]) -> None:
+        self.dyn, self.core, self.cores, self.limits = dyn, core, cores, limits
+        self.system = hopper_system(dyn, limits["leg_min"])
 
-    def act(hook, k: int, event: Event) -> float:
-        """Apply a within-step hook's parameters after ``event``: the energy they add (J)."""
-        nonlocal inputs, core
-        new = {**inputs, **{name: float(v) for name, v in hook(k, event.after.copy()).items()}}
-        if new == inputs:
-            return 0.0
-        inputs = new
-        core = cores(inputs)
-        return core.energy(event.after) - event.energy_after
+    def run(self, start: str | None, t: float, y: np.ndarray, stop: EventKind | None) -> Part:
+        lim, codes = self.limits, self.dyn.codes
+        r = self.core.simulate(
+            self.dyn.layout.section(y), 1, lim["rtol"], lim["atol"], lim["max_phase_time"], lim["max_calls"],
+            lim["leg_min"], float(y[0]), False, 0 if start is None else self.system.index(start),
+            -1 if stop is None else codes.event(stop), y, t,
+        )  # fmt: skip
+        fall = (
+            None
+            if r.fall_kind < 0
+            else _fall(self.dyn, r, lim["leg_min"], lim["max_phase_time"], lim["max_calls"])
+        )
+        return Part(
+            tuple(_events(r, codes)), float(r.end_t), np.array(r.end_y), float(r.part_min_leg), fall, int(r.nfev),
+            len(r.apexes) > 1,
+        )  # fmt: skip
 
-    for k in range(steps):
-        new = {**inputs, **{name: float(v) for name, v in controller(k, apexes[-1]).items()}}
-        if new != inputs:
-            inputs = new
-            core = cores(inputs)
-        r = core.simulate(apexes[-1], 1, *args, x, False, -1, first, t_start=t)
-        nfev += r.nfev
-        events.extend(_events(r, dyn.codes))
-        injected, min_leg = 0.0, np.inf
-        if r.fall_kind < 0 and split:
-            td = events[-1]
-            if at_touchdown is not None:
-                injected += act(at_touchdown, k, td)
-            start, stop = (stance, -1) if at_bottom is None else (compression, bottom_code)
-            r = core.simulate(apexes[-1], 1, *args, x, False, start, stop, td.after, td.t)
-            nfev += r.nfev
-            events.extend(_events(r, dyn.codes))
-            if r.fall_kind < 0 and events[-1].kind is EventKind.BOTTOM:
-                bottom = events.pop()
-                min_leg = float(r.part_min_leg)
-                injected += act(at_bottom, k, bottom)
-                r = core.simulate(apexes[-1], 1, *args, x, False, stance, -1, bottom.after, bottom.t)
-                nfev += r.nfev
-                events.extend(_events(r, dyn.codes))
-        if r.fall_kind >= 0:
-            fall = _fall(dyn, r, leg_min, max_phase_time, max_calls)
-            break
-        td, lo, ap = events[-3:]
-        apexes.append(r.apexes[-1].copy())
-        done.append(Step(
-            apex_before=apexes[-2], apex_after=apexes[-1].copy(), touchdown=td, liftoff=lo, apex=ap,
-            flight_time=(td.t - t) + (ap.t - lo.t), stance_time=lo.t - td.t,
-            min_leg_length=min(min_leg, float(r.min_leg[0])),
-            inputs=dict(inputs), injected=injected,
-        ))  # fmt: skip
-        t, x = ap.t, float(ap.after[0])
-    return Simulation(apexes, done, events, fall, None, nfev, steps)
+    def energy(self, y: np.ndarray) -> float:
+        return float(self.core.energy(y))
+
+    def reset_held(self, y: np.ndarray) -> np.ndarray:
+        return np.array(self.core.reset_held(y))
+
+    def with_inputs(self, values: Mapping[str, float]) -> CoreStepper:
+        return CoreStepper(self.dyn, self.cores(dict(values)), self.cores, self.limits)
+
+    def stance_stats(self, t0: float, t1: float) -> tuple[None, None]:
+        return None, None
+
+    def trajectory(self) -> None:
+        return None
 
 
 def _recorded(core, r, events):

@@ -1,21 +1,15 @@
 """The hybrid system as data (events, guards, resets, the apex section, the phase table), its
 simulation (the Python path), its recorded trajectories and its variational equations."""
 
-from hopper_pin.hybrid.engine import Engine
+from hopper_pin.hybrid.engine import Engine, Part, Stepper
 from hopper_pin.hybrid.events import Event, EventKind, Fall, FallReason, Name, PhaseName
 from hopper_pin.hybrid.guards import Guard, coordinate_guard
 from hopper_pin.hybrid.phases import Exit, HybridSystem, Phase, PhaseDynamics, hopper_system
 from hopper_pin.hybrid.recording import FLIGHT, STANCE, Recorder, Trajectory
 from hopper_pin.hybrid.resets import ImpactReset, LiftoffReset
 from hopper_pin.hybrid.section import ApexSection
-from hopper_pin.hybrid.simulation import (
-    Simulation,
-    Step,
-    apex_fall,
-    collapsed_leg_length,
-    phase_fall,
-    simulate,
-)
+from hopper_pin.hybrid.simulation import Simulation, Step, collapsed_leg_length, run_steps, simulate
+from hopper_pin.hybrid.table_walk import TableWalk, apex_fall, phase_fall
 from hopper_pin.hybrid.variational import Perturbed, VariationalResult, variational_monodromy
 
 __all__ = [
@@ -33,6 +27,7 @@ __all__ = [
     "ImpactReset",
     "LiftoffReset",
     "Name",
+    "Part",
     "Perturbed",
     "Phase",
     "PhaseDynamics",
@@ -40,6 +35,8 @@ __all__ = [
     "Recorder",
     "Simulation",
     "Step",
+    "Stepper",
+    "TableWalk",
     "Trajectory",
     "VariationalResult",
     "apex_fall",
@@ -47,6 +44,7 @@ __all__ = [
     "coordinate_guard",
     "hopper_system",
     "phase_fall",
+    "run_steps",
     "simulate",
     "variational_monodromy",
 ]

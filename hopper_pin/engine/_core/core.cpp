@@ -1490,7 +1490,7 @@ struct Result {
   MatrixXd event_energy;  // (events, 2): before, after
   MatrixXd impulse;  // (events, 2): touchdown's impulse (N s), zero for the others
   VectorXd step_start, min_leg;  // (steps done): time of the step's first apex, min leg length
-  double part_min_leg = INF;  // a run stopped at an event: min leg length in stance since its start
+  double part_min_leg = INF;  // min leg length in stance in the last step (since the start if it stopped)
   VectorXd end_y;  // the state where the run ended (after the last event's reset) and its time
   double end_t = 0.0;
   int fall_kind = -1;  // -1 none; PhaseEnd (with fall_phase) or StepFall
@@ -1608,6 +1608,7 @@ Result simulate(const Core& core, const VectorXd& x, int steps, double rtol, dou
       }
       if (p.next[e] == TO_SECTION) {
         phase = 0;
+        r.part_min_leg = step_min_leg;
         starts.push_back(start);
         legs.push_back(step_min_leg);
         apexes.push_back(core.project(y));
@@ -1949,6 +1950,15 @@ NB_MODULE(_core, m) {
           nb::arg("t_start") = 0.0)
       .def("set_phases", &Core::set_phases, nb::arg("modes"), nb::arg("guards"), nb::arg("events"),
            nb::arg("resets"), nb::arg("next"))
+      .def(
+          "reset_held",
+          [](const Core& c, const VectorXd& y) {
+            if (y.size() != 2 * c.n) throw std::invalid_argument("compiled core: bad state size");
+            VectorXd out = y;
+            c.reset_held(out);
+            return out;
+          },
+          nb::arg("y"))
       .def("with_rest", &Core::with_rest, nb::arg("spring_rest"), nb::arg("held_rest"))
       .def_prop_ro("spring_rest", [](const Core& c) {
         std::vector<double> out;
