@@ -221,7 +221,7 @@ def test_saltation_matrix_through_an_event(fixed_points, name, event):
     system = hopper_system(dyn, 0.2 * hopper.rest_leg_length)
     size = 2 * hopper.model.nv
     before, after = system.step[:2] if event == "touchdown" else system.step[1:]
-    start = system.section.embed(x)
+    start = hopper.layout.full(x)
     t_event, _, _ = _flow_for(system.step[0], der, size, 5.0, start, 0.0, False)
     t0, y0 = 0.0, start
     if event == "liftoff":

@@ -66,13 +66,14 @@ def test_impact_reset_jacobian_and_momentum(models, rng):
 
 def test_section_embed_and_project(models):
     layout = models["utes"].layout
-    section = hopper_system(PinocchioDynamics(models["utes"]), 0.1).section
+    apex = hopper_system(PinocchioDynamics(models["utes"]), 0.1).phase("ascent").transition.guard
     x = np.arange(1.0, 7.0)
-    y = section.embed(x, x0=2.5)
-    np.testing.assert_array_equal(section.project(y), x)
+    y = layout.full(x, x=2.5)
+    np.testing.assert_array_equal(layout.section(y), x)
     assert y[0] == 2.5 and y[layout.zdot] == 0.0 and y[4] == 0.5  # x0, zdot = 0, the leg at rest
-    np.testing.assert_array_equal(section.project_jacobian @ section.embed_jacobian, np.eye(6))
-    assert section.guard.gradient(y)[layout.zdot] == 1.0 and section.guard.gradient(y).sum() == 1.0
+    np.testing.assert_array_equal(layout.section_embedding.T @ layout.section_embedding, np.eye(6))
+    np.testing.assert_array_equal(layout.section_embedding @ x + [2.5, 0, 0, 0, 0.5, 0, 0, 0, 0, 0], y)
+    assert apex.name == "apex" and apex.gradient(y)[layout.zdot] == 1.0 and apex.gradient(y).sum() == 1.0
 
 
 # ---------------------------------------------------------------- every fall reason

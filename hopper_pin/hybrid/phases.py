@@ -31,9 +31,8 @@ import numpy as np
 
 from hopper_pin.dynamics.terms import Dynamics, spring_forces, stance_solution
 from hopper_pin.hybrid.events import EventKind, FallReason, PhaseName
-from hopper_pin.hybrid.guards import Guard
+from hopper_pin.hybrid.guards import Guard, coordinate_guard
 from hopper_pin.hybrid.resets import ImpactReset, LiftoffReset
-from hopper_pin.hybrid.section import ApexSection
 from hopper_pin.model.layout import Z
 
 
@@ -121,11 +120,10 @@ class Phase:
 
 @dataclass(frozen=True)
 class HybridSystem:
-    """The phases of a step (the first starts it at the section; the exits say what follows),
-    the apex section, and the flows behind them."""
+    """The phases of a step (the first starts it at the apex section, ``model/layout.py``; the
+    exits say what follows) and the flows behind them."""
 
     phases: tuple[Phase, ...]
-    section: ApexSection
     flows: PhaseDynamics
     touchdown: Guard
     """The touchdown guard (also checked at the apex: the foot must be above the ground)."""
@@ -152,13 +150,13 @@ def hopper_system(dyn: Dynamics, min_leg_length: float) -> HybridSystem:
     """The table of a hopper's step; the leg counts as collapsed below ``min_leg_length`` (m)."""
     flows = PhaseDynamics(dyn)
     r = dyn.hopper.foot.radius
-    section = ApexSection(dyn.layout)
     touchdown = Guard("touchdown", lambda y: flows.kinematics(y)[1][1] - r)
     liftoff = Guard("liftoff", lambda y: flows.stance(y)[1][1])
     trunk = Guard("trunk_on_ground", lambda y: y[Z])
     hip = Guard("hip_on_ground", lambda y: flows.kinematics(y)[0][1])
     collapse = Guard("leg_collapsed", lambda y: flows.leg_length(y) - min_leg_length)
-    zdot = dyn.layout.nq + Z
+    zdot = dyn.layout.zdot
+    apex = coordinate_guard("apex", zdot, 2 * dyn.layout.nq)
     up = np.zeros(2 * dyn.layout.nq)
     up[zdot] = -1.0
     bottom = Guard("bottom", lambda y: -y[zdot], -1.0, lambda y: up.copy())
@@ -195,7 +193,7 @@ def hopper_system(dyn: Dynamics, min_leg_length: float) -> HybridSystem:
         "ascent",
         PhaseName.FLIGHT,
         flows.flight_flow,
-        (Exit(section.guard, EventKind.APEX), again, *falls("flight", trunk, hip)),
+        (Exit(apex, EventKind.APEX), again, *falls("flight", trunk, hip)),
         FallReason.NO_APEX,
     )
-    return HybridSystem((descent, stance, ascent, compression), section, flows, touchdown)
+    return HybridSystem((descent, stance, ascent, compression), flows, touchdown)

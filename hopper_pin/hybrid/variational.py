@@ -5,8 +5,8 @@ Each phase integrates the state ``y`` together with ``Y = dy/dx`` (2n x section 
 ``Y+ = S Y-`` with the saltation matrix ``S = DR + (f+ - DR f-) grad g^T / (grad g . f-)`` of
 the guard ``g`` and reset ``R``: touchdown (the impact and the foot-height guard), liftoff (the
 held joints' reset and the vertical-force guard, a KKT multiplier), apex (no reset: ``S`` moves
-the point along the flow onto ``zdot = 0``). Then ``DP = project_jacobian Y`` and
-``DP`` starts from ``Y = embed_jacobian`` at the apex. One integration replaces the twelve
+the point along the flow onto ``zdot = 0``). ``Y`` starts from ``E`` at the apex
+(``StateLayout.section_embedding``), and ``DP = E^T Y``. One integration replaces the twelve
 return maps of central differences; the integrator's error control covers ``Y`` as well.
 
 Parameter sensitivities ride along as more columns ``Y_p = dy/dp``: ``dY_p/dt = (df/dy) Y_p +
@@ -99,7 +99,7 @@ def variational_monodromy(
         if var is not None:
             return var
     der, system = Derivatives(dyn), hopper_system(dyn, leg_min)
-    section, size, m = system.section, 2 * dyn.layout.nq, dyn.layout.section_size
+    layout, size, m = dyn.layout, 2 * dyn.layout.nq, dyn.layout.section_size
     cols = m + len(parameters)
     around = [([hopper_system(d, leg_min) for d in p.models], p.weights, p.h) for p in parameters]
 
@@ -110,8 +110,8 @@ def variational_monodromy(
             out[:, k] = sum(w * pick(s) for s, w in zip(systems, weights)) / h
         return out
 
-    y = section.embed(apex)
-    Y = np.hstack((section.embed_jacobian, d_dp(lambda s: s.section.embed(apex))))
+    y = layout.full(apex)
+    Y = np.hstack((layout.section_embedding, d_dp(lambda s: s.flows.dyn.layout.full(apex))))
     t, nfev = 0.0, 0
     ascent = system.phase("ascent")
     jacobians = {PhaseName.FLIGHT: der.flight_jacobian, PhaseName.STANCE: der.stance_jacobian}
@@ -144,8 +144,8 @@ def variational_monodromy(
                 lambda s, i=index, ym=y_minus: np.full(size, s.phases[i].transition.guard.value(ym))
             )[0]
             Y[:, m:] += reset_p + np.outer(f_plus - DR @ f_minus, guard_p) / (grad @ f_minus)
-    DY = section.project_jacobian @ Y
-    return VariationalResult(DY[:, :m], section.project(y), None, nfev, DY[:, m:])
+    DY = layout.section_embedding.T @ Y
+    return VariationalResult(DY[:, :m], layout.section(y), None, nfev, DY[:, m:])
 
 
 def _fall(sol, phase, hit: list[int], size: int) -> Fall:

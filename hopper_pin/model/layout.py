@@ -113,6 +113,15 @@ class StateLayout:
         """Section state from a full state (2n,)."""
         return np.asarray(y, dtype=float)[list(self.section_index)].copy()
 
+    @cached_property
+    def section_embedding(self) -> np.ndarray:
+        """``d full / d section`` (2n, section size): a 0/1 matrix (both maps are affine); its
+        transpose is ``d section / d full``."""
+        out = np.zeros((2 * self.nq, self.section_size))
+        out[list(self.section_index), range(self.section_size)] = 1.0
+        out.flags.writeable = False
+        return out
+
     def reset_held(self, y: np.ndarray) -> np.ndarray:
         """A copy of ``y`` with the held joints at rest and at rest (the liftoff reset)."""
         out = np.array(y, dtype=float)
