@@ -21,14 +21,12 @@ from pathlib import Path
 import numpy as np
 
 import hopper_pin as hp
-from hopper_pin.dynamics.closed_form_reference import ClosedFormDynamics
-from hopper_pin.dynamics.terms import PinocchioDynamics
-from hopper_pin.engine.codegen import unavailable as generated_unavailable
-from hopper_pin.engine.compiled import CompiledDynamics, GeneratedDynamics, unavailable
-from hopper_pin.engine.compiled import backend as backend_class
-from hopper_pin.gaits.solver import GaitProblem, newton
-from hopper_pin.hybrid.simulation import MAX_PHASE_EVALUATIONS, MAX_PHASE_TIME, collapsed_leg_length
-from hopper_pin.maps.poincare import monodromy, return_map
+from hopper_pin.dynamics import ClosedFormDynamics, PinocchioDynamics
+from hopper_pin.engine import CompiledDynamics, GeneratedDynamics, generated_unavailable, unavailable
+from hopper_pin.engine import backend as backend_class
+from hopper_pin.gaits import GaitProblem, newton
+from hopper_pin.hybrid import MAX_PHASE_EVALUATIONS, MAX_PHASE_TIME, collapsed_leg_length
+from hopper_pin.maps import monodromy, return_map
 from hopper_pin.settings import DEFAULT_ATOL, DEFAULT_RTOL, FD_ATOL, FD_RTOL
 
 
@@ -109,7 +107,7 @@ def bench_atlas() -> None:
     import tempfile
     from concurrent.futures import ProcessPoolExecutor
 
-    from hopper_pin.atlas.tasks import AtlasGrid, AtlasSettings, AtlasTask, Axis, run
+    from hopper_pin.atlas import AtlasGrid, AtlasSettings, AtlasTask, Axis, run
     from hopper_pin.io import AtlasStore
 
     spec = hp.load("chls").spec

@@ -14,10 +14,9 @@ import argparse
 import time
 
 import hopper_pin as hp
-from hopper_pin.engine.codegen import unavailable as generated_unavailable
-from hopper_pin.engine.compiled import CompiledDynamics, GeneratedDynamics, unavailable
-from hopper_pin.gaits.solver import GaitProblem, newton
-from hopper_pin.hybrid.simulation import MAX_PHASE_EVALUATIONS, MAX_PHASE_TIME, collapsed_leg_length
+from hopper_pin.engine import CompiledDynamics, GeneratedDynamics, generated_unavailable, unavailable
+from hopper_pin.gaits import GaitProblem, newton
+from hopper_pin.hybrid import MAX_PHASE_EVALUATIONS, MAX_PHASE_TIME, collapsed_leg_length
 
 
 def calls_of(core, x, leg_min: float):

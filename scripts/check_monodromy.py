@@ -13,8 +13,8 @@ import sys
 import numpy as np
 
 import hopper_pin as hp
-from hopper_pin.dynamics.terms import PinocchioDynamics
-from hopper_pin.maps.poincare import monodromy
+from hopper_pin.dynamics import PinocchioDynamics
+from hopper_pin.maps import monodromy
 
 
 def main() -> int:

@@ -13,6 +13,9 @@ ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "hopper_pin"
 MAX_MODULE_LINES = 500
 MAX_FUNCTION_LINES = 80
+REFERENCES = {"hopper_pin.model.paper_tables", "hopper_pin.dynamics.closed_form_reference"}
+"""Modules that are references for the tests and scripts (the paper's tables, the hand-derived
+dynamics), public as modules."""
 OPTIONAL = {"casadi", "cmeel", "distributed", "plotly", "pyarrow", "xacro"}
 """What the library may import where it is first needed: optional dependencies, and xacro (it runs
 only for a ``.urdf.xacro`` file)."""
@@ -138,3 +141,22 @@ def test_no_import_cycles_among_the_modules():
         if v not in index:
             visit(v)
     assert not cycles, cycles
+
+
+def test_the_command_line_and_the_scripts_import_only_public_names():
+    """``cli/`` and ``scripts/`` use the library as a user would: names from ``hopper_pin`` or
+    from a subpackage's ``__init__`` (its ``__all__``), never from a module inside it (but the
+    references, :data:`REFERENCES`)."""
+    import importlib
+
+    found = []
+    for path in _sources(PACKAGE / "cli", ROOT / "scripts"):
+        for node, module, names in _internal_imports(ast.parse(path.read_text())):
+            if module.startswith("hopper_pin.cli") or module in REFERENCES:
+                continue
+            parts = module.split(".")
+            top = importlib.import_module(".".join(parts[:2]))
+            public = getattr(top, "__all__", None) if hasattr(top, "__path__") else None
+            if len(parts) > 2 or (public is not None and any(n not in public for n in names)):
+                found.append(f"{path.relative_to(ROOT)}:{node.lineno} {module}: {', '.join(names)}")
+    assert not found, found
