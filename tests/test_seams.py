@@ -10,6 +10,7 @@ import pytest
 import hopper_pin as hp
 from hopper_pin.dynamics.terms import PinocchioDynamics
 from hopper_pin.gaits.analysis import eigen_analysis
+from hopper_pin.gaits.newton_method import Backtracking, iterate, least_squares_step
 from hopper_pin.gaits.solver import GaitProblem, NewtonStatus, newton
 from hopper_pin.gaits.starts import ScanGrid, scan
 from hopper_pin.hybrid.events import FallReason
@@ -250,6 +251,28 @@ def test_newton_statuses(models):
     assert falls.status is NewtonStatus.FALLS and "initial guess falls" in falls.message
     slow = newton(problem, problem.unknowns(CHLS_FIXED_POINT), max_iter=1)
     assert slow.status is NewtonStatus.MAX_ITER and slow.nit == 1 and len(slow.residuals) == 2
+
+
+def test_one_newton_full_steps_backtracking_and_least_squares():
+    """The atlas's and the controlled cycle's variants: full steps end where an iterate falls
+    (here beyond u = 5), where backtracking halves the step; least squares takes the same
+    steps as the square solve."""
+
+    def f(u):
+        return None if u[0] > 5.0 else np.array([u[0] ** 2 - 2.0])
+
+    def jac(u):
+        return np.array([[2.0 * u[0]]]), 0
+
+    full = iterate(f, jac, np.array([0.1]), tol=1e-12, max_iter=30)
+    assert full.status is NewtonStatus.FALLS and "iterate falls" in full.message and full.nit == 0
+    damped = iterate(f, jac, np.array([0.1]), tol=1e-12, max_iter=30, rule=Backtracking())
+    assert damped.success and damped.u[0] == pytest.approx(np.sqrt(2), abs=1e-12) and damped.steps[0] < 1
+    plain = iterate(f, jac, np.array([1.0]), tol=1e-12, max_iter=30)
+    lsq = iterate(f, jac, np.array([1.0]), tol=1e-12, max_iter=30, solve=least_squares_step)
+    assert plain.success and plain.steps == (1.0,) * plain.nit and lsq.nit == plain.nit
+    np.testing.assert_allclose(lsq.u, plain.u, rtol=1e-15)
+    assert plain.nfev == plain.nit + 1
 
 
 # ---------------------------------------------------------------- stability verdict

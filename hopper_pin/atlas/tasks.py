@@ -32,6 +32,7 @@ from hopper_pin.continuation import Branch, GaitBranch, both_ways, branch_rows, 
 from hopper_pin.engine.compiled import backend as dynamics_class
 from hopper_pin.errors import InputError
 from hopper_pin.gaits.find import find_gait
+from hopper_pin.gaits.newton_method import iterate
 from hopper_pin.gaits.starts import ScanGrid
 from hopper_pin.model.hopper import Hopper, HopperSpec
 from hopper_pin.settings import (
@@ -364,24 +365,19 @@ def _crossings(
 
 
 def _correct(problem: GaitBranch, u: np.ndarray, tol: float, max_iter: int = 10):
-    """Newton's method on ``F(z, lam) = 0`` at fixed ``lam`` from ``u``; the BranchPoint or None."""
-    w = u.copy()
-    for it in range(max_iter + 1):
-        r = problem.residual(w)
-        if r is None:
-            return None
-        if np.abs(r).max() < tol:
-            return evaluate_point(problem, w, None, 1.0, it, tol)
-        if it == max_iter:
-            return None
-        J = problem.jacobian(w)
-        if J is None:
-            return None
-        try:
-            w[:-1] -= np.linalg.solve(J[:, :-1], r)
-        except np.linalg.LinAlgError:
-            return None
-    return None
+    """Newton's method (full steps) on ``F(z, lam) = 0`` at fixed ``lam = u[-1]`` from ``u``; the
+    BranchPoint or None."""
+    lam = u[-1]
+
+    def residual(z: np.ndarray) -> np.ndarray | None:
+        return problem.residual(np.append(z, lam))
+
+    def jacobian(z: np.ndarray) -> tuple[np.ndarray | None, int]:
+        J = problem.jacobian(np.append(z, lam))
+        return (None if J is None else J[:, :-1]), 1
+
+    res = iterate(residual, jacobian, u[:-1], tol=tol, max_iter=max_iter)
+    return evaluate_point(problem, np.append(res.u, lam), None, 1.0, res.nit, tol) if res.success else None
 
 
 # ---------------------------------------------------------------- running the tasks

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
@@ -25,6 +26,13 @@ from hopper_pin.control.inputs import (
 )
 from hopper_pin.engine.compiled import backend
 from hopper_pin.errors import HopperModelError, InputError
+from hopper_pin.gaits.newton_method import (
+    NewtonResult,
+    NewtonStatus,
+    counted_central_jacobian,
+    iterate,
+    least_squares_step,
+)
 from hopper_pin.hybrid.simulation import simulate
 from hopper_pin.maps.poincare import central_jacobian
 from hopper_pin.model.hopper import Hopper
@@ -93,22 +101,29 @@ def controlled_cycle(hopper: Hopper, x0: np.ndarray, inputs: StepInputs, tol: fl
         return None if value is None else value - x
 
     w = np.append(np.asarray(x0, dtype=float)[free], u0[j])
-    for it in range(max_iter + 1):
-        r = residual(w)
-        if r is None:
-            raise InputError("controlled cycle: the hopper falls from the start (no cycle nearby)")
-        if np.abs(r).max() < tol:
-            x, u = unpack(w)
-            return ControlledCycle(x, u, float(np.abs(r).max()), it)
-        if it == max_iter:
-            break
-        J, _ = central_jacobian(residual, w, 1e-6)
-        if J is None:
-            raise InputError("controlled cycle: a finite-difference point falls")
-        w = w - np.linalg.lstsq(J, r, rcond=None)[0]
-    raise InputError(
-        f"controlled cycle: Newton did not converge in {max_iter} iterations (residual {np.abs(r).max():.1e})"
+    res = iterate(
+        residual,
+        partial(counted_central_jacobian, residual, steps=1e-6),
+        w,
+        tol=tol,
+        max_iter=max_iter,
+        solve=least_squares_step,
     )
+    if not res.success:
+        raise InputError(f"controlled cycle: {_failure(res)}")
+    x, u = unpack(res.u)
+    return ControlledCycle(x, u, res.residuals[-1], res.nit)
+
+
+def _failure(res: NewtonResult) -> str:
+    """Why the controlled cycle's Newton failed, in the command's words."""
+    if res.status is NewtonStatus.FALLS and not res.residuals:
+        return "the hopper falls from the start (no cycle nearby)"
+    if res.status is NewtonStatus.FALLS and res.jacobian is None:
+        return "a finite-difference point falls"
+    if res.status is NewtonStatus.MAX_ITER:
+        return f"Newton did not converge in {res.nit} iterations (residual {res.residuals[-1]:.1e})"
+    return res.message
 
 
 def _richardson(f, w: np.ndarray, h: float) -> np.ndarray | None:

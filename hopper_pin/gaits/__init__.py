@@ -1,4 +1,5 @@
-"""Fixed points of the return map: Newton, the scan for starts, stability and :func:`find_gait`."""
+"""Fixed points of the return map: Newton (the one iteration, ``newton_method``), the scan for
+starts, stability and :func:`find_gait`."""
 
 from hopper_pin.gaits.analysis import (
     CycleMeasures,
@@ -12,7 +13,8 @@ from hopper_pin.gaits.analysis import (
     touchdown_slip,
 )
 from hopper_pin.gaits.find import FixedPoint, GaitResult, analyse, find_gait
-from hopper_pin.gaits.solver import GaitProblem, NewtonResult, NewtonStatus, newton, newton_free_parameter
+from hopper_pin.gaits.newton_method import NewtonResult, NewtonStatus
+from hopper_pin.gaits.solver import GaitProblem, newton, newton_free_parameter
 from hopper_pin.gaits.starts import ScanGrid, scan
 
 __all__ = [

@@ -3,8 +3,9 @@
 Unknowns are the free apex coordinates plus any free model parameters; equations are
 ``P_i(x) - x_i`` for the free coordinates plus, for each free parameter, one fixed coordinate's
 equation put back (by default ``xdot``: a free hip stiffness makes the cycle lose no energy).
-Newton: ``[I - DP] dx = P(x) - x``, ``x += rho dx``, with the step halved while a trial point
-falls or does not lower the residual.
+Newton (:mod:`hopper_pin.gaits.newton_method`, the package's one iteration): ``[I - DP] dx =
+P(x) - x``, ``x += rho dx``, with the step halved while a trial point falls or does not lower the
+residual.
 
 The Jacobians are central differences of ``P`` integrated at ``fd_rtol``/``fd_atol`` (default
 1e-10/1e-12, tighter than the map itself), so that the differences over ``2 eps`` are not
@@ -16,32 +17,24 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
+from functools import partial
 
 import numpy as np
 
 from hopper_pin.dynamics.terms import Dynamics
 from hopper_pin.engine.compiled import backend as default_backend
 from hopper_pin.errors import InputError
-from hopper_pin.hybrid.events import Name
-from hopper_pin.maps.poincare import ApexMap, central_jacobian, parameter_steps
+from hopper_pin.gaits.newton_method import (
+    Backtracking,
+    NewtonResult,
+    NewtonStatus,
+    counted_central_jacobian,
+    iterate,
+    max_iter_message,
+)
+from hopper_pin.maps.poincare import ApexMap, parameter_steps
 from hopper_pin.model.hopper import Hopper
 from hopper_pin.settings import DEFAULT_ATOL, DEFAULT_EPS, DEFAULT_RTOL, FD_ATOL, FD_RTOL
-
-
-class NewtonStatus(Name):
-    """How :func:`newton` ended."""
-
-    CONVERGED = "converged"
-    MAX_ITER = "max_iter"
-    """The iteration limit was reached."""
-    FALLS = "falls"
-    """The start, or a finite-difference point of the Jacobian, falls before the next apex."""
-    LINE_SEARCH = "line_search"
-    """No step length down to ``rho / 2^max_halvings`` lowered the residual."""
-    SINGULAR = "singular"
-    """The Jacobian ``D(P(x) - x)`` is singular."""
-    NO_ROOT = "no_root"
-    """Free parameter: the put-back equation has an extremum short of zero (no such cycle)."""
 
 
 @dataclass(frozen=True)
@@ -152,15 +145,7 @@ class GaitProblem:
         """``d(P(x) - x)/du`` on the equations and the return-map evaluations it took (None when
         a point falls)."""
         if self.monodromy == "fd":
-            count = 0
-
-            def residual(w: np.ndarray) -> np.ndarray | None:
-                nonlocal count
-                count += 1
-                return self.residual(w, fd=True)
-
-            D, _ = central_jacobian(residual, u, self.steps_for(u, eps))
-            return D, count
+            return counted_central_jacobian(partial(self.residual, fd=True), u, self.steps_for(u, eps))
         tolerances = (self.fd_rtol, self.fd_atol)
         mono = self.map.jacobian(
             self.apex(u), self.parameters(u), self.free_parameters, eps=eps, tolerances=tolerances
@@ -179,23 +164,6 @@ class GaitProblem:
         return np.concatenate((np.full(n, eps), parameter_steps(u[n:], eps)))
 
 
-@dataclass(frozen=True)
-class NewtonResult:
-    """Outcome of :func:`newton`. ``residuals`` holds ``max|P(x) - x|`` per iterate."""
-
-    u: np.ndarray
-    success: bool
-    status: NewtonStatus
-    message: str
-    nit: int
-    nfev: int
-    residuals: tuple[float, ...]
-    steps: tuple[float, ...]
-    """The relaxation ``rho`` actually taken at each iteration."""
-    jacobian: np.ndarray | None = None
-    """The last Jacobian ``d(P(x) - x)/du`` of the equations Newton solved with (None if none)."""
-
-
 def newton(
     problem: GaitProblem,
     u0: np.ndarray,
@@ -210,7 +178,9 @@ def newton(
 
     The Jacobian is ``problem.jacobian(u, eps)``: central differences of the residual at the
     problem's finite-difference tolerances with steps ``problem.steps_for(u, eps)``, or the
-    variational ``DP`` (``problem.monodromy``). ``status`` is a :class:`NewtonStatus`.
+    variational ``DP`` (``problem.monodromy``); steps are damped by :class:`Backtracking` (the
+    package's one Newton iteration, :func:`~hopper_pin.gaits.newton_method.iterate`). ``status`` is
+    a :class:`NewtonStatus`.
     """
     if not 0 < rho <= 1:
         raise InputError(f"rho must be in (0, 1], got {rho}")
@@ -218,62 +188,10 @@ def newton(
         raise InputError(
             f"tol and eps must be positive and max_iter >= 0, got tol={tol}, eps={eps}, max_iter={max_iter}"
         )
-    nfev = 0
-
-    def F(u, fd=False):
-        nonlocal nfev
-        nfev += 1
-        return problem.residual(u, fd)
-
-    u = np.asarray(u0, dtype=float).copy()
-    r = F(u)
-    norms: list[float] = []
-    taken: list[float] = []
-    D = None
-
-    def result(status: NewtonStatus, message: str, it: int) -> NewtonResult:
-        ok = status is NewtonStatus.CONVERGED
-        return NewtonResult(u, ok, status, message, it, nfev, tuple(norms), tuple(taken), D)
-
-    if r is None:
-        return result(NewtonStatus.FALLS, "the initial guess falls before the next apex", 0)
-    norms.append(float(np.abs(r).max()))
-    for it in range(max_iter + 1):
-        if norms[-1] < tol:
-            return result(NewtonStatus.CONVERGED, _converged_message(norms, tol, it), it)
-        if it == max_iter:
-            break
-        D, count = problem.jacobian(u, eps)
-        nfev += count
-        if D is None:
-            msg = "a finite-difference point falls (eps too large or at the edge of the basin)"
-            return result(NewtonStatus.FALLS, msg, it)
-        try:
-            du = np.linalg.solve(D, -r)
-        except np.linalg.LinAlgError:
-            return result(NewtonStatus.SINGULAR, "I - DP is singular", it)
-        step = rho
-        for _ in range(max_halvings + 1):
-            trial = u + step * du
-            rt = F(trial)
-            if rt is not None and np.abs(rt).max() < norms[-1]:
-                break
-            step *= 0.5
-        else:
-            msg = f"no step down to rho = {step * 2:.1e} lowered the residual {norms[-1]:.2e}"
-            return result(NewtonStatus.LINE_SEARCH, msg, it)
-        u, r = trial, rt
-        norms.append(float(np.abs(r).max()))
-        taken.append(step)
-    return result(NewtonStatus.MAX_ITER, _max_iter_message(norms, tol, max_iter), max_iter)
-
-
-def _converged_message(norms: Sequence[float], tol: float, it: int) -> str:
-    return f"residual {norms[-1]:.2e} < tol {tol:.0e} after {it} iteration(s)"
-
-
-def _max_iter_message(norms: Sequence[float], tol: float, max_iter: int, hint: str = "") -> str:
-    return f"residual {norms[-1]:.2e} >= tol {tol:.0e} after {max_iter} iterations{hint}"
+    jacobian = partial(problem.jacobian, eps=eps)
+    return iterate(
+        problem.residual, jacobian, u0, tol=tol, max_iter=max_iter, rule=Backtracking(rho, max_halvings)
+    )
 
 
 class _FixedParameterBranch:
@@ -421,5 +339,5 @@ def newton_free_parameter(
         if stop is not None:
             return result(*stop, it + 1)
         h = max(min(h, 4 * abs(dp)), h_min)
-    msg = _max_iter_message(norms, tol, max_iter)
+    msg = max_iter_message(norms, tol, max_iter)
     return result(NewtonStatus.MAX_ITER, msg, max_iter)

@@ -27,7 +27,7 @@ from hopper_pin._version import __version__
 from hopper_pin.errors import InputError
 from hopper_pin.gaits.analysis import CycleMeasures, Eigenvalues
 from hopper_pin.gaits.find import FixedPoint, GaitResult
-from hopper_pin.gaits.solver import NewtonResult, NewtonStatus
+from hopper_pin.gaits.newton_method import NewtonResult, NewtonStatus
 from hopper_pin.hybrid.events import Event, EventKind, Fall, FallReason, PhaseName
 from hopper_pin.hybrid.simulation import Simulation, Step
 from hopper_pin.maps.poincare import Monodromy
