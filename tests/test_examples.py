@@ -15,6 +15,7 @@ from hopper_pin.cli.command import find_gait_main
 from hopper_pin.dynamics.closed_form_reference import ClosedFormDynamics
 from hopper_pin.dynamics.terms import PinocchioDynamics, impact
 from hopper_pin.hybrid import FLIGHT, STANCE, simulate
+from hopper_pin.model.varied import SPEED, Varied, split
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "robots" / "examples"
@@ -185,7 +186,6 @@ def test_registry_names_units_and_aliases(models):
         "leg.rest",
         "foot.radius",
         "gravity",
-        "speed",
         "foot.mass",
         "hip.x",
         "hip.z",
@@ -196,3 +196,22 @@ def test_registry_names_units_and_aliases(models):
     assert h.units["leg.rest"] == "m" and h.units["hip.rest"] == "rad"
     with pytest.raises(hp.HopperModelError, match="unknown parameter 'hip.stifness'"):
         h.with_parameters({"hip.stifness": 1})
+    assert "speed" not in reg and "speed" not in h.values
+
+
+def test_the_speed_is_varied_on_the_section_a_parameter_on_the_model(models):
+    h = models["utcs"]
+    speed, stiffness, law = Varied(SPEED), Varied("hip.stiffness"), Varied("hip.law")
+    assert speed.known(h) and stiffness.known(h) and not law.known(h) and not Varied("hip.stifness").known(h)
+    apex = np.array(h.guess)
+    apex[h.layout.index("xdot")] = 4.25
+    assert speed.on_section and speed.wrt == () and speed.parameters(4.5) == {}
+    assert speed.value(h, apex, 5.0) == 4.25 and speed.value(h, None, 5.0) == 5.0
+    assert speed.section_speed(4.5, 5.0) == 4.5 and speed.at(h, 4.5, 5.0) == (h, 4.5)
+    assert not stiffness.on_section and stiffness.wrt == ("hip.stiffness",)
+    assert stiffness.value(h, apex, 5.0) == h.value("hip.stiffness")
+    assert stiffness.section_speed(12.0, 5.0) == 5.0
+    moved, held = stiffness.at(h, 12.0, 5.0)
+    assert moved.value("hip.stiffness") == 12.0 and held == 5.0
+    assert split({"speed": 4.5, "hip.stiffness": 12.0}, 5.0) == ({"hip.stiffness": 12.0}, 4.5)
+    assert split({"hip.stiffness": 12.0}, 5.0) == ({"hip.stiffness": 12.0}, 5.0)

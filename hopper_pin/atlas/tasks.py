@@ -35,6 +35,7 @@ from hopper_pin.gaits.find import find_gait
 from hopper_pin.gaits.newton_method import iterate
 from hopper_pin.gaits.starts import ScanGrid
 from hopper_pin.model.hopper import Hopper, HopperSpec
+from hopper_pin.model.varied import SPEED, SPEED_UNIT, Varied, numeric_parameters, split
 from hopper_pin.settings import (
     DEFAULT_ATOL,
     DEFAULT_MAX_SPEED_MISMATCH,
@@ -140,15 +141,16 @@ class AtlasGrid:
 
     def check(self, hopper: Hopper) -> None:
         """Every axis names ``speed`` or a numeric registry parameter, with values in range."""
-        numeric = [k for k, p in hopper.registry.items() if p.numeric and p.field != "speed"]
         for a in self.axes:
-            if a.name == "speed":
-                if max(abs(a.start), abs(a.stop)) > MAX_SPEED:
-                    raise InputError(f"--grid speed: expected at most {MAX_SPEED:g} m/s in size")
-            elif a.name not in numeric:
+            varied = Varied(a.name)
+            if not varied.known(hopper):
                 raise InputError(
-                    f"--grid {a.name}: expected speed or a numeric parameter, one of {', '.join(numeric)}"
+                    f"--grid {a.name}: expected {SPEED} or a numeric parameter, one of "
+                    f"{', '.join(numeric_parameters(hopper))}"
                 )
+            if varied.on_section:
+                if max(abs(a.start), abs(a.stop)) > MAX_SPEED:
+                    raise InputError(f"--grid {a.name}: expected at most {MAX_SPEED:g} m/s in size")
             else:
                 for v in (a.start, a.stop):
                     try:
@@ -219,7 +221,7 @@ def atlas_meta(hopper: Hopper, grid: AtlasGrid, settings: AtlasSettings) -> dict
         "robot": hopper.spec.to_json(),
         "grid": grid.to_json(),
         "settings": settings.to_json(),
-        "units": {**hopper.units, "speed": "m/s"},
+        "units": {**hopper.units, SPEED: SPEED_UNIT},
         "section": list(hopper.layout.section_names),
     }
 
@@ -257,10 +259,9 @@ def _solve_slice(task: AtlasTask) -> list[dict]:
     axis = grid.axes[0]
     others = grid.others(task.index)
     hopper = task.spec.load()
-    params = {k: v for k, v in others.items() if k != "speed"}
+    params, speed = split(others, DEFAULT_SPEED)
     if params:
         hopper = hopper.with_parameters(params)
-    speed = others.get("speed", DEFAULT_SPEED)
     problem = GaitBranch(
         hopper, axis.name, speed, rtol=s.rtol, atol=s.atol, backend=dynamics_class(s.backend)
     )
@@ -273,9 +274,7 @@ def _solve_slice(task: AtlasTask) -> list[dict]:
     cells: dict[int, list[tuple[np.ndarray, object, int]]] = {i: [] for i in range(len(values))}
     specials = []
     branches = 0
-    home = speed if axis.name == "speed" else float(hopper.value(axis.name))
-    if axis.name == "speed" and hopper.guess is not None:
-        home = float(hopper.guess[hopper.layout.index("xdot")])
+    home = Varied(axis.name).value(hopper, hopper.guess, speed)
     for i in sorted(range(len(values)), key=lambda i: (abs(values[i] - home), i)):
         lam = values[i]
         if cells[i]:
@@ -326,10 +325,7 @@ def _tidy(row: dict, name: str) -> dict:
 
 def _search(hopper: Hopper, name: str, lam: float, speed: float, s: AtlasSettings) -> list[np.ndarray]:
     """Apex states of the fixed points ``find_gait`` finds at ``name = lam`` (passive or not)."""
-    if name == "speed":
-        speed = lam
-    else:
-        hopper = hopper.with_parameters({name: lam})
+    hopper, speed = Varied(name).at(hopper, lam, speed)
     result = find_gait(
         hopper, speed, rtol=s.rtol, atol=s.atol, tol=s.tol, scan_grid=s.scan,
         scan_candidates=s.scan_candidates, max_iter=s.max_iter, analysis="fixed_point", max_speed_mismatch=s.max_speed_mismatch,

@@ -21,26 +21,27 @@ from hopper_pin.gaits.analysis import apex_energy, cycle_measures, eigen_analysi
 from hopper_pin.hybrid.simulation import collapsed_leg_length, simulate
 from hopper_pin.maps.poincare import ApexMap
 from hopper_pin.model.hopper import Hopper
+from hopper_pin.model.varied import SPEED, SPEED_COORDINATE, Varied, numeric_parameters
 from hopper_pin.settings import DEFAULT_MAX_SPEED_MISMATCH
 
 
 class GaitBranch:
-    """The apex map of a hopper as a branch problem in ``parameter`` (a registry name, or
-    ``speed`` for the forward speed ``xdot``): ``z`` the free apex coordinates (all but ``xdot``),
-    ``F = P(x)[z] - z``, the Jacobian and multipliers from the variational equations."""
+    """The apex map of a hopper as a branch problem in ``parameter`` (a numeric registry name, or
+    ``speed`` for the forward speed ``xdot``: :class:`~hopper_pin.model.varied.Varied`): ``z``
+    the free apex coordinates (all but ``xdot``), ``F = P(x)[z] - z``, the Jacobian and
+    multipliers from the variational equations."""
 
     def __init__(self, hopper: Hopper, parameter: str, speed: float = 5.0, **map_options) -> None:
-        if parameter != "speed":
-            p = hopper.registry.get(parameter)
-            if p is None or not p.numeric:
-                numeric = [k for k, v in hopper.registry.items() if v.numeric]
-                raise InputError(
-                    f"--param {parameter}: expected a numeric parameter, one of {', '.join(numeric)}"
-                )
+        self.varied = Varied(parameter)
+        if not self.varied.known(hopper):
+            raise InputError(
+                f"--param {parameter}: expected a numeric parameter, one of "
+                f"{', '.join(numeric_parameters(hopper))}, or {SPEED}"
+            )
         self.hopper, self.parameter, self.speed = hopper, parameter, float(speed)
         self.map = ApexMap(hopper, method="variational", **map_options)
         layout = hopper.layout
-        self.k = layout.index("xdot")
+        self.k = layout.index(SPEED_COORDINATE)
         self.free = [i for i in range(layout.section_size) if i != self.k]
         self.size = len(self.free)
         self.steps = self.map.steps
@@ -52,16 +53,16 @@ class GaitBranch:
     def apex(self, u: np.ndarray) -> np.ndarray:
         x = np.empty(self.size + 1)
         x[self.free] = u[:-1]
-        x[self.k] = u[-1] if self.parameter == "speed" else self.speed
+        x[self.k] = self.varied.section_speed(u[-1], self.speed)
         return x
 
     def start(self, apex: np.ndarray) -> np.ndarray:
         """``u`` of an apex section state at the current parameter value."""
-        lam = apex[self.k] if self.parameter == "speed" else self.hopper.value(self.parameter)
-        return np.append(np.asarray(apex, dtype=float)[self.free], float(lam))
+        lam = self.varied.value(self.hopper, apex, self.speed)
+        return np.append(np.asarray(apex, dtype=float)[self.free], lam)
 
     def _values(self, u: np.ndarray) -> dict:
-        return {} if self.parameter == "speed" else {self.parameter: float(u[-1])}
+        return self.varied.parameters(u[-1])
 
     def _jac(self, u: np.ndarray):
         key = u.tobytes()
@@ -221,7 +222,7 @@ class DoubledGaitBranch(GaitBranch):
     def _energy_slope(self, u: np.ndarray, x: np.ndarray) -> float:
         """``dE/dp`` (J per unit) at the apex state ``x`` for the registry parameter, by central
         differences (0 for the speed)."""
-        if self.parameter == "speed":
+        if self.varied.on_section:
             return 0.0
         p = float(u[-1])
         h = 1e-6 * max(1.0, abs(p))
@@ -234,7 +235,7 @@ class DoubledGaitBranch(GaitBranch):
         key = u.tobytes()
         if self._pair_jac is None or self._pair_jac[0] != key:
             two, pieces = self._two(u), None
-            wrt = () if self.parameter == "speed" else (self.parameter,)
+            wrt = self.varied.wrt
             if two is not None:
                 dyn = self.map.dynamics(self._values(u))
                 pieces = []
@@ -258,7 +259,7 @@ class DoubledGaitBranch(GaitBranch):
         n, m, f, k = len(g0), self.size, self.free, self.k
         X0 = np.zeros((n, m + 1))
         X0[f, np.arange(m)] = 1.0
-        if self.parameter == "speed":
+        if self.varied.on_section:
             X0[k, m] = 1.0
         lam = np.zeros(m + 1)
         lam[m] = 1.0

@@ -19,6 +19,7 @@ import numpy as np
 
 from hopper_pin.errors import InputError
 from hopper_pin.model.hopper import Hopper
+from hopper_pin.model.varied import numeric_parameters
 
 AT_TOUCHDOWN, AT_BOTTOM = "@touchdown", "@bottom"
 """Input timings within a step (an input without one is set at apex)."""
@@ -50,7 +51,7 @@ class StepInputs:
     def parse(
         cls, hopper: Hopper, names: Sequence[str], bounds: Mapping[str, tuple[float, float]] | None = None
     ) -> StepInputs:
-        numeric = [k for k, p in hopper.registry.items() if p.numeric and p.field != "speed"]
+        numeric = numeric_parameters(hopper)
         out = []
         for name in names:
             if base_name(name) not in numeric:

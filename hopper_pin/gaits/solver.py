@@ -34,6 +34,7 @@ from hopper_pin.gaits.newton_method import (
 )
 from hopper_pin.maps.poincare import ApexMap, parameter_steps
 from hopper_pin.model.hopper import Hopper
+from hopper_pin.model.varied import numeric_parameters
 from hopper_pin.settings import DEFAULT_ATOL, DEFAULT_EPS, DEFAULT_RTOL, FD_ATOL, FD_RTOL
 
 
@@ -86,7 +87,7 @@ class GaitProblem:
         layout = self.hopper.layout
         for name, _ in self.fixed:
             layout.index(name)
-        numeric = [k for k, p in self.hopper.registry.items() if p.numeric and p.field != "speed"]
+        numeric = numeric_parameters(self.hopper)
         for p in self.free_parameters:
             if p not in numeric:
                 raise InputError(f"--free {p}: expected a numeric parameter, one of {', '.join(numeric)}")

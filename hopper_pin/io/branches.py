@@ -9,7 +9,7 @@ from hopper_pin._version import __version__
 from hopper_pin.continuation import BranchPoint, BranchProblem
 from hopper_pin.errors import HopperModelError, InputError
 from hopper_pin.io.results import strict_json
-from hopper_pin.model import Hopper, HopperSpec
+from hopper_pin.model import Hopper, HopperSpec, Varied
 
 
 def branch_to_json(hopper: Hopper, problem: BranchProblem, message: str, rows: list[dict]) -> dict:
@@ -53,8 +53,7 @@ def branch_point_from_json(data: dict, where: str) -> tuple[Hopper, str, float, 
         u = np.array(data["u"], dtype=float)
         if u.shape != (hopper.layout.section_size,) or not np.all(np.isfinite(u)):
             raise ValueError(f"u must hold {hopper.layout.section_size} finite numbers")
-        if name != "speed":
-            hopper = hopper.with_parameters({name: float(u[-1])})
+        hopper, _ = Varied(name).at(hopper, u[-1], speed)
     except HopperModelError as exc:
         raise InputError(f"{where}: {exc}") from None
     except (KeyError, TypeError, ValueError, AttributeError) as exc:

@@ -34,6 +34,7 @@ from hopper_pin.hybrid.simulation import (
 from hopper_pin.hybrid.variational import Perturbed, variational_monodromy
 from hopper_pin.model.hopper import Hopper
 from hopper_pin.model.layout import StateLayout
+from hopper_pin.model.varied import SPEED_COORDINATE, is_section_coordinate
 from hopper_pin.settings import (
     DEFAULT_ATOL,
     DEFAULT_EPS,
@@ -265,18 +266,21 @@ class ApexMap:
         variational equations at 1e-12 (parameter columns from the same integration), with
         ``check`` the central differences as the error estimate (the distance between the two);
         ``tolerances`` ``(rtol, atol)`` override the variational integration's 1e-12/1e-14.
-        ``"speed"`` in ``wrt`` is the forward speed of the section: its column is ``DP``'s ``xdot``."""
+        ``"speed"`` in ``wrt`` is the forward speed of the section (``model.varied``): its column
+        is ``DP``'s ``xdot``."""
         wrt = tuple(wrt)
-        if "speed" in wrt:
-            rest = tuple(p for p in wrt if p != "speed")
+        if any(map(is_section_coordinate, wrt)):
+            rest = tuple(p for p in wrt if not is_section_coordinate(p))
             mono = self.jacobian(
                 x, parameters, rest, check=check, eps=eps, method=method, tolerances=tolerances
             )
             if not mono.success:
                 return replace(mono, parameters=wrt)
             columns = iter(mono.parameter_jacobian.T)
-            k = self.layout.index("xdot")
-            pj = np.column_stack([mono.matrix[:, k] if p == "speed" else next(columns) for p in wrt])
+            k = self.layout.index(SPEED_COORDINATE)
+            pj = np.column_stack(
+                [mono.matrix[:, k] if is_section_coordinate(p) else next(columns) for p in wrt]
+            )
             return replace(mono, parameters=wrt, parameter_jacobian=pj)
         if (method or self.method) == "variational":
             return self._variational(np.asarray(x, dtype=float), parameters, wrt, check, eps, tolerances)

@@ -1,5 +1,6 @@
 """Robot files and the model they describe: the loaders, :class:`Hopper` and :class:`HopperSpec`,
-the parsed description, the parameter registry, springs and the state layout."""
+the parsed description, the parameter registry, springs, the state layout and what continuation
+varies (a parameter or the section's speed)."""
 
 from hopper_pin.model.files import (
     Description,
@@ -14,8 +15,10 @@ from hopper_pin.model.hopper import Foot, Hopper, HopperSpec, from_description, 
 from hopper_pin.model.layout import StateLayout
 from hopper_pin.model.registry import Parameter
 from hopper_pin.model.springs import Spring, SpringLaw, law
+from hopper_pin.model.varied import SPEED, Varied
 
 __all__ = [
+    "SPEED",
     "Description",
     "Foot",
     "FootSpec",
@@ -29,6 +32,7 @@ __all__ = [
     "SpringLaw",
     "SpringSpec",
     "StateLayout",
+    "Varied",
     "from_description",
     "from_urdf",
     "law",

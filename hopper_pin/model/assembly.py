@@ -22,6 +22,7 @@ from hopper_pin.model.checks import PRISMATIC, check_base_and_plane
 from hopper_pin.model.files import Description, Inertial
 from hopper_pin.model.layout import StateLayout
 from hopper_pin.model.springs import Spring
+from hopper_pin.model.varied import is_section_coordinate
 
 DEFAULT_GRAVITY = 9.81
 MAX_GRAVITY = 1000.0
@@ -241,12 +242,12 @@ def resolve_overrides(
     """
     out: dict[tuple[str, str], object] = {}
     for name, text in overrides.items():
+        where = f"parameter {name}"
+        if is_section_coordinate(name):
+            raise HopperModelError(f"{where}: the forward speed is a parameter of the section; use --speed")
         if name not in reg:
             raise HopperModelError(unknown_parameter(name, reg))
         p = reg[name]
-        where = f"parameter {name}"
-        if p.field == "speed":
-            raise HopperModelError(f"{where}: the forward speed is a parameter of the section; use --speed")
         if p.field == "law":
             try:
                 springs.law(text)

@@ -2,9 +2,9 @@
 
 Names are ``LINK.mass``, ``LINK.inertia`` (``iyy`` about the link's CoM), ``JOINT.x`` and
 ``JOINT.z`` (the joint origin in its parent link's frame), ``JOINT.stiffness``, ``JOINT.rest``
-and ``JOINT.law`` for each sprung joint, ``foot.radius``, ``gravity``, and ``speed`` (the forward
-speed at apex, a parameter of the section rather than of the file). The paper's names are
-aliases where the model has their parts: ``trunk.mass`` and ``trunk.inertia`` (the pitch joint's
+and ``JOINT.law`` for each sprung joint, ``foot.radius`` and ``gravity``. The forward speed at
+apex is not among them: it is a coordinate of the apex section (``varied.py``). The paper's names
+are aliases where the model has their parts: ``trunk.mass`` and ``trunk.inertia`` (the pitch joint's
 child link), ``d`` (minus the ``z`` of the first joint below the trunk, the hip) and
 ``leg.inertia`` (the hip's child link). ``--set``, ``--free``, the JSON ``parameters`` and the
 Python API all use these names.
@@ -25,7 +25,6 @@ UNITS = {
     "law": "",
     "radius": "m",
     "gravity": "m/s^2",
-    "speed": "m/s",
 }
 
 
@@ -91,7 +90,6 @@ def build(
         add(Parameter(f"{joint}.law", "law", joint, "", f"spring law on {joint}: " + ", ".join(springs.LAWS)))
     add(Parameter("foot.radius", "radius", "", "m", "foot sphere radius r, 0 for a point foot"))
     add(Parameter("gravity", "gravity", "", "m/s^2", "gravitational acceleration g"))
-    add(Parameter("speed", "speed", "", "m/s", "forward speed xdot at apex (a parameter of the section)"))
     if trunk != "trunk":
         for f in ("mass", "inertia"):
             add(Parameter(f"trunk.{f}", f, trunk, UNITS[f], f"trunk {f} (link {trunk})", f"{trunk}.{f}"))
