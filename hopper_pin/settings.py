@@ -49,8 +49,6 @@ ANALYSES = ("fixed_point", "stability", "full")
 BACKENDS = ("auto", "python", "compiled", "generated")
 """The engines of a return map: the compiled core where installed (auto), the Python reference
 path, the core, the core on generated code."""
-BACKEND_ENVIRONMENT = "HOPPER_PIN_BACKEND"
-"""The environment variable that picks the default backend."""
 
 SCAN_GRIDS = ("default", "coarse")
 """The atlas's scan grids where no branch reached (``hopper atlas --scan``)."""

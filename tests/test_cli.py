@@ -183,12 +183,15 @@ def test_a_result_file_is_self_contained_and_never_runs_xacro(tmp_path, monkeypa
     assert out.returncode == 2 and "sha256" in out.stderr
 
 
-def test_the_backend_option_holds_while_the_arguments_are_checked(monkeypatch):
-    """``--backend python`` wins over the environment also for what the checks build (the
-    continuation's maps), not only for the run."""
+def test_the_backend_option_reaches_what_the_checks_build_and_the_environment_does_not(monkeypatch):
+    """``--backend python`` is passed to what the checks build (the continuation's maps), not set
+    in the environment; the environment chooses nothing."""
     from hopper_pin.cli.command import parse
+    from hopper_pin.dynamics import PinocchioDynamics
 
     monkeypatch.setenv("HOPPER_PIN_BACKEND", "bogus")
     invocation = parse(["continue", "--model", "chls", "--param", "hip.stiffness", "--backend", "python"])
     assert invocation.settings.maps.backend == "python"
-    assert run_cli("continue", "--model", "chls", "--param", "hip.stiffness").returncode == 2
+    assert invocation.settings.problem.map.backend is PinocchioDynamics
+    assert os.environ["HOPPER_PIN_BACKEND"] == "bogus"  # neither read nor set by the command
+    assert parse(["continue", "--model", "chls", "--param", "hip.stiffness"]).settings.maps.backend is None

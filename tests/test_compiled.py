@@ -309,11 +309,10 @@ def test_a_recorded_controlled_run_stays_on_python():
 def test_backend_names(monkeypatch):
     assert compiled.backend("python") is PinocchioDynamics
     assert compiled.backend("compiled") is CompiledDynamics
-    monkeypatch.setenv(compiled.BACKEND_ENVIRONMENT, "python")
-    assert compiled.backend() is PinocchioDynamics
-    assert hp.ApexMap(paper("chls_r0")).backend is PinocchioDynamics
-    monkeypatch.setenv(compiled.BACKEND_ENVIRONMENT, "auto")
+    monkeypatch.setenv("HOPPER_PIN_BACKEND", "python")  # read by nothing: the default is auto
     assert compiled.backend() is CompiledDynamics
+    assert compiled.backend("auto") is CompiledDynamics
+    assert hp.ApexMap(paper("chls_r0")).backend is CompiledDynamics
     with pytest.raises(hp.InputError, match="backend: expected one of auto, python, compiled"):
         compiled.backend("fast")
 

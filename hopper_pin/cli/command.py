@@ -14,18 +14,15 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import os
 import sys
 import threading
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from hopper_pin._version import __version__
 from hopper_pin.cli.common import NoResult, Parser, UsageError, one_line
 from hopper_pin.errors import HopperModelError, InputError
-from hopper_pin.settings import BACKEND_ENVIRONMENT
 
 COMMANDS = {
     "simulate": "hopper_pin.cli.simulate",
@@ -67,8 +64,7 @@ def parse(argv: Sequence[str]) -> Invocation:
     if getattr(args, "command", None) is None:
         raise UsageError(f"expected a subcommand: {', '.join(COMMANDS)}")
     module = importlib.import_module(args.module)
-    with _backend(args.backend):  # what the checks build (e.g. a branch's maps) uses it too
-        return Invocation(args.command, module.settings(args), module.run)
+    return Invocation(args.command, module.settings(args), module.run)
 
 
 def exit_status(name: str, action: Callable[[], int], debug: bool = False) -> int:
@@ -111,8 +107,7 @@ def main(argv: Sequence[str] | None = None, prog: str = "hopper") -> int:
 
     def action() -> int:
         invocation = parse(argv)
-        with _backend(invocation.settings.maps.backend):
-            return invocation.run(invocation.settings)
+        return invocation.run(invocation.settings)
 
     return exit_status(name, action, debug="--debug" in argv)
 
@@ -156,23 +151,6 @@ def _quiet_broken_pool() -> None:
 
     hook.hides_broken_pool = True
     threading.excepthook = hook
-
-
-@contextmanager
-def _backend(name: str | None) -> Iterator[None]:
-    """Run with the backend ``name`` (None: as the environment says) in ``HOPPER_PIN_BACKEND``,
-    which every map built in this process and its worker processes reads (and checks where it is
-    first used); restored after."""
-    before = os.environ.get(BACKEND_ENVIRONMENT)
-    if name is not None:
-        os.environ[BACKEND_ENVIRONMENT] = name
-    try:
-        yield
-    finally:
-        if before is None:
-            os.environ.pop(BACKEND_ENVIRONMENT, None)
-        else:
-            os.environ[BACKEND_ENVIRONMENT] = before
 
 
 def _alias(sub: str) -> Callable[[Sequence[str] | None], int]:

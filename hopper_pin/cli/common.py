@@ -20,7 +20,6 @@ from typing import TYPE_CHECKING
 
 from hopper_pin.errors import HopperModelError, InputError
 from hopper_pin.settings import (
-    BACKEND_ENVIRONMENT,
     BACKENDS,
     DEFAULT_ATOL,
     DEFAULT_MONODROMY,
@@ -44,7 +43,7 @@ LOCAL_DASHBOARD = "127.0.0.1:8787"
 @dataclass(frozen=True)
 class MapOptions:
     """How the commands' return maps are integrated: solve_ivp's relative and absolute
-    tolerances, and the engine (``--backend``; None: as ``HOPPER_PIN_BACKEND`` says, else auto)."""
+    tolerances, and the engine (``--backend``; None: auto, the compiled core where it is installed)."""
 
     rtol: float
     atol: float
@@ -106,8 +105,8 @@ def shared_options(
         choices=BACKENDS,
         default=None,
         help="return maps on the compiled core, on the core with generated code (CasADi, the casadi "
-        "extra; built once and cached) or on the Python reference path (default: "
-        f"${BACKEND_ENVIRONMENT}, else auto: compiled where it is installed)",
+        "extra; built once and cached) or on the Python reference path (default auto: compiled where "
+        "it is installed)",
     )
     if json_output:
         p.add_argument("--json", metavar="FILE", help="write the result as JSON to FILE")

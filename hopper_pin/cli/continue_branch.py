@@ -121,9 +121,7 @@ def settings(args: argparse.Namespace) -> ContinueSettings:
         hopper, param, speed = load_hopper(args, "utcs"), args.param, args.speed
     from hopper_pin.continuation import DoubledGaitBranch, GaitBranch
 
-    problem = (DoubledGaitBranch if steps == 2 else GaitBranch)(
-        hopper, param, speed, rtol=maps.rtol, atol=maps.atol
-    )
+    problem = (DoubledGaitBranch if steps == 2 else GaitBranch)(hopper, param, speed, **_map_options(maps))
     start = guess(args.guess, hopper) if args.guess else None
     return ContinueSettings(
         hopper, param, speed, problem, u0, label, args.switch, start, args.direction, args.ds, args.ds_min,
@@ -151,7 +149,7 @@ def run(s: ContinueSettings) -> int:
     with progress_bar(s.quiet, "continue") as progress:
         if s.switch:
             problem, branch = switch_gait_branch(
-                s.hopper, s.parameter, s.speed, u0, s.label, map_options={"rtol": s.maps.rtol, "atol": s.maps.atol},
+                s.hopper, s.parameter, s.speed, u0, s.label, map_options=_map_options(s.maps),
                 progress=progress, **options,
             )  # fmt: skip
         elif s.direction == "both":
@@ -178,6 +176,13 @@ def run(s: ContinueSettings) -> int:
     for path in written:
         print(f"wrote {path}")
     return 0
+
+
+def _map_options(maps: MapOptions) -> dict:
+    """The branch problems' return-map options: the tolerances and the engine's dynamics class."""
+    from hopper_pin.engine import backend
+
+    return {"rtol": maps.rtol, "atol": maps.atol, "backend": backend(maps.backend)}
 
 
 def _write_restarts(out: Path, branch, problem, hopper: Hopper) -> list[Path]:

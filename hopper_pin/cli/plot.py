@@ -82,7 +82,7 @@ def settings(args: argparse.Namespace) -> PlotSettings:
 
 
 def run(s: PlotSettings) -> int:
-    from hopper_pin.dynamics import PinocchioDynamics
+    from hopper_pin.engine import backend
     from hopper_pin.hybrid import simulate
     from hopper_pin.viz import (
         energy_figure,
@@ -102,7 +102,7 @@ def run(s: PlotSettings) -> int:
         if not result.success:
             print(f"{name}: no cycle ({result.message}); no figures")
             continue
-        dyn = PinocchioDynamics(hopper)
+        dyn = backend(s.maps.backend)(hopper)
         one = simulate(dyn, result.x, 1, rtol=s.maps.rtol, atol=s.maps.atol, record=True)
         title = name.upper()
         base = s.out / name

@@ -198,8 +198,8 @@ def run(s: StabilizeSettings) -> int:
     from hopper_pin.gaits import find_gait
     from hopper_pin.io import stabilize_to_json, write
 
-    hopper, inputs, c = s.hopper, s.inputs, s.closed_loop
-    gait = find_gait(hopper, s.speed, analysis="fixed_point")
+    hopper, inputs, c, engine = s.hopper, s.inputs, s.closed_loop, s.maps.backend
+    gait = find_gait(hopper, s.speed, analysis="fixed_point", backend=engine)
     if not gait.fixed_points:
         raise NoResult(f"no fixed point at {s.speed:g} m/s to stabilize ({gait.message})")
     n, m = hopper.layout.section_size, len(inputs.names)
@@ -208,8 +208,8 @@ def run(s: StabilizeSettings) -> int:
         law = K
         print(f"{hopper.name}: the passive gait at {s.speed:g} m/s, no feedback")
     else:
-        cycle = controlled_cycle(hopper, gait.x, inputs)
-        lin = linearize_step(hopper, cycle, inputs)
+        cycle = controlled_cycle(hopper, gait.x, inputs, backend=engine)
+        lin = linearize_step(hopper, cycle, inputs, backend=engine)
         d = design(lin, c.controller, s.q * np.eye(n), s.r * np.eye(m))
         K, law = d.K, d.law
         open_loop = np.abs(np.linalg.eigvals(lin.A))
@@ -225,7 +225,7 @@ def run(s: StabilizeSettings) -> int:
               f"(|mu|: {', '.join(f'{abs(m):.3g}' for m in d.multipliers)}); "
               f"gait sensitivity norm {gait_sensitivity_norm(lin, K, hopper):.4g}")  # fmt: skip
     ground = ground_profile(c.hops, c.ground_noise, c.step_down, seed=c.seed)
-    run = run_closed_loop(hopper, lin, law, ground)
+    run = run_closed_loop(hopper, lin, law, ground, backend=engine)
     print(
         f"  {run.survived} of {run.hops} hops (ground noise {c.ground_noise:g} m, step down {c.step_down:g} m, "
         f"seed {c.seed})" + (f"; fell: {run.fall}" if run.fall else "")
@@ -237,11 +237,11 @@ def run(s: StabilizeSettings) -> int:
     extra = {}
     if s.robustness and c.controller != "passive":
         extra = {
-            "largest_step_down": largest_step(hopper, lin, law),
-            "largest_step_up": largest_step(hopper, lin, law, up=True),
+            "largest_step_down": largest_step(hopper, lin, law, backend=engine),
+            "largest_step_up": largest_step(hopper, lin, law, up=True, backend=engine),
         }
         with executor(s.scheduler, s.workers) as (pool, _):
-            extra["basin_fraction"] = basin(hopper, lin, law, executor=pool)
+            extra["basin_fraction"] = basin(hopper, lin, law, executor=pool, backend=engine)
         print("  largest step down {largest_step_down:.3g} m, up {largest_step_up:.3g} m recovered; "
               "basin fraction {basin_fraction:.2f} (z +-2 cm x xdot +-0.2 m/s, 5 x 5)".format(**extra))  # fmt: skip
     if s.json:

@@ -139,7 +139,7 @@ def settings(args: argparse.Namespace) -> ViewSettings:
 
 
 def run(s: ViewSettings) -> int:
-    from hopper_pin.dynamics import PinocchioDynamics
+    from hopper_pin.engine import backend
     from hopper_pin.hybrid import simulate
     from hopper_pin.viz import frames_from, repeat_period, repeat_trace, stabilized_frames
 
@@ -152,7 +152,16 @@ def run(s: ViewSettings) -> int:
     if s.stabilized is not None:
         c = s.stabilized
         shown = stabilized_frames(
-            s.hopper, apex, c.controller, c.hops, c.ground_noise, c.step_down, c.seed, s.fps, s.playback
+            s.hopper,
+            apex,
+            c.controller,
+            c.hops,
+            c.ground_noise,
+            c.step_down,
+            c.seed,
+            s.fps,
+            s.playback,
+            s.maps.backend,
         )
         if shown is None:
             raise NoResult("nothing to show: the stabilized run recorded no hop")
@@ -160,7 +169,7 @@ def run(s: ViewSettings) -> int:
             raise UsageError(f"--hops {c.hops}: more than {MAX_FRAMES} frames; lower --fps or --hops")
         print(f"{shown.message}; {len(shown.frames.t)} frames")
         return _show(s, shown.frames, shown.trace, shown.ground)
-    dyn = PinocchioDynamics(s.hopper)
+    dyn = backend(s.maps.backend)(s.hopper)
     open_loop = s.open_loop or s.from_apex
     sim = simulate(dyn, apex, s.cycles if open_loop else 1, rtol=s.maps.rtol, atol=s.maps.atol, record=True)
     if len(sim.trajectory.t) < 2 or (not open_loop and not sim.success):

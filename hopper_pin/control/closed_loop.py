@@ -19,7 +19,7 @@ import numpy as np
 from hopper_pin.control.controllers import RUN_ATOL, RUN_RTOL, StepFeedback, feedback
 from hopper_pin.control.cycle import StepLinearization
 from hopper_pin.control.laws import Law
-from hopper_pin.engine.compiled import backend
+from hopper_pin.engine.compiled import backend as dynamics_class
 from hopper_pin.errors import HopperModelError
 from hopper_pin.gaits.analysis import apex_energy
 from hopper_pin.hybrid.simulation import simulate
@@ -50,13 +50,15 @@ class ClosedLoopRun:
 
 
 def run_closed_loop(hopper: Hopper, lin: StepLinearization, K: Law, ground: Sequence[float],
-                    start: np.ndarray | None = None, record: bool = False) -> ClosedLoopRun:  # fmt: skip
+                    start: np.ndarray | None = None, record: bool = False, *,
+                    backend: str | None = None) -> ClosedLoopRun:  # fmt: skip
     """Hop over the ground heights ``ground`` (m, one per touchdown; len = hops) under
     ``u = u* - K (x - x*)`` or the predictive law ``K`` (:func:`feedback`) from the apex ``start``
     (default the cycle's), one simulated step per hop with the ground shift at each apex;
-    ``record`` keeps every hop's trajectory (``hopper view --stabilized``)."""
+    ``record`` keeps every hop's trajectory (``hopper view --stabilized``); on the engine
+    ``backend`` (``compiled.backend_name``)."""
     cycle = lin.cycle
-    dyn = backend()(hopper)
+    dyn = dynamics_class(backend)(hopper)
     iz = hopper.layout.index("z")
     ground = np.asarray(ground, dtype=float)
     law = feedback(hopper, lin, K, dyn)
@@ -129,22 +131,23 @@ def ground_profile(hops: int, noise: float = 0.0, step_down: float = 0.0, at: in
     return h
 
 
-def recovers(hopper: Hopper, lin: StepLinearization, K: Law, ground: np.ndarray, tol: float = 1e-2) -> bool:
+def recovers(hopper: Hopper, lin: StepLinearization, K: Law, ground: np.ndarray, tol: float = 1e-2, *,
+             backend: str | None = None) -> bool:  # fmt: skip
     """The hopper keeps hopping over ``ground`` and ends within ``tol`` of the cycle (every
     section coordinate, in its own unit; the apex height measured from the last ground)."""
-    run = run_closed_loop(hopper, lin, K, ground)
+    run = run_closed_loop(hopper, lin, K, ground, backend=backend)
     return run.fall is None and bool(np.abs(run.apexes[-1] - lin.cycle.x).max() < tol)
 
 
 def largest_step(hopper: Hopper, lin: StepLinearization, K: Law, up: bool = False, hops: int = 150,
-                 high: float = 0.25, resolution: float = 1e-3) -> float:  # fmt: skip
+                 high: float = 0.25, resolution: float = 1e-3, *, backend: str | None = None) -> float:  # fmt: skip
     """The largest single step down (or up) of the ground, at the 10th touchdown, from which the
     hopper recovers (``recovers``: still hopping after ``hops`` hops, within 1e-2 of the cycle);
     bisection to ``resolution`` m, 0 if not even that, ``high`` if that too."""
     sign = -1.0 if up else 1.0
 
     def ok(h: float) -> bool:
-        return recovers(hopper, lin, K, ground_profile(hops, step_down=sign * h))
+        return recovers(hopper, lin, K, ground_profile(hops, step_down=sign * h), backend=backend)
 
     if not ok(resolution):
         return 0.0
@@ -158,13 +161,13 @@ def largest_step(hopper: Hopper, lin: StepLinearization, K: Law, up: bool = Fals
 
 
 def _basin_point(args) -> bool:
-    spec, lin, K, dx, hops = args
-    run = run_closed_loop(spec.load(), lin, K, np.zeros(hops), start=lin.cycle.x + dx)
+    spec, lin, K, dx, hops, backend = args
+    run = run_closed_loop(spec.load(), lin, K, np.zeros(hops), start=lin.cycle.x + dx, backend=backend)
     return run.fall is None and bool(np.abs(run.apexes[-1] - lin.cycle.x).max() < 1e-2)
 
 
 def basin(hopper: Hopper, lin: StepLinearization, K: Law, dz: float = 0.02, dxdot: float = 0.2,
-          points: int = 5, hops: int = 150, executor=None) -> float:  # fmt: skip
+          points: int = 5, hops: int = 150, executor=None, *, backend: str | None = None) -> float:  # fmt: skip
     """The fraction of a ``points x points`` grid of apex perturbations (height +-``dz`` m,
     forward speed +-``dxdot`` m/s) from which the closed loop returns within 1e-2 of the cycle in
     ``hops`` hops; on ``executor`` (any concurrent.futures Executor) when given."""
@@ -174,6 +177,6 @@ def basin(hopper: Hopper, lin: StepLinearization, K: Law, dz: float = 0.02, dxdo
         for b in np.linspace(-dxdot, dxdot, points):
             dx = np.zeros(layout.section_size)
             dx[layout.index("z")], dx[layout.index("xdot")] = a, b
-            tasks.append((hopper.spec, lin, K, dx, hops))
+            tasks.append((hopper.spec, lin, K, dx, hops, backend))
     results = list(executor.map(_basin_point, tasks)) if executor else [_basin_point(t) for t in tasks]
     return float(np.mean(results))

@@ -14,7 +14,7 @@ import scipy.optimize
 from hopper_pin.control.cycle import StepLinearization, state_entries, step_map
 from hopper_pin.control.inputs import AT_BOTTOM, AT_TOUCHDOWN, StepInputs
 from hopper_pin.control.laws import Law, Predictive, Update, WithinStepLQR
-from hopper_pin.engine.compiled import backend
+from hopper_pin.engine.compiled import backend as dynamics_class
 from hopper_pin.model.hopper import Hopper
 
 RUN_RTOL, RUN_ATOL = 1e-9, 1e-11
@@ -136,7 +136,7 @@ def feedback(hopper: Hopper, lin: StepLinearization, K: Law, dyn=None) -> StepFe
         )
     if not isinstance(K, Predictive):
         return StepFeedback(inputs, cycle.x, cycle.u, K)
-    dyn = backend()(hopper) if dyn is None else dyn
+    dyn = dynamics_class()(hopper) if dyn is None else dyn
 
     def step(x: np.ndarray, u: np.ndarray) -> np.ndarray | None:
         return step_map(hopper, inputs, x, u, RUN_RTOL, RUN_ATOL, dyn)

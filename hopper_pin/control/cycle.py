@@ -24,7 +24,7 @@ from hopper_pin.control.inputs import (
     default_bounds,
     within_step,
 )
-from hopper_pin.engine.compiled import backend
+from hopper_pin.engine.compiled import backend as dynamics_class
 from hopper_pin.errors import HopperModelError, InputError
 from hopper_pin.gaits.newton_method import (
     NewtonResult,
@@ -45,8 +45,8 @@ RTOL, ATOL = 1e-11, 1e-13
 def step_map(hopper: Hopper, inputs: StepInputs, x: np.ndarray, u: np.ndarray, rtol: float = RTOL,
              atol: float = ATOL, dyn=None) -> np.ndarray | None:  # fmt: skip
     """``P(x; u)``: the apex section state one step later with the inputs ``u`` (None: a fall),
-    on ``dyn`` (default the backend's dynamics of ``hopper``)."""
-    sim = _one_step(backend()(hopper) if dyn is None else dyn, x, Fixed(inputs, u), rtol, atol)
+    on ``dyn`` (default the default backend's dynamics of ``hopper``)."""
+    sim = _one_step(dynamics_class()(hopper) if dyn is None else dyn, x, Fixed(inputs, u), rtol, atol)
     return None if sim is None else sim.apexes[-1]
 
 
@@ -71,11 +71,11 @@ class ControlledCycle:
 
 
 def controlled_cycle(hopper: Hopper, x0: np.ndarray, inputs: StepInputs, tol: float = 1e-10,
-                     max_iter: int = 20) -> ControlledCycle:  # fmt: skip
+                     max_iter: int = 20, *, backend: str | None = None) -> ControlledCycle:  # fmt: skip
     """Newton's method for ``P(x; u) = x`` with ``xdot`` held at ``x0``'s, the other section
     coordinates and the first input set within the step (at touchdown or at the bottom) unknown
-    (every other input at the model's value). InputError if there is no such input or Newton
-    fails."""
+    (every other input at the model's value), on the engine ``backend`` (``compiled.backend_name``).
+    InputError if there is no such input or Newton fails."""
     layout = hopper.layout
     k = layout.index("xdot")
     free = [i for i in range(layout.section_size) if i != k]
@@ -87,6 +87,7 @@ def controlled_cycle(hopper: Hopper, x0: np.ndarray, inputs: StepInputs, tol: fl
         )
     u0 = np.array([float(hopper.value(base_name(n))) for n in inputs.names])
     j = td[0]
+    dyn = dynamics_class(backend)(hopper)
 
     def unpack(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x = np.array(x0, dtype=float)
@@ -97,7 +98,7 @@ def controlled_cycle(hopper: Hopper, x0: np.ndarray, inputs: StepInputs, tol: fl
 
     def residual(w: np.ndarray) -> np.ndarray | None:
         x, u = unpack(w)
-        value = step_map(hopper, inputs, x, u)
+        value = step_map(hopper, inputs, x, u, dyn=dyn)
         return None if value is None else value - x
 
     w = np.append(np.asarray(x0, dtype=float)[free], u0[j])
@@ -209,11 +210,11 @@ def _step_and_events(
 
 
 def linearize_step(
-    hopper: Hopper, cycle: ControlledCycle, inputs: StepInputs, h: float = 1e-5
+    hopper: Hopper, cycle: ControlledCycle, inputs: StepInputs, h: float = 1e-5, *, backend: str | None = None
 ) -> StepLinearization:
     """``A``, ``B`` and the event states' derivatives by Richardson-extrapolated central
-    differences (steps ``h`` and ``2h``; each difference one simulated step)."""
-    dyn = backend()(hopper)
+    differences (steps ``h`` and ``2h``; each difference one simulated step on ``backend``)."""
+    dyn = dynamics_class(backend)(hopper)
     n = hopper.layout.section_size
     at = _step_and_events(hopper, inputs, cycle.x, cycle.u, dyn)
     Dx = _richardson(lambda x: _step_and_events(hopper, inputs, x, cycle.u, dyn), cycle.x, h)
@@ -231,13 +232,16 @@ def linearized(
     x: np.ndarray,
     names: Sequence[str] = DEFAULT_INPUTS,
     bounds: Mapping[str, tuple[float, float]] | None = None,
+    *,
+    backend: str | None = None,
 ) -> StepLinearization:
     """The inputs ``names`` with ``bounds`` (default :func:`default_bounds`), their controlled cycle
-    from the section state ``x`` and the step map's linearization there: what a law is designed
-    on."""
+    from the section state ``x`` and the step map's linearization there (on ``backend``): what a
+    law is designed on."""
     StepInputs.parse(hopper, names)  # the names, before their bounds read the model's values
     inputs = StepInputs.parse(hopper, names, default_bounds(hopper, names) if bounds is None else bounds)
-    return linearize_step(hopper, controlled_cycle(hopper, x, inputs), inputs)
+    cycle = controlled_cycle(hopper, x, inputs, backend=backend)
+    return linearize_step(hopper, cycle, inputs, backend=backend)
 
 
 def passive_loop(hopper: Hopper, x: np.ndarray, inputs: StepInputs) -> tuple[StepLinearization, np.ndarray]:

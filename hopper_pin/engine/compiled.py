@@ -17,16 +17,15 @@ Backends by name: ``"python"`` (:class:`PinocchioDynamics`), ``"compiled"``
 (:class:`CompiledDynamics`), ``"generated"`` (:class:`GeneratedDynamics`: the compiled core with
 its right-hand sides and the variational equations' flow Jacobians from code that CasADi
 generates from Pinocchio's algorithms, ``codegen.py``; needs the ``casadi`` extra), ``"auto"``
-(compiled where it imports, else Python). The default
-comes from the environment variable ``HOPPER_PIN_BACKEND`` (``auto`` when unset), which the
-commands' ``--backend`` option sets, so that worker processes inherit it.
+(compiled where it imports, else Python), the default. The backend is always passed (the
+commands' ``--backend``, the tasks sent to worker processes); nothing reads it from the
+environment.
 """
 
 from __future__ import annotations
 
 import hashlib
 import importlib
-import os
 import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
@@ -49,7 +48,7 @@ from hopper_pin.hybrid.recording import FLIGHT, STANCE, Recorder
 from hopper_pin.hybrid.simulation import MAX_PHASE_EVALUATIONS, MAX_PHASE_TIME, Simulation, Step
 from hopper_pin.hybrid.table_walk import apex_fall, phase_fall
 from hopper_pin.hybrid.variational import VariationalResult
-from hopper_pin.settings import BACKEND_ENVIRONMENT, BACKENDS
+from hopper_pin.settings import BACKENDS
 
 BATCH_CHUNK = 64
 """Rows of a batch per call of the core (``CoreEngine.apex_batch``)."""
@@ -146,11 +145,11 @@ def unavailable() -> str | None:
 
 
 def backend_name(name: str | None = None) -> str:
-    """The backend ``name`` resolves to (``"python"`` or ``"compiled"``): ``None`` reads
-    ``HOPPER_PIN_BACKEND``; ``"auto"`` is compiled where the core imports. InputError for an
-    unknown name, or for ``"compiled"`` when the core does not import (naming why)."""
+    """The backend ``name`` resolves to (``"python"``, ``"compiled"`` or ``"generated"``): ``None``
+    and ``"auto"`` are compiled where the core imports, else python. InputError for an unknown
+    name, or for ``"compiled"`` or ``"generated"`` where it cannot run (naming why)."""
     if name is None:
-        name = os.environ.get(BACKEND_ENVIRONMENT, "auto") or "auto"
+        name = "auto"
     if name not in BACKENDS:
         raise InputError(f"backend: expected one of {', '.join(BACKENDS)}, got {name!r}")
     why = unavailable()

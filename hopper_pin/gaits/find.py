@@ -178,8 +178,8 @@ def find_gait(
     Pinocchio backend; ``"fd"``: central differences). Distinct fixed
     points are all reported: passive cycles (``|speed mismatch| <= max_speed_mismatch``, m/s)
     first, then by ``|speed mismatch|``; ``success`` means a passive cycle was found.
-    ``backend`` (``"python"``, ``"compiled"``, ``"auto"``; None: ``HOPPER_PIN_BACKEND``, else
-    auto) says which implementation evaluates the return maps (``hopper_pin.engine``).
+    ``backend`` (``"auto"``, the default, ``"python"``, ``"compiled"``, ``"generated"``) says which
+    engine evaluates the return maps (``hopper_pin.engine.backend_name``).
     """
     _check_arguments(speed, max_speed_mismatch, monodromy, analysis)
     fixed = {"xdot": float(speed), **{k: float(v) for k, v in (fix or {}).items() if k != "xdot"}}

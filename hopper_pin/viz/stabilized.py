@@ -32,14 +32,15 @@ def stabilized_frames(
     seed: int,
     fps: float,
     playback: float,
+    backend: str | None = None,
 ) -> StabilizedView | None:
     """The run from the gait at ``apex`` under ``controller`` (lqr, lqr-within or mpc) over
     ``hops`` touchdowns of a ground with noise ``ground_noise`` (m, std) and a drop of
-    ``step_down`` (m) at the 10th; None where it recorded no hop."""
-    lin = linearized(hopper, apex)
+    ``step_down`` (m) at the 10th, on the engine ``backend``; None where it recorded no hop."""
+    lin = linearized(hopper, apex, backend=backend)
     law = design(lin, controller).law
     ground = ground_profile(hops, ground_noise, step_down, seed=seed)
-    run = run_closed_loop(hopper, lin, law, ground, record=True)
+    run = run_closed_loop(hopper, lin, law, ground, record=True, backend=backend)
     if not run.recorded:
         return None
     frames = stitch(
