@@ -1,6 +1,8 @@
-"""The generated tier (codegen.py) against the compiled core's direct Pinocchio calls: the terms
-at random states, whole gaits of the paper's models, refusal of code that does not fit the model,
-the cache, and the CLI's ``--backend generated``.
+"""The generated tier's own machinery (codegen.py): its code against the direct Pinocchio calls
+of the same core, refusal of code that does not fit the model, the cache, the compilation of
+the generator's parts, the fallback to direct calls where code cannot be built, and the CLI's
+``--backend generated``. Its results against the Python path are the engine contract's
+(``test_engines*.py``).
 
 The generator is compiled once per machine (about 2 minutes on 2 cores) into the user's cache
 (``codegen.cache_dir``); CI installs CasADi with the test extra and sets
@@ -13,16 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_compiled import (
-    CASES,
-    CONTROLLED,
-    REGRESSION,
-    ROBOTS,
-    assert_same_simulation,
-    gaits_agree,
-    paper,
-    sensitivities_agree,
-)
+from engine_cases import ROBOTS
 
 import hopper_pin as hp
 from hopper_pin.engine import codegen, compiled
@@ -57,32 +50,6 @@ def test_generated_terms_and_jacobians_agree_with_the_direct_calls(name, hopper)
         assert close(gen.flight_flow(y), direct.flight_flow(y), 1e-12), name
         for mode in (0, 1):
             assert close(gen.flow_jacobian(mode, y, generated=True), gen.flow_jacobian(mode, y), 1e-11), name
-
-
-@pytest.mark.parametrize("case", CASES)
-def test_gaits_on_generated_code_agree_with_the_direct_core(case):
-    """find_gait on the core with and without generated code (also the period and stance time)."""
-    gaits_agree(case, "compiled", "generated")
-
-
-def test_exact_monodromy_and_parameter_sensitivities_on_generated_jacobians():
-    """DP and dP/dp from the variational equations on the generated Jacobians against the direct
-    core's (foot.radius changes the model, so its perturbed models get code of their own)."""
-    sensitivities_agree(CompiledDynamics, GeneratedDynamics)
-
-
-@pytest.mark.parametrize("what", CONTROLLED)
-def test_controlled_runs_on_generated_code_agree_with_the_direct_core(what):
-    """A held joint's new rest keeps stance on generated code and runs flight on direct calls
-    (the generated flight code is for the old lock): the same steps as the direct core."""
-    hopper = paper("chls_r0")
-    x = np.array(REGRESSION["chls_r0"]["apex"])
-    a = hp.simulate(CompiledDynamics(hopper), x, 3, controller=CONTROLLED[what](hopper))
-    dyn = GeneratedDynamics(hopper)
-    assert dyn.generated
-    b = hp.simulate(dyn, x, 3, controller=CONTROLLED[what](hopper))
-    assert a.success
-    assert_same_simulation(a, b, 1e-10)
 
 
 def test_code_generated_for_another_model_is_refused():
