@@ -1,12 +1,16 @@
-"""The compiled core (``hopper_pin/engine/_core``, C++ on Pinocchio's C++ API) behind today's types.
+"""The compiled core (``hopper_pin/engine/_core``, C++ on Pinocchio's C++ API) as an engine
+(:class:`hopper_pin.hybrid.Engine`).
 
-:class:`CompiledDynamics` is :class:`~hopper_pin.dynamics.terms.PinocchioDynamics` with a C++ twin of
-its hybrid step: ``hybrid.simulate`` hands it every simulation without a controller (recorded
-ones too: the trajectory comes back with scipy's own dense-output objects around the core's
-coefficients), and gets back a :class:`~hopper_pin.hybrid.simulation.Simulation` of the same events, steps
-and falls; ``variational.variational_monodromy`` hands it the exact ``DP`` and ``dP/dp``. The C++ integrator follows scipy's DOP853 step for step, so the two paths agree to
-round-off (``tests/test_compiled.py``: 1e-10 on the paper's models and the example robots). The
-Python path stays the reference, and the fallback wherever the extension does not import.
+:class:`CompiledDynamics` is :class:`~hopper_pin.dynamics.terms.PinocchioDynamics` with the core
+beside it, which walks the hybrid system's own table (``hybrid/phases.py``, handed over as codes
+by :meth:`CoreCodes.table`): ``hybrid.simulate`` hands it every simulation without a controller
+(recorded ones too: the trajectory comes back with scipy's own dense-output objects around the
+core's coefficients) and gets back a :class:`~hopper_pin.hybrid.simulation.Simulation` of the
+same events, steps and falls; a run with a controller goes through ``hybrid.run_steps`` on a
+:class:`CoreStepper`; ``variational.variational_monodromy`` gets the exact ``DP`` and ``dP/dp``.
+The C++ integrator follows scipy's DOP853 step for step, so the engines agree to round-off
+(``tests/test_engines*.py``). The Python path stays the reference, and the fallback wherever the
+extension does not import.
 
 The model crosses to C++ as Pinocchio's own serialization of the model the Python loader built
 and checked (``Model.saveToString``), so the two paths cannot disagree about the robot; the
