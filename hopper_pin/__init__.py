@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 
 from hopper_pin._version import __version__
 from hopper_pin.errors import HopperModelError, InputError
+from hopper_pin.settings import NewtonOptions, Tolerances
 
 _HOMES = {
     "PinocchioDynamics": "hopper_pin.dynamics",
@@ -81,6 +82,7 @@ __all__ = [
     "HopperModelError",
     "HopperSpec",
     "InputError",
+    "NewtonOptions",
     "MapValue",
     "Monodromy",
     "NewtonStatus",
@@ -89,6 +91,7 @@ __all__ = [
     "ReturnMap",
     "Simulation",
     "StateLayout",
+    "Tolerances",
     "__version__",
     "find_gait",
     "load",

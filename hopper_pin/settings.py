@@ -8,6 +8,7 @@ speeds in m/s.
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass
 
 from hopper_pin.errors import InputError
 
@@ -69,3 +70,34 @@ def check_tolerances(rtol: float, atol: float, names: tuple[str, str] = ("rtol",
         )
     if not 0 < atol <= TOL_MAX:
         raise InputError(f"{names[1]}: expected 0 < {names[1]} <= {TOL_MAX:g}, got {atol:g}")
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """solve_ivp's tolerances of the return map, ``rtol`` and ``atol`` (in the state's units: m,
+    rad, m/s, rad/s), and of the maps a central difference takes, ``fd_rtol`` and ``fd_atol``
+    (tighter, so that the differences over ``2 eps`` are not round-off); checked as
+    :func:`check_tolerances` says."""
+
+    rtol: float = DEFAULT_RTOL
+    atol: float = DEFAULT_ATOL
+    fd_rtol: float = FD_RTOL
+    fd_atol: float = FD_ATOL
+
+    def __post_init__(self) -> None:
+        check_tolerances(self.rtol, self.atol)
+        check_tolerances(self.fd_rtol, self.fd_atol, ("fd_rtol", "fd_atol"))
+
+
+@dataclass(frozen=True)
+class NewtonOptions:
+    """Newton's method of the gait search: the first step length ``rho`` (0 < rho <= 1, halved
+    while a trial point falls or does not lower the residual), the tolerance ``tol`` on
+    ``max|P(x) - x|`` (in the section's units: m, rad, m/s, rad/s), at most ``max_iter`` steps,
+    and the central-difference step ``eps`` on the section coordinates (a parameter ``p`` gets
+    ``eps * max(1, |p|)``)."""
+
+    rho: float = 1.0
+    tol: float = 1e-10
+    max_iter: int = 30
+    eps: float = DEFAULT_EPS

@@ -21,6 +21,7 @@ from conftest import run_cli
 import hopper_pin as hp
 from hopper_pin.atlas.tasks import AtlasGrid, AtlasSettings, AtlasTask, Axis, fingerprint, run
 from hopper_pin.errors import InputError
+from hopper_pin.settings import NewtonOptions, Tolerances
 
 needs_browser = pytest.mark.skipif(
     not (shutil.which("chromium") or shutil.which("chromium-browser"))
@@ -89,7 +90,13 @@ def test_cells_are_fixed_points_and_the_special_point_is_where_the_force_changes
     # an independent check: find_gait at one cell from the stored guess finds the same apex
     r = next(c for c in cells if c["speed"] == 5.1 and c["hip.stiffness"] == 11.0)
     hopper = hp.load("chls").with_parameters({"hip.stiffness": 11.0})
-    gait = hp.find_gait(hopper, 5.1, rtol=1e-9, atol=1e-11, tol=1e-8, analysis="fixed_point")
+    gait = hp.find_gait(
+        hopper,
+        5.1,
+        solver=NewtonOptions(tol=1e-8),
+        tolerances=Tolerances(1e-9, 1e-11),
+        analysis="fixed_point",
+    )
     names = hopper.layout.section_names
     np.testing.assert_allclose(gait.x, [r[n] for n in names], atol=1e-6)
     # the NG point of the K_h = 9 slice: the minimum vertical force changes sign across it

@@ -17,6 +17,7 @@ from hopper_pin.hybrid.phases import hopper_system
 from hopper_pin.hybrid.resets import ImpactReset
 from hopper_pin.hybrid.variational import variational_monodromy
 from hopper_pin.maps.poincare import monodromy
+from hopper_pin.settings import Tolerances
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "robots" / "examples"
 MODELS = ["chls", "chcs", "utls", "utcs", "utes"]
@@ -128,7 +129,7 @@ def test_multipliers_against_richardson_and_in_the_tolerance(fixed_points, name)
 def test_a_conservative_cycle_has_its_energy_multiplier_at_one():
     """CHLS with the energy-neutral hip stiffness (README, "Free parameters")."""
     hopper = hp.load("chls", overrides={"hip.stiffness": 8.845622})
-    x = hp.find_gait(hopper, 5.0, analysis="fixed_point", rtol=1e-12, atol=1e-13).x
+    x = hp.find_gait(hopper, 5.0, analysis="fixed_point", tolerances=Tolerances(1e-12, 1e-13)).x
     dyn = PinocchioDynamics(hopper)
     dp = variational_monodromy(dyn, x).matrix
     eig = eigen_analysis(dp, dp, energy_gradient(dyn, x))

@@ -12,6 +12,7 @@ from hopper_pin.dynamics.terms import PinocchioDynamics
 from hopper_pin.gaits.solver import GaitProblem, newton
 from hopper_pin.maps.poincare import monodromy, return_map
 from hopper_pin.model.paper_tables import CHLS_LEADING_EIGENVALUES_TEXT, TABLE_II
+from hopper_pin.settings import Tolerances
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -70,7 +71,7 @@ def free_stiffness(gaits):
     start = gaits["chls"].best.apex
     return {
         rtol: hp.find_gait(
-            hp.load("chls"), 5.0, guess=start, free=("hip.stiffness",), rtol=rtol, atol=rtol / 10
+            hp.load("chls"), 5.0, guess=start, free=("hip.stiffness",), tolerances=Tolerances(rtol, rtol / 10)
         )
         for rtol in (1e-10, 1e-12)
     }
@@ -223,7 +224,7 @@ def test_energy_neutral_cycle_is_the_root_of_the_liftoff_stretch_along_a_branch(
     from hopper_pin.continuation import GaitBranch, branch_rows, continue_branch
 
     hopper = hp.load("chls")
-    start = hp.find_gait(hopper, 5.0, rtol=1e-10, atol=1e-11, analysis="fixed_point")
+    start = hp.find_gait(hopper, 5.0, tolerances=Tolerances(1e-10, 1e-11), analysis="fixed_point")
     problem = GaitBranch(hopper, "hip.stiffness", 5.0, rtol=1e-10, atol=1e-11)
     branch = continue_branch(problem, problem.start(start.x), direction=-1, ds=0.2, max_points=6)
     (en,) = [r for r in branch_rows(problem, branch) if r["label"] == "EN"]

@@ -43,6 +43,8 @@ from hopper_pin.settings import (
     DEFAULT_SPEED,
     MAX_SPEED,
     SCAN_GRIDS,
+    NewtonOptions,
+    Tolerances,
 )
 
 MAX_AXIS_POINTS = 10_000
@@ -327,9 +329,9 @@ def _search(hopper: Hopper, name: str, lam: float, speed: float, s: AtlasSetting
     """Apex states of the fixed points ``find_gait`` finds at ``name = lam`` (passive or not)."""
     hopper, speed = Varied(name).at(hopper, lam, speed)
     result = find_gait(
-        hopper, speed, rtol=s.rtol, atol=s.atol, tol=s.tol, scan_grid=s.scan,
-        scan_candidates=s.scan_candidates, max_iter=s.max_iter, analysis="fixed_point", max_speed_mismatch=s.max_speed_mismatch,
-        backend=s.backend,
+        hopper, speed, solver=NewtonOptions(tol=s.tol, max_iter=s.max_iter), tolerances=Tolerances(s.rtol, s.atol),
+        scan_grid=s.scan, scan_candidates=s.scan_candidates, analysis="fixed_point",
+        max_speed_mismatch=s.max_speed_mismatch, backend=s.backend,
     )  # fmt: skip
     return [fp.apex for fp in result.fixed_points]
 

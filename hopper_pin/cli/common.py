@@ -28,6 +28,7 @@ from hopper_pin.settings import (
     MAX_SPEED,
     MODEL_NAMES,
     MONODROMY_METHODS,
+    Tolerances,
     check_tolerances,
 )
 
@@ -48,6 +49,11 @@ class MapOptions:
     rtol: float
     atol: float
     backend: str | None
+
+    @property
+    def tolerances(self) -> Tolerances:
+        """The tolerances as the library takes them (central differences at their defaults)."""
+        return Tolerances(self.rtol, self.atol)
 
 
 class UsageError(Exception):
@@ -355,7 +361,7 @@ def passive_cycle(
 
     with progress_bar(quiet, desc) as progress:
         return find_gait(
-            hopper, speed, guess=guess, rtol=maps.rtol, atol=maps.atol, analysis="fixed_point", monodromy=monodromy,
+            hopper, speed, guess=guess, tolerances=maps.tolerances, analysis="fixed_point", monodromy=monodromy,
             progress=progress, backend=maps.backend,
         )  # fmt: skip
 

@@ -26,7 +26,7 @@ from hopper_pin.cli.common import (
     shared_options,
     workers,
 )
-from hopper_pin.settings import ANALYSES, DEFAULT_EPS, DEFAULT_MAX_SPEED_MISMATCH
+from hopper_pin.settings import ANALYSES, DEFAULT_EPS, DEFAULT_MAX_SPEED_MISMATCH, NewtonOptions
 
 if TYPE_CHECKING:
     import numpy as np
@@ -44,10 +44,7 @@ class FindGaitSettings:
     guess: np.ndarray | None
     free: tuple[str, ...]
     fix: Mapping[str, float]
-    rho: float
-    tol: float
-    max_iter: int
-    eps: float
+    solver: NewtonOptions
     maps: MapOptions
     analysis: str
     max_speed_mismatch: float
@@ -139,9 +136,9 @@ def settings(args: argparse.Namespace) -> FindGaitSettings:
     hopper = load_hopper(args, "utcs")
     start = guess(args.guess, hopper) if args.guess else None
     return FindGaitSettings(
-        hopper, args.speed, start, tuple(args.free), _fix(args.fix, hopper), args.rho, args.tol, args.max_iter,
-        args.eps, maps, args.analysis, args.max_speed_mismatch, args.monodromy,
-        count, args.quiet, args.json,
+        hopper, args.speed, start, tuple(args.free), _fix(args.fix, hopper),
+        NewtonOptions(args.rho, args.tol, args.max_iter, args.eps), maps, args.analysis, args.max_speed_mismatch,
+        args.monodromy, count, args.quiet, args.json,
     )  # fmt: skip
 
 
@@ -152,9 +149,9 @@ def run(s: FindGaitSettings) -> int:
 
     with pool(s.workers) as executor, progress_bar(s.quiet, "scan") as progress:
         result = find_gait(
-            s.hopper, s.speed, guess=s.guess, free=s.free, fix=dict(s.fix), rho=s.rho, tol=s.tol,
-            max_iter=s.max_iter, eps=s.eps, rtol=s.maps.rtol, atol=s.maps.atol, analysis=s.analysis,
-            max_speed_mismatch=s.max_speed_mismatch, monodromy=s.monodromy, backend=s.maps.backend,
+            s.hopper, s.speed, guess=s.guess, free=s.free, fix=dict(s.fix), solver=s.solver,
+            tolerances=s.maps.tolerances, analysis=s.analysis, max_speed_mismatch=s.max_speed_mismatch,
+            monodromy=s.monodromy, backend=s.maps.backend,
             executor=executor, progress=progress,
         )  # fmt: skip
     print(gait_table(result))

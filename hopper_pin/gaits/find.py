@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from concurrent.futures import Executor
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from typing import Literal
 
 import numpy as np
@@ -28,17 +28,14 @@ from hopper_pin.maps.poincare import Monodromy
 from hopper_pin.model.hopper import Hopper
 from hopper_pin.settings import (
     ANALYSES,
-    DEFAULT_ATOL,
-    DEFAULT_EPS,
     DEFAULT_MAX_SPEED_MISMATCH,
     DEFAULT_MONODROMY,
-    DEFAULT_RTOL,
     DEFAULT_SPEED,
-    FD_ATOL,
-    FD_RTOL,
     MAX_SPEED,
     MONODROMY_METHODS,
     SURVIVAL_CAP,
+    NewtonOptions,
+    Tolerances,
 )
 
 Analysis = Literal["fixed_point", "stability", "full"]
@@ -149,14 +146,8 @@ def find_gait(
     guess: np.ndarray | None = None,
     free: tuple[str, ...] = (),
     fix: dict[str, float] | None = None,
-    rho: float = 1.0,
-    tol: float = 1e-10,
-    max_iter: int = 30,
-    eps: float = DEFAULT_EPS,
-    rtol: float = DEFAULT_RTOL,
-    atol: float = DEFAULT_ATOL,
-    fd_rtol: float = FD_RTOL,
-    fd_atol: float = FD_ATOL,
+    solver: NewtonOptions = NewtonOptions(),
+    tolerances: Tolerances = Tolerances(),
     scan_grid: ScanGrid | None = None,
     scan_candidates: int = 6,
     analysis: Analysis = "full",
@@ -173,6 +164,8 @@ def find_gait(
     states (on ``executor`` if given, reporting to ``progress(done, total)``). ``free`` lists
     parameters added to the unknowns (each puts the ``xdot`` equation back). ``fix`` holds apex
     coordinates fixed besides ``xdot`` (name -> value); the starts are set to those values.
+    ``solver`` holds Newton's options (its step, tolerance, iterations and difference step),
+    ``tolerances`` the integrator's (:class:`~hopper_pin.settings.Tolerances`).
     ``analysis`` (see :data:`Analysis`) says how much to compute per fixed point; ``monodromy``
     how Newton's Jacobian and ``DP`` are computed (``"variational"``: exact, the default for the
     Pinocchio backend; ``"fd"``: central differences). Distinct fixed
@@ -184,21 +177,21 @@ def find_gait(
     _check_arguments(speed, max_speed_mismatch, monodromy, analysis)
     fixed = {"xdot": float(speed), **{k: float(v) for k, v in (fix or {}).items() if k != "xdot"}}
     backend = backend_name(backend)
+    tol = tolerances
     problem = GaitProblem(
-        hopper, tuple(fixed.items()), tuple(free), rtol, atol, fd_rtol, fd_atol,
+        hopper, tuple(fixed.items()), tuple(free), tol.rtol, tol.atol, tol.fd_rtol, tol.fd_atol,
         backend=dynamics_class(backend), monodromy=monodromy,
     )  # fmt: skip
     settings = {
-        "speed": speed, "fixed": fixed, "free": list(free), "rho": rho, "tol": tol, "max_iter": max_iter, "eps": eps,
-        "rtol": rtol, "atol": atol, "fd_rtol": fd_rtol, "fd_atol": fd_atol, "analysis": analysis,
-        "max_speed_mismatch": max_speed_mismatch, "monodromy": monodromy, "backend": backend,
+        "speed": speed, "fixed": fixed, "free": list(free), **asdict(solver), **asdict(tolerances),
+        "analysis": analysis, "max_speed_mismatch": max_speed_mismatch, "monodromy": monodromy, "backend": backend,
     }  # fmt: skip
     starts: list[tuple[str, np.ndarray]] = []
     if guess is not None:
         starts.append(("guess", _with_fixed(hopper, guess, fixed)))
     elif hopper.guess is not None:
         starts.append(("stored", _with_fixed(hopper, hopper.guess, fixed)))
-    search = _Search(problem, rho, tol, max_iter, eps, analysis, max_speed_mismatch)
+    search = _Search(problem, solver, analysis, max_speed_mismatch)
     for origin, x0 in starts:
         search.attempt(origin, x0)
     if not any(fp.passive for fp in search.found) and guess is None:
@@ -231,8 +224,8 @@ class _Search:
     """Newton from one start after another: the distinct fixed points found (analysed) and
     every start tried."""
 
-    def __init__(self, problem: GaitProblem, rho, tol, max_iter, eps, analysis, max_speed_mismatch) -> None:
-        self.problem, self.rho, self.tol, self.max_iter, self.eps = problem, rho, tol, max_iter, eps
+    def __init__(self, problem: GaitProblem, solver: NewtonOptions, analysis, max_speed_mismatch) -> None:
+        self.problem, self.solver = problem, solver
         self.analysis, self.max_speed_mismatch = analysis, max_speed_mismatch
         self.found: list[FixedPoint] = []
         self.tried: list[dict] = []
@@ -240,9 +233,8 @@ class _Search:
     def attempt(self, origin: str, x0: np.ndarray) -> None:
         problem = self.problem
         solve = newton_free_parameter if problem.free_parameters else newton
-        res = solve(
-            problem, problem.unknowns(x0), rho=self.rho, tol=self.tol, max_iter=self.max_iter, eps=self.eps
-        )
+        o = self.solver
+        res = solve(problem, problem.unknowns(x0), rho=o.rho, tol=o.tol, max_iter=o.max_iter, eps=o.eps)
         self.tried.append(
             {
                 "origin": origin,
@@ -253,7 +245,7 @@ class _Search:
             }
         )
         if res.success and not any(np.abs(fp.newton.u - res.u).max() < 1e-6 for fp in self.found):
-            self.found.append(analyse(problem, res, self.eps, self.analysis, self.max_speed_mismatch))
+            self.found.append(analyse(problem, res, self.solver.eps, self.analysis, self.max_speed_mismatch))
 
 
 def _outcome(
