@@ -5,11 +5,13 @@ the Python path are the engine contract's (``test_engines*.py``).
 CI builds the core and sets HOPPER_REQUIRE_COMPILED=1, so that these tests cannot skip there.
 """
 
+import importlib
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
-from engine_cases import paper
+from engine_cases import REGRESSION, paper
 
 import hopper_pin as hp
 from hopper_pin.dynamics import PinocchioDynamics
@@ -73,3 +75,50 @@ def test_a_core_built_from_other_sources_is_refused(tmp_path, monkeypatch):
     ):
         compiled.backend("compiled")
     assert compiled.backend() is PinocchioDynamics
+
+
+def _bare_core(hopper: hp.Hopper):
+    """A core of ``hopper`` as ``compiled._build`` makes it, before its phase table is set."""
+    dyn = CompiledDynamics(hopper)
+    codes, layout = dyn.codes, hopper.layout
+    module = importlib.import_module("hopper_pin.engine._core")
+    return dyn, module.Core(
+        *dyn.serialized, hopper.foot.contact_frame, hopper.foot.centre_frame, hopper.hip_joint,
+        float(hopper.foot.radius), [s.index for s in hopper.springs], [codes.laws[s.law.name] for s in hopper.springs],
+        [float(s.stiffness) for s in hopper.springs], [float(s.rest) for s in hopper.springs], list(layout.held),
+        [float(r) for r in layout.rest], list(layout.section_index),
+    )  # fmt: skip
+
+
+def test_the_core_takes_only_a_phase_table_that_ends_each_step():
+    """The table crosses as codes once; a table with a loop of phases that never reaches the
+    section (a run would never end, with the GIL released), a transition at a guard without a
+    gradient, or a second table is refused, and a core without one runs nothing."""
+    hopper = paper("chls_r0")
+    dyn, core = _bare_core(hopper)
+    codes, x = dyn.codes, np.array(REGRESSION["chls_r0"]["apex"])
+    with pytest.raises(ValueError, match="no phase table"):
+        core.simulate(x, 1, 1e-8, 1e-10, 5.0, 1000, 0.1, 0.0)
+    flight, trunk, touchdown = (
+        codes.modes["flight"],
+        codes.guards["trunk_on_ground"],
+        codes.guards["touchdown"],
+    )
+    td, none = codes.event(hp.EventKind.TOUCHDOWN), codes.resets["none"]
+    with pytest.raises(ValueError, match="loop of phases"):
+        core.set_phases(
+            [flight, flight], [[touchdown], [touchdown]], [[td], [td]], [[none], [none]], [[1], [0]]
+        )
+    with pytest.raises(ValueError, match="without a gradient"):
+        core.set_phases([flight], [[trunk]], [[td]], [[none]], [[codes.next["section"]]])
+    with pytest.raises(ValueError, match="sizes"):
+        core.set_phases([flight], [], [], [], [])
+    core.set_phases(*codes.table(hp.hybrid.hopper_system(dyn, 0.0)))
+    with pytest.raises(ValueError, match="set twice"):
+        core.set_phases(*codes.table(hp.hybrid.hopper_system(dyn, 0.0)))
+    with pytest.raises(ValueError, match="bad start phase"):
+        core.simulate(x, 1, 1e-8, 1e-10, 5.0, 1000, 0.1, 0.0, False, 4)
+    with pytest.raises(ValueError, match="bad start phase"):
+        core.simulate(x, 1, 1e-8, 1e-10, 5.0, 1000, 0.1, 0.0, False, 1)  # no start state
+    r = core.simulate(x, 1, 1e-8, 1e-10, 5.0, 100_000, 0.1, 0.0)
+    assert r.fall_kind < 0 and len(r.apexes) == 2

@@ -55,7 +55,7 @@ def test_every_engine_keeps_the_physics_contract(engine, hopper):
     reference = PinocchioDynamics(hopper)  # the terms the checks use, the same on every engine
     n = hopper.layout.nq
     sim = simulate(dyn, hopper.guess, 2)
-    assert len(sim.steps) >= 1, sim.message
+    assert sim.success, sim.message
     radius, zdot = hopper.foot.radius, hopper.layout.names.index("zdot")
     for ev in sim.events:
         q, v = ev.before[:n], ev.before[n:]

@@ -177,6 +177,8 @@ def test_a_fall_before_the_bottom_is_the_same_fall(engine):
     state on every engine."""
     run = dropped(engine)
     assert run.fall.reason is hp.FallReason.TRUNK_ON_GROUND and run.fall.phase == "stance"
+    assert run.fall.message == "trunk on ground in stance" and not run.steps
+    assert [e.kind for e in run.events] == [hp.EventKind.TOUCHDOWN]  # no bottom reached
     assert run.fall.state[paper("chls_r0").layout.nq + 1] < 0  # still coming down: before the bottom
     if engine != REFERENCE:
         assert_same_simulation(dropped(REFERENCE), run, 1e-10)

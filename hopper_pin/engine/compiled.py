@@ -379,15 +379,21 @@ class CoreStepper:
     """The compiled core as the controller loop's stepper (:class:`hopper_pin.hybrid.Stepper`): one
     core call a part, on the core of the parameter values in force (``_StepCores``)."""
 
-    def __init__(self, dyn: CompiledDynamics, core, cores: _StepCores, limits: Mapping[str, float]) -> None:
+    def __init__(
+        self, dyn: CompiledDynamics, core, cores: _StepCores, limits: Mapping[str, float],
+        phases: Mapping[str, int] | None = None,
+    ) -> None:  # fmt: skip
         self.dyn, self.core, self.cores, self.limits = dyn, core, cores, limits
-        self.system = hopper_system(dyn, limits["leg_min"])
+        if phases is None:
+            phases = {p.name: i for i, p in enumerate(hopper_system(dyn, limits["leg_min"]).phases)}
+        self.phases = phases
+        """The table's phase positions by name (the same table for every parameter value)."""
 
     def run(self, start: str | None, t: float, y: np.ndarray, stop: EventKind | None) -> Part:
         lim, codes = self.limits, self.dyn.codes
         r = self.core.simulate(
             self.dyn.layout.section(y), 1, lim["rtol"], lim["atol"], lim["max_phase_time"], lim["max_calls"],
-            lim["leg_min"], float(y[0]), False, 0 if start is None else self.system.index(start),
+            lim["leg_min"], float(y[0]), False, -1 if start is None else self.phases[start],
             -1 if stop is None else codes.event(stop), y, t,
         )  # fmt: skip
         fall = (
@@ -407,7 +413,7 @@ class CoreStepper:
         return np.array(self.core.reset_held(y))
 
     def with_inputs(self, values: Mapping[str, float]) -> CoreStepper:
-        return CoreStepper(self.dyn, self.cores(dict(values)), self.cores, self.limits)
+        return CoreStepper(self.dyn, self.cores(dict(values)), self.cores, self.limits, self.phases)
 
     def stance_stats(self, t0: float, t1: float) -> tuple[None, None]:
         return None, None

@@ -1,5 +1,6 @@
-"""The hybrid system as data (events, guards, resets, the apex section, the phase table), its
-simulation (the Python path), its recorded trajectories and its variational equations."""
+"""The hybrid system as data (events, guards, resets, the phase table), the engine contract, its
+simulation (the Python path's table walk and the one controller loop), its recorded trajectories
+and its variational equations."""
 
 from hopper_pin.hybrid.engine import Engine, Part, Stepper
 from hopper_pin.hybrid.events import Event, EventKind, Fall, FallReason, Name, PhaseName

@@ -1,8 +1,9 @@
 """The hybrid system of a hopper as a table: one step is descent -> stance -> ascent.
 
-Each :class:`Phase` has a flow (the right-hand side ``dy/dt``) and its exits: the first exit is
-the transition to the next phase (a guard and the reset applied at it), the others end the
-simulation in a fall. Guards (docs/conventions.md):
+Each :class:`Phase` has a flow (the right-hand side ``dy/dt``) and its exits, each a guard with
+either the event, the reset applied there and the phase it leads to (or the section, where the
+step ends), or the fall it means. The first exit is the phase's transition along the step; the
+compression's second (liftoff) leads on too. Guards (docs/conventions.md):
 
 * descent (flight): touchdown when the foot's sphere centre comes down to height ``r``
   (-> impact reset -> stance); the trunk (the base's ``z``) or the hip reaching the ground;
@@ -101,7 +102,8 @@ class Exit:
 
 @dataclass(frozen=True)
 class Phase:
-    """One phase of a step: its mode (flight or stance), flow and exits (transition first)."""
+    """One phase of a step: its mode (flight or stance), flow and exits (the transition along the
+    step first; an exit is a fall exactly where its ``fall`` is set)."""
 
     name: str
     mode: PhaseName

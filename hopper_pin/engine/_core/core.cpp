@@ -10,6 +10,7 @@
 #include <dlfcn.h>
 
 #include <algorithm>
+#include <functional>
 #include <array>
 #include <atomic>
 #include <exception>
@@ -104,7 +105,7 @@ struct PhaseTable {
 enum PhaseEnd { HIT = 0, TIMEOUT = 1, FAILED = 2, WORK_LIMIT = 3, NOT_FINITE_HIT = 4 };
 // How a simulation fell outside a phase.
 enum StepFall { NOT_FINITE_APEX = 5, FOOT_BELOW_APEX = 6 };
-// The events of a step (compiled.py: EVENT_KINDS).
+// The events of a step (EVENT_CODES).
 enum EventKind { EV_TOUCHDOWN = 0, EV_LIFTOFF = 1, EV_APEX = 2, EV_BOTTOM = 3 };
 
 struct WorkLimit {};
@@ -431,9 +432,25 @@ class Core {
         check(resets[i][e] >= NO_RESET && resets[i][e] <= HELD, "reset");
         check(next[i][e] >= TO_FALL && next[i][e] < (int)np, "next phase");
         check((next[i][e] == TO_FALL) == (events[i][e] < 0), "fall without event");
+        const int g = guards[i][e];
+        check(next[i][e] == TO_FALL || g == TOUCHDOWN || g == LIFTOFF || g == APEX || g == BOTTOM,
+              "a transition at a guard without a gradient");
       }
       table.push_back({(Mode)modes[i], guards[i], events[i], resets[i], next[i]});
     }
+    // every walk along the transitions reaches the section or a fall: no loop among the phases
+    std::vector<int> state(np, 0);  // 0 unseen, 1 on the path, 2 done
+    std::function<bool(int)> loops = [&](int i) {
+      if (state[i] == 1) return true;
+      if (state[i] == 2) return false;
+      state[i] = 1;
+      for (int to : table[i].next)
+        if (to >= 0 && loops(to)) return true;
+      state[i] = 2;
+      return false;
+    };
+    for (size_t i = 0; i < np; ++i) check(!loops((int)i), "a loop of phases that never reaches the section");
+    check(phases.empty(), "set twice");
     phases = std::move(table);
   }
 
@@ -699,10 +716,11 @@ class Core {
     }
   }
 
-  // The reset `reset` (a Reset) at y into y_plus.
-  void apply_reset(Work& w, int reset, const VectorXd& y, VectorXd& y_plus) const {
+  // The reset `reset` (a Reset) at y into y_plus; the impulse (N s) into `impulse` (zero but for
+  // the impact).
+  void apply_reset(Work& w, int reset, const VectorXd& y, VectorXd& y_plus, Eigen::Vector2d& impulse) const {
+    impulse.setZero();
     if (reset == IMPACT) {
-      Eigen::Vector2d impulse;
       impact(w, y, y_plus, impulse);
       return;
     }
@@ -730,7 +748,7 @@ Work::Work(const Core& core, bool generated)
   }
 }
 
-// --- exact derivatives (derivatives.py's formulas, checked against it in tests/test_compiled.py) ---
+// --- exact derivatives (derivatives.py's formulas, held to them by tests/test_engines.py) ---
 // Contact point kinematics on the chain: J_i its linear Jacobian column, w_i the world axis of
 // joint i (zero for a prismatic joint); d2p/dq_i dq_j = w_m x J_M (m = min, M = max) and
 // d3p/dq_i dq_j dq_k = [k < m] (w_k x w_m) x J_M + w_m x T_Mk.
@@ -1059,7 +1077,8 @@ VectorXd liftoff_gradient(const Core& c, Work& w, const VectorXd& y) {
 
 // The reset `reset` at y_minus: the state after it into `y` and its Jacobian dy+/dy-.
 MatrixXd reset_jacobian(const Core& c, Work& w, int reset, const VectorXd& y_minus, VectorXd& y) {
-  c.apply_reset(w, reset, y_minus, y);
+  Eigen::Vector2d impulse;
+  c.apply_reset(w, reset, y_minus, y, impulse);
   if (reset == IMPACT) return impact_jacobian(c, w, y_minus);
   MatrixXd DR = MatrixXd::Identity(y_minus.size(), y_minus.size());
   if (reset == HELD)
@@ -1479,9 +1498,9 @@ PhaseOut integrate(const Core& core, Work& w, int phase, double t0, const Vector
       [&](double, const VectorXd& y, VectorXd& dy) { core.flow(w, mode, y, dy); }, record);
 }
 
-// The result of a simulation, in arrays (hopper_pin/compiled.py builds today's types from it).
-// Events in the order they happen (touchdown, liftoff, apex per step; a fall after touchdown
-// keeps the touchdown and liftoff already reached), complete steps apart.
+// The result of a simulation, in arrays (hopper_pin/engine/compiled.py builds today's types from
+// it). Events in the order they happen (per step those of its exits: touchdown, liftoff, apex; a
+// run stopped at an event or a fall keeps those already reached), complete steps apart.
 struct Result {
   MatrixXd apexes;  // (steps done + 1, section size)
   Eigen::VectorXi event_kind;  // 0 touchdown, 1 liftoff, 2 apex, 3 bottom (a part's end only)
@@ -1525,10 +1544,12 @@ Work& thread_work(const Core& core) {
   return *work;
 }
 
-// Steps walked through the phase table from phase 0 at the apex `x` (at x = x0, t = 0), or, with
-// `start_phase` >= 0, from that phase at the full state `y_start` at `t_start`; each exit applies
-// its reset and records its event, a fall ends the run. With `stop_event` >= 0 the run stops just
-// after that event (a controller acts there), the part's min leg length since its start kept.
+// Steps walked through the phase table: with `start_phase` -1 from the section (phase 0, after the
+// checks at the apex) at the full state `y_start`, or where that is empty at the apex `x` (at
+// x = x0); with `start_phase` >= 0 from that phase at `y_start`; time starts at `t_start`. Each
+// exit applies its reset and records its event, a fall ends the run. With `stop_event` >= 0 the
+// run stops just after that event (a controller acts there), the part's min leg length since its
+// start kept.
 Result simulate(const Core& core, const VectorXd& x, int steps, double rtol, double atol, double max_time,
                 long max_calls, double min_leg, double x0, bool record = false, int start_phase = -1,
                 int stop_event = -1, const VectorXd& y_start = VectorXd(), double t_start = 0.0) {
@@ -1547,7 +1568,7 @@ Result simulate(const Core& core, const VectorXd& x, int steps, double rtol, dou
     energies.push_back(Eigen::Vector2d(core.energy(w, y0), core.energy(w, y1)));
     impulses.push_back(impulse);
   };
-  VectorXd y = start_phase < 0 ? core.embed(x, x0) : y_start;
+  VectorXd y = y_start.size() ? y_start : core.embed(x, x0);
   double t = t_start;
   int phase = std::max(start_phase, 0);
   auto fell = [&](int kind, int at, int exit, double tf, const VectorXd& yf) {
@@ -1572,11 +1593,11 @@ Result simulate(const Core& core, const VectorXd& x, int steps, double rtol, dou
     if (out.end != HIT || core.phases[at].next[out.exit] == TO_FALL) fell(out.end, at, out.exit, out.t, out.y);
     return out;
   };
-  bool stopped = false;
+  bool stopped = false, at_section = start_phase < 0;
   for (int k = 0; k < steps && r.fall_kind < 0 && !stopped; ++k) {
     const double start = t;
     double step_min_leg = INF;
-    if (phase == 0) {
+    if (at_section) {
       if (!all_finite(y)) {
         fell(NOT_FINITE_APEX, 0, -1, t, y);
         break;
@@ -1588,32 +1609,27 @@ Result simulate(const Core& core, const VectorXd& x, int steps, double rtol, dou
     }
     while (true) {
       const PhaseOut out = run(phase, t, y);
-      if (r.fall_kind >= 0) break;
       const PhaseTable& p = core.phases[phase];
-      if (p.mode == STANCE) step_min_leg = std::min(step_min_leg, out.min_leg);
+      if (r.fall_kind < 0 && p.mode == STANCE) step_min_leg = std::min(step_min_leg, out.min_leg);
+      r.part_min_leg = step_min_leg;  // over the stance phases done (as the Python path counts)
+      if (r.fall_kind >= 0) break;
       const int e = out.exit;
-      VectorXd y_after = out.y;
-      Eigen::Vector2d impulse = Eigen::Vector2d::Zero();
-      if (p.resets[e] == IMPACT)
-        core.impact(w, out.y, y_after, impulse);
-      else if (p.resets[e] == HELD)
-        core.reset_held(y_after);
+      VectorXd y_after;
+      Eigen::Vector2d impulse;
+      core.apply_reset(w, p.resets[e], out.y, y_after, impulse);
       event(p.events[e], out.t, out.y, y_after, impulse);
       t = out.t;
       y = y_after;
-      if (p.events[e] == stop_event) {
-        r.part_min_leg = step_min_leg;
-        stopped = true;
-        break;
-      }
+      stopped = p.events[e] == stop_event;
       if (p.next[e] == TO_SECTION) {
         phase = 0;
-        r.part_min_leg = step_min_leg;
+        at_section = true;
         starts.push_back(start);
         legs.push_back(step_min_leg);
         apexes.push_back(core.project(y));
         break;
       }
+      if (stopped) break;
       phase = p.next[e];
     }
   }
@@ -1722,10 +1738,13 @@ VarResult variational(const Core& core, const VectorXd& x, int steps, double rto
       const double speed = grad.dot(f_minus);
       const MatrixXd S = DR + jump * grad.transpose() / speed;
       Y = S * Y_minus;
-      if (np && next != TO_SECTION) {  // the reset and the guard depend on the parameters too
+      // the reset and the guard depend on the parameters too; the section's (the apex, no reset) do
+      // not, as set_phases's tables have them
+      if (np && next != TO_SECTION) {
         const MatrixXd reset_p = d_dp([&](const Core& c, Work& cw) {
           VectorXd yp;
-          c.apply_reset(cw, reset, y_minus, yp);
+          Eigen::Vector2d impulse;
+          c.apply_reset(cw, reset, y_minus, yp, impulse);
           return yp;
         });
         const MatrixXd guard_p = d_dp([&](const Core& c, Work& cw) {
@@ -1938,7 +1957,8 @@ NB_MODULE(_core, m) {
             if (c.phases.empty()) throw std::invalid_argument("compiled core: no phase table (set_phases)");
             if (x.size() != (long)c.section.size()) throw std::invalid_argument("compiled core: bad section size");
             if (start_phase < -1 || start_phase >= (int)c.phases.size() || stop_event < -1 ||
-                stop_event > EV_BOTTOM || (start_phase >= 0 && y_start.size() != 2 * c.n))
+                stop_event > EV_BOTTOM || (y_start.size() != 0 && y_start.size() != 2 * c.n) ||
+                (start_phase >= 0 && y_start.size() == 0))
               throw std::invalid_argument("compiled core: bad start phase, stop event or start state");
             nb::gil_scoped_release release;
             return simulate(c, x, steps, rtol, atol, max_time, max_calls, min_leg, x0, record, start_phase, stop_event,
