@@ -13,12 +13,11 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import sys
 import time
 from pathlib import Path
 
-import numpy as np
+from provenance import machine, provenance, write_json
 
 import hopper_pin as hp
 from hopper_pin.dynamics.closed_form_reference import ClosedFormDynamics
@@ -29,7 +28,7 @@ from hopper_pin.engine.compiled import backend as backend_class
 from hopper_pin.gaits.solver import GaitProblem, newton
 from hopper_pin.hybrid.simulation import MAX_PHASE_EVALUATIONS, MAX_PHASE_TIME, collapsed_leg_length
 from hopper_pin.maps.poincare import monodromy, return_map
-from hopper_pin.settings import DEFAULT_ATOL, DEFAULT_RTOL, FD_ATOL, FD_RTOL
+from hopper_pin.settings import DEFAULT_ATOL, DEFAULT_RTOL, FD_ATOL, FD_RTOL, VARIATIONAL_RTOL
 
 
 def best_of(fn, repeat: int) -> float:
@@ -39,18 +38,6 @@ def best_of(fn, repeat: int) -> float:
         fn()
         times.append(time.perf_counter() - t0)
     return min(times)
-
-
-def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}, pin {__import__('pinocchio').__version__}"
 
 
 def bench_row(hopper, backend, method: str = "fd") -> tuple[dict, int]:
@@ -76,6 +63,8 @@ def bench_row(hopper, backend, method: str = "fd") -> tuple[dict, int]:
     return calls, result.nit
 
 
+CLOSED_LOOP = {"hops": 20, "noise": 0.01, "seed": 0}
+"""The closed-loop runs timed by ``--stabilize``: hops over ground noise (m) of one seed."""
 BATCH_SECONDS = 0.005
 """A fast call is repeated for this long in each round (one call right after the others' runs
 ran with cold caches, up to 3x slower)."""
@@ -101,7 +90,7 @@ def _no_work(task) -> list[dict]:
     return []
 
 
-def bench_atlas() -> None:
+def bench_atlas() -> dict:
     """Grid points per second of a 4 x 8 CHLS atlas (speed x hip stiffness, the default
     settings) serial and on a 2-worker process pool, and the peak memory of the driving process
     (the queue, the store) for a 1e5-point dry run whose tasks do nothing."""
@@ -115,7 +104,7 @@ def bench_atlas() -> None:
     spec = hp.load("chls").spec
     grid = AtlasGrid((Axis.parse("speed=4.6:5.4:4"), Axis.parse("hip.stiffness=8:12:8")))
     tasks = [AtlasTask(spec, grid, AtlasSettings(), t) for t in range(grid.tasks)]
-    rates = {}
+    rates, found = {}, {"points": grid.size, "slices": grid.tasks}
     for label, workers in (("serial", 1), ("2-worker pool", 2)):
         with tempfile.TemporaryDirectory() as tmp, AtlasStore(tmp, label) as store:
             t0 = time.perf_counter()
@@ -126,10 +115,12 @@ def bench_atlas() -> None:
                     run(tasks, lambda t, rows: store.put(t.index, rows), pool, in_flight=2 * workers)
             elapsed = time.perf_counter() - t0
         rates[label] = grid.size / elapsed
+        found[label] = {"seconds": elapsed, "points_per_second": rates[label]}
         print(
             f"atlas {grid.size} points ({grid.tasks} slices), {label}: {elapsed:.1f} s, {rates[label]:.2f} points/s"
         )
-    print(f"speed-up on the pool: {rates['2-worker pool'] / rates['serial']:.2f}x")
+    found["speedup"] = rates["2-worker pool"] / rates["serial"]
+    print(f"speed-up on the pool: {found['speedup']:.2f}x")
     big = AtlasGrid((Axis.parse("speed=2:10:10"), Axis.parse("hip.stiffness=1:100:10000:log")))
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     with tempfile.TemporaryDirectory() as tmp, AtlasStore(tmp, "dry") as store:
@@ -139,6 +130,12 @@ def bench_atlas() -> None:
             run(list(dry), lambda t, rows: store.put(t.index, rows), pool, in_flight=4, work=_no_work)
         elapsed = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    found["dry_run"] = {"points": big.size, "tasks": big.tasks}
+    found["dry_run"]["pool"] = {
+        "seconds": elapsed,
+        "peak_mb": after / 1024,
+        "more_mb": (after - before) / 1024,
+    }
     print(
         f"dry run, {big.size} points in {big.tasks} tasks, process pool: {elapsed:.1f} s; driver peak RSS "
         f"{after / 1024:.0f} MB ({(after - before) / 1024:.0f} MB more than before it)"
@@ -146,7 +143,7 @@ def bench_atlas() -> None:
     try:
         from distributed import Client, LocalCluster
     except ImportError:
-        return
+        return found
     with LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None,
                       silence_logs=40) as cluster, Client(cluster) as client:  # fmt: skip
         before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
@@ -162,13 +159,19 @@ def bench_atlas() -> None:
             )
             elapsed = time.perf_counter() - t0
         after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    found["dry_run"]["dask"] = {
+        "seconds": elapsed,
+        "peak_mb": after / 1024,
+        "more_mb": (after - before) / 1024,
+    }
     print(
         f"dry run, {big.size} points in {big.tasks} tasks, Dask LocalCluster (its scheduler in this process): "
         f"{elapsed:.1f} s; peak RSS {after / 1024:.0f} MB ({(after - before) / 1024:.0f} MB more than before it)"
     )
+    return found
 
 
-def bench_stabilize(repeat: int) -> None:
+def bench_stabilize(repeat: int) -> list[dict]:
     """Milliseconds per simulated hop of closed-loop runs over 1 cm of ground noise (seed 0, 20
     hops): CHLS under LQR, UTCS under LQR with updates within the step and under the predictive law,
     on each backend (``HOPPER_PIN_BACKEND``)."""
@@ -183,7 +186,8 @@ def bench_stabilize(repeat: int) -> None:
     if generated_unavailable() and "generated" in backends:
         backends.remove("generated")
     print(f"{'closed loop':<16} " + " ".join(f"{b:>14}" for b in backends))
-    ground = ground_profile(20, 0.01, seed=0)
+    ground = ground_profile(CLOSED_LOOP["hops"], CLOSED_LOOP["noise"], seed=CLOSED_LOOP["seed"])
+    found = []
     for name, kind in (("chls", "lqr"), ("utcs", "lqr-within"), ("utcs", "mpc")):
         hopper = hp.load(name)
         lin = linearized(hopper, hp.find_gait(hopper, 5.0, analysis="fixed_point").x)
@@ -197,11 +201,15 @@ def bench_stabilize(repeat: int) -> None:
                 times.append(time.perf_counter() - t0)
             hops = run.survived + (run.fall is not None)
             cells.append(f"{min(times) / hops * 1e3:>8.2f} ms/hop")
+            found.append(
+                {"model": name, "controller": kind, "backend": backend, "ms_per_hop": min(times) / hops * 1e3}
+            )
         os.environ.pop("HOPPER_PIN_BACKEND")
         print(f"{name + ' ' + kind:<16} " + " ".join(cells))
+    return found
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--repeat", type=int, default=5)
     p.add_argument(
@@ -225,14 +233,27 @@ def main() -> int:
         action="store_true",
         help="time closed-loop runs (LQR, LQR within the step, MPC) on each backend instead",
     )
-    args = p.parse_args()
+    p.add_argument("--json", metavar="FILE", help="also write the numbers, with where and when, to FILE")
+    args = p.parse_args(argv)
     print(f"machine: {machine()}")
+    found = {}
     if args.atlas:
-        bench_atlas()
-        return 0
-    if args.stabilize:
-        bench_stabilize(args.repeat)
-        return 0
+        found["atlas"] = bench_atlas()
+    elif args.stabilize:
+        found["stabilize"] = bench_stabilize(args.repeat)
+    else:
+        found.update(bench_maps(args))
+    if args.json:
+        settings = {"repeat": args.repeat, "branch": args.branch, "backend": args.backend, "rtol": DEFAULT_RTOL,
+                    "fd_rtol": FD_RTOL, "variational_rtol": VARIATIONAL_RTOL, "closed_loop": CLOSED_LOOP}  # fmt: skip
+        write_json(
+            Path(args.json), {"provenance": provenance("bench.py", argv), "settings": settings} | found
+        )
+    return 0
+
+
+def bench_maps(args) -> dict:
+    """The maps' table, the branch (``--branch``) and the parameter changes, printed and returned."""
     print(
         f"{'model':<6} {'backend':<12} {'DP by':<12} {'return map':>12} {'(core)':>10} {'monodromy':>12} "
         f"{'in maps':>8} {'search':>10} {'iters':>6}"
@@ -252,7 +273,7 @@ def main() -> int:
     elif generated_unavailable():
         print(f"(no generated rows: {generated_unavailable()})")
         runs = runs[2:]
-    labels, rows = [], []
+    labels, rows, found = [], [], {"maps": [], "parameter_changes": []}
     for name in ("chls", "utcs"):
         hopper = hp.load(name)
         for label, backend, method in runs:
@@ -265,6 +286,11 @@ def main() -> int:
             f"{name:<6} {label:<12} {method:<12} {t['map'] * 1e3:>9.3f} ms {core:>10} {t['dp'] * 1e3:>9.2f} ms "
             f"{t['dp'] / t['map']:>8.1f} {t['search']:>8.3f} s {nit:>6}"
         )
+        found["maps"].append({
+            "model": name, "backend": label, "method": method, "map_ms": t["map"] * 1e3,
+            "core_ms": t["core"] * 1e3 if "core" in t else None, "monodromy_ms": t["dp"] * 1e3,
+            "monodromy_in_maps": t["dp"] / t["map"], "search_s": t["search"], "iterations": nit,
+        })  # fmt: skip
     if args.branch:
         from hopper_pin.continuation import GaitBranch, both_ways
 
@@ -275,6 +301,12 @@ def main() -> int:
         branch = both_ways(problem, u0, ds=0.02, ds_max=0.02, max_points=args.branch // 2 + 1, locate=True)
         elapsed = time.perf_counter() - t0
         n = len(branch.points)
+        found["branch"] = {
+            "backend": args.backend,
+            "points": n,
+            "seconds": elapsed,
+            "message": branch.message,
+        }
         print(
             f"UTCS speed branch ({args.backend}): {n} points in {elapsed:.1f} s ({elapsed / n:.3f} s per point), "
             f"{branch.message}"
@@ -285,7 +317,10 @@ def main() -> int:
     for change in ({"hip.stiffness": 12.0}, {"trunk.mass": 11.0}, {"d": 0.1}, {"foot.radius": 0.05}):
         t = best_of(lambda c=change: hopper.with_parameters(c), args.repeat * 10)
         print(f"{str(change):<34} {t * 1e3:>13.2f} ms {t_load * 1e3:>19.2f} ms")
-    return 0
+        found["parameter_changes"].append(
+            {"change": change, "with_parameters_ms": t * 1e3, "load_ms": t_load * 1e3}
+        )
+    return found
 
 
 if __name__ == "__main__":

@@ -3,7 +3,10 @@
 directions (both feet), and the UTLS branch in hip stiffness over 1..100 Nm/rad.
 
 Writes ``OUT/continuation.md`` (one row per branch: the range covered, the special points and why
-each end is an end) and the branch tables ``OUT/<model>_r<radius>_<parameter>/branch.csv``.
+each end is an end), ``OUT/continuation.json`` (the same per branch, with each point's parameter,
+apex height, passive verdict, minimum vertical ground force and label, and where and when it was
+made: the documentation's range-claims page is generated from it) and the branch tables
+``OUT/<model>_r<radius>_<parameter>/branch.csv``.
 """
 
 from __future__ import annotations
@@ -13,25 +16,34 @@ import csv
 import sys
 from pathlib import Path
 
+from provenance import provenance, write_json
+
 import hopper_pin as hp
 from hopper_pin.continuation import GaitBranch, both_ways, branch_rows
 
 ROOT = Path(__file__).resolve().parent.parent
+POINT_KEYS = ("value", "z", "passive", "speed_mismatch", "min_grf_z", "energy_change", "label")
+"""What the JSON keeps of each branch point (the CSV beside it has every column)."""
+BOUNDS = {"speed": (0.5, 12.0), "hip.stiffness": (1.0, 100.0)}
+"""Where each parameter's branches stop (m/s, Nm/rad)."""
+START_SPEED, DS, DS_MAX = 5.0, 0.1, 0.5
+"""The branches start from the gait at this speed (m/s), with this first and largest step."""
 
 
 def run(name: str, radius: float, parameter: str, bounds: tuple[float, float], max_points: int) -> dict:
     hopper = hp.load(name, overrides={"foot.radius": radius})
-    start = hp.find_gait(hopper, 5.0, analysis="fixed_point")
+    start = hp.find_gait(hopper, START_SPEED, analysis="fixed_point")
     row = {"model": name, "foot_radius": radius, "parameter": parameter}
     if not start.success:
-        return row | {"summary": f"no passive cycle at 5 m/s ({start.status})"}
+        return row | {"summary": f"no passive cycle at {START_SPEED:g} m/s ({start.status})"}
     problem = GaitBranch(hopper, parameter)
     branch = both_ways(
-        problem, problem.start(start.x), ds=0.1, ds_max=0.5, max_points=max_points, bounds=bounds
+        problem, problem.start(start.x), ds=DS, ds_max=DS_MAX, max_points=max_points, bounds=bounds
     )
     rows = branch_rows(problem, branch)
     values = [r["value"] for r in rows]
-    special = [f"{r['label']} {r['value']:.6g}" for r in rows if r["label"] and r["label"] != "EP"]
+    labelled = [{"label": r["label"], "value": r["value"]} for r in rows if r["label"] and r["label"] != "EP"]
+    special = [f"{r['label']} {r['value']:.6g}" for r in labelled]
     passive = [r["value"] for r in rows if r["passive"]]
     row.update(
         low=min(values),
@@ -40,8 +52,15 @@ def run(name: str, radius: float, parameter: str, bounds: tuple[float, float], m
         special=", ".join(special) or "-",
         ends=branch.message,
         rows=rows,
+        special_points=labelled,
+        points=[{k: r[k] for k in POINT_KEYS} for r in rows],
     )
     return row
+
+
+def summary(row: dict) -> dict:
+    """A branch's entry in ``continuation.json``: the row without its full table."""
+    return {k: v for k, v in row.items() if k != "rows"}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -52,15 +71,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--max-points", type=int, default=60)
     args = p.parse_args(argv)
     out = Path(args.out)
-    jobs = [(m, r, "speed", (0.5, 12.0)) for m in args.models for r in args.radii]
+    jobs = [(m, r, "speed", BOUNDS["speed"]) for m in args.models for r in args.radii]
     if "utls" in args.models:
-        jobs += [("utls", r, "hip.stiffness", (1.0, 100.0)) for r in args.radii]
+        jobs += [("utls", r, "hip.stiffness", BOUNDS["hip.stiffness"]) for r in args.radii]
     lines = [
         "| model | foot r (m) | parameter | from | to | passive (mismatch <= 1e-3 m/s) | special points | why the ends |",
         "|---|---|---|---|---|---|---|---|",
     ]
+    branches = []
     for name, radius, parameter, bounds in jobs:
         row = run(name, radius, parameter, bounds, args.max_points)
+        branches.append(summary(row))
         if "rows" not in row:
             lines.append(f"| {name} | {radius:g} | {parameter} | - | - | - | - | {row['summary']} |")
             print(lines[-1], flush=True)
@@ -78,6 +99,14 @@ def main(argv: list[str] | None = None) -> int:
         print(lines[-1], flush=True)
     out.mkdir(parents=True, exist_ok=True)
     (out / "continuation.md").write_text("\n".join(lines) + "\n")
+    settings = {"bounds": BOUNDS, "max_points": args.max_points, "start_speed": START_SPEED, "ds": DS,
+                "ds_max": DS_MAX}  # fmt: skip
+    payload = {
+        "provenance": provenance("continue_paper.py", argv),
+        "settings": settings,
+        "branches": branches,
+    }
+    write_json(out / "continuation.json", payload)
     print("\n".join(lines))
     return 0
 

@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Reproduce the paper's Tables II and III for every model, point foot and 5 cm foot.
 
-Writes ``out/reproduction.json`` and ``out/reproduction.md`` (a Markdown table with the paper's
+Writes ``out/reproduction.json`` (the rows, the paper's numbers beside them and where and when they
+were made: the documentation's reproduction page is generated from it) and ``out/reproduction.md`` (a Markdown table with the paper's
 numbers beside ours, then the tables given with ``--beyond``: the continuation, atlas and
 stabilization summaries of the scripts beside this one). ``--models chls`` limits the run; ``--radii 0.05`` likewise.
 Starts: the paper's Table II state for the 5 cm foot (UTES's theta, phi read as 3.34e-06,
@@ -11,14 +12,15 @@ Starts: the paper's Table II state for the 5 cm foot (UTES's theta, phi read as 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
+from provenance import provenance, write_json
 
 import hopper_pin as hp
 from hopper_pin.model.paper_tables import ENERGY_CHANGE, STEPS_BEFORE_FAILURE, TABLE_I, TABLE_II, TABLE_III
+from hopper_pin.viz import grf_in_com_frame
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -54,6 +56,9 @@ def run(name: str, radius: float) -> dict:
             fall=fp.fall_reason,
             n_fixed_points=len(result.fixed_points),
         )
+        dyn = hp.PinocchioDynamics(hopper)
+        vpp = grf_in_com_frame(hp.simulate(dyn, result.x, 1, record=True), dyn).vpp
+        row.update(vpp_x=float(vpp[0]), vpp_z=float(vpp[1]))
     return row
 
 
@@ -105,7 +110,13 @@ def main(argv: list[str] | None = None) -> int:
         {k: ([[v.real, v.imag] for v in val] if k == "eigenvalues" else val) for k, val in r.items()}
         for r in rows
     ]
-    (out / "reproduction.json").write_text(json.dumps(serial, indent=2) + "\n")
+    paper = {
+        name: {"table_ii": TABLE_II[name], "table_iii": TABLE_III[name], "energy_change": ENERGY_CHANGE[name],
+               "steps": STEPS_BEFORE_FAILURE[name]}
+        for name in args.models if name in TABLE_II
+    }  # fmt: skip
+    payload = {"provenance": provenance("reproduce_paper.py", argv), "paper": paper, "rows": serial}
+    write_json(out / "reproduction.json", payload)
     table = markdown(rows)
     for extra in map(Path, args.beyond):
         table += f"\n## Beyond the paper: {extra.parent.name}/{extra.name}\n\n{extra.read_text()}"

@@ -8,17 +8,21 @@ largest single step down and up recovered, the basin fraction and the RMS input 
 (1 cm noise). ``--models``, ``--radii`` and ``--controllers`` choose the rows. Inputs
 (``--inputs``): by default those of ``hopper stabilize`` (hip.rest and leg.rest at apex, hip.rest
 at touchdown, leg.rest at the bottom of the stance), with its default bounds and weights. Runs on
-the compiled core where it imports. Writes a Markdown table to stdout and ``OUT/stabilize.md``.
+the compiled core where it imports. Writes a Markdown table to stdout and ``OUT/stabilize.md``, and
+the same numbers with where and when they were made to ``OUT/stabilize.json`` (the documentation's
+stabilization page is generated from it).
 """
 
 from __future__ import annotations
 
 import argparse
+import inspect
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
+from provenance import provenance, write_json
 
 import hopper_pin as hp
 from hopper_pin.control import (
@@ -30,21 +34,27 @@ from hopper_pin.control import (
     largest_step,
     linearized,
     passive_loop,
+    recovers,
     run_closed_loop,
 )
 from hopper_pin.errors import InputError
 from hopper_pin.settings import DEFAULT_INPUTS
 
 MODELS = ("chls", "chcs", "utls", "utcs", "utes")
+SPEED = 5.0
+"""The gaits' speed (m/s)."""
+NOISES = (0.01, 0.02)
+"""The ground-height noises (m, standard deviation): ``--hops`` hops on the first, ``--hops2`` on the second."""
 
 
 def row(model: str, radius: float, kind: str, seeds: int, hops: tuple[int, int], robustness: bool,
-        names: tuple[str, ...] = DEFAULT_INPUTS) -> str:  # fmt: skip
+        names: tuple[str, ...] = DEFAULT_INPUTS) -> dict:  # fmt: skip
+    """One model, foot and controller in numbers (``note`` instead where there is no row)."""
     hopper = hp.load(model, overrides={"foot.radius": radius})
-    gait = hp.find_gait(hopper, 5.0, analysis="stability")
-    head = f"| {model} | {radius:g} | {kind} |"
+    gait = hp.find_gait(hopper, SPEED, analysis="stability")
+    entry = {"model": model, "foot_radius": radius, "controller": kind}
     if not gait.fixed_points or gait.best.eigen is None:
-        return head + " no fixed point at 5 m/s | | | | | | |"
+        return entry | {"note": f"no fixed point at {SPEED:g} m/s"}
     inputs = StepInputs.parse(hopper, names, default_bounds(hopper, names))
     try:
         if kind == "passive":
@@ -56,28 +66,53 @@ def row(model: str, radius: float, kind: str, seeds: int, hops: tuple[int, int],
             d = design(lin, kind)
             K, rho = d.law, d.spectral_radius
     except InputError as exc:
-        return head + f" {exc} | | | | | | |"
-    cells = [f"{rho:.3g}"]
-    effort = []
-    for noise, n in zip((0.01, 0.02), hops):
+        return entry | {"note": str(exc)}
+    entry["spectral_radius"] = rho
+    for noise, n in zip(NOISES, hops):
+        key = f"noise_{noise:g}"
         if n == 0:
-            cells.append("-")
+            entry[key] = None
             continue
         runs = [run_closed_loop(hopper, lin, K, ground_profile(n, noise, seed=s)) for s in range(seeds)]
-        whole = sum(r.fall is None for r in runs)
-        cells.append(f"{whole}/{seeds} (mean {np.mean([r.survived for r in runs]):.0f})")
-        if noise == 0.01:
-            effort = [r.rms_input for r in runs]
+        entry[key] = {"hops": n, "seeds": seeds, "whole": sum(r.fall is None for r in runs),
+                      "mean_hops": float(np.mean([r.survived for r in runs]))}  # fmt: skip
+        if noise == NOISES[0]:
+            entry["rms_input"] = float(np.mean([r.rms_input for r in runs]))
     if robustness and kind != "passive":
-        cells += [f"{largest_step(hopper, lin, K):.3g}", f"{largest_step(hopper, lin, K, up=True):.3g}",
-                  f"{basin(hopper, lin, K):.2f}"]  # fmt: skip
+        entry.update(step_down=largest_step(hopper, lin, K), step_up=largest_step(hopper, lin, K, up=True),
+                     basin=basin(hopper, lin, K))  # fmt: skip
+    return entry
+
+
+def _defaults(function) -> dict:
+    """The numeric defaults of ``function``'s parameters (what the table's robustness columns used)."""
+    return {
+        name: p.default
+        for name, p in inspect.signature(function).parameters.items()
+        if isinstance(p.default, (int, float)) and not isinstance(p.default, bool)
+    }
+
+
+def line(entry: dict) -> str:
+    """The Markdown table's row of one entry."""
+    head = f"| {entry['model']} | {entry['foot_radius']:g} | {entry['controller']} |"
+    if "note" in entry:
+        return head + f" {entry['note']} | | | | | | |"
+    cells = [f"{entry['spectral_radius']:.3g}"]
+    for noise in NOISES:
+        runs = entry[f"noise_{noise:g}"]
+        cells.append(
+            "-" if runs is None else f"{runs['whole']}/{runs['seeds']} (mean {runs['mean_hops']:.0f})"
+        )
+    if "basin" in entry:
+        cells += [f"{entry['step_down']:.3g}", f"{entry['step_up']:.3g}", f"{entry['basin']:.2f}"]
     else:
         cells += ["-", "-", "-"]
-    cells.append(f"{np.mean(effort):.2g}")
+    cells.append(f"{entry['rms_input']:.2g}")
     return head + " " + " | ".join(cells) + " |"
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", default="stabilize")
     p.add_argument("--seeds", type=int, default=20)
@@ -91,7 +126,7 @@ def main() -> int:
     p.add_argument("--controllers", default="passive,lqr,mpc,deadbeat")
     p.add_argument("--no-robustness", action="store_true")
     p.add_argument("--inputs", default=",".join(DEFAULT_INPUTS), help="comma-separated (default %(default)s)")
-    args = p.parse_args()
+    args = p.parse_args(argv)
     hops = (args.hops, args.hops2)
     names = tuple(args.inputs.split(","))
     jobs = [(m, float(r), k, args.seeds, hops, not args.no_robustness, names) for m in args.models.split(",")
@@ -102,13 +137,20 @@ def main() -> int:
         "| RMS input per hop |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
+    entries = []
     with ProcessPoolExecutor(args.workers) as pool:
-        for line in pool.map(row, *zip(*jobs)):
-            print(line, flush=True)
-            lines.append(line)
+        for entry in pool.map(row, *zip(*jobs)):
+            entries.append(entry)
+            lines.append(line(entry))
+            print(lines[-1], flush=True)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "stabilize.md").write_text("\n".join(lines) + "\n")
+    settings = {"speed": SPEED, "inputs": names, "noises": NOISES, "seeds": args.seeds, "hops": hops,
+                "robustness": not args.no_robustness, "largest_step": _defaults(largest_step),
+                "basin": _defaults(basin), "recovers": _defaults(recovers), "ground_profile": _defaults(ground_profile)}  # fmt: skip
+    payload = {"provenance": provenance("stabilize_paper.py", argv), "settings": settings, "rows": entries}
+    write_json(out / "stabilize.json", payload)
     print("\n".join(lines))
     return 0
 
