@@ -8,3 +8,6 @@ class HopperModelError(ValueError):
 class InputError(ValueError):
     """An argument of the library or the command line that is out of range or malformed; the
     message is one line naming the argument and what would be right."""
+
+
+__all__ = ["HopperModelError", "InputError"]

@@ -31,6 +31,7 @@ FD_ATOL = 1e-12
 DEFAULT_EPS = 1e-6
 """The central differences' relative step."""
 MONODROMY_METHODS = ("variational", "fd")
+"""The ways of computing a monodromy matrix: the variational equations, or central differences."""
 DEFAULT_MONODROMY = "variational"
 """How Newton's Jacobian and the monodromy are computed: the variational equations with
 saltation matrices (exact) or central differences."""

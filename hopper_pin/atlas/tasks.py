@@ -161,9 +161,9 @@ class AtlasGrid:
 
 @dataclass(frozen=True)
 class AtlasSettings:
-    """Solver settings of every slice: integration tolerances, the fixed-point tolerance, the
-    continuation's steps (in the mixed units of the unknowns and the first axis; ``None``: from
-    the slice's span), the scan and the passive-cycle bound (m/s)."""
+    """Solver settings of every slice: integration tolerances, the fixed-point tolerance (on the
+    residual ``max|P(x) - x|``), the continuation's steps (in the mixed units of the unknowns and
+    the first axis; ``None``: from the slice's span), the scan and the passive-cycle bound (m/s)."""
 
     rtol: float = DEFAULT_RTOL
     atol: float = DEFAULT_ATOL

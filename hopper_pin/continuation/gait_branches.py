@@ -4,6 +4,7 @@
 :class:`DoubledGaitBranch` its period-2 problem (two steps, the energy restored between them);
 :func:`switch_gait_branch` leaves a hopper branch at a BP or PD point, and :func:`branch_rows` is
 a hopper branch's table. The continuation itself is :mod:`hopper_pin.continuation.engine`'s.
+Speeds in m/s; ``tol`` bounds a corrected point's residual ``max|F|``.
 """
 
 from __future__ import annotations

@@ -55,7 +55,7 @@ class StepFeedback:
 class PredictiveFeedback(StepFeedback):
     """:class:`Predictive`'s law as a controller, predicting each step with ``step(x, u)`` (the
     apex one step later, None for a fall) and the cycle's ``B``; ``predicted`` counts the
-    simulated steps."""
+    simulated steps. The chord steps stop when no input moves by ``tol`` (each in its own unit)."""
 
     step: Callable[[np.ndarray, np.ndarray], np.ndarray | None] | None = None
     B: np.ndarray | None = None

@@ -66,8 +66,8 @@ def controlled_cycle(hopper: Hopper, x0: np.ndarray, inputs: StepInputs, tol: fl
                      max_iter: int = 20) -> ControlledCycle:  # fmt: skip
     """Newton's method for ``P(x; u) = x`` with ``xdot`` held at ``x0``'s, the other section
     coordinates and the first input set within the step (at touchdown or at the bottom) unknown
-    (every other input at the model's value). InputError if there is no such input or Newton
-    fails."""
+    (every other input at the model's value), to a residual ``max|P(x; u) - x|`` below ``tol``.
+    InputError if there is no such input or Newton fails."""
     layout = hopper.layout
     k = layout.index("xdot")
     free = [i for i in range(layout.section_size) if i != k]

@@ -82,7 +82,8 @@ class Controllability:
 
 
 def controllability(A: np.ndarray, B: np.ndarray, tol: float = 1e-5) -> Controllability:
-    """The Hautus test of ``(A, B)`` for every multiplier of ``A``."""
+    """The Hautus test of ``(A, B)`` for every multiplier of ``A``; a mode is unreachable where the
+    smallest singular value relative to the largest is below ``tol``."""
     n = A.shape[0]
     mu = np.linalg.eigvals(A)
     margins = []

@@ -197,7 +197,7 @@ class Derivatives:
 def saltation(
     reset_jacobian: np.ndarray, f_minus: np.ndarray, f_plus: np.ndarray, guard_gradient: np.ndarray
 ) -> np.ndarray:
-    """The saltation matrix ``DR + (f+ - DR f-) grad g^T / (grad g . f-)`` of a transition."""
+    """The saltation matrix ``DR + (f+ - DR f-) grad g^T / (grad g^T f-)`` of a transition."""
     return reset_jacobian + np.outer(f_plus - reset_jacobian @ f_minus, guard_gradient) / (
         guard_gradient @ f_minus
     )

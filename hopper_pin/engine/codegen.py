@@ -6,10 +6,10 @@ Two programs are compiled with the system C++ compiler, both cached under :func:
 1. once per machine (per version of ``_core/codegen.cpp``, CasADi and Pinocchio), the generator:
    ``_core/codegen.cpp`` against the ``pin`` wheel's headers and libraries and the ``casadi``
    wheel's C++ library, in three parts at once where the memory holds them
-   (:data:`GENERATOR_PARTS`). It takes about 2 minutes on 2 cores, 4.5 on one (templates of
-   Pinocchio on ``casadi::SX``);
+   (:data:`GENERATOR_PARTS`). It takes minutes (templates of Pinocchio on ``casadi::SX``; the
+   documentation's benchmarks page has the time);
 2. once per model (its serialization, so every parameter set is its own model), the generator's
-   C output as a shared library (``cc -O3``, about a second): ``hopper_stance_terms(q, v)``
+   C output as a shared library (``cc -O3``): ``hopper_stance_terms(q, v)``
    (M, h, the contact point's x and z Jacobian rows, its drift acceleration),
    ``hopper_flight_acc(q, v, tau)`` (ABA on the model with the held joints locked), and their
    exact Jacobians ``hopper_stance_jac`` and ``hopper_flight_jac`` (CasADi's algorithmic
@@ -176,8 +176,8 @@ def _run_all(
 
 
 def generator(quiet: bool = False) -> Path:
-    """The generator program, compiled on first use (about 2 minutes on 2 cores, said on stderr unless
-    ``quiet``) and cached."""
+    """The generator program, compiled on first use (minutes; said on stderr unless ``quiet``) and
+    cached."""
     why = unavailable()
     if why is not None:
         raise GenerationError(f"generated code: {why}")

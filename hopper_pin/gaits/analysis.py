@@ -1,4 +1,7 @@
-"""Stability of a cycle (monodromy eigenvalues) and the measures of a gait report."""
+"""Stability of a cycle (monodromy eigenvalues) and the measures of a gait report.
+
+Speeds in m/s, energies in J, lengths in m, forces in N, times in s.
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,7 @@
-"""``find_gait``: from a model to a passive limit cycle, its stability and its report."""
+"""``find_gait``: from a model to a passive limit cycle, its stability and its report.
+
+Speeds in m/s, energies in J, lengths in m, forces in N, times in s.
+"""
 
 from __future__ import annotations
 

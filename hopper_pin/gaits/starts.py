@@ -6,6 +6,7 @@ rate (``phidot``), ``xdot`` fixed at the speed, and ranks the points by the resi
 ``max|P(x) - x|`` on the free coordinates. The scan is serial and silent unless it is given an
 ``executor`` (anything with the :class:`concurrent.futures.Executor` interface: a process pool,
 a Dask client's executor) and a ``progress`` callback ``progress(done, total)``.
+Heights and clearances in m, rates in rad/s or m/s.
 """
 
 from __future__ import annotations

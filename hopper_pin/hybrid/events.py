@@ -22,6 +22,8 @@ class Name(str, Enum):
 
 
 class PhaseName(Name):
+    """The two modes of the hybrid system: flight and stance."""
+
     FLIGHT = "flight"
     STANCE = "stance"
 

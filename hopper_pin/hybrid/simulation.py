@@ -7,7 +7,7 @@ controller's parameters at every apex for the step that follows (step-to-step fe
 where the controller has them, at touchdown and at the bottom of the stance.
 
 A fall ends the simulation and is reported in the result; it is never raised. Times in s,
-energies in J, forces in N, impulses in N s.
+lengths in m, energies in J, forces in N, impulses in N s.
 """
 
 from __future__ import annotations

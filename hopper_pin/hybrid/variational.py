@@ -15,6 +15,7 @@ df/dp``, ``Y_p+ = S Y_p- + dR/dp + (f+ - DR f-) (dg/dp) / (grad g . f-)``, start
 ``dg/dp`` and ``d embed/dp`` are central differences between the models at ``p +- h`` evaluated
 at the same state (smooth functions of ``p``: about ten digits), so ``dP/dp`` comes from the same
 integration as ``DP``.
+Lengths in m, times in s.
 """
 
 from __future__ import annotations

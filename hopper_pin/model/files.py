@@ -12,6 +12,7 @@ Everything is checked before Pinocchio sees the file (its parser reads a non-num
 and is slow on huge files): size, numbers, inertias, names, the tree. xacro evaluates
 ``${...}`` as Python, so a xacro file is code: this module runs xacro only on a path it is
 handed, never on a path found inside another file.
+Lengths (origins, a foot radius) in m, angles in rad, masses in kg.
 """
 
 from __future__ import annotations
@@ -65,6 +66,10 @@ class JointSpec:
 
 @dataclass(frozen=True)
 class SpringSpec:
+    """A ``<hopper:spring>`` element: the joint, the law's name, the stiffness (in the law's
+    unit: Nm/rad, Nm/rad^3 or Nm on a revolute joint, N/m on a prismatic one) and the rest
+    position (m or rad)."""
+
     joint: str
     law: str
     stiffness: float

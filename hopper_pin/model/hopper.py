@@ -10,6 +10,7 @@ Parameters (``registry.py``) are applied to a copy of the Pinocchio model in pla
 inertias, joint placements, springs, foot radius, gravity): the XML is parsed once per file
 (``assembly.py`` builds the model, ``checks.py`` checks it). :class:`HopperSpec` is the frozen,
 hashable, picklable recipe that rebuilds a hopper from its embedded URDF.
+Lengths in m, masses in kg, inertias in kg m^2, angles in rad.
 """
 
 from __future__ import annotations

@@ -139,7 +139,7 @@ def parameter_lines(values: dict, units: dict, width: int = 100) -> list[str]:
 
 
 def gait_table(result: GaitResult) -> str:
-    """The whole report of :func:`~hopper_pin.gaits.find.find_gait` for stdout."""
+    """The whole report of :func:`~hopper_pin.gaits.find_gait` for stdout."""
     head = [f"model {result.model} ({result.source}); speed {result.settings['speed']:g} m/s"]
     head += parameter_lines(result.parameters, result.units)
     head.append(result.message)
