@@ -126,7 +126,7 @@ def test_multipliers_against_richardson_and_in_the_tolerance(fixed_points, name)
 
 
 def test_a_conservative_cycle_has_its_energy_multiplier_at_one():
-    """CHLS with the energy-neutral hip stiffness (README, "Free parameters")."""
+    """CHLS with the energy-neutral hip stiffness (docs/explanation/return_map.md, "Free parameters")."""
     hopper = hp.load("chls", overrides={"hip.stiffness": 8.845622})
     x = hp.find_gait(hopper, 5.0, analysis="fixed_point", rtol=1e-12, atol=1e-13).x
     dyn = PinocchioDynamics(hopper)

@@ -97,7 +97,7 @@ GUESSES = {
 
 @pytest.mark.parametrize("name", ["chls_rewritten", "chls_foot_mass", "hip_ahead", "segmented_leg"])
 def test_find_gait_runs_on_every_example(name, capsys):
-    """Each example loads and is searched (README gives the outcome of the full search with scan)."""
+    """Each example loads and is searched (docs/howto/urdf.md describes each)."""
     text = (EXAMPLES / f"{name}.urdf").read_text()
     first_comment = re.search(r"<!--(.*?)-->", text, re.S).group(1)
     assert len(first_comment.split()) > 15  # says what it shows
@@ -108,7 +108,7 @@ def test_find_gait_runs_on_every_example(name, capsys):
 
 
 def test_hip_ahead_numbers_in_readme():
-    """README's example table: pitched, 0.33 J lost, 5.5 mm/s slow, eigenvalues 26.6 and -11.1."""
+    """docs/howto/urdf.md's example table: pitched, 0.33 J lost, 5.5 mm/s slow, eigenvalues 26.6 and -11.1."""
     hopper = hp.load(EXAMPLES / "hip_ahead.urdf")
     fp = hp.find_gait(hopper, 5.0, guess=hopper.guess).best
     theta, phi = fp.apex[1], fp.apex[2]

@@ -19,7 +19,7 @@ DATA = json.loads((Path(__file__).parent / "data" / "regression_paper.json").rea
 CASES = [k for k, v in DATA.items() if v is not None]
 FD_MULTIPLIERS = 1e-7
 """The central differences' accuracy on the monodromy matrix, relative to its largest multiplier
-(about 8 digits, README "Monodromy tolerances")."""
+(about 8 digits, docs/explanation/return_map.md, "Finite differences")."""
 
 
 @pytest.mark.parametrize("case", CASES)

@@ -77,7 +77,7 @@ def free_stiffness(gaits):
 
 
 def test_free_hip_stiffness_gives_an_energy_conserving_cycle(gaits, free_stiffness):
-    """Both losses are squares, so the energy-neutral cycle is a tangency in K_h (README, "Free
+    """Both losses are squares, so the energy-neutral cycle is a tangency in K_h (docs/explanation/return_map.md, "Free
     parameters"): the search finds the vertex, which is well-posed."""
     result = free_stiffness[1e-12]
     assert result.success, result.message
@@ -87,7 +87,9 @@ def test_free_hip_stiffness_gives_an_energy_conserving_cycle(gaits, free_stiffne
     assert abs(fp.measures.energy_change) < 1e-9
     assert abs(fp.measures.impact_loss) < 1e-9 and abs(fp.measures.liftoff_loss) < 1e-9
     assert fp.residual_check < 1e-10
-    assert round(fp.parameters["hip.stiffness"], 4) == 8.8456  # README, "Free parameters"
+    assert (
+        round(fp.parameters["hip.stiffness"], 4) == 8.8456
+    )  # docs/explanation/return_map.md, "Free parameters"
     assert "tangency" in fp.newton.message
 
 
@@ -139,7 +141,7 @@ def test_cli_finds_utcs_and_json_validates(tmp_path):
     schema = json.loads((ROOT / "hopper_pin" / "io" / "schemas" / "gait_result.schema.json").read_text())
     jsonschema.validate(data, schema)
     assert data["version"] == hp.__version__ and data["settings"]["speed"] == 5.0
-    readme = (ROOT / "README.md").read_text()
+    readme = (ROOT / "docs" / "howto" / "files.md").read_text()  # the result files how-to
     for key in schema["properties"]:
         assert f"`{key}`" in readme, key
 

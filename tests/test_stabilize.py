@@ -245,7 +245,7 @@ def test_the_updates_within_the_step_on_a_linear_map_return_lqr():
 TOUCHDOWN_INPUTS = ("hip.rest", "leg.rest", "hip.rest@touchdown")
 """The inputs without the leg rest at the bottom: the only energy input the hip rest at touchdown."""
 SLOW = 1000 * np.eye(3)
-"""The input weight the predictive law needs with those inputs (README's sweep)."""
+"""The input weight the predictive law needs with those inputs (scripts/stabilize_weights.py's sweep)."""
 
 
 def _linearized(model: str, names) -> tuple:

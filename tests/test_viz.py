@@ -61,7 +61,7 @@ def test_virtual_pivot_point_least_squares_matches_brute_force(rng):
 
 
 def test_figures_for_every_model_with_a_cycle(tmp_path, capsys):
-    # CHCS with the point foot has no cycle (README) and would only add a scan
+    # CHCS with the point foot has no cycle (docs/results/reproduction.md) and would only add a scan
     status = plot_main(["--models", "chls", "utls", "utcs", "utes", "--out", str(tmp_path), "--quiet"])
     out = capsys.readouterr().out
     assert status == 0
