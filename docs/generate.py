@@ -10,7 +10,7 @@ reproduction, ``continuation.json`` (``scripts/continue_paper.py``) the range cl
 ``atlas.json`` (``scripts/atlas_paper.py``'s ``summary.json``) the atlases, ``stabilize.json``
 (``scripts/stabilize_paper.py``) the stabilization study, ``bench.json``,
 ``bench_stabilize.json`` and ``bench_atlas.json`` (``scripts/bench.py``, ``--stabilize``,
-``--atlas``) the benchmarks.
+``--atlas``) and ``bench_build.json`` (``scripts/bench_build.py``) the benchmarks.
 """
 
 from __future__ import annotations
@@ -403,9 +403,19 @@ def _tolerances(maps: dict) -> str:
     )
 
 
-def benchmarks(maps: dict | None, closed: dict | None, atlas_run: dict | None) -> str:
-    """The engines' costs, the closed loops and the atlas's scaling."""
+def benchmarks(
+    maps: dict | None, closed: dict | None, atlas_run: dict | None, build: dict | None = None
+) -> str:
+    """The install's time, the engines' costs, the closed loops and the atlas's scaling."""
     text = "# Benchmarks\n\n"
+    if build is not None:
+        b = build["build"]
+        text += (
+            f"## Install\n\n`pip install` of the checkout with the `casadi` extra into a fresh venv, the compiled core "
+            f"built from scratch: {g(b['install_seconds'] / 60, 2)} min; the generated tier's code generator "
+            f"(`python -m hopper_pin.engine.codegen`) into a fresh cache: {g(b['codegen_seconds'] / 60, 2)} min, on "
+            f"{b['cores']} cores.\n\n" + made_by(build) + "\n"
+        )
     if maps is not None:
         head = ["model", "engine", "DP by", "return map (ms)", "core call (ms)", "monodromy (ms)", "monodromy in maps",
                 "search from the stored guess (s)", "Newton iterations"]  # fmt: skip
@@ -480,7 +490,7 @@ def pages(data: Path = DATA) -> dict[str, str]:
         if (data / f"{sources[page]}.json").exists():
             header = HEADER.format(files=f"results/data/{sources[page]}.json")
             found[f"{page}.md"] = header + maker(load(sources[page], data))
-    bench = [_maybe(n, data) for n in ("bench", "bench_stabilize", "bench_atlas")]
+    bench = [_maybe(n, data) for n in ("bench", "bench_stabilize", "bench_atlas", "bench_build")]
     if any(b is not None for b in bench):
         header = HEADER.format(files="results/data/bench*.json")
         found["benchmarks.md"] = header + benchmarks(*bench)
