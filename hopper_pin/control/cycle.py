@@ -74,7 +74,8 @@ def controlled_cycle(hopper: Hopper, x0: np.ndarray, inputs: StepInputs, tol: fl
                      max_iter: int = 20, *, backend: str | None = None) -> ControlledCycle:  # fmt: skip
     """Newton's method for ``P(x; u) = x`` with ``xdot`` held at ``x0``'s, the other section
     coordinates and the first input set within the step (at touchdown or at the bottom) unknown
-    (every other input at the model's value), on the engine ``backend`` (``compiled.backend_name``).
+    (every other input at the model's value), to a residual ``max|P(x; u) - x|`` below ``tol``, on
+    the engine ``backend`` (``compiled.backend_name``).
     InputError if there is no such input or Newton fails."""
     layout = hopper.layout
     k = layout.index("xdot")
