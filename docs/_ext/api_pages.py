@@ -73,7 +73,10 @@ def home(name: str) -> str:
             and getattr(importlib.import_module(f"hopper_pin.{module}"), name) is value
         ):
             return f"hopper_pin.{module}.{name}"
-    raise LookupError(f"hopper_pin.{name} is in no subpackage's __all__")
+    for module in WHOLE_MODULES:
+        if getattr(importlib.import_module(f"hopper_pin.{module}"), name, None) is value:
+            return f"hopper_pin.{module}.{name}"
+    raise LookupError(f"hopper_pin.{name} is in no subpackage's __all__ (nor a module documented whole)")
 
 
 def write(folder: Path) -> None:

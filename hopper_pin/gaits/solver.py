@@ -3,7 +3,7 @@
 Unknowns are the free apex coordinates plus any free model parameters; equations are
 ``P_i(x) - x_i`` for the free coordinates plus, for each free parameter, one fixed coordinate's
 equation put back (by default ``xdot``: a free hip stiffness makes the cycle lose no energy).
-Newton (:mod:`hopper_pin.gaits.newton_method`, the package's one iteration): ``[I - DP] dx =
+Newton (``gaits/newton_method.py``, the package's one iteration): ``[I - DP] dx =
 P(x) - x``, ``x += rho dx``, with the step halved while a trial point falls or does not lower the
 residual.
 
@@ -180,7 +180,7 @@ def newton(
     The Jacobian is ``problem.jacobian(u, eps)``: central differences of the residual at the
     problem's finite-difference tolerances with steps ``problem.steps_for(u, eps)``, or the
     variational ``DP`` (``problem.monodromy``); steps are damped by :class:`Backtracking` (the
-    package's one Newton iteration, :func:`~hopper_pin.gaits.newton_method.iterate`). ``status`` is
+    package's one Newton iteration, ``gaits/newton_method.py``'s ``iterate``). ``status`` is
     a :class:`NewtonStatus`.
     """
     if not 0 < rho <= 1:
