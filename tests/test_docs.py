@@ -20,8 +20,8 @@ DOCS = ROOT / "docs"
 sys.path[:0] = [str(DOCS / "_ext"), str(DOCS), str(ROOT / "scripts")]
 
 import api_pages  # noqa: E402
+import cli_text  # noqa: E402
 import generate  # noqa: E402
-import hopper_cli  # noqa: E402
 
 UNITS = {
     # parameter names like these take values in these units; the docstring must name one of them
@@ -141,8 +141,8 @@ def test_the_cli_reference_names_every_option_of_every_subcommand():
     from hopper_pin.cli.command import COMMANDS, parser
 
     p = parser()
-    text = "\n".join(hopper_cli.rst(p))
-    subs = hopper_cli.subcommands(p)
+    text = "\n".join(cli_text.rst(p))
+    subs = cli_text.subcommands(p)
     assert set(subs) == set(COMMANDS)
     missing = [
         f"hopper {name} {option}"
