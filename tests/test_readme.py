@@ -85,3 +85,14 @@ def test_readme_shell_commands_run(lines, tmp_path):
         assert '<mass value="13.0"' in (tmp_path / "my_hopper.urdf").read_text()
     else:
         assert "http://127.0.0.1" in done.stdout  # the URL to open
+
+
+def test_the_layout_in_readme_is_the_layers_contract():
+    """README's text picture lists the layers of pyproject.toml's import-linter contract, in order."""
+    import tomllib
+
+    contract = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]["contracts"]
+    layers = next(c for c in contract if c["id"] == "layers")["layers"]
+    block = README[README.index("## Layout") :].split("```")[1].strip().splitlines()
+    pictured = [line.split("  ")[0].strip() for line in block]
+    assert pictured == [layer.strip() for layer in layers]
