@@ -60,6 +60,16 @@ def test_virtual_pivot_point_least_squares_matches_brute_force(rng):
         assert cost(p) < cost(p + e) and cost(p) < cost(p - e)
 
 
+def test_figures_of_one_model(tmp_path, capsys):
+    """``hopper plot`` draws a model's figures: not blank, the virtual pivot point reported."""
+    assert plot_main(["--models", "chls", "--formats", "png", "--out", str(tmp_path), "--quiet"]) == 0
+    assert "chls: one period of the cycle; virtual pivot point 0.0400 m below" in capsys.readouterr().out
+    for kind in ("phase", "energy", "trajectories"):
+        assert mpimg.imread(tmp_path / f"chls_{kind}.png").std() > 0.01, kind  # not a blank canvas
+    assert (tmp_path / "grf.png").stat().st_size > 5000
+
+
+@pytest.mark.slow  # every model's figures in two formats (the default tier draws one model's)
 def test_figures_for_every_model_with_a_cycle(tmp_path, capsys):
     # CHCS with the point foot has no cycle (docs/results/reproduction.md) and would only add a scan
     status = plot_main(["--models", "chls", "utls", "utcs", "utes", "--out", str(tmp_path), "--quiet"])
