@@ -127,8 +127,12 @@ class HybridSystem:
 
     phases: tuple[Phase, ...]
     flows: PhaseDynamics
-    touchdown: Guard
-    """The touchdown guard (also checked at the apex: the foot must be above the ground)."""
+
+    @property
+    def touchdown(self) -> Guard:
+        """The first phase's transition guard, touchdown (also checked at the apex: the foot must
+        be above the ground)."""
+        return self.phases[0].transition.guard
 
     def index(self, name: str) -> int:
         """The position of the phase ``name`` in :attr:`phases`."""
@@ -198,4 +202,4 @@ def hopper_system(dyn: Dynamics, min_leg_length: float) -> HybridSystem:
         (Exit(apex, EventKind.APEX), again, *falls("flight", trunk, hip)),
         FallReason.NO_APEX,
     )
-    return HybridSystem((descent, stance, ascent, compression), flows, touchdown)
+    return HybridSystem((descent, stance, ascent, compression), flows)

@@ -206,23 +206,28 @@ def run_steps(
     t, inputs = 0.0, {}
     apexes, done, events, fall, nfev = [layout.section(y)], [], [], None, 0
 
+    def merged(changes: Mapping[str, float]) -> dict[str, float]:
+        """The parameters in force with a hook's or the controller's ``changes`` applied."""
+        return {**inputs, **{name: float(v) for name, v in changes.items()}}
+
     def act(hook, k: int, event: Event) -> float:
         """Apply a hook's parameters after ``event``: the energy they add (J)."""
         nonlocal inputs, stepper
-        new = {**inputs, **{name: float(v) for name, v in hook(k, event.after.copy()).items()}}
+        new = merged(hook(k, event.after.copy()))
         if new == inputs:
             return 0.0
         inputs, stepper = new, stepper.with_inputs(new)
         return stepper.energy(event.after) - event.energy_after
 
+    parts = _parts(controller)
     for k in range(steps):
         if controller is not None:
-            new = {**inputs, **{name: float(v) for name, v in controller(k, apexes[-1]).items()}}
+            new = merged(controller(k, apexes[-1]))
             if new != inputs:
                 inputs, stepper = new, stepper.with_inputs(new)
                 y = stepper.reset_held(y)
         start, injected, min_leg, mine = t, 0.0, np.inf, []
-        for first, stop, hook in _parts(controller):
+        for first, stop, hook in parts:
             part = stepper.run(first, t, y, stop)
             nfev += part.nfev
             mine.extend(part.events)

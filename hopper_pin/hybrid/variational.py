@@ -30,6 +30,7 @@ from hopper_pin.dynamics.derivatives import Derivatives, saltation
 from hopper_pin.dynamics.terms import PinocchioDynamics
 from hopper_pin.hybrid.events import Fall, FallReason, PhaseName
 from hopper_pin.hybrid.phases import hopper_system
+from hopper_pin.hybrid.resets import ImpactReset
 from hopper_pin.hybrid.simulation import collapsed_leg_length
 from hopper_pin.settings import VARIATIONAL_ATOL, VARIATIONAL_RTOL
 
@@ -114,7 +115,6 @@ def variational_monodromy(
     y = layout.full(apex)
     Y = np.hstack((layout.section_embedding, d_dp(lambda s: s.flows.dyn.layout.full(apex))))
     t, nfev = 0.0, 0
-    ascent = system.phase("ascent")
     jacobians = {PhaseName.FLIGHT: der.flight_jacobian, PhaseName.STANCE: der.stance_jacobian}
     for phase in [p for _ in range(steps) for p in system.step]:
         jac = jacobians[phase.mode]
@@ -139,7 +139,7 @@ def variational_monodromy(
         f_minus = phase.flow(t, y_minus)
         y, DR, f_plus, grad = _jump(der, system, phase, t, y_minus)
         Y = saltation(DR, f_minus, f_plus, grad) @ Y_minus
-        if around and phase is not ascent:  # the reset and the guard depend on p too
+        if around and not phase.transition.ends_step:  # the reset and the guard depend on p too
             reset_p = d_dp(lambda s, i=index, ym=y_minus: s.phases[i].transition.reset(ym))
             guard_p = d_dp(
                 lambda s, i=index, ym=y_minus: np.full(size, s.phases[i].transition.guard.value(ym))
@@ -162,14 +162,20 @@ def _fall(sol, phase, hit: list[int], size: int) -> Fall:
 
 
 def _jump(der: Derivatives, system, phase, t: float, y_minus: np.ndarray):
-    """At the exit of ``phase`` at ``(t, y_minus)``: the state after the reset, the reset's
-    Jacobian, the next flow there and the guard's gradient (for the saltation matrix)."""
-    descent, stance, ascent = system.step
-    if phase is descent:
-        y, _ = descent.transition.reset.apply(y_minus)
-        return y, der.impact_jacobian(y_minus), stance.flow(t, y), der.touchdown_gradient(y_minus)
-    if phase is stance:
-        y, _ = stance.transition.reset.apply(y_minus)
-        return y, stance.transition.reset.jacobian(y_minus), ascent.flow(t, y), der.liftoff_gradient(y_minus)
-    size = len(y_minus)
-    return y_minus, np.eye(size), np.zeros(size), der.apex_gradient()
+    """At the transition of ``phase`` at ``(t, y_minus)``: the state after its reset, the reset's
+    Jacobian, the next phase's flow there (zero at the section) and the guard's gradient (for the
+    saltation matrix); by the table's reset and guard, as the compiled core takes them."""
+    way, size = phase.transition, len(y_minus)
+    if way.reset is None:
+        y, DR = y_minus, np.eye(size)
+    else:
+        y = way.reset.apply(y_minus)[0]
+        DR = (
+            der.impact_jacobian(y_minus)
+            if isinstance(way.reset, ImpactReset)
+            else way.reset.jacobian(y_minus)
+        )
+    f_plus = np.zeros(size) if way.ends_step else system.phase(way.to).flow(t, y)
+    gradients = {"touchdown": der.touchdown_gradient, "liftoff": der.liftoff_gradient}
+    grad = der.apex_gradient() if way.ends_step else gradients[way.guard.name](y_minus)
+    return y, DR, f_plus, grad
