@@ -126,7 +126,6 @@ def test_bad_sections_symmetries_and_slopes_name_the_option():
         (["--symmetry", "left=middle"], "'middle' is not a foot"),
         (["--stance", "left,middle"], "--stance: 'middle' is not a foot"),
         (["--section", "midstance:left", "--stance", "right"], "--stance: the section foot 'left'"),
-        (["--monodromy", "variational"], "central differences only"),
         (["--fix", "nothing=1"], "unknown section coordinate 'nothing'"),
     ],
 )

@@ -191,7 +191,6 @@ def test_the_plot_command_draws_the_slip_bipeds_four_figures(tmp_path):
         ),
         (("plot", "--urdf", COMPASS, "--section", "touchdown:nofoot"), "'nofoot' is not a foot"),
         (("view", "--urdf", COMPASS, "--result", "r.json"), "--result: not for a body"),
-        (("view", "--urdf", COMPASS, "--monodromy", "variational"), "central differences only"),
         (("view", "--model", "utcs", "--symmetry", "left=right"), "--symmetry: an option of bodies"),
         (("plot", "--models", "chls", "--stance", "left"), "--stance: an option of bodies"),
         (("plot", "--urdf", SLIP, "--open-loop"), "--open-loop: not for a body"),

@@ -112,7 +112,7 @@ def run(s: BodyContinueSettings) -> int:
     st, problem = s.start, s.problem
     gait = find_body_gait(s.body, st.guess, section=st.section, mode=st.mode, fix=st.fix, symmetry=st.symmetry,
                           contact=problem.options["contact"], rtol=problem.options["rtol"],
-                          atol=problem.options["atol"], monodromy=False)  # fmt: skip
+                          atol=problem.options["atol"], monodromy=False, method=problem.method)  # fmt: skip
     if not gait.success:
         raise NoResult(f"no gait to start from ({gait.message})")
     u0 = problem.start(gait.x)

@@ -43,6 +43,7 @@ class BodyGaitSettings:
     atol: float
     solver: NewtonOptions
     monodromy: bool
+    method: str
     max_mismatch: float
     json: str | None
 
@@ -94,10 +95,6 @@ def settings(args: argparse.Namespace, desc) -> BodyGaitSettings:
     """The body's search from the options, the file's stored start filling what they leave out."""
     from hopper_pin.model import body_from_description
 
-    if args.monodromy == "variational":
-        raise UsageError(
-            f"--monodromy variational: a body with several feet has central differences only yet ({desc.source})"
-        )
     if len(args.free) > 1:
         raise UsageError(f"--free: a body's search takes one free parameter, got {len(args.free)}")
     bound = BODY_MAX_MISMATCH if args.max_speed_mismatch is None else args.max_speed_mismatch
@@ -120,7 +117,7 @@ def settings(args: argparse.Namespace, desc) -> BodyGaitSettings:
     return BodyGaitSettings(
         body, start.section, start.mode, start.symmetry, args.contact or "unilateral", start.guess, start.fix, free,
         maps.rtol, maps.atol, NewtonOptions(args.rho, args.tol, args.max_iter, args.eps), args.analysis != "fixed_point",
-        bound, args.json,
+        args.monodromy, bound, args.json,
     )  # fmt: skip
 
 
@@ -132,6 +129,7 @@ def run(s: BodyGaitSettings) -> int:
     result = find_body_gait(
         s.body, s.guess, section=s.section, mode=s.stance, fix=dict(s.fix), free=s.free, symmetry=s.symmetry,
         contact=s.contact, rtol=s.rtol, atol=s.atol, newton=s.solver, monodromy=s.monodromy, max_mismatch=s.max_mismatch,
+        method=s.method,
     )  # fmt: skip
     print(body_gait_table(result, s.max_mismatch))
     if s.json:

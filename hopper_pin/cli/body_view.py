@@ -120,6 +120,7 @@ def recorded_gait(s: BodyGaitSettings) -> tuple[BodyGait, Body, StrideMap, Strid
     gait = find_body_gait(
         s.body, s.guess, section=s.section, mode=s.stance, fix=dict(s.fix), free=s.free, symmetry=s.symmetry,
         contact=s.contact, rtol=s.rtol, atol=s.atol, newton=s.solver, monodromy=False,
+        method=s.method,
     )  # fmt: skip
     if not gait.success or not gait.closure <= s.max_mismatch:
         why = gait.message if not gait.success else f"the state comes back to within {gait.closure:.3g} only"

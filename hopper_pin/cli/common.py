@@ -124,16 +124,14 @@ def shared_options(
     return p
 
 
-def add_monodromy(p: argparse.ArgumentParser, bodies: bool = False) -> None:
-    """``--monodromy``; with ``bodies`` its default is None (a hopper's is the variational
-    equations, a body's central differences, the one it has yet)."""
-    more = "; a body with several feet: central differences, the only one yet" if bodies else ""
+def add_monodromy(p: argparse.ArgumentParser) -> None:
+    """``--monodromy`` (hoppers and bodies alike)."""
     p.add_argument(
         "--monodromy",
         choices=MONODROMY_METHODS,
-        default=None if bodies else DEFAULT_MONODROMY,
+        default=DEFAULT_MONODROMY,
         help="how Newton's Jacobian and DP are computed: the variational equations with saltation "
-        f"matrices (exact, default for a hopper) or central differences{more}",
+        "matrices (exact, default) or central differences",
     )
 
 
@@ -206,8 +204,7 @@ def hopper_options(args: argparse.Namespace, more: Sequence[str] = ()) -> tuple[
             )
             raise UsageError(f"--{option}: an option of bodies with several feet; {robot} is a hopper")
     speed = DEFAULT_SPEED if getattr(args, "speed", None) is None else args.speed
-    monodromy = DEFAULT_MONODROMY if getattr(args, "monodromy", None) is None else args.monodromy
-    return speed, monodromy
+    return speed, getattr(args, "monodromy", DEFAULT_MONODROMY)
 
 
 def robot_description(args: argparse.Namespace, default_model: str):
@@ -227,8 +224,9 @@ def positive(name: str, value: float) -> None:
 
 def check_shared(args: argparse.Namespace, body: bool = False) -> MapOptions:
     """The tolerances and the backend, checked, and (``--json``) that the output file can be
-    written. A body's maps default to the central differences' tolerances (its monodromy and
-    Newton's Jacobian are theirs), a hopper's to the paper's."""
+    written. A body's maps default to the central differences' tolerances (``FD_RTOL``,
+    ``FD_ATOL``: its variational equations run along the map's own dense output, at the map's
+    tolerances), a hopper's to the paper's."""
     rtol, atol = getattr(args, "rtol", None), getattr(args, "atol", None)
     if rtol is None:
         rtol = FD_RTOL if body else DEFAULT_RTOL

@@ -102,7 +102,7 @@ def add_parser(sub) -> None:
         default="full",
         help="fixed point only, with stability (eigenvalues), or full report (default full)",
     )
-    add_monodromy(p, bodies=True)
+    add_monodromy(p)
     p.add_argument(
         "--max-speed-mismatch",
         type=float,

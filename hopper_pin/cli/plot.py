@@ -67,7 +67,7 @@ def add_parser(sub) -> None:
         help="PATH to a .urdf or .urdf.xacro, then xacro arguments key:=value (a hopper, or a body with several feet)",
     )
     add_speed(p, bodies=True)
-    add_monodromy(p, bodies=True)
+    add_monodromy(p)
     p.add_argument(
         "--open-loop",
         action="store_true",

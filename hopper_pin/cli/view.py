@@ -72,7 +72,7 @@ def add_parser(sub) -> None:
     p.add_argument("--result", metavar="FILE", help="a find-gait --json result to show")
     add_apex(p)
     add_speed(p, bodies=True)
-    add_monodromy(p, bodies=True)
+    add_monodromy(p)
     p.add_argument(
         "--cycles",
         type=int,

@@ -2,8 +2,9 @@
 
 ``F(z, lam) = (P_lam(s) - s)`` on the unknown section coordinates ``z`` (the section state
 without the fixed ones, ``gaits/body_gaits.py``), ``lam`` the parameter (``ground.slope``,
-``left_leg.stiffness``, ...). Its Jacobian ``[F_z | F_lam]`` is taken by central differences.
-The multipliers are the nontrivial eigenvalues of the whole section map's Jacobian (those of
+``left_leg.stiffness``, ...). Its Jacobian ``[F_z | F_lam]``: ``F_z`` exact (the variational
+equations with saltation matrices, ``StrideMap.jacobian``) or by central differences, ``F_lam``
+by central differences (two strides). The multipliers are the nontrivial eigenvalues of the whole section map's Jacobian (those of
 modulus below ``TRIVIAL`` are the section's own); on a conservative body the one nearest 1 is
 its family's: it is left out of them and reported as the energy multiplier, whose distance from 1
 bounds the others' accuracy (``continuation/engine.py``'s ``EM``).
@@ -19,6 +20,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from hopper_pin.continuation.engine import STEP_TOLERANCE as EXACT_STEP_TOLERANCE
 from hopper_pin.continuation.engine import Branch
 from hopper_pin.errors import HopperModelError
 from hopper_pin.gaits.body_gaits import TRIVIAL, SectionEquations, footfalls
@@ -28,11 +30,12 @@ from hopper_pin.hybrid.strides import Stride
 from hopper_pin.maps.poincare import central_jacobian
 from hopper_pin.maps.stride_map import BodySection, ParameterMaps, StrideMap
 from hopper_pin.model.body import Body
-from hopper_pin.settings import BODY_MAX_MISMATCH, DEFAULT_EPS
+from hopper_pin.settings import BODY_MAX_MISMATCH, DEFAULT_EPS, DEFAULT_MONODROMY
 
 STEP_TOLERANCE = 1e-7
-"""The corrector's bound on the error left in the unknowns: the central differences' Jacobian,
-noisy near a branch point, cannot take a step much below this (``continuation/engine.py``)."""
+"""The corrector's bound on the error left in the unknowns with ``method="fd"``: the central
+differences' Jacobian, noisy near a branch point, cannot take a step much below this
+(``continuation/engine.py``; the exact Jacobian keeps the engine's own)."""
 CONSERVED = 1e-9
 """Relative energy change per period below which a body counts as conservative (a family)."""
 
@@ -55,11 +58,13 @@ class BodyBranch:
         solve_ivp's tolerances of the maps.
     eps : float
         The central differences' relative step.
+    method : str
+        ``variational`` (the exact ``F_z`` and monodromy, default) or ``fd``.
     """
 
     def __init__(self, body: Body, parameter: str, section: str, mode: frozenset[str], symmetry: str | None,
                  fix: Mapping[str, float], *, contact: str = "unilateral", rtol: float = 1e-10, atol: float = 1e-12,
-                 eps: float = DEFAULT_EPS) -> None:  # fmt: skip
+                 eps: float = DEFAULT_EPS, method: str = DEFAULT_MONODROMY) -> None:  # fmt: skip
         self.parameters = tuple(p.strip() for p in parameter.split(","))
         values = {body.value(p) for p in self.parameters}
         if any(isinstance(v, str) for v in values) or len(values) != 1:
@@ -74,8 +79,8 @@ class BodyBranch:
         self.equations = SectionEquations(self.layout, fix, np.zeros(self.layout.size))
         self.size = self.equations.size
         self.options = {"contact": contact, "rtol": rtol, "atol": atol}
-        self.eps = eps
-        self.step_tolerance = STEP_TOLERANCE
+        self.eps, self.method = eps, method
+        self.step_tolerance = STEP_TOLERANCE if method == "fd" else EXACT_STEP_TOLERANCE
         self._maps = ParameterMaps(self.layout, self.parameters, {"symmetry": self.symmetry, **self.options})
         self._stride: tuple[bytes, StrideMap | None, Stride | None] | None = None
         self._eig: tuple[bytes, tuple[np.ndarray, complex | None] | None] | None = None
@@ -100,17 +105,31 @@ class BodyBranch:
         return self.equations.residual(P, self.state(u))
 
     def jacobian(self, u: np.ndarray) -> np.ndarray | None:
-        D, _ = central_jacobian(
-            self.residual, np.asarray(u, dtype=float), [self.eps * max(1.0, abs(v)) for v in u]
+        u = np.asarray(u, dtype=float)
+        steps = [self.eps * max(1.0, abs(v)) for v in u]
+        if self.method == "fd":
+            return central_jacobian(self.residual, u, steps)[0]
+        P = self.stride_map(u[-1])
+        G = None if P is None else self.equations.jacobian(P, self.state(u))
+        column = (
+            None
+            if G is None
+            else central_jacobian(lambda p: self.residual(np.append(u[:-1], p)), u[-1:], steps[-1:])[0]
         )
-        return D
+        return None if column is None else np.hstack((G, column))
+
+    def monodromy(self, P: StrideMap, x: np.ndarray) -> np.ndarray | None:
+        """The section map's Jacobian at ``x`` by the problem's method."""
+        if self.method == "fd":
+            return central_jacobian(P, x, [self.eps * max(1.0, abs(v)) for v in x])[0]
+        return P.jacobian(x)
 
     def _eigen(self, u: np.ndarray) -> tuple[np.ndarray, complex | None] | None:
         key = np.asarray(u, dtype=float).tobytes()
         if self._eig is None or self._eig[0] != key:
             P = self.stride_map(u[-1])
             x = self.state(u)
-            D = None if P is None else central_jacobian(P, x, [self.eps * max(1.0, abs(v)) for v in x])[0]
+            D = None if P is None else self.monodromy(P, x)
             value = None
             if D is not None:
                 mu = np.linalg.eigvals(D)

@@ -45,11 +45,27 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
 
 
-def _hessian(jlin: np.ndarray, axes: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """``T[i, j] = d2 p / dq_i dq_j = w_min(i,j) x J_max(i,j)`` (n, n, 3); ``lo``, ``hi`` are the
-    index arrays ``min(i, j)``, ``max(i, j)``."""
+def point_hessian(jlin: np.ndarray, axes: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``T[i, j] = d2 p / dq_i dq_j = w_min(i,j) x J_max(i,j)`` (n, n, 3) of a point with linear
+    Jacobian ``jlin`` (3, n) and joint axes ``axes`` (3, n; zero off the point's path from the
+    root, as in its frame Jacobian, so a branch of a tree is its own serial chain); ``lo``, ``hi``
+    are the index arrays ``min(i, j)``, ``max(i, j)`` (Pinocchio numbers a parent before its
+    children)."""
     cross = _cross(axes.T[:, None, :], jlin.T[None, :, :])  # w_a x J_b
     return cross[lo, hi]
+
+
+def point_third(
+    jlin: np.ndarray, axes: np.ndarray, T: np.ndarray, lo: np.ndarray, hi: np.ndarray
+) -> np.ndarray:
+    """``U[i, j, k] = d3 p / dq_i dq_j dq_k`` (n, n, n, 3) from ``d T_ij / dq_k`` (``T`` of
+    :func:`point_hessian`)."""
+    n = len(lo)
+    first = _cross(axes.T[:, None, None, :], T[None, :, :, :])[lo, hi]  # w_lo x T[hi, k]
+    turn = _cross(axes.T[:, None, :], axes.T[None, :, :])  # w_k x w_a
+    second = _cross(turn[:, :, None, :], jlin.T[None, None, :, :])[:, lo, hi]  # (k, i, j, 3)
+    below = np.arange(n)[:, None, None] < lo[None, :, :]
+    return first + np.where(below[..., None], second, 0.0).transpose(1, 2, 0, 3)
 
 
 class Derivatives:
@@ -94,16 +110,7 @@ class Derivatives:
         pin.updateFramePlacements(m, d)
         jlin = pin.getFrameJacobian(m, d, self.contact, _LWA)[:3].copy()
         axes = pin.getFrameJacobian(m, d, self.contact, _WORLD)[3:].copy()
-        return jlin, axes, _hessian(jlin, axes, self._lo, self._hi)
-
-    def _third(self, jlin: np.ndarray, axes: np.ndarray, T: np.ndarray) -> np.ndarray:
-        """``U[i, j, k] = d3 p / dq_i dq_j dq_k`` (n, n, n, 3) from ``d T_ij / dq_k``."""
-        n, lo, hi = self.n, self._lo, self._hi
-        first = _cross(axes.T[:, None, None, :], T[None, :, :, :])[lo, hi]  # w_lo x T[hi, k]
-        turn = _cross(axes.T[:, None, :], axes.T[None, :, :])  # w_k x w_a
-        second = _cross(turn[:, :, None, :], jlin.T[None, None, :, :])[:, lo, hi]  # (k, i, j, 3)
-        below = np.arange(n)[:, None, None] < lo[None, :, :]
-        return first + np.where(below[..., None], second, 0.0).transpose(1, 2, 0, 3)
+        return jlin, axes, point_hessian(jlin, axes, self._lo, self._hi)
 
     # ------------------------------------------------------------ flows
 
@@ -136,7 +143,7 @@ class Derivatives:
         rows = [0, 2]
         Txz = T[:, :, rows]  # (n, n, 2)
         g_lam = np.einsum("ijc,c->ij", Txz, lam)  # d(J^T lambda)_i / dq_j
-        U = self._third(jlin, axes, T)[:, :, :, rows]
+        U = point_third(jlin, axes, T, self._lo, self._hi)[:, :, :, rows]
         c_q = np.einsum("ijc,i->cj", Txz, qdd) + np.einsum("ijkc,i,j->ck", U, v, v)
         c_v = 2.0 * np.einsum("ijc,j->ci", Txz, v)
         top = np.hstack((-(dq - g_lam - self._spring_jacobian(q)), -dv))

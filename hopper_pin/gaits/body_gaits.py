@@ -1,5 +1,6 @@
 """Gaits of a body with several feet: Newton on the stride map's fixed-point equations, the
-monodromy by central differences, the multipliers and the footfall sequence.
+monodromy (exact: the variational equations with saltation matrices, ``StrideMap.jacobian``; or
+central differences), the multipliers and the footfall sequence.
 
 The unknowns are the section state (``maps/stride_map.py``) without, where ``speed`` is given,
 the base's forward speed ``xdot``, whose equation is dropped too: a conservative body's cycles
@@ -10,7 +11,8 @@ its speed among the unknowns (``speed=None``), and the result says which.
 The multipliers are the eigenvalues of the map's Jacobian on the whole section state; those
 below :data:`TRIVIAL` in modulus are the section's own (the directions the map's start projects
 away, ``stride_map.py``) and are counted apart. A conservative body's family adds a multiplier 1.
-Lengths in m, angles in rad, times in s, energies in J.
+Newton's Jacobian is the monodromy's method too; a free parameter's column is always central
+differences of the equations in it (two strides). Lengths in m, angles in rad, times in s, energies in J.
 """
 
 from __future__ import annotations
@@ -36,7 +38,13 @@ from hopper_pin.hybrid.strides import Stride
 from hopper_pin.maps.poincare import central_jacobian
 from hopper_pin.maps.stride_map import BodySection, ParameterMaps, StrideMap
 from hopper_pin.model.body import Body
-from hopper_pin.settings import BODY_MAX_MISMATCH, DEFAULT_EPS, NewtonOptions
+from hopper_pin.settings import (
+    BODY_MAX_MISMATCH,
+    DEFAULT_EPS,
+    DEFAULT_MONODROMY,
+    MONODROMY_METHODS,
+    NewtonOptions,
+)
 
 NOT_A_CYCLE = "not_a_cycle"
 """The status of a search whose equations hold but whose whole section state does not come back."""
@@ -78,6 +86,8 @@ class BodyGait:
     monodromy: np.ndarray | None
     multipliers: np.ndarray | None
     trivial: int
+    method: str
+    """How the monodromy and Newton's Jacobian were computed: ``variational`` or ``fd``."""
     period: float
     """The map's period (the half stride's with a symmetry), s."""
     footfalls: Footfalls | None
@@ -123,6 +133,7 @@ def find_body_gait(
     newton: NewtonOptions = NewtonOptions(),
     monodromy: bool = True,
     max_mismatch: float = BODY_MAX_MISMATCH,
+    method: str = DEFAULT_MONODROMY,
 ) -> BodyGait:
     """Find the gait of ``body`` near the section state ``guess`` by Newton's method.
 
@@ -135,8 +146,7 @@ def find_body_gait(
     section : Section or str
         ``apex``, ``touchdown:FOOT`` or ``midstance:FOOT``.
     mode : frozenset of str, optional
-        The feet on the ground at the section (default: none on the apex, the section's foot on
-        the others).
+        The feet on the ground at the section (default: none on the apex, else the section's).
     speed : float, optional
         The forward speed ``xdot`` at the section (m/s), held fixed; None: an unknown.
     fix : Mapping of str to float, optional
@@ -147,14 +157,13 @@ def find_body_gait(
         the gait by the equation of a held coordinate (``SectionEquations``): hold one more.
     symmetry : Symmetry or str, optional
         ``"left=right"``: the map is the half stride and the relabeling.
-    contact : str
-        ``unilateral`` or ``bilateral`` (``hybrid/strides.py``).
-    rtol, atol : float
-        solve_ivp's tolerances of the map and of its central differences.
+    contact, rtol, atol : str, float, float
+        ``unilateral`` or ``bilateral`` (``hybrid/strides.py``); solve_ivp's tolerances of the map.
     newton : NewtonOptions
         Newton's step length, tolerance (on ``max|P(x) - x|``), iterations and difference step.
-    monodromy : bool
-        Whether to compute the monodromy and the multipliers at the fixed point.
+    monodromy, method : bool, str
+        Whether to compute the monodromy and the multipliers at the fixed point; how it and
+        Newton's Jacobian are computed: ``variational`` (exact) or ``fd`` (``newton.eps``).
     max_mismatch : float
         The gait counts as found only where the whole section state, the held coordinates'
         equations included, comes back to within this (m, rad, m/s, rad/s): a conservative
@@ -170,22 +179,43 @@ def find_body_gait(
     start = layout.parse(",".join(repr(float(v)) for v in np.ravel(guess)), "guess")
     eqs = SectionEquations(layout, held, start, 0 if free is None else 1)
     options = {"symmetry": sym, "contact": contact, "rtol": rtol, "atol": atol}
-    maps = ParameterMaps(layout, () if free is None else (free,), options)
+    maps = ParameterMaps(layout, (free,) if free else (), options)
 
     def residual(u: np.ndarray) -> np.ndarray | None:
         P = maps.at(u[-1] if free else None)
         return None if P is None else eqs.residual(P, eqs.state(u[: eqs.size]))
 
-    def jacobian(u: np.ndarray):
-        return counted_central_jacobian(residual, u, [newton.eps * max(1.0, abs(v)) for v in u])
-
+    jacobian = _jacobian(method, maps, eqs, residual, free is not None, newton.eps)
     z0 = eqs.base[eqs.unknown]
     u0 = z0 if free is None else np.append(z0, float(body.value(free)))
     square = len(eqs.rows) == len(u0)
     result = iterate(residual, jacobian, u0, tol=newton.tol, max_iter=newton.max_iter,
                      solve=solve_step if square else least_squares_step, rule=Backtracking(newton.rho))  # fmt: skip
     P = maps.at(result.u[-1] if free else None) or maps.at(u0[-1] if free else None)
-    return _gait(P, eqs, result, monodromy, {} if free is None else {free: float(result.u[-1])}, max_mismatch)
+    return _gait(
+        P, eqs, result, monodromy and method, {free: float(result.u[-1])} if free else {}, max_mismatch
+    )
+
+
+def _jacobian(method: str, maps: ParameterMaps, eqs: SectionEquations, residual, free: bool, eps: float):
+    """Newton's Jacobian ``u -> (matrix or None, maps taken)`` of the equations ``residual``:
+    central differences (``fd``) or the exact one with a free parameter's column by central
+    differences."""
+    if method not in MONODROMY_METHODS:
+        raise InputError(f"--monodromy: expected one of {', '.join(MONODROMY_METHODS)}, got {method!r}")
+
+    def jacobian(u: np.ndarray):
+        steps = [eps * max(1.0, abs(v)) for v in u]
+        if method == "fd":
+            return counted_central_jacobian(residual, u, steps)
+        P = maps.at(u[-1] if free else None)
+        G = None if P is None else eqs.jacobian(P, eqs.state(u[: eqs.size]))
+        if G is None or not free:
+            return G, 1
+        column, count = counted_central_jacobian(lambda p: residual(np.append(u[:-1], p)), u[-1:], steps[-1:])
+        return (None if column is None else np.hstack((G, column))), 1 + count
+
+    return jacobian
 
 
 def _layout(body: Body, section: Section | str, mode: frozenset[str] | None,
@@ -198,9 +228,10 @@ def _layout(body: Body, section: Section | str, mode: frozenset[str] | None,
     return BodySection(body, sec, frozenset(mode)), sym
 
 
-def _gait(P: StrideMap, eqs: SectionEquations, result, monodromy: bool, parameters: dict,
+def _gait(P: StrideMap, eqs: SectionEquations, result, monodromy: str | bool, parameters: dict,
           max_mismatch: float) -> BodyGait:  # fmt: skip
-    """The gait at Newton's last iterate on the map ``P``: its stride, closure and multipliers."""
+    """The gait at Newton's last iterate on the map ``P``: its stride, closure and multipliers
+    (``monodromy``: the method, or False for none)."""
     layout, sym = P.section, P.symmetry
     x = eqs.state(result.u[: eqs.size])
     stride = P.stride(x)
@@ -226,8 +257,12 @@ def _gait(P: StrideMap, eqs: SectionEquations, result, monodromy: bool, paramete
     D = multipliers = None
     trivial, nfev = 0, result.nfev
     if monodromy and result.status is NewtonStatus.CONVERGED:
-        D, _ = central_jacobian(P, x, [DEFAULT_EPS * max(1.0, abs(v)) for v in x])
-        nfev += 2 * len(x)
+        if monodromy == "fd":
+            D, _ = central_jacobian(P, x, [DEFAULT_EPS * max(1.0, abs(v)) for v in x])
+            nfev += 2 * len(x)
+        else:
+            D = P.jacobian(x)
+            nfev += 1
         if D is not None:
             mu = np.linalg.eigvals(D)
             mu = mu[np.argsort(-np.abs(mu))]
@@ -239,7 +274,7 @@ def _gait(P: StrideMap, eqs: SectionEquations, result, monodromy: bool, paramete
         symmetry=None if sym is None else str(sym), contact=P.walk.contact, x=x, names=layout.names,
         units=layout.units, fixed=eqs.names, success=success, status=status,
         message=message, nit=result.nit, nfev=nfev, residuals=result.residuals, closure=closure,
-        monodromy=D, multipliers=multipliers, trivial=trivial, period=stride.period,
+        monodromy=D, multipliers=multipliers, trivial=trivial, method=monodromy or "none", period=stride.period,
         footfalls=footfalls(P.body, stride, sym) if end is not None else None,
         energy=P.dyn.energy(stride.y0), impact_loss=loss, parameters=parameters, stride=stride,
     )  # fmt: skip
@@ -302,6 +337,18 @@ class SectionEquations:
         s = self.base.copy()
         s[self.unknown] = z
         return s
+
+    def jacobian(self, P: StrideMap, s: np.ndarray) -> np.ndarray | None:
+        """The equations' exact Jacobian in the unknowns at ``s`` (equations x unknowns): ``DP - I``
+        (``StrideMap.jacobian``), the energy's row ``dE(start(s))/ds`` where it is held; None
+        where the stride falls."""
+        D = P.jacobian(s)
+        if D is None:
+            return None
+        G = D - np.eye(len(s))
+        if self.level is not None:
+            G[self.level] = P.derivatives.energy_gradient(P.start(s)) @ P.start_jacobian(s)
+        return G[np.ix_(self.rows, self.unknown)]
 
     def residual(self, P: StrideMap, s: np.ndarray) -> np.ndarray | None:
         """The equations at ``s`` on the map ``P`` (None where the stride falls)."""

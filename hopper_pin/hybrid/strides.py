@@ -60,7 +60,9 @@ class BodyEvent:
     """A discrete event: ``kind`` (touchdown, liftoff or the section's kind), the feet it concerns
     (for a touchdown those that touched down; ``released`` those the impact set free), the full
     states before and after, their energies, the contact set after and the impulses (N s, x and
-    z per foot of the impact's contact set)."""
+    z per foot of the impact's contact set). ``trigger`` is the foot whose guard fired;
+    ``impacted`` a touchdown's contact set of the impact (before the feet it leaves pulling lift
+    off)."""
 
     kind: str
     t: float
@@ -72,6 +74,8 @@ class BodyEvent:
     mode: frozenset[str]
     released: tuple[str, ...] = ()
     impulses: Mapping[str, tuple[float, float]] | None = None
+    trigger: str | None = None
+    impacted: tuple[str, ...] = ()
 
     @property
     def energy_change(self) -> float:
@@ -441,7 +445,7 @@ class StrideWalk:
             for k, f in enumerate(self.dyn.ordered(new_mode))
         }
         return BodyEvent("touchdown", t, self.dyn.ordered(frozenset(down)), y, y_plus, self.dyn.energy(y),
-                         self.dyn.energy(y_plus), new_mode, tuple(released), impulses)  # fmt: skip
+                         self.dyn.energy(y_plus), new_mode, tuple(released), impulses, foot, order)  # fmt: skip
 
     def _pulling(self, y: np.ndarray, mode: frozenset[str], up: set[str], among: frozenset[str]) -> set[str]:
         """``up`` and the feet of ``among`` that would pull the ground once ``up`` has left ``mode``
@@ -462,7 +466,7 @@ class StrideWalk:
         new_mode = frozenset(mode - up)
         y_plus = self.dyn.hold(y, new_mode)
         return BodyEvent("liftoff", t, self.dyn.ordered(frozenset(up)), y, y_plus, self.dyn.energy(y),
-                         self.dyn.energy(y_plus), new_mode)  # fmt: skip
+                         self.dyn.energy(y_plus), new_mode, trigger=foot)  # fmt: skip
 
     def _normal_velocity(self, y: np.ndarray, foot: str) -> float:
         _, _, J, _ = self.dyn.terms(y[: self.n], y[self.n :], (foot,))

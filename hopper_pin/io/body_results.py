@@ -50,6 +50,7 @@ def body_gait_to_json(g: BodyGait, body: Body) -> dict[str, Any]:
         "state": dict(zip(g.names, (float(v) for v in g.x))),
         "units": dict(zip(g.names, g.units)),
         "monodromy": None if g.monodromy is None else g.monodromy.tolist(),
+        "monodromy_method": g.method,
         "multipliers": None if g.multipliers is None else complex_to_json(g.multipliers),
         "trivial_multipliers": g.trivial,
         "stable": g.stable,

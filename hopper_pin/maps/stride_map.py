@@ -12,7 +12,9 @@ start the map puts the state on the section, which is the identity on states the
 
 The directions this takes away are multipliers 0 of the map's Jacobian (the *trivial* ones);
 the others are the gait's. With a symmetry the map is the half stride followed by the
-relabeling. Lengths in m, angles in rad, rates per s.
+relabeling. :meth:`StrideMap.jacobian` is the map's exact derivative: the start's (the hold, the
+foot put on the ground and the impact projection, each differentiated), the stride's
+(``hybrid/stride_variational.py``) and the relabeling's. Lengths in m, angles in rad, rates per s.
 """
 
 from __future__ import annotations
@@ -22,8 +24,10 @@ from functools import cached_property
 
 import numpy as np
 
+from hopper_pin.dynamics.contact_derivatives import ContactDerivatives
 from hopper_pin.errors import HopperModelError, InputError
 from hopper_pin.hybrid.sections import Section, Symmetry
+from hopper_pin.hybrid.stride_variational import stride_sensitivity
 from hopper_pin.hybrid.strides import Stride, StrideWalk
 from hopper_pin.model.body import Body, X, Z
 from hopper_pin.model.layout import parse_state
@@ -96,10 +100,13 @@ class StrideMap:
     def __init__(self, section: BodySection, *, symmetry: Symmetry | None = None, contact: str = "unilateral",
                  rtol: float = 1e-10, atol: float = 1e-12, record: bool = False) -> None:  # fmt: skip
         self.section, self.body, self.symmetry = section, section.body, symmetry
-        self.walk = StrideWalk(section.body, section.section, symmetry=symmetry, contact=contact, rtol=rtol,
-                               atol=atol, record=record)  # fmt: skip
+        options = {"symmetry": symmetry, "contact": contact, "rtol": rtol, "atol": atol}
+        self.walk = StrideWalk(section.body, section.section, record=record, **options)
         self.dyn = self.walk.dyn
         self.calls = 0
+        self._options = options
+        self._recorder = self.walk if record else None
+        self._der: ContactDerivatives | None = None
 
     def start(self, s: np.ndarray, x: float = 0.0) -> np.ndarray:
         """The full state on the section from the section state ``s`` (the projection above)."""
@@ -133,6 +140,52 @@ class StrideMap:
 
     def __call__(self, s: np.ndarray) -> np.ndarray | None:
         return self.end_state(self.stride(np.asarray(s, dtype=float)))
+
+    @property
+    def derivatives(self) -> ContactDerivatives:
+        if self._der is None:
+            self._der = ContactDerivatives(self.dyn)
+        return self._der
+
+    def start_jacobian(self, s: np.ndarray) -> np.ndarray:
+        """``d start(s) / ds`` (2n, section size) of :meth:`start`."""
+        sec, der = self.section, self.derivatives
+        y = np.zeros(2 * self.body.nq)
+        y[list(sec.index)] = s
+        D = np.zeros((len(y), sec.size))
+        D[list(sec.index), np.arange(sec.size)] = 1.0
+        D = der.hold_jacobian(y, sec.mode) @ D
+        y = self.dyn.hold(y, sec.mode)
+        if sec.section.foot is not None:
+            shift = np.eye(len(y))
+            shift[Z] -= der.height_gradient(y, sec.section.foot)
+            y[Z] -= self.walk.height(y, self.body.foot_names.index(sec.section.foot))
+            D = der.impact_jacobian(y, self.dyn.ordered(sec.mode)) @ shift @ D
+        return D
+
+    def end_jacobian(self) -> np.ndarray:
+        """``d end_state / d y1`` (section size, 2n): the relabeling and the section's coordinates."""
+        size = 2 * self.body.nq
+        out = np.eye(size)
+        if self.symmetry is not None:
+            out = np.vstack([self.symmetry.state(row) for row in out.T]).T
+        return out[list(self.section.index)]
+
+    def jacobian(self, s: np.ndarray) -> np.ndarray | None:
+        """The map's exact Jacobian ``DP`` at ``s`` (section size squared): the variational
+        equations along the stride with the saltation matrices of its events; None where the
+        stride falls or ends in another contact mode than the section's. Costs one recorded
+        stride and its variational equations (tolerances the map's)."""
+        s = np.asarray(s, dtype=float)
+        if self._recorder is None:
+            self._recorder = StrideWalk(self.body, self.section.section, record=True, **self._options)
+        self.calls += 1
+        stride = self._recorder.run(self.start(s), self.section.mode)
+        if self.end_state(stride) is None:
+            return None
+        Y = stride_sensitivity(self._recorder, stride, self.start_jacobian(s), rtol=self.walk.rtol,
+                               atol=self.walk.atol)  # fmt: skip
+        return self.end_jacobian() @ Y
 
 
 class ParameterMaps:

@@ -6,6 +6,8 @@ from hopper_pin.gaits.body_gaits import NOT_A_CYCLE, TRIVIAL, BodyGait
 from hopper_pin.settings import BODY_MAX_MISMATCH
 from hopper_pin.viz.report import STATE_RESOLUTION
 
+METHOD_NAMES = {"variational": "variational equations", "fd": "central differences"}
+
 
 def _value(v: float) -> str:
     return "0" if abs(v) < STATE_RESOLUTION else f"{v:.8g}"
@@ -43,7 +45,8 @@ def body_gait_table(g: BodyGait, bound: float = BODY_MAX_MISMATCH) -> str:
         lines.append("  the body moves in -x (backward, or down a slope that rises in +x)")
     if g.multipliers is not None:
         lines.append(
-            f"multipliers of the map ({len(g.multipliers)}; {g.trivial} below {TRIVIAL:g}, the section's own)"
+            f"multipliers of the map ({len(g.multipliers)}; {g.trivial} below {TRIVIAL:g}, the section's own; "
+            f"monodromy: {METHOD_NAMES.get(g.method, g.method)})"
         )
         lines += [f"  {_multiplier(m)}   |mu| = {abs(m):.6g}" for m in g.multipliers]
         family = " (a conservative body: one multiplier 1 is its family's)" if g.conservative else ""

@@ -1,0 +1,106 @@
+"""The derivative of a body's stride: variational equations along the stride, saltation at its events.
+
+Along the recorded stride (``StrideWalk(record=True)``: each mode's dense output) the
+sensitivity ``Y = dy/dy0`` follows ``dY/dt = (df/dy)(y(t)) Y`` with the mode's exact flow
+Jacobian (``dynamics/contact_derivatives.py``); at each event ``Y+ = S Y-`` with the saltation
+matrix ``S = DR + (f+ - DR f-) grad g^T / (grad g . f-)`` of the guard ``g`` whose foot fired and
+the reset ``R``:
+
+* touchdown: the impact of its contact set, the hold of that mode and the hold after the feet
+  it leaves pulling lift off;
+* liftoff: the hold of the mode after it (a massless leg put at its rest or attack angle);
+* the section's event, and a touchdown that ends the stride: ``f+ = 0`` (the map stops on the
+  section).
+
+A swing foot's becoming ready (``ARM_HEIGHT``, passing the stance feet) changes no state and no
+flow: ``S`` is the identity there. Times in s.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from hopper_pin.dynamics.contact_derivatives import ContactDerivatives
+from hopper_pin.dynamics.derivatives import saltation
+from hopper_pin.hybrid.strides import BodyEvent, Stride, StrideWalk
+
+
+def stride_sensitivity(
+    walk: StrideWalk, stride: Stride, Y0: np.ndarray, *, rtol: float = 1e-10, atol: float = 1e-12
+) -> np.ndarray:
+    """``Y`` at the stride's end (2n, m) from ``Y0`` at its start (2n, m), for a stride that did
+    not fall, recorded by ``walk``; solve_ivp (DOP853) at ``rtol``, ``atol`` per mode."""
+    if stride.fall is not None or not stride.pieces:
+        raise ValueError("the stride's sensitivity needs a recorded stride that did not fall")
+    der = ContactDerivatives(walk.dyn)
+    Y = np.array(Y0, dtype=float)
+    shape = Y.shape
+    events = list(stride.events)
+    for mode, sol in stride.pieces:
+        t0, t1 = float(sol.t[0]), float(sol.t[-1])
+        if t1 > t0:
+
+            def rhs(t: float, z: np.ndarray, sol=sol, mode=mode) -> np.ndarray:
+                return (der.flow_jacobian(sol.sol(t), mode) @ z.reshape(shape)).ravel()
+
+            Y = (
+                solve_ivp(rhs, (t0, t1), Y.ravel(), method="DOP853", rtol=rtol, atol=atol)
+                .y[:, -1]
+                .reshape(shape)
+            )
+        if events and abs(events[0].t - t1) <= 1e-12 * max(1.0, abs(t1)):
+            event = events.pop(0)
+            Y = _saltation(der, walk, event, mode, last=not events) @ Y
+    return Y
+
+
+def _saltation(
+    der: ContactDerivatives, walk: StrideWalk, e: BodyEvent, mode: frozenset[str], last: bool
+) -> np.ndarray:
+    """``S`` of the event ``e`` that ends ``mode``'s piece (``last``: the stride ends with it)."""
+    dyn, y = walk.dyn, e.before
+    size = len(y)
+    if e.kind == "touchdown" and len(e.feet) > 1 and not e.released:
+        return _touchdowns_in_turn(der, walk, e, mode, last)
+    if e.kind == "touchdown":
+        impacted = frozenset(e.impacted)
+        y1 = dyn.impact(y, e.impacted)[0]
+        y2 = dyn.hold(y1, impacted)
+        DR = (
+            der.hold_jacobian(y2, e.mode)
+            @ der.hold_jacobian(y1, impacted)
+            @ der.impact_jacobian(y, e.impacted)
+        )
+        grad = der.height_gradient(y, e.trigger)
+    elif e.kind == "liftoff":
+        DR = der.hold_jacobian(y, e.mode)
+        grad = der.normal_force_gradient(y, mode, e.trigger)
+    elif e.kind == "apex":
+        DR, grad = np.eye(size), der.apex_gradient()
+    else:
+        DR, grad = np.eye(size), der.midstance_gradient(y, e.feet[0])
+    f_plus = np.zeros(size) if last else der.flow(e.after, e.mode)
+    return saltation(DR, der.flow(y, mode), f_plus, grad)
+
+
+def _touchdowns_in_turn(der: ContactDerivatives, walk: StrideWalk, e: BodyEvent, mode: frozenset[str],
+                        last: bool) -> np.ndarray:  # fmt: skip
+    """``S`` of feet touching down together (within ``TOUCH_TOLERANCE``) as their touchdowns one
+    after the other, the firing foot's first: each its own guard's saltation, none of them
+    lasting (the map is continuous across their order, and the feet's guards are crossed
+    together)."""
+    dyn, y = walk.dyn, e.before
+    S = np.eye(len(y))
+    now = frozenset(mode)
+    feet = [e.trigger] + [f for f in e.feet if f != e.trigger]
+    for i, foot in enumerate(feet):
+        new = now | {foot}
+        order = dyn.ordered(new)
+        y1 = dyn.impact(y, order)[0]
+        y2 = dyn.hold(y1, new)
+        DR = der.hold_jacobian(y1, new) @ der.impact_jacobian(y, order)
+        f_plus = np.zeros(len(y)) if last and i == len(feet) - 1 else der.flow(y2, new)
+        S = saltation(DR, der.flow(y, now), f_plus, der.height_gradient(y, foot)) @ S
+        y, now = y2, new
+    return S
