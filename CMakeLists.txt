@@ -56,17 +56,21 @@ endif()
 message(STATUS "hopper-pin: compiled core against Pinocchio ${pinocchio_VERSION} in ${CMEEL_PREFIX}")
 
 # NOMINSIZE: nanobind's default -Os makes Pinocchio's calls about 10x slower.
-nanobind_add_module(_core NOMINSIZE hopper_pin/engine/_core/core.cpp)
+set(CORE_SOURCES core.cpp body.cpp body.hpp dop853.hpp dop853_tables.hpp small_lu.hpp springs.hpp)
+nanobind_add_module(_core NOMINSIZE hopper_pin/engine/_core/core.cpp hopper_pin/engine/_core/body.cpp)
 target_link_libraries(_core PRIVATE pinocchio::pinocchio_default)
 target_include_directories(_core PRIVATE hopper_pin/engine/_core)
-# The sources' fingerprint: hopper_pin.engine.compiled refuses a core built from other sources than the
-# ones beside it (an editable install whose C++ changed since it was built).
-# (Configured again whenever they change, so that an incremental build cannot keep a stale one.)
-set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS hopper_pin/engine/_core/core.cpp
-                                                              hopper_pin/engine/_core/dop853_tables.hpp)
-file(SHA256 "${CMAKE_CURRENT_SOURCE_DIR}/hopper_pin/engine/_core/core.cpp" CORE_CPP_SHA)
-file(SHA256 "${CMAKE_CURRENT_SOURCE_DIR}/hopper_pin/engine/_core/dop853_tables.hpp" CORE_TABLES_SHA)
-string(SHA256 CORE_SOURCE_SHA "${CORE_CPP_SHA}${CORE_TABLES_SHA}")
+# The sources' fingerprint (in CORE_SOURCES' order, as hopper_pin.engine.compiled.SOURCES): the
+# module refuses a core built from other sources than the ones beside it (an editable install
+# whose C++ changed since it was built). Configured again whenever they change, so that an
+# incremental build cannot keep a stale one.
+set(CORE_SHAS "")
+foreach(name IN LISTS CORE_SOURCES)
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS hopper_pin/engine/_core/${name})
+  file(SHA256 "${CMAKE_CURRENT_SOURCE_DIR}/hopper_pin/engine/_core/${name}" sha)
+  string(APPEND CORE_SHAS "${sha}")
+endforeach()
+string(SHA256 CORE_SOURCE_SHA "${CORE_SHAS}")
 target_compile_definitions(_core PRIVATE HOPPER_CORE_SOURCE="${CORE_SOURCE_SHA}")
 # The wheel's libraries, found from site-packages/hopper_pin/engine/ at run time.
 set_target_properties(_core PROPERTIES INSTALL_RPATH "$ORIGIN/../../cmeel.prefix/lib" BUILD_RPATH "${CMEEL_PREFIX}/lib")

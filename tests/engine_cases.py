@@ -54,6 +54,8 @@ ENGINES = _params(("python", "compiled", "generated"))
 """Every engine: for what each must do on its own (physics, falls, refusals)."""
 CORES = _params(("compiled", "generated"))
 """The engines held to the reference's results (the reference against itself checks nothing)."""
+BODY_CORES = _params(("compiled",))
+"""The engines of bodies with several feet held to the reference's (the generated tier is the hoppers')."""
 
 
 def dynamics(engine: str, hopper: hp.Hopper):

@@ -69,8 +69,6 @@ def settings(args: argparse.Namespace, desc) -> BodyContinueSettings:
     if not args.param:
         raise UsageError("--param: required (a registry parameter, e.g. ground.slope)")
     maps = check_shared(args, body=True)
-    if maps.backend not in (None, "auto", "python"):
-        raise UsageError(f"--backend {maps.backend}: a body with several feet runs on the Python engine only")
     if not (0 < args.ds_min <= args.ds <= args.ds_max and math.isfinite(args.ds_max)):
         raise UsageError(
             f"--ds-min, --ds, --ds-max: expected 0 < ds-min <= ds <= ds-max (in the parameter's unit), got "
@@ -95,7 +93,8 @@ def settings(args: argparse.Namespace, desc) -> BodyContinueSettings:
         )
     try:
         problem = BodyBranch(body, args.param, start.section, start.mode, start.symmetry, start.fix,
-                             contact=args.contact or "unilateral", rtol=maps.rtol, atol=maps.atol)  # fmt: skip
+                             contact=args.contact or "unilateral", rtol=maps.rtol, atol=maps.atol,
+                             backend=maps.body_backend)  # fmt: skip
     except InputError as exc:
         raise UsageError(str(exc)) from None
     options = {"ds": args.ds, "ds_min": args.ds_min, "ds_max": args.ds_max, "max_points": args.max_points,
@@ -112,7 +111,8 @@ def run(s: BodyContinueSettings) -> int:
     st, problem = s.start, s.problem
     gait = find_body_gait(s.body, st.guess, section=st.section, mode=st.mode, fix=st.fix, symmetry=st.symmetry,
                           contact=problem.options["contact"], rtol=problem.options["rtol"],
-                          atol=problem.options["atol"], monodromy=False, method=problem.method)  # fmt: skip
+                          atol=problem.options["atol"], monodromy=False, method=problem.method,
+                          backend=problem.options["backend"])  # fmt: skip
     if not gait.success:
         raise NoResult(f"no gait to start from ({gait.message})")
     u0 = problem.start(gait.x)

@@ -46,6 +46,7 @@ class BodyGaitSettings:
     method: str
     max_mismatch: float
     json: str | None
+    backend: str | None = None
 
 
 def _stance(text: str, body: Body) -> frozenset[str]:
@@ -101,8 +102,6 @@ def settings(args: argparse.Namespace, desc) -> BodyGaitSettings:
     if not (bound >= 0 and math.isfinite(bound)):
         raise UsageError(f"--max-speed-mismatch: expected a number >= 0, got {bound}")
     maps = check_shared(args, body=True)
-    if maps.backend not in (None, "auto", "python"):
-        raise UsageError(f"--backend {maps.backend}: a body with several feet runs on the Python engine only")
     for name in ("tol", "eps"):
         positive(f"--{name}", getattr(args, name))
     if not 0 < args.rho <= 1:
@@ -117,7 +116,7 @@ def settings(args: argparse.Namespace, desc) -> BodyGaitSettings:
     return BodyGaitSettings(
         body, start.section, start.mode, start.symmetry, args.contact or "unilateral", start.guess, start.fix, free,
         maps.rtol, maps.atol, NewtonOptions(args.rho, args.tol, args.max_iter, args.eps), args.analysis != "fixed_point",
-        args.monodromy, bound, args.json,
+        args.monodromy, bound, args.json, maps.body_backend,
     )  # fmt: skip
 
 
@@ -129,7 +128,7 @@ def run(s: BodyGaitSettings) -> int:
     result = find_body_gait(
         s.body, s.guess, section=s.section, mode=s.stance, fix=dict(s.fix), free=s.free, symmetry=s.symmetry,
         contact=s.contact, rtol=s.rtol, atol=s.atol, newton=s.solver, monodromy=s.monodromy, max_mismatch=s.max_mismatch,
-        method=s.method,
+        method=s.method, backend=s.backend,
     )  # fmt: skip
     print(body_gait_table(result, s.max_mismatch))
     if s.json:

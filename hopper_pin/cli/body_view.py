@@ -120,7 +120,7 @@ def recorded_gait(s: BodyGaitSettings) -> tuple[BodyGait, Body, StrideMap, Strid
     gait = find_body_gait(
         s.body, s.guess, section=s.section, mode=s.stance, fix=dict(s.fix), free=s.free, symmetry=s.symmetry,
         contact=s.contact, rtol=s.rtol, atol=s.atol, newton=s.solver, monodromy=False,
-        method=s.method,
+        method=s.method, backend=s.backend,
     )  # fmt: skip
     if not gait.success or not gait.closure <= s.max_mismatch:
         why = gait.message if not gait.success else f"the state comes back to within {gait.closure:.3g} only"
@@ -128,7 +128,9 @@ def recorded_gait(s: BodyGaitSettings) -> tuple[BodyGait, Body, StrideMap, Strid
     body = s.body.with_parameters(gait.parameters) if gait.parameters else s.body
     sym = Symmetry.parse(gait.symmetry, body) if gait.symmetry else None
     section = BodySection(body, Section.parse(gait.section, body), frozenset(gait.mode))
-    P = StrideMap(section, symmetry=sym, contact=gait.contact, rtol=s.rtol, atol=s.atol, record=True)
+    P = StrideMap(
+        section, symmetry=sym, contact=gait.contact, rtol=s.rtol, atol=s.atol, record=True, backend=s.backend
+    )
     stride = P.stride(gait.x)
     if stride.fall is not None:
         raise NoResult(f"nothing to show: the recorded stride of {body.name} fell ({stride.fall.message})")

@@ -57,6 +57,16 @@ class MapOptions:
         """The tolerances as the library takes them (central differences at their defaults)."""
         return Tolerances(self.rtol, self.atol)
 
+    @property
+    def body_backend(self) -> str | None:
+        """The backend of a body with several feet: UsageError for ``generated``, the hoppers' tier."""
+        if self.backend == "generated":
+            raise UsageError(
+                "--backend generated: the generated tier takes one-footed hoppers only; a body runs on "
+                "--backend compiled or python"
+            )
+        return self.backend
+
 
 class UsageError(Exception):
     """Bad command-line input; printed as one line, exit status 2."""
@@ -238,6 +248,30 @@ def check_shared(args: argparse.Namespace, body: bool = False) -> MapOptions:
 
         check_writable(args.json, "--json")
     return MapOptions(rtol, atol, args.backend)
+
+
+def check_weights(q: float, r: float) -> None:
+    """``--q`` and ``--r``, a law's state and input weights: positive and finite."""
+    if not (q > 0 and r > 0 and math.isfinite(q) and math.isfinite(r)):
+        raise UsageError(f"--q, --r: expected positive weights, got {q}, {r}")
+
+
+def parse_bounds(items: Sequence[str], names: Sequence[str]) -> dict[str, tuple[float, float]]:
+    """``--bound INPUT=LOW:HIGH`` items (each input's unit) by input name, ``INPUT`` one of ``names``."""
+    out = {}
+    for item in items:
+        name, sep, rng = item.partition("=")
+        low, sep2, high = rng.partition(":")
+        try:
+            lo, hi = float(low), float(high)
+        except ValueError:
+            lo = hi = float("nan")
+        if not sep or not sep2 or name not in names or not lo < hi:
+            raise UsageError(
+                f"--bound {item!r}: expected INPUT=LOW:HIGH, LOW < HIGH, INPUT one of {', '.join(names)}"
+            )
+        out[name] = (lo, hi)
+    return out
 
 
 def check_speed(speed: float) -> None:

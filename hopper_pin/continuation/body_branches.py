@@ -25,8 +25,8 @@ from hopper_pin.continuation.engine import Branch
 from hopper_pin.errors import HopperModelError
 from hopper_pin.gaits.body_gaits import TRIVIAL, SectionEquations, footfalls
 from hopper_pin.gaits.gait_names import gait_name
+from hopper_pin.hybrid.body_events import Stride
 from hopper_pin.hybrid.sections import Section, Symmetry
-from hopper_pin.hybrid.strides import Stride
 from hopper_pin.maps.poincare import central_jacobian
 from hopper_pin.maps.stride_map import BodySection, ParameterMaps, StrideMap
 from hopper_pin.model.body import Body
@@ -60,11 +60,14 @@ class BodyBranch:
         The central differences' relative step.
     method : str
         ``variational`` (the exact ``F_z`` and monodromy, default) or ``fd``.
+    backend : str, optional
+        The strides' engine: ``python``, ``compiled`` or ``auto`` (None: compiled where it imports).
     """
 
     def __init__(self, body: Body, parameter: str, section: str, mode: frozenset[str], symmetry: str | None,
                  fix: Mapping[str, float], *, contact: str = "unilateral", rtol: float = 1e-10, atol: float = 1e-12,
-                 eps: float = DEFAULT_EPS, method: str = DEFAULT_MONODROMY) -> None:  # fmt: skip
+                 eps: float = DEFAULT_EPS, method: str = DEFAULT_MONODROMY,
+                 backend: str | None = None) -> None:  # fmt: skip
         self.parameters = tuple(p.strip() for p in parameter.split(","))
         values = {body.value(p) for p in self.parameters}
         if any(isinstance(v, str) for v in values) or len(values) != 1:
@@ -78,7 +81,7 @@ class BodyBranch:
         self.layout = BodySection(body, self.section, self.mode)
         self.equations = SectionEquations(self.layout, fix, np.zeros(self.layout.size))
         self.size = self.equations.size
-        self.options = {"contact": contact, "rtol": rtol, "atol": atol}
+        self.options = {"contact": contact, "rtol": rtol, "atol": atol, "backend": backend}
         self.eps, self.method = eps, method
         self.step_tolerance = STEP_TOLERANCE if method == "fd" else EXACT_STEP_TOLERANCE
         self._maps = ParameterMaps(self.layout, self.parameters, {"symmetry": self.symmetry, **self.options})

@@ -56,7 +56,15 @@ from hopper_pin.settings import BACKENDS
 
 BATCH_CHUNK = 64
 """Rows of a batch per call of the core (``CoreEngine.apex_batch``)."""
-SOURCES = ("core.cpp", "dop853_tables.hpp")
+SOURCES = (
+    "core.cpp",
+    "body.cpp",
+    "body.hpp",
+    "dop853.hpp",
+    "dop853_tables.hpp",
+    "small_lu.hpp",
+    "springs.hpp",
+)
 """The core's sources, in the order of CMakeLists.txt's fingerprint."""
 
 
@@ -140,6 +148,14 @@ def _source_sha256() -> str | None:
     except OSError:
         return None
     return hashlib.sha256("".join(parts).encode()).hexdigest()
+
+
+def core_module():
+    """The compiled core's extension module; InputError naming why where it cannot run."""
+    core = _import_core()
+    if isinstance(core, str):
+        raise InputError(f"backend compiled: {core}; use --backend python")
+    return core
 
 
 def unavailable() -> str | None:

@@ -33,8 +33,8 @@ from hopper_pin.gaits.newton_method import (
     least_squares_step,
     solve_step,
 )
+from hopper_pin.hybrid.body_events import Stride
 from hopper_pin.hybrid.sections import Section, Symmetry
-from hopper_pin.hybrid.strides import Stride
 from hopper_pin.maps.poincare import central_jacobian
 from hopper_pin.maps.stride_map import BodySection, ParameterMaps, StrideMap
 from hopper_pin.model.body import Body
@@ -134,6 +134,7 @@ def find_body_gait(
     monodromy: bool = True,
     max_mismatch: float = BODY_MAX_MISMATCH,
     method: str = DEFAULT_MONODROMY,
+    backend: str | None = None,
 ) -> BodyGait:
     """Find the gait of ``body`` near the section state ``guess`` by Newton's method.
 
@@ -157,8 +158,9 @@ def find_body_gait(
         the gait by the equation of a held coordinate (``SectionEquations``): hold one more.
     symmetry : Symmetry or str, optional
         ``"left=right"``: the map is the half stride and the relabeling.
-    contact, rtol, atol : str, float, float
-        ``unilateral`` or ``bilateral`` (``hybrid/strides.py``); solve_ivp's tolerances of the map.
+    contact, rtol, atol, backend : str, float, float, str or None
+        ``unilateral`` or ``bilateral`` (``hybrid/strides.py``); the integrator's tolerances; the
+        strides' engine (``python``, ``compiled``; None: compiled where it imports).
     newton : NewtonOptions
         Newton's step length, tolerance (on ``max|P(x) - x|``), iterations and difference step.
     monodromy, method : bool, str
@@ -178,7 +180,7 @@ def find_body_gait(
     held = dict(fix or {}) | ({} if speed is None else {"xdot": float(speed)})
     start = layout.parse(",".join(repr(float(v)) for v in np.ravel(guess)), "guess")
     eqs = SectionEquations(layout, held, start, 0 if free is None else 1)
-    options = {"symmetry": sym, "contact": contact, "rtol": rtol, "atol": atol}
+    options = {"symmetry": sym, "contact": contact, "rtol": rtol, "atol": atol, "backend": backend}
     maps = ParameterMaps(layout, (free,) if free else (), options)
 
     def residual(u: np.ndarray) -> np.ndarray | None:

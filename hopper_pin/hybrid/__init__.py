@@ -2,6 +2,7 @@
 simulation (the Python path's table walk and the one controller loop), its recorded trajectories
 and its variational equations."""
 
+from hopper_pin.hybrid.body_events import BodyEvent, BodyFall, Stride
 from hopper_pin.hybrid.engine import Engine, Part, Stepper
 from hopper_pin.hybrid.events import Event, EventKind, Fall, FallReason, Name, PhaseName
 from hopper_pin.hybrid.guards import Guard, coordinate_guard
@@ -18,7 +19,7 @@ from hopper_pin.hybrid.simulation import (
     run_steps,
     simulate,
 )
-from hopper_pin.hybrid.strides import BodyEvent, BodyFall, Stride, StrideWalk
+from hopper_pin.hybrid.strides import StrideWalk
 from hopper_pin.hybrid.table_walk import TableWalk, apex_fall, phase_fall
 from hopper_pin.hybrid.variational import Perturbed, VariationalResult, variational_monodromy
 

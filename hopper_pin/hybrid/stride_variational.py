@@ -23,7 +23,8 @@ from scipy.integrate import solve_ivp
 
 from hopper_pin.dynamics.contact_derivatives import ContactDerivatives
 from hopper_pin.dynamics.derivatives import saltation
-from hopper_pin.hybrid.strides import BodyEvent, Stride, StrideWalk
+from hopper_pin.hybrid.body_events import BodyEvent, Stride
+from hopper_pin.hybrid.strides import StrideWalk
 
 
 def stride_sensitivity(

@@ -26,14 +26,12 @@ Times in s, lengths in m, energies in J.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass
-
 import numpy as np
 from scipy.integrate import solve_ivp
 
 from hopper_pin.dynamics.contacts import ContactDynamics, RedundantContacts
 from hopper_pin.errors import InputError
+from hopper_pin.hybrid.body_events import BodyEvent, BodyFall, ModeEnd, Stride
 from hopper_pin.hybrid.sections import Section, Symmetry
 from hopper_pin.model.body import Body, X, Z
 from hopper_pin.settings import CONTACT_MODELS
@@ -55,70 +53,6 @@ MAX_EVENTS = 64
 """Events one stride may take before it ends in the fall ``too_many_events`` (chattering)."""
 
 
-@dataclass(frozen=True)
-class BodyEvent:
-    """A discrete event: ``kind`` (touchdown, liftoff or the section's kind), the feet it concerns
-    (for a touchdown those that touched down; ``released`` those the impact set free), the full
-    states before and after, their energies, the contact set after and the impulses (N s, x and
-    z per foot of the impact's contact set). ``trigger`` is the foot whose guard fired;
-    ``impacted`` a touchdown's contact set of the impact (before the feet it leaves pulling lift
-    off)."""
-
-    kind: str
-    t: float
-    feet: tuple[str, ...]
-    before: np.ndarray
-    after: np.ndarray
-    energy_before: float
-    energy_after: float
-    mode: frozenset[str]
-    released: tuple[str, ...] = ()
-    impulses: Mapping[str, tuple[float, float]] | None = None
-    trigger: str | None = None
-    impacted: tuple[str, ...] = ()
-
-    @property
-    def energy_change(self) -> float:
-        return self.energy_after - self.energy_before
-
-
-@dataclass(frozen=True)
-class BodyFall:
-    """Why, when and in which mode a stride ended early."""
-
-    reason: str
-    t: float
-    mode: frozenset[str]
-    message: str
-    state: np.ndarray
-
-
-@dataclass(frozen=True)
-class Stride:
-    """One walk from a section to its next crossing: the events, start and end (time, full state
-    and mode; the end before any relabeling), the fall if it fell, the right-hand sides taken and,
-    recorded, the pieces ``(mode, solution)`` of the dense output."""
-
-    events: tuple[BodyEvent, ...]
-    t0: float
-    y0: np.ndarray
-    mode0: frozenset[str]
-    t1: float
-    y1: np.ndarray
-    mode1: frozenset[str]
-    fall: BodyFall | None
-    nfev: int
-    pieces: tuple[tuple[frozenset[str], object], ...] = ()
-
-    @property
-    def success(self) -> bool:
-        return self.fall is None
-
-    @property
-    def period(self) -> float:
-        return self.t1 - self.t0
-
-
 class _WorkLimit(Exception):
     """Internal: a mode took more than MAX_PHASE_EVALUATIONS right-hand sides."""
 
@@ -128,14 +62,17 @@ class _Fell(Exception):
         self.fall = fall
 
 
-class _Guard:
-    """One event surface of a mode, in solve_ivp's protocol, with what it means."""
+class Guard:
+    """One event surface of a mode, in solve_ivp's protocol, with what it means (``kind``,
+    ``foot``, a fall's ``message``) and, for the compiled engine, what it measures:
+    ``spec = (measure, index, offset)``, the value being ``measure(index) - offset`` (``lead`` is
+    the one measure whose value is its negative: ``offset - lead(index)``), crossed in
+    ``direction`` (``engine/compiled_strides.py``; a test holds the two to agree)."""
 
-    def __init__(
-        self, value, direction: float, kind: str, foot: str | None = None, message: str = ""
-    ) -> None:
+    def __init__(self, value, direction: float, kind: str, foot: str | None = None, message: str = "",
+                 spec: tuple[str, int, float] = ("", -1, 0.0)) -> None:  # fmt: skip
         self.value, self.direction, self.terminal = value, direction, True
-        self.kind, self.foot, self.message = kind, foot, message
+        self.kind, self.foot, self.message, self.spec = kind, foot, message, spec
 
     def __call__(self, t: float, y: np.ndarray) -> float:
         return self.value(y)
@@ -216,41 +153,47 @@ class StrideWalk:
         return self.height(y, k) > arm and not self.behind(k, mode, y)
 
     def guards(self, mode: frozenset[str], armed: bool, target: str | None, last: str | None,
-               ready: set[str], y: np.ndarray) -> list[_Guard]:  # fmt: skip
+               ready: set[str], y: np.ndarray) -> list[Guard]:  # fmt: skip
         """The guards of ``mode`` from ``y``: the section's where ``armed``; ``last`` is the
         alternating foot that touched down last; a swing foot not in ``ready`` gets the guard of
         what it waits for (passing the stance feet, or rising above :data:`ARM_HEIGHT`)."""
         body, n = self.body, self.n
-        out: list[_Guard] = []
+        out: list[Guard] = []
         stance = [k for k, f in enumerate(body.feet) if f.name in mode]
         for k, f in enumerate(body.feet):
             if f.name in mode:
                 row = 2 * stance.index(k) + 1
-                out.append(_Guard(lambda y, r=row: self.solve(y, mode)[1][r], -1.0, "liftoff", f.name))
+                out.append(Guard(lambda y, r=row: self.solve(y, mode)[1][r], -1.0, "liftoff", f.name,
+                                 spec=("normal_force", stance.index(k), 0.0)))  # fmt: skip
                 continue
             if f.touchdown == "alternate" and f.name == last:
                 continue
             if f.name in ready:
-                out.append(_Guard(lambda y, k=k: self.height(y, k), -1.0, "touchdown", f.name))
+                out.append(
+                    Guard(
+                        lambda y, k=k: self.height(y, k), -1.0, "touchdown", f.name, spec=("height", k, 0.0)
+                    )
+                )
             elif self.behind(k, mode, y):
-                out.append(_Guard(lambda y, k=k: -self.lead(y, k, mode), 1.0, "ready", f.name))
+                out.append(
+                    Guard(lambda y, k=k: -self.lead(y, k, mode), 1.0, "ready", f.name, spec=("lead", k, 0.0))
+                )
             else:
-                out.append(_Guard(lambda y, k=k: self.height(y, k) - ARM_HEIGHT, 1.0, "ready", f.name))
+                out.append(Guard(lambda y, k=k: self.height(y, k) - ARM_HEIGHT, 1.0, "ready", f.name,
+                                 spec=("height", k, ARM_HEIGHT)))  # fmt: skip
         if armed and self.section.kind == "apex" and not mode:
-            out.append(_Guard(lambda y: y[n + Z], -1.0, "section"))
+            out.append(Guard(lambda y: y[n + Z], -1.0, "section", spec=("apex", -1, 0.0)))
         if armed and self.section.kind == "midstance" and target in mode:
             k = body.foot_names.index(target)
-            out.append(_Guard(lambda y: y[X] - self.points(y)[1][k, 0], 1.0, "section", target))
-        out.append(_Guard(lambda y: y[Z], -1.0, "fall", message="base_on_ground"))
+            out.append(Guard(lambda y, k=k: y[X] - self.points(y)[1][k, 0], 1.0, "section", target,
+                             spec=("midstance", k, 0.0)))  # fmt: skip
+        out.append(Guard(lambda y: y[Z], -1.0, "fall", message="base_on_ground", spec=("base", -1, 0.0)))
         if body.n_base == 3:
             for f in body.feet:
                 hip = self.hips[f.name]
                 if hip is not None:
-                    out.append(
-                        _Guard(
-                            lambda y, h=hip: self.points(y)[2][h][1], -1.0, "fall", message="hip_on_ground"
-                        )
-                    )
+                    out.append(Guard(lambda y, h=hip: self.points(y)[2][h][1], -1.0, "fall", message="hip_on_ground",
+                                     spec=("hip", hip, 0.0)))  # fmt: skip
         for k in stance:
             f = body.feet[k]
             hip, rest = self.hips[f.name], self.rest_legs[f.name]
@@ -260,7 +203,7 @@ class StrideWalk:
                     centres, _, hips = self.points(y)
                     return float(np.hypot(*(centres[k] - hips[h]))) - LEG_COLLAPSE * rest
 
-                out.append(_Guard(leg, -1.0, "fall", f.name, "leg_collapsed"))
+                out.append(Guard(leg, -1.0, "fall", f.name, "leg_collapsed", ("leg", k, LEG_COLLAPSE * rest)))
         return out
 
     # ---------------------------------------------------------------- one stride
@@ -295,7 +238,7 @@ class StrideWalk:
             self._check_start(y, mode, t)
             for _ in range(MAX_EVENTS):
                 guards = self.guards(mode, self._armed(touched, target), target, last, ready, y)
-                t, g, y_minus = self._integrate(mode, y, t, guards, pieces)
+                t, g, y_minus = self.integrate(mode, y, t, guards, pieces)
                 if g.kind == "ready":
                     if self.is_ready(y_minus, body.foot_names.index(g.foot), mode, ARM_HEIGHT / 2):
                         ready.add(g.foot)
@@ -343,10 +286,35 @@ class StrideWalk:
                 BodyFall("foot_below_ground", t, mode, "a foot at or below the ground at the apex", y)
             )
 
-    def _integrate(self, mode: frozenset[str], y: np.ndarray, t: float, guards: list[_Guard],
-                   pieces: list) -> tuple[float, _Guard, np.ndarray]:  # fmt: skip
+    def integrate(self, mode: frozenset[str], y: np.ndarray, t: float, guards: list[Guard],
+                  pieces: list) -> tuple[float, Guard, np.ndarray]:  # fmt: skip
         """``mode`` integrated from ``(t, y)`` to its first event that is not a fall: its time, its
         guard and the state there (before any reset); _Fell otherwise."""
+        end = self.solve_mode(mode, y, t, guards)
+        self.nfev += end.nfev
+        if self.record and end.piece is not None:
+            pieces.append((mode, end.piece))
+        if end.status == "redundant":
+            raise _Fell(BodyFall("redundant_contacts", t, mode, end.message, y))
+        if end.status == "work_limit":
+            message = f"more than {MAX_PHASE_EVALUATIONS} right-hand side evaluations in one mode"
+            raise _Fell(BodyFall("work_limit", t, mode, message, y))
+        if end.status == "failed":
+            raise _Fell(BodyFall("integration_failed", t, mode, end.message, y))
+        if end.status == "timeout":
+            what = ", ".join(sorted(mode)) or "flight"
+            message = f"no event within {self.max_phase_time} s in {what}"
+            raise _Fell(BodyFall("timeout", end.t, mode, message, end.y))
+        g, y_minus = guards[end.guard], end.y
+        if not np.all(np.isfinite(y_minus)):
+            raise _Fell(BodyFall("not_finite", end.t, mode, "state is not finite", y_minus))
+        if g.kind == "fall":
+            raise _Fell(BodyFall(g.message, end.t, mode, g.message.replace("_", " "), y_minus))
+        return end.t, g, y_minus
+
+    def solve_mode(self, mode: frozenset[str], y: np.ndarray, t: float, guards: list[Guard]) -> ModeEnd:
+        """The Python engine's integration of ``mode`` from ``(t, y)`` to its first guard: solve_ivp
+        (DOP853, terminal events, dense output where recording)."""
         n, calls = self.n, 0
 
         def flow(t: float, y: np.ndarray) -> np.ndarray:
@@ -360,28 +328,17 @@ class StrideWalk:
             sol = solve_ivp(flow, (t, t + self.max_phase_time), y, method="DOP853", rtol=self.rtol, atol=self.atol,
                             events=guards, dense_output=self.record)  # fmt: skip
         except RedundantContacts as exc:
-            raise _Fell(BodyFall("redundant_contacts", t, mode, str(exc), y)) from None
+            return ModeEnd("redundant", t, y, message=str(exc))
         except _WorkLimit:
-            self.nfev += calls
-            message = f"more than {MAX_PHASE_EVALUATIONS} right-hand side evaluations in one mode"
-            raise _Fell(BodyFall("work_limit", t, mode, message, y)) from None
-        self.nfev += sol.nfev
-        if self.record:
-            pieces.append((mode, sol))
+            return ModeEnd("work_limit", t, y, nfev=calls)
+        piece = sol if self.record else None
         if sol.status == -1:
-            raise _Fell(BodyFall("integration_failed", t, mode, sol.message, y))
+            return ModeEnd("failed", t, y, nfev=sol.nfev, piece=piece, message=sol.message)
         hits = [(float(te[0]), i) for i, te in enumerate(sol.t_events) if len(te)]
         if not hits:
-            what = ", ".join(sorted(mode)) or "flight"
-            message = f"no event within {self.max_phase_time} s in {what}"
-            raise _Fell(BodyFall("timeout", float(sol.t[-1]), mode, message, sol.y[:, -1]))
+            return ModeEnd("timeout", float(sol.t[-1]), sol.y[:, -1], nfev=sol.nfev, piece=piece)
         t_hit, i = min(hits)
-        g, y_minus = guards[i], sol.y_events[i][0].copy()
-        if not np.all(np.isfinite(y_minus)):
-            raise _Fell(BodyFall("not_finite", t_hit, mode, "state is not finite", y_minus))
-        if g.kind == "fall":
-            raise _Fell(BodyFall(g.message, t_hit, mode, g.message.replace("_", " "), y_minus))
-        return t_hit, g, y_minus
+        return ModeEnd("hit", t_hit, sol.y_events[i][0].copy(), i, sol.nfev, piece)
 
     def _ready_after(self, event: BodyEvent, kind: str, last: str | None, ready: set[str]) -> None:
         """The swing feet that may touch down after ``event`` (in place): a foot that lifted off, or

@@ -19,16 +19,18 @@ foot put on the ground and the impact projection, each differentiated), the stri
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 
 from hopper_pin.dynamics.contact_derivatives import ContactDerivatives
+from hopper_pin.engine.compiled_strides import stride_walk
 from hopper_pin.errors import HopperModelError, InputError
+from hopper_pin.hybrid.body_events import Stride
 from hopper_pin.hybrid.sections import Section, Symmetry
 from hopper_pin.hybrid.stride_variational import stride_sensitivity
-from hopper_pin.hybrid.strides import Stride, StrideWalk
 from hopper_pin.model.body import Body, X, Z
 from hopper_pin.model.layout import parse_state
 
@@ -87,21 +89,27 @@ class StrideMap:
 
     Parameters
     ----------
-    body : Body
     section : BodySection
     symmetry : Symmetry or None
         The relabeling after a half stride; None for the full stride.
     contact : str
         ``unilateral`` (a stance foot that an impact would pull leaves) or ``bilateral``.
     rtol, atol : float
-        solve_ivp's tolerances.
+        The integrator's tolerances (DOP853).
+    record : bool
+        Whether the strides keep their dense output (``Stride.pieces``).
+    backend : str, optional
+        ``python``, ``compiled`` or ``auto`` (None: compiled where the core imports,
+        ``engine/compiled_strides.py``).
     """
 
     def __init__(self, section: BodySection, *, symmetry: Symmetry | None = None, contact: str = "unilateral",
-                 rtol: float = 1e-10, atol: float = 1e-12, record: bool = False) -> None:  # fmt: skip
+                 rtol: float = 1e-10, atol: float = 1e-12, record: bool = False,
+                 backend: str | None = None) -> None:  # fmt: skip
         self.section, self.body, self.symmetry = section, section.body, symmetry
         options = {"symmetry": symmetry, "contact": contact, "rtol": rtol, "atol": atol}
-        self.walk = StrideWalk(section.body, section.section, record=record, **options)
+        self.walk_class = stride_walk(backend)
+        self.walk = self.walk_class(section.body, section.section, record=record, **options)
         self.dyn = self.walk.dyn
         self.calls = 0
         self._options = options
@@ -178,7 +186,7 @@ class StrideMap:
         stride and its variational equations (tolerances the map's)."""
         s = np.asarray(s, dtype=float)
         if self._recorder is None:
-            self._recorder = StrideWalk(self.body, self.section.section, record=True, **self._options)
+            self._recorder = self.walk_class(self.body, self.section.section, record=True, **self._options)
         self.calls += 1
         stride = self._recorder.run(self.start(s), self.section.mode)
         if self.end_state(stride) is None:
@@ -191,13 +199,14 @@ class StrideMap:
 class ParameterMaps:
     """The stride maps of one section at values of registry ``parameters`` that move together
     (one value for all), kept for the last ``keep`` values; ``options`` are :class:`StrideMap`'s.
-    Without parameters, the section's body's own map."""
+    Without parameters, the section's body's own map. :meth:`with_values` gives the map at any
+    parameters' values (step-to-step control's inputs, each its own value)."""
 
     def __init__(
         self, layout: BodySection, parameters: tuple[str, ...], options: dict, keep: int = 8
     ) -> None:
         self.layout, self.parameters, self.options, self.keep = layout, parameters, options, keep
-        self.maps: dict[float, StrideMap] = {}
+        self.maps: dict[tuple[tuple[str, float], ...], StrideMap] = {}
         self.base = None if parameters else StrideMap(layout, **options)
 
     def at(self, value: float | None) -> StrideMap | None:
@@ -205,15 +214,21 @@ class ParameterMaps:
         body refuses the value."""
         if self.base is not None:
             return self.base
-        value = float(value)
-        if value not in self.maps:
+        return self.with_values(dict.fromkeys(self.parameters, float(value)))
+
+    def with_values(self, values: Mapping[str, float]) -> StrideMap | None:
+        """The map of the section's body with the registry parameters ``values`` (name -> value,
+        each in its own unit: rad for an attack angle, N/m for a linear stiffness, ...); None
+        where the body refuses them. Kept as :meth:`at`'s are."""
+        key = tuple(sorted((name, float(v)) for name, v in values.items()))
+        if key not in self.maps:
             if len(self.maps) >= self.keep:
                 self.maps.clear()
             try:
-                body = self.layout.body.with_parameters(dict.fromkeys(self.parameters, repr(value)))
+                body = self.layout.body.with_parameters({name: repr(v) for name, v in key})
             except HopperModelError:
                 return None
-            self.maps[value] = StrideMap(
+            self.maps[key] = StrideMap(
                 BodySection(body, self.layout.section, self.layout.mode), **self.options
             )
-        return self.maps[value]
+        return self.maps[key]

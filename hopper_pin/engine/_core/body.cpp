@@ -1,0 +1,363 @@
+// The compiled engine of a body with several feet (hopper_pin/hybrid/strides.py): one contact
+// mode integrated to the first of its guards, by the DOP853 and the event location that follow
+// scipy.integrate.solve_ivp step for step (dop853.hpp). The stride's walk from mode to mode (which
+// guards a mode has, the impacts, releases and holds at its events) stays on the Python side,
+// which hands each mode's guards over as codes; the flow is the Python path's
+// (hopper_pin/dynamics/contacts.py): the KKT system of the mode's free coordinates and stance
+// feet, the held coordinates' accelerations by the mode's (linear) hold.
+#include <map>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <Eigen/Dense>
+
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
+#include <pinocchio/multibody/data.hpp>
+#include <pinocchio/multibody/model.hpp>
+#include <pinocchio/serialization/model.hpp>
+
+#include <nanobind/eigen/dense.h>
+#include <nanobind/nanobind.h>
+#include <nanobind/stl/string.h>
+#include <nanobind/stl/tuple.h>
+#include <nanobind/stl/vector.h>
+
+#include "body.hpp"
+#include "dop853.hpp"
+#include "small_lu.hpp"
+#include "springs.hpp"
+
+namespace nb = nanobind;
+
+namespace hopper::body {
+
+// What a guard measures (strides.py's guards, each as value = sign * (measure - offset), crossed
+// going down): a stance foot's normal force, a foot centre's height above the ground, how far the
+// stance feet's foremost contact point is ahead of a foot's, the base's vertical rate, the base
+// ahead of a foot's contact point, the base's height, a hip's height, a leg's length.
+enum GuardKind {
+  NORMAL_FORCE = 0,
+  HEIGHT = 1,
+  LEAD = 2,
+  APEX = 3,
+  MIDSTANCE = 4,
+  BASE = 5,
+  HIP = 6,
+  LEG = 7
+};
+// How an integration ended: a guard hit, the time bound, the step size too small, too many
+// right-hand sides, a singular KKT system.
+enum End { HIT = 0, TIMEOUT = 1, FAILED = 2, WORK_LIMIT = 3, SINGULAR = 4 };
+
+constexpr int X = 0, Z = 1;
+
+struct Singular {};
+struct WorkLimit {};
+
+struct ModeData {
+  std::vector<int> feet;  // stance feet in the body's order
+  std::vector<int> free;  // coordinates not held
+  MatrixXd hold;          // ContactDynamics.hold_rates as a matrix (n x n)
+};
+
+struct Guard {
+  int kind;
+  int foot;  // the foot (or, for HIP, the hip's coordinate)
+  double offset;
+  double sign;
+};
+
+struct ModeOut {
+  int end = HIT;
+  int guard = -1;
+  double t = 0.0;
+  VectorXd y;
+  long calls = 0;
+  std::vector<double> ts, step_t_old, step_t;
+  std::vector<VectorXd> step_y_old, step_F;
+};
+
+class BodyCore {
+ public:
+  BodyCore(const std::string& model_text, std::vector<int> centre, std::vector<int> contact,
+           std::vector<double> radius, std::vector<int> hip, const std::vector<int>& spring_index,
+           const std::vector<int>& spring_law, const std::vector<double>& spring_k,
+           const std::vector<double>& spring_rest)
+      : centre_(std::move(centre)), contact_(std::move(contact)), radius_(std::move(radius)), hip_(std::move(hip)) {
+    model_.loadFromString(model_text);
+    data_ = pinocchio::Data(model_);
+    kin_ = pinocchio::Data(model_);
+    n_ = model_.nv;
+    const size_t feet = centre_.size();
+    if (contact_.size() != feet || radius_.size() != feet || hip_.size() != feet)
+      throw std::invalid_argument("body core: one centre, contact, radius and hip per foot");
+    for (size_t i = 0; i < spring_index.size(); ++i)
+      springs_.push_back(Spring{spring_index[i], spring_law[i], spring_k[i], spring_rest[i]});
+    J6_.resize(6, n_);
+  }
+
+  int nv() const { return n_; }
+
+  void set_mode(int mask, std::vector<int> feet, std::vector<int> free, const MatrixXd& hold) {
+    if (hold.rows() != n_ || hold.cols() != n_) throw std::invalid_argument("body core: hold matrix is n x n");
+    modes_[mask] = ModeData{std::move(feet), std::move(free), hold};
+  }
+
+  bool has_mode(int mask) const { return modes_.count(mask) > 0; }
+
+  // qdd (n) and the stance feet's forces (2k) in the mode at y; Singular where the KKT system is.
+  void solve(const VectorXd& y, int mask, VectorXd& qdd, VectorXd& lam) {
+    const ModeData& md = mode(mask);
+    const auto q = y.head(n_), v = y.tail(n_);
+    // crba in the WORLD convention leaves the placements and joint Jacobians in data, and the
+    // RNEA of nonLinearEffects the joints' velocities and their accelerations at qdd = 0 with
+    // gravity (a_gf): a stance foot's joint's without gravity is a_gf + oMi^-1 g (core.cpp's
+    // stance, two passes fewer than forwardKinematics and computeJointJacobians).
+    pinocchio::crba(model_, data_, q, pinocchio::Convention::WORLD);
+    data_.M.triangularView<Eigen::StrictlyLower>() = data_.M.transpose().triangularView<Eigen::StrictlyLower>();
+    const VectorXd h = pinocchio::nonLinearEffects(model_, data_, q, v);
+    const int k = (int)md.feet.size(), c = (int)md.free.size();
+    for (int f = 0; f < k; ++f) {
+      const pinocchio::JointIndex joint = model_.frames[contact_[md.feet[f]]].parentJoint;
+      data_.a[joint] = data_.a_gf[joint] + data_.oMi[joint].actInv(pinocchio::Motion(model_.gravity));
+    }
+    VectorXd tau = VectorXd::Zero(n_);
+    for (const Spring& s : springs_) tau[s.index] = s.force(q[s.index]);
+    K_.setZero(c + 2 * k, c + 2 * k);
+    rhs_.resize(c + 2 * k);
+    for (int i = 0; i < c; ++i) {
+      for (int j = 0; j < c; ++j) K_(i, j) = data_.M(md.free[i], md.free[j]);
+      rhs_[i] = tau[md.free[i]] - h[md.free[i]];
+    }
+    for (int f = 0; f < k; ++f) {
+      const int frame = contact_[md.feet[f]];
+      J6_.setZero();
+      pinocchio::getFrameJacobian(model_, data_, frame, pinocchio::LOCAL_WORLD_ALIGNED, J6_);
+      const auto acc = pinocchio::getFrameClassicalAcceleration(model_, data_, frame, pinocchio::LOCAL_WORLD_ALIGNED);
+      for (int r = 0; r < 2; ++r) {
+        const int row = c + 2 * f + r, axis = 2 * r;
+        for (int j = 0; j < c; ++j) {
+          K_(row, j) = J6_(axis, md.free[j]);
+          K_(j, row) = J6_(axis, md.free[j]);
+        }
+        rhs_[row] = -acc.linear()[axis];
+      }
+    }
+    lu_.compute(K_);
+    lu_.solve_in_place(rhs_);
+    if (!rhs_.allFinite()) throw Singular{};
+    raw_.setZero(n_);
+    for (int i = 0; i < c; ++i) raw_[md.free[i]] = rhs_[i];
+    qdd = md.hold * raw_;
+    lam = -rhs_.tail(2 * k);
+  }
+
+  // The flow [v; qdd] of the mode at y; its forces kept for the normal-force guards at y.
+  void flow(const VectorXd& y, int mask, VectorXd& dy) {
+    solve(y, mask, solved_qdd_, solved_lam_);
+    solved_mask_ = mask;
+    solved_y_ = y;
+    dy.head(n_) = y.tail(n_);
+    dy.tail(n_) = solved_qdd_;
+  }
+
+  double guard(const Guard& g, int mask, const VectorXd& y) {
+    const auto q = y.head(n_);
+    double value = 0.0;
+    switch (g.kind) {
+      case NORMAL_FORCE: {
+        if (!(solved_mask_ == mask && solved_y_.size() == y.size() && solved_y_ == y)) {
+          solve(y, mask, solved_qdd_, solved_lam_);
+          solved_mask_ = mask;
+          solved_y_ = y;
+        }
+        value = solved_lam_[2 * g.foot + 1];
+        break;
+      }
+      case APEX: value = y[n_ + Z]; break;
+      case BASE: value = y[Z]; break;
+      default: {
+        kinematics(q);
+        if (g.kind == HEIGHT) {
+          value = kin_.oMf[centre_[g.foot]].translation()[2] - radius_[g.foot];
+        } else if (g.kind == LEAD) {
+          double front = -INF;
+          for (int f : mode(mask).feet) front = std::max(front, kin_.oMf[contact_[f]].translation()[0]);
+          value = front - kin_.oMf[contact_[g.foot]].translation()[0];
+        } else if (g.kind == MIDSTANCE) {
+          value = y[X] - kin_.oMf[contact_[g.foot]].translation()[0];
+        } else if (g.kind == HIP) {
+          value = kin_.oMi[g.foot + 1].translation()[2];
+        } else if (g.kind == LEG) {
+          const auto d = kin_.oMf[centre_[g.foot]].translation() - kin_.oMi[hip_[g.foot] + 1].translation();
+          value = std::hypot(d[0], d[2]);
+        } else {
+          throw std::invalid_argument("body core: unknown guard kind");
+        }
+      }
+    }
+    return g.sign * (value - g.offset);
+  }
+
+  // The mode integrated from (t0, y0) to its first guard crossed going down, as solve_ivp with
+  // terminal events and (record) dense output does it.
+  ModeOut integrate(int mask, double t0, const VectorXd& y0, const std::vector<Guard>& guards, double max_time,
+                    double rtol, double atol, long max_calls, bool record) {
+    mode(mask);
+    ModeOut out;
+    if (record) out.ts.push_back(t0);
+    long calls = 0;
+    auto fun = [&](double, const VectorXd& y, VectorXd& dy) {
+      if (++calls > max_calls) throw WorkLimit{};
+      flow(y, mask, dy);
+    };
+    const int ng = (int)guards.size();
+    auto end = [&](int code, double t, const VectorXd& y) {
+      out.end = code;
+      out.t = t;
+      out.y = y;
+      out.calls = calls;
+      return out;
+    };
+    try {
+      Dop853<decltype(fun)> solver(fun, t0, y0, t0 + max_time, rtol, atol);
+      std::vector<double> g(ng), g_new(ng);
+      for (int i = 0; i < ng; ++i) g[i] = guard(guards[i], mask, y0);
+      while (true) {
+        if (!solver.step()) return end(FAILED, t0, y0);
+        for (int i = 0; i < ng; ++i) g_new[i] = guard(guards[i], mask, solver.y);
+        bool dense = false;
+        if (record) {
+          solver.dense_output();
+          dense = true;
+          out.step_t_old.push_back(solver.t_old);
+          out.step_t.push_back(solver.t);
+          out.step_y_old.push_back(solver.y_old);
+          out.step_F.push_back(solver.dense_F());
+        }
+        int first = -1;
+        double root = 0.0;
+        for (int i = 0; i < ng; ++i) {
+          if (!(g[i] >= 0 && g_new[i] <= 0)) continue;
+          if (!dense) {
+            solver.dense_output();
+            dense = true;
+          }
+          const Guard& gi = guards[i];
+          const double r =
+              brentq([&](double tt) { return guard(gi, mask, solver.sol(tt)); }, solver.t_old, solver.t);
+          if (first < 0 || r < root) {
+            first = i;
+            root = r;
+          }
+        }
+        if (first >= 0) {
+          if (record) out.ts.push_back(root);
+          out.guard = first;
+          return end(HIT, root, solver.sol(root));
+        }
+        if (record) out.ts.push_back(solver.t);
+        g = g_new;
+        if (solver.finished) return end(TIMEOUT, solver.t, solver.y);
+      }
+    } catch (const WorkLimit&) {
+      return end(WORK_LIMIT, t0, y0);
+    } catch (const Singular&) {
+      return end(SINGULAR, t0, y0);
+    }
+  }
+
+ private:
+  const ModeData& mode(int mask) const {
+    const auto it = modes_.find(mask);
+    if (it == modes_.end()) throw std::invalid_argument("body core: mode not set (set_mode)");
+    return it->second;
+  }
+
+  void kinematics(const Eigen::Ref<const VectorXd>& q) {
+    if (kin_q_.size() == q.size() && kin_q_ == q) return;
+    pinocchio::framesForwardKinematics(model_, kin_, q);
+    kin_q_ = q;
+  }
+
+  pinocchio::Model model_;
+  pinocchio::Data data_, kin_;
+  std::vector<int> centre_, contact_;
+  std::vector<double> radius_;
+  std::vector<int> hip_;
+  std::vector<Spring> springs_;
+  std::map<int, ModeData> modes_;
+  int n_ = 0;
+  pinocchio::Data::Matrix6x J6_;
+  VectorXd rhs_, raw_, kin_q_, solved_y_, solved_qdd_, solved_lam_;
+  int solved_mask_ = -1;
+  MatrixXd K_;
+  SmallLU lu_;
+};
+
+void register_body(nb::module_& m) {
+  nb::dict kinds, ends;
+  kinds["normal_force"] = int(NORMAL_FORCE);
+  kinds["height"] = int(HEIGHT);
+  kinds["lead"] = int(LEAD);
+  kinds["apex"] = int(APEX);
+  kinds["midstance"] = int(MIDSTANCE);
+  kinds["base"] = int(BASE);
+  kinds["hip"] = int(HIP);
+  kinds["leg"] = int(LEG);
+  ends["hit"] = int(HIT);
+  ends["timeout"] = int(TIMEOUT);
+  ends["failed"] = int(FAILED);
+  ends["work_limit"] = int(WORK_LIMIT);
+  ends["singular"] = int(SINGULAR);
+  m.attr("BODY_GUARD_CODES") = kinds;
+  m.attr("BODY_END_CODES") = ends;
+  nb::class_<BodyCore>(m, "BodyCore")
+      .def(nb::init<const std::string&, std::vector<int>, std::vector<int>, std::vector<double>, std::vector<int>,
+                    const std::vector<int>&, const std::vector<int>&, const std::vector<double>&,
+                    const std::vector<double>&>(),
+           nb::arg("model"), nb::arg("centre"), nb::arg("contact"), nb::arg("radius"), nb::arg("hip"),
+           nb::arg("spring_index"), nb::arg("spring_law"), nb::arg("spring_k"), nb::arg("spring_rest"))
+      .def_prop_ro("nv", &BodyCore::nv)
+      .def("set_mode", &BodyCore::set_mode, nb::arg("mask"), nb::arg("feet"), nb::arg("free"), nb::arg("hold"))
+      .def("has_mode", &BodyCore::has_mode, nb::arg("mask"))
+      .def(
+          "flow",
+          [](BodyCore& c, const VectorXd& y, int mask) {
+            VectorXd dy(y.size());
+            c.flow(y, mask, dy);
+            return dy;
+          },
+          nb::arg("y"), nb::arg("mask"))
+      .def(
+          "guard",
+          [](BodyCore& c, int kind, int foot, double offset, double sign, int mask, const VectorXd& y) {
+            return c.guard(Guard{kind, foot, offset, sign}, mask, y);
+          },
+          nb::arg("kind"), nb::arg("foot"), nb::arg("offset"), nb::arg("sign"), nb::arg("mask"), nb::arg("y"))
+      .def(
+          "integrate",
+          [](BodyCore& c, int mask, double t0, const VectorXd& y0, const std::vector<std::tuple<int, int, double, double>>& specs,
+             double max_time, double rtol, double atol, long max_calls, bool record) {
+            std::vector<Guard> guards;
+            for (const auto& [kind, foot, offset, sign] : specs) guards.push_back(Guard{kind, foot, offset, sign});
+            ModeOut out = c.integrate(mask, t0, y0, guards, max_time, rtol, atol, max_calls, record);
+            const int steps = (int)out.step_t.size();
+            MatrixXd y_old(steps, y0.size()), F(steps, 7 * y0.size());
+            for (int i = 0; i < steps; ++i) {
+              y_old.row(i) = out.step_y_old[i];
+              F.row(i) = out.step_F[i];
+            }
+            return std::make_tuple(out.end, out.guard, out.t, out.y, out.calls, out.ts, out.step_t_old, out.step_t,
+                                   y_old, F);
+          },
+          nb::arg("mask"), nb::arg("t0"), nb::arg("y0"), nb::arg("guards"), nb::arg("max_time"), nb::arg("rtol"),
+          nb::arg("atol"), nb::arg("max_calls"), nb::arg("record"));
+}
+
+}  // namespace hopper::body

@@ -1,0 +1,106 @@
+"""The compiled engine of a body's strides: each contact mode integrated by the core
+(``_core/body.cpp``), the walk from mode to mode :class:`~hopper_pin.hybrid.strides.StrideWalk`'s.
+
+The mode's guards cross to C++ as their ``Guard.spec`` (what they measure, on which foot, the
+offset) and direction; the flow is the Python path's KKT system of the mode, with the held
+coordinates' hold as a matrix (``ContactDerivatives.rate_hold``). The core's DOP853 and event
+location follow solve_ivp step for step, so the engines agree to round-off
+(``tests/test_body_engines.py``); a recorded piece comes back with scipy's own dense-output
+objects around the core's coefficients.
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+from scipy.integrate import OdeSolution
+from scipy.integrate._ivp.rk import Dop853DenseOutput
+
+from hopper_pin.dynamics.contact_derivatives import ContactDerivatives
+from hopper_pin.engine.compiled import backend_name, core_module
+from hopper_pin.errors import InputError
+from hopper_pin.hybrid.body_events import ModeEnd
+from hopper_pin.hybrid.sections import Section
+from hopper_pin.hybrid.strides import MAX_PHASE_EVALUATIONS, Guard, StrideWalk
+from hopper_pin.model.body import Body
+
+STATUS = {
+    "hit": "hit",
+    "timeout": "timeout",
+    "failed": "failed",
+    "work_limit": "work_limit",
+    "singular": "redundant",
+}
+"""The core's ends by the names of ``ModeEnd.status``."""
+FAILED = "Required step size is less than spacing between numbers."
+"""solve_ivp's message where the step size underflows, which the core's integrator reports too."""
+
+
+class CompiledStrideWalk(StrideWalk):
+    """:class:`StrideWalk` with each mode integrated by the compiled core."""
+
+    def __init__(self, body: Body, section: Section, **options) -> None:
+        super().__init__(body, section, **options)
+        core = core_module()
+        laws = dict(core.LAW_CODES)
+        hips = [-1 if self.hips[f.name] is None else self.hips[f.name] for f in body.feet]
+        springs = body.springs
+        self.core = core.BodyCore(
+            body.model.saveToString(), [f.centre_frame for f in body.feet], [f.contact_frame for f in body.feet],
+            [float(f.radius) for f in body.feet], hips, [s.index for s in springs], [laws[s.law.name] for s in springs],
+            [float(s.stiffness) for s in springs], [float(s.rest) for s in springs],
+        )  # fmt: skip
+        self.codes = dict(core.BODY_GUARD_CODES)
+        self.ends = {code: name for name, code in core.BODY_END_CODES.items()}
+        self.masks: dict[frozenset[str], int] = {}
+        self.derivatives = ContactDerivatives(self.dyn)
+
+    def mask(self, mode: frozenset[str]) -> int:
+        """The core's code of ``mode`` (a bit per foot in the body's order), handed over once."""
+        if mode not in self.masks:
+            feet = [k for k, f in enumerate(self.body.feet) if f.name in mode]
+            mask = sum(1 << k for k in feet)
+            self.core.set_mode(
+                mask, feet, [int(i) for i in self.dyn.free(mode)], self.derivatives.rate_hold(mode)
+            )
+            self.masks[mode] = mask
+        return self.masks[mode]
+
+    def spec(self, g: Guard) -> tuple[int, int, float, float]:
+        """``g`` as the core takes it: ``sign * (measure - offset)`` crossed going down."""
+        measure, index, offset = g.spec
+        sign = g.direction if measure == "lead" else -g.direction
+        return self.codes[measure], index, offset, sign
+
+    def solve_mode(self, mode: frozenset[str], y: np.ndarray, t: float, guards: list[Guard]) -> ModeEnd:
+        out = self.core.integrate(self.mask(mode), t, y, [self.spec(g) for g in guards], self.max_phase_time,
+                                  self.rtol, self.atol, MAX_PHASE_EVALUATIONS, self.record)  # fmt: skip
+        end, guard, t_end, y_end, calls, ts, t_old, t_new, y_old, F = out
+        status = STATUS[self.ends[end]]
+        piece = None
+        if self.record and len(t_new):
+            parts = [
+                Dop853DenseOutput(a, b, y0, f.reshape(7, -1)) for a, b, y0, f in zip(t_old, t_new, y_old, F)
+            ]
+            piece = SimpleNamespace(t=np.array(ts), sol=OdeSolution(ts, parts))
+        message = {
+            "failed": FAILED,
+            "redundant": f"the contacts of {', '.join(self.dyn.ordered(mode)) or 'flight'} are dependent",
+        }.get(status, "")
+        return ModeEnd(status, float(t_end), np.array(y_end), int(guard), int(calls), piece, message)
+
+    def guard_value(self, g: Guard, mode: frozenset[str], y: np.ndarray) -> float:
+        """The core's value of ``g`` at ``y`` in ``mode``, in the Python guard's sign (for tests)."""
+        code, index, offset, sign = self.spec(g)
+        return -g.direction * self.core.guard(code, index, offset, sign, self.mask(mode), y)
+
+
+def stride_walk(backend: str | None = None) -> type[StrideWalk]:
+    """The stride walk of the backend ``name`` (``engine.backend_name``: ``None`` and ``"auto"``
+    are compiled where the core imports); InputError for ``"generated"``, which is the hoppers'."""
+    name = backend_name(backend)
+    if name == "generated":
+        raise InputError("backend generated: the generated tier takes one-footed hoppers only; a body runs on "
+                         "--backend compiled or python")  # fmt: skip
+    return CompiledStrideWalk if name == "compiled" else StrideWalk
