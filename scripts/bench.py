@@ -83,6 +83,62 @@ def best_in_rounds(rows: list[dict], rounds: int) -> list[dict]:
     return best
 
 
+BODY_ROWS = (
+    ("slip_biped", {"left.attack": 0.38397, "right.attack": 0.38397}, "apex", (1.0, 4.4656)),
+    ("slip_biped", {}, None, None),
+    ("compass_gait", {}, None, None),
+    ("bounding_quadruped", {}, None, None),
+)
+"""The bodies timed by ``--bodies``: the SLIP biped's run (the half stride from a 1 m apex at
+4.4656 m/s), and each example's stored start (its walk, the compass gait's, the pronk)."""
+
+
+def bench_bodies(repeat: int) -> list[dict]:
+    """One stride map, the exact and the central-difference monodromy of bodies with several feet
+    on the Python path and the compiled core, beside a one-legged hopper's map (CHLS, its stored
+    guess) on the same engines in the same rounds."""
+    from hopper_pin.gaits import search_start
+    from hopper_pin.hybrid import Section, Symmetry
+    from hopper_pin.maps import BodySection, StrideMap, central_jacobian
+    from hopper_pin.model import load_body
+
+    engines = ("python",) if unavailable() else ("python", "compiled")
+    labels, rows = [], []
+    chls = hp.load("chls")
+    x = hp.find_gait(chls, 5.0, analysis="fixed_point").x
+    for engine in engines:
+        dyn = backend_class(engine)(chls)
+        labels.append(("chls", "apex", engine, len(x)))
+        rows.append({"map": lambda dyn=dyn: return_map(dyn, x)})
+    for name, overrides, section, state in BODY_ROWS:
+        body = load_body(
+            Path(__file__).resolve().parent.parent / "robots" / "examples" / f"{name}.urdf", overrides
+        )
+        start = search_start(body)
+        section = section or start.section
+        mode = frozenset() if section == "apex" else start.mode
+        s = start.guess if state is None else list(state)
+        for engine in engines:
+            P = StrideMap(BodySection(body, Section.parse(section, body), mode),
+                          symmetry=Symmetry.parse(start.symmetry, body) if start.symmetry else None, backend=engine)  # fmt: skip
+            s = list(s)
+            labels.append((name, section, engine, len(s)))
+            rows.append({
+                "map": lambda P=P, s=s: P(s),
+                "exact": lambda P=P, s=s: P.jacobian(s),
+                "fd": lambda P=P, s=s: central_jacobian(P, s, [1e-6 * max(1.0, abs(v)) for v in s]),
+            })  # fmt: skip
+    found = []
+    print(f"{'robot':<20} {'section':<18} {'engine':<9} {'map':>10} {'exact DP':>10} {'fd DP':>10}")
+    for (name, section, engine, size), t in zip(labels, best_in_rounds(rows, repeat)):
+        cells = [f"{t[k] * 1e3:>7.3f} ms" if k in t else " " * 10 for k in ("map", "exact", "fd")]
+        print(f"{name:<20} {section:<18} {engine:<9} " + " ".join(cells))
+        found.append({"robot": name, "section": section, "engine": engine, "section_size": size,
+                      "map_ms": t["map"] * 1e3, "exact_ms": t["exact"] * 1e3 if "exact" in t else None,
+                      "fd_ms": t["fd"] * 1e3 if "fd" in t else None})  # fmt: skip
+    return found
+
+
 def _no_work(task) -> list[dict]:
     return []
 
@@ -228,6 +284,11 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="time closed-loop runs (LQR, LQR within the step, MPC) on each backend instead",
     )
+    p.add_argument(
+        "--bodies",
+        action="store_true",
+        help="time bodies with several feet (stride maps, exact and central-difference monodromy) beside CHLS instead",
+    )
     p.add_argument("--json", metavar="FILE", help="also write the numbers, with where and when, to FILE")
     args = p.parse_args(argv)
     print(f"machine: {machine()}")
@@ -236,6 +297,8 @@ def main(argv: list[str] | None = None) -> int:
         found["atlas"] = bench_atlas()
     elif args.stabilize:
         found["stabilize"] = bench_stabilize(args.repeat)
+    elif args.bodies:
+        found["bodies"] = bench_bodies(args.repeat)
     else:
         found.update(bench_maps(args))
     if args.json:

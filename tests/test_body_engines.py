@@ -55,7 +55,8 @@ def test_a_stride_on_the_core_is_the_python_paths(name, engine):
 @pytest.mark.parametrize("name", BODIES)
 def test_the_cores_guards_and_flows_are_the_ones_the_python_path_writes(name, engine):
     """Every guard a mode can have (touchdown, liftoff, both kinds of ready, the sections, the
-    falls), at random states, evaluated by the core from its code and by the Python guard."""
+    falls), at random states, evaluated by the core from its code and by the Python guard; the
+    flow and its exact Jacobian (the variational equations') of every mode alike."""
     body, _, P, Q = maps(name, engine)
     walk, core = P.walk, Q.walk
     rng = np.random.default_rng(5)
@@ -74,6 +75,10 @@ def test_the_cores_guards_and_flows_are_the_ones_the_python_path_writes(name, en
                 )
                 flow = np.concatenate((y[n:], walk.dyn.solve(y, mode)[0]))
                 assert np.allclose(core.core.flow(y, core.mask(mode)), flow, rtol=1e-11, atol=1e-11)
+                exact = walk.derivatives.flow_jacobian(y, mode)
+                assert np.abs(core.core.flow_jacobian(y, core.mask(mode)) - exact).max() < 1e-11 * max(
+                    1.0, np.abs(exact).max()
+                )
                 swing = {f for f in feet if f not in mode}
                 guards = walk.guards(mode, True, down[0] if down else None, None, swing, y)
                 guards += walk.guards(mode, True, None, None, set(), y)

@@ -17,7 +17,6 @@ import numpy as np
 from scipy.integrate import OdeSolution
 from scipy.integrate._ivp.rk import Dop853DenseOutput
 
-from hopper_pin.dynamics.contact_derivatives import ContactDerivatives
 from hopper_pin.engine.compiled import backend_name, core_module
 from hopper_pin.errors import InputError
 from hopper_pin.hybrid.body_events import ModeEnd
@@ -54,7 +53,6 @@ class CompiledStrideWalk(StrideWalk):
         self.codes = dict(core.BODY_GUARD_CODES)
         self.ends = {code: name for name, code in core.BODY_END_CODES.items()}
         self.masks: dict[frozenset[str], int] = {}
-        self.derivatives = ContactDerivatives(self.dyn)
 
     def mask(self, mode: frozenset[str]) -> int:
         """The core's code of ``mode`` (a bit per foot in the body's order), handed over once."""
@@ -83,12 +81,23 @@ class CompiledStrideWalk(StrideWalk):
             parts = [
                 Dop853DenseOutput(a, b, y0, f.reshape(7, -1)) for a, b, y0, f in zip(t_old, t_new, y_old, F)
             ]
-            piece = SimpleNamespace(t=np.array(ts), sol=OdeSolution(ts, parts))
+            piece = SimpleNamespace(
+                t=np.array(ts), sol=OdeSolution(ts, parts), steps=(t_old, t_new, y_old, F)
+            )
         message = {
             "failed": FAILED,
             "redundant": f"the contacts of {', '.join(self.dyn.ordered(mode)) or 'flight'} are dependent",
         }.get(status, "")
         return ModeEnd(status, float(t_end), np.array(y_end), int(guard), int(calls), piece, message)
+
+    def piece_sensitivity(
+        self, mode: frozenset[str], piece, Y: np.ndarray, rtol: float, atol: float
+    ) -> np.ndarray:
+        """``Y`` carried along the core's recorded piece by the core (its flow Jacobian, ``body.cpp``)."""
+        t0, t1 = float(piece.t[0]), float(piece.t[-1])
+        if not t1 > t0:
+            return Y
+        return np.asarray(self.core.sensitivity(self.mask(mode), *piece.steps, t0, t1, Y, rtol, atol))
 
     def guard_value(self, g: Guard, mode: frozenset[str], y: np.ndarray) -> float:
         """The core's value of ``g`` at ``y`` in ``mode``, in the Python guard's sign (for tests)."""

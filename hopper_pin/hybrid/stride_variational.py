@@ -19,7 +19,6 @@ flow: ``S`` is the identity there. Times in s.
 from __future__ import annotations
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from hopper_pin.dynamics.contact_derivatives import ContactDerivatives
 from hopper_pin.dynamics.derivatives import saltation
@@ -34,22 +33,12 @@ def stride_sensitivity(
     not fall, recorded by ``walk``; solve_ivp (DOP853) at ``rtol``, ``atol`` per mode."""
     if stride.fall is not None or not stride.pieces:
         raise ValueError("the stride's sensitivity needs a recorded stride that did not fall")
-    der = ContactDerivatives(walk.dyn)
+    der = walk.derivatives
     Y = np.array(Y0, dtype=float)
-    shape = Y.shape
     events = list(stride.events)
-    for mode, sol in stride.pieces:
-        t0, t1 = float(sol.t[0]), float(sol.t[-1])
-        if t1 > t0:
-
-            def rhs(t: float, z: np.ndarray, sol=sol, mode=mode) -> np.ndarray:
-                return (der.flow_jacobian(sol.sol(t), mode) @ z.reshape(shape)).ravel()
-
-            Y = (
-                solve_ivp(rhs, (t0, t1), Y.ravel(), method="DOP853", rtol=rtol, atol=atol)
-                .y[:, -1]
-                .reshape(shape)
-            )
+    for mode, piece in stride.pieces:
+        Y = walk.piece_sensitivity(mode, piece, Y, rtol, atol)
+        t1 = float(piece.t[-1])
         if events and abs(events[0].t - t1) <= 1e-12 * max(1.0, abs(t1)):
             event = events.pop(0)
             Y = _saltation(der, walk, event, mode, last=not events) @ Y

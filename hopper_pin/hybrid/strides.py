@@ -26,9 +26,12 @@ Times in s, lengths in m, energies in J.
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from hopper_pin.dynamics.contact_derivatives import ContactDerivatives
 from hopper_pin.dynamics.contacts import ContactDynamics, RedundantContacts
 from hopper_pin.errors import InputError
 from hopper_pin.hybrid.body_events import BodyEvent, BodyFall, ModeEnd, Stride
@@ -311,6 +314,28 @@ class StrideWalk:
         if g.kind == "fall":
             raise _Fell(BodyFall(g.message, end.t, mode, g.message.replace("_", " "), y_minus))
         return end.t, g, y_minus
+
+    @cached_property
+    def derivatives(self) -> ContactDerivatives:
+        """The exact derivatives of the body's modes, resets and guards."""
+        return ContactDerivatives(self.dyn)
+
+    def piece_sensitivity(
+        self, mode: frozenset[str], piece, Y: np.ndarray, rtol: float, atol: float
+    ) -> np.ndarray:
+        """``Y = dy/dy0`` (2n, m) carried along a recorded piece of ``mode`` (``Stride.pieces``):
+        ``dY/dt = (df/dy)(y(t)) Y`` with ``y(t)`` the piece's dense output, by solve_ivp (DOP853)."""
+        t0, t1 = float(piece.t[0]), float(piece.t[-1])
+        if not t1 > t0:
+            return Y
+        shape, der = Y.shape, self.derivatives
+
+        def rhs(t: float, z: np.ndarray) -> np.ndarray:
+            return (der.flow_jacobian(piece.sol(t), mode) @ z.reshape(shape)).ravel()
+
+        return (
+            solve_ivp(rhs, (t0, t1), Y.ravel(), method="DOP853", rtol=rtol, atol=atol).y[:, -1].reshape(shape)
+        )
 
     def solve_mode(self, mode: frozenset[str], y: np.ndarray, t: float, guards: list[Guard]) -> ModeEnd:
         """The Python engine's integration of ``mode`` from ``(t, y)`` to its first guard: solve_ivp

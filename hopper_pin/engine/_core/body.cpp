@@ -16,6 +16,7 @@
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/algorithm/rnea-derivatives.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/multibody/data.hpp>
 #include <pinocchio/multibody/model.hpp>
@@ -92,6 +93,7 @@ class BodyCore {
     model_.loadFromString(model_text);
     data_ = pinocchio::Data(model_);
     kin_ = pinocchio::Data(model_);
+    deriv_ = pinocchio::Data(model_);
     n_ = model_.nv;
     const size_t feet = centre_.size();
     if (contact_.size() != feet || radius_.size() != feet || hip_.size() != feet)
@@ -204,6 +206,109 @@ class BodyCore {
     return g.sign * (value - g.offset);
   }
 
+  // d f / dy of the mode's flow [v; qdd] (2n x 2n): contact_derivatives.py's flow_jacobian, the
+  // KKT system differentiated with Pinocchio's RNEA derivatives and every stance foot's contact
+  // point Hessian T(a, b) = w_min x J_max and third derivative (derivatives.py's point_third).
+  MatrixXd flow_jacobian(const VectorXd& y, int mask) {
+    const ModeData& md = mode(mask);
+    VectorXd qdd, lam;
+    solve(y, mask, qdd, lam);  // leaves the mode's KKT matrix factored in lu_
+    const auto q = y.head(n_), v = y.tail(n_);
+    const int k = (int)md.feet.size(), c = (int)md.free.size(), n = n_;
+    MatrixXd dq = MatrixXd::Zero(n, n), dv = MatrixXd::Zero(n, n), da = MatrixXd::Zero(n, n);
+    pinocchio::computeRNEADerivatives(model_, deriv_, q, v, qdd, dq, dv, da);
+    pinocchio::computeJointJacobians(model_, deriv_, q);
+    pinocchio::updateFramePlacements(model_, deriv_);
+    MatrixXd g_lam = MatrixXd::Zero(n, n), rhs = MatrixXd::Zero(c + 2 * k, 2 * n);
+    Eigen::Matrix3Xd jlin(3, n), axes(3, n);
+    for (int f = 0; f < k; ++f) {
+      const int frame = contact_[md.feet[f]];
+      J6_.setZero();
+      pinocchio::getFrameJacobian(model_, deriv_, frame, pinocchio::LOCAL_WORLD_ALIGNED, J6_);
+      jlin = J6_.topRows(3);
+      J6_.setZero();
+      pinocchio::getFrameJacobian(model_, deriv_, frame, pinocchio::WORLD, J6_);
+      axes = J6_.bottomRows(3);
+      auto T = [&](int a, int b) -> Eigen::Vector3d {
+        return axes.col(std::min(a, b)).cross(jlin.col(std::max(a, b)));
+      };
+      auto U = [&](int i, int j, int kk) -> Eigen::Vector3d {
+        const int m = std::min(i, j), M = std::max(i, j);
+        Eigen::Vector3d out = axes.col(m).cross(T(M, kk));
+        if (kk < m) out += axes.col(kk).cross(axes.col(m)).cross(jlin.col(M));
+        return out;
+      };
+      const double lx = lam[2 * f], lz = lam[2 * f + 1];
+      for (int i = 0; i < n; ++i)
+        for (int j = 0; j < n; ++j) {
+          const Eigen::Vector3d t = T(i, j);
+          g_lam(i, j) += t[0] * lx + t[2] * lz;
+        }
+      for (int kk = 0; kk < n; ++kk) {
+        Eigen::Vector3d s = Eigen::Vector3d::Zero(), r = Eigen::Vector3d::Zero();
+        for (int i = 0; i < n; ++i) {
+          s += T(i, kk) * qdd[i];
+          r += T(kk, i) * v[i];
+          for (int j = 0; j < n; ++j) s += U(i, j, kk) * (v[i] * v[j]);
+        }
+        rhs(c + 2 * f, kk) = -s[0];
+        rhs(c + 2 * f + 1, kk) = -s[2];
+        rhs(c + 2 * f, n + kk) = -2.0 * r[0];
+        rhs(c + 2 * f + 1, n + kk) = -2.0 * r[2];
+      }
+    }
+    for (const Spring& s : springs_) dq(s.index, s.index) -= s.dforce(q[s.index]);
+    for (int i = 0; i < c; ++i) {
+      const int row = md.free[i];
+      rhs.row(i).head(n) = -(dq.row(row) - g_lam.row(row));
+      rhs.row(i).tail(n) = -dv.row(row);
+    }
+    lu_.solve_in_place(rhs);
+    MatrixXd raw = MatrixXd::Zero(n, 2 * n);
+    for (int i = 0; i < c; ++i) raw.row(md.free[i]) = rhs.row(i);
+    MatrixXd out = MatrixXd::Zero(2 * n, 2 * n);
+    out.topRightCorner(n, n).setIdentity();
+    out.bottomRows(n) = md.hold * raw;
+    return out;
+  }
+
+  // Y = dy/dy0 carried from t0 to t1 along a recorded piece of the mode (its steps' dense output:
+  // t_old, t, y_old and the 7 coefficient rows F, as integrate records them): dY/dt = A(y(t)) Y
+  // by the same DOP853 at rtol, atol (stride_variational.py).
+  MatrixXd sensitivity(int mask, const std::vector<double>& t_old, const std::vector<double>& t_new,
+                       const MatrixXd& y_old, const MatrixXd& F, double t0, double t1, const MatrixXd& Y0, double rtol,
+                       double atol) {
+    const int size = (int)Y0.rows(), cols = (int)Y0.cols(), steps = (int)t_new.size();
+    if (steps == 0 || y_old.rows() != steps || F.rows() != steps || y_old.cols() != size || F.cols() != 7 * size)
+      throw std::invalid_argument("body core: a recorded piece's steps do not match the state");
+    VectorXd yt(size);
+    auto dense = [&](double t) {
+      int s = 0;
+      while (s + 1 < steps && t > t_new[s]) ++s;
+      const double x = (t - t_old[s]) / (t_new[s] - t_old[s]);
+      for (int i = 0; i < size; ++i) {
+        double value = 0.0;
+        for (int r = 0; r < dop853::INTERPOLATOR_POWER; ++r) {
+          value += F(s, (dop853::INTERPOLATOR_POWER - 1 - r) * size + i);
+          value *= r % 2 == 0 ? x : 1 - x;
+        }
+        yt[i] = value + y_old(s, i);
+      }
+    };
+    auto fun = [&](double t, const VectorXd& z, VectorXd& dz) {
+      dense(t);
+      const MatrixXd A = flow_jacobian(yt, mask);
+      Eigen::Map<const MatrixXd> Y(z.data(), size, cols);
+      Eigen::Map<MatrixXd>(dz.data(), size, cols) = A * Y;
+    };
+    VectorXd z0 = Eigen::Map<const VectorXd>(Y0.data(), (long)size * cols);
+    if (!(t1 > t0)) return Y0;
+    Dop853<decltype(fun)> solver(fun, t0, z0, t1, rtol, atol);
+    while (!solver.finished)
+      if (!solver.step()) throw std::runtime_error("body core: the variational equations' step size underflowed");
+    return Eigen::Map<const MatrixXd>(solver.y.data(), size, cols);
+  }
+
   // The mode integrated from (t0, y0) to its first guard crossed going down, as solve_ivp with
   // terminal events and (record) dense output does it.
   ModeOut integrate(int mask, double t0, const VectorXd& y0, const std::vector<Guard>& guards, double max_time,
@@ -286,7 +391,7 @@ class BodyCore {
   }
 
   pinocchio::Model model_;
-  pinocchio::Data data_, kin_;
+  pinocchio::Data data_, kin_, deriv_;
   std::vector<int> centre_, contact_;
   std::vector<double> radius_;
   std::vector<int> hip_;
@@ -334,6 +439,14 @@ void register_body(nb::module_& m) {
             return dy;
           },
           nb::arg("y"), nb::arg("mask"))
+      .def("flow_jacobian", &BodyCore::flow_jacobian, nb::arg("y"), nb::arg("mask"))
+      .def(
+          "sensitivity",
+          [](BodyCore& c, int mask, const std::vector<double>& t_old, const std::vector<double>& t_new,
+             const MatrixXd& y_old, const MatrixXd& F, double t0, double t1, const MatrixXd& Y0, double rtol,
+             double atol) { return c.sensitivity(mask, t_old, t_new, y_old, F, t0, t1, Y0, rtol, atol); },
+          nb::arg("mask"), nb::arg("t_old"), nb::arg("t_new"), nb::arg("y_old"), nb::arg("F"), nb::arg("t0"),
+          nb::arg("t1"), nb::arg("Y0"), nb::arg("rtol"), nb::arg("atol"))
       .def(
           "guard",
           [](BodyCore& c, int kind, int foot, double offset, double sign, int mask, const VectorXd& y) {

@@ -706,16 +706,7 @@ Kinematics contact_kinematics(const Core& c, Work& w, const VectorXd& q, bool cu
 
 MatrixXd spring_jacobian(const Core& c, const VectorXd& q) {
   MatrixXd out = MatrixXd::Zero(c.n, c.n);
-  for (const auto& s : c.springs) {
-    const double d = s.rest - q[s.index];
-    double k;
-    switch (s.law) {
-      case LINEAR: k = s.k; break;
-      case CUBIC: k = 3.0 * s.k * d * d; break;
-      default: k = 2.0 * s.k * std::cosh(d);
-    }
-    out(s.index, s.index) = -k;
-  }
+  for (const auto& s : c.springs) out(s.index, s.index) = s.dforce(q[s.index]);
   return out;
 }
 

@@ -22,6 +22,15 @@ struct Spring {
       default: return 2.0 * k * std::sinh(d);
     }
   }
+  // du/dq (springs.py's dforce: minus the law's tangent stiffness)
+  double dforce(double q) const {
+    const double d = rest - q;
+    switch (law) {
+      case LINEAR: return -k;
+      case CUBIC: return -3.0 * k * d * d;
+      default: return -2.0 * k * std::cosh(d);
+    }
+  }
   double energy(double q) const {
     const double d = rest - q;
     switch (law) {
