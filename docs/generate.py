@@ -406,9 +406,14 @@ def _tolerances(maps: dict) -> str:
 
 
 def benchmarks(
-    maps: dict | None, closed: dict | None, atlas_run: dict | None, build: dict | None = None
+    maps: dict | None,
+    closed: dict | None,
+    atlas_run: dict | None,
+    build: dict | None = None,
+    bodies: dict | None = None,
 ) -> str:
-    """The install's time, the engines' costs, the closed loops and the atlas's scaling."""
+    """The install's time, the engines' costs, the bodies' maps, the closed loops and the atlas's
+    scaling."""
     text = "# Benchmarks\n\n"
     if build is not None:
         b = build["build"]
@@ -443,6 +448,8 @@ def benchmarks(
                 f"A {b['points']}-point UTCS speed branch on `{b['backend']}`: {g(b['seconds'], 3)} s.\n\n"
             )
         text += made_by(maps) + "\n"
+    if bodies is not None:
+        text += _body_benchmarks(bodies)
     if closed is not None:
         backends = list(dict.fromkeys(r["backend"] for r in closed["stabilize"]))
         runs = list(dict.fromkeys((r["model"], r["controller"]) for r in closed["stabilize"]))
@@ -472,6 +479,55 @@ def benchmarks(
             text += f"; on a Dask LocalCluster {g(dry['dask']['seconds'], 3)} s, {g(dry['dask']['more_mb'], 2)} MB more"
         text += ".\n\n" + made_by(atlas_run)
     return text
+
+
+def _body_speed(t: dict) -> str:
+    """The bodies page's speed paragraph: the SLIP run's half stride against CHLS's apex map per engine."""
+    words = [
+        f"on the {engine} engine one half stride of the SLIP biped's run took {g(r['slip_biped_half_stride'] * 1e3, 3)} ms "
+        f"and one apex map of CHLS {g(r['chls'] * 1e3, 3)} ms ({g(r['slip_biped_half_stride'] / r['chls'], 3)} times "
+        f"as long); the half stride's exact monodromy {g(r['slip_biped_exact_monodromy'] * 1e3, 3)} ms"
+        for engine, r in t.items()
+    ]
+    text = "Best of 5, in the same run: " + "; ".join(words) + ".\n"
+    if "compiled" in t:
+        ratio = t["compiled"]["slip_biped_half_stride"] / t["compiled"]["chls"]
+        verdict = "met" if ratio <= 2.5 else "not met"
+        text += (
+            f"\nThe design's target, a biped's map on the compiled core within 2.5 times a hopper's, is {verdict} "
+            f"({g(ratio, 3)} times). On the core each contact mode is integrated in C++, while the walk from mode to "
+            "mode (the guards of each mode, the impacts and holds at its events) runs in Python once per event "
+            "({doc}`/howto/compiled`).\n"
+        )
+    return text
+
+
+def _body_benchmarks(data: dict) -> str:
+    """The bodies' stride maps and monodromies beside CHLS's apex map (``bench.py --bodies``)."""
+    rows = data["bodies"]
+    hopper = {r["engine"]: r["map_ms"] for r in rows if r["robot"] == "chls"}
+    body_rows = [
+        [r["robot"].replace("_", " "), f"`{r['section']}`", r["engine"], g(r["map_ms"], 3),
+         g(r["map_ms"] / hopper[r["engine"]], 3), g(r["exact_ms"], 3), g(r["fd_ms"], 3)]
+        for r in rows if r["robot"] != "chls"
+    ]  # fmt: skip
+    text = (
+        "## Bodies with several feet\n\nOne stride map (the half stride where the body's start has a symmetry), "
+        "its exact monodromy (the variational equations with saltation matrices) and its central differences, "
+        "each the best over the rounds, beside CHLS's apex map on the same engine in the same rounds ("
+        + ", ".join(f"{e} {g(t, 3)} ms" for e, t in hopper.items())
+        + "). The SLIP biped's apex row is its run; the other rows each file's stored start.\n\n"
+    )
+    head = [
+        "body",
+        "section",
+        "engine",
+        "map (ms)",
+        "map / CHLS's",
+        "exact DP (ms)",
+        "central differences (ms)",
+    ]
+    return text + table(head, body_rows) + "\n" + made_by(data) + "\n"
 
 
 def _state(row: dict, *names: str) -> str:
@@ -541,13 +597,7 @@ def bodies(data: dict) -> str:
     )
     text += table(["foot / hip mass", "stance angle (rad)", "stance rate"],
                   [[f"{r['ratio']:g}", f"{r['stance_angle']:.8f}", f"{r['stance_rate']:.8f}"] for r in ratios])  # fmt: skip
-    t = data["timing"]
-    text += "\n## Speed\n\n" + (
-        f"One half stride of the SLIP biped's run on the Python engine took {t['slip_biped_half_stride'] * 1e3:.3g} ms, "
-        f"one apex map of CHLS on the Python engine {t['chls_python'] * 1e3:.3g} ms (best of 5, same run). The "
-        "compiled core takes the hoppers only yet, so the issue's target (a biped's map on the compiled core within "
-        "2.5 times a hopper's) is not met.\n"
-    )
+    text += "\n## Speed\n\n" + _body_speed(data["timing"])
     if data.get("short"):
         text += "\n(This run followed the branches over narrow brackets around their special points only.)\n"
     return text
@@ -578,7 +628,9 @@ def pages(data: Path = DATA) -> dict[str, str]:
         if (data / f"{sources[page]}.json").exists():
             header = HEADER.format(files=f"results/data/{sources[page]}.json")
             found[f"{page}.md"] = header + maker(load(sources[page], data))
-    bench = [_maybe(n, data) for n in ("bench", "bench_stabilize", "bench_atlas", "bench_build")]
+    bench = [
+        _maybe(n, data) for n in ("bench", "bench_stabilize", "bench_atlas", "bench_build", "bench_bodies")
+    ]
     if any(b is not None for b in bench):
         header = HEADER.format(files="results/data/bench*.json")
         found["benchmarks.md"] = header + benchmarks(*bench)

@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
+from bench import best_in_rounds
 from provenance import provenance, write_json
 
 import hopper_pin as hp
@@ -151,31 +151,27 @@ def quadruped() -> dict:
     return {"pronk": gait_row(stored_gait(body)), "bound": gait_row(bound)}
 
 
-def best_of(f, repeats: int = 5) -> float:
-    """The least wall time of ``repeats`` calls of ``f`` (s)."""
-    best = np.inf
-    for _ in range(repeats):
-        t = time.perf_counter()
-        f()
-        best = min(best, time.perf_counter() - t)
-    return best
-
-
-def timing() -> dict:
-    """One return map of a biped (the SLIP run's half stride) and of a one-legged hopper (CHLS),
-    both on the Python engine (s, best of 5)."""
+def timing(rounds: int = 20) -> dict:
+    """One return map of a biped (the SLIP run's half stride) and of a one-legged hopper (CHLS), on
+    the Python path and the compiled core, and the biped's exact monodromy: each call's best mean
+    over ``rounds`` rounds through all of them (``bench.best_in_rounds``: the rows sample the same
+    stretch of time), in s."""
     body = load_body(EXAMPLES / "slip_biped.urdf", {"left.attack": 0.38397, "right.attack": 0.38397})
-    P = StrideMap(
-        BodySection(body, Section.parse("apex", body), frozenset()),
-        symmetry=Symmetry.parse("left=right", body),
-    )
     hopper = hp.load("chls")
     x = hp.find_gait(hopper, 5.0, analysis="fixed_point").x
-    dyn = hp.PinocchioDynamics(hopper)
-    return {
-        "slip_biped_half_stride": best_of(lambda: P(np.array([1.0, 4.4656]))),
-        "chls_python": best_of(lambda: hp.return_map(dyn, x)),
-    }
+    s = np.array([1.0, 4.4656])
+    engines = ("python",) if hp.engine.unavailable() else ("python", "compiled")
+    rows = []
+    for engine in engines:
+        P = StrideMap(BodySection(body, Section.parse("apex", body), frozenset()),
+                      symmetry=Symmetry.parse("left=right", body), backend=engine)  # fmt: skip
+        dyn = hp.engine.backend(engine)(hopper)
+        rows.append({
+            "slip_biped_half_stride": lambda P=P: P(s),
+            "chls": lambda dyn=dyn: hp.return_map(dyn, x),
+            "slip_biped_exact_monodromy": lambda P=P: P.jacobian(s),
+        })  # fmt: skip
+    return dict(zip(engines, best_in_rounds(rows, rounds)))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,5 +1,6 @@
 """``hopper stabilize``: an unstable gait kept hopping over uneven ground by step-to-step
-feedback (``hopper_pin.control``), and what it took."""
+feedback (``hopper_pin.control``), and what it took; on a body with several feet, its gait kept
+going by inputs set at the section (``body_stabilize.py``)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,8 @@ import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from hopper_pin.cli import body_stabilize
+from hopper_pin.cli.body_stabilize import BodyStabilizeSettings
 from hopper_pin.cli.common import (
     MapOptions,
     NoResult,
@@ -18,8 +21,12 @@ from hopper_pin.cli.common import (
     check_scheduler,
     check_shared,
     check_speed,
+    check_weights,
     executor,
+    hopper_options,
     load_hopper,
+    parse_bounds,
+    robot_description,
     shared_options,
     workers,
 )
@@ -71,14 +78,16 @@ class StabilizeSettings:
     json: str | None
 
 
-def add_closed_loop_options(p: argparse.ArgumentParser, controllers: tuple[str, ...] = CONTROLLERS) -> None:
+def add_closed_loop_options(
+    p: argparse.ArgumentParser, controllers: tuple[str, ...] = CONTROLLERS, more: str = ""
+) -> None:
     """The law and the ground, for ``hopper stabilize`` and ``hopper view --stabilized`` (which
-    shows ``controllers`` only)."""
+    shows ``controllers`` only); ``more`` ends the law's help."""
     p.add_argument(
         "--controller",
         choices=controllers,
         default="lqr-within",
-        help="; ".join(LAWS[c] for c in controllers),
+        help="; ".join(LAWS[c] for c in controllers) + more,
     )
     p.add_argument("--hops", type=int, default=1000, help="hops to run (default 1000)")
     p.add_argument(
@@ -102,73 +111,80 @@ def closed_loop_options(args: argparse.Namespace, max_hops: int) -> ClosedLoopOp
     return ClosedLoopOptions(args.controller, args.hops, args.ground_noise, args.step_down, args.seed)
 
 
+HOPPER_DEFAULTS = {"inputs": ",".join(DEFAULT_INPUTS), "hops": 1000, "ground_noise": 0.0, "step_down": 0.0,
+                   "controller": "lqr-within"}  # fmt: skip
+"""The defaults of a hopper's options that a body's command line must not give (None in the parser)."""
+
+
 def add_parser(sub) -> None:
     p = sub.add_parser(
         "stabilize",
         parents=[shared_options(tolerances=False)],
         help="keep a gait hopping over uneven ground with step-to-step feedback (LQR, MPC or deadbeat)",
         description="Find the gait whose whole state comes back with energy inputs within the step, "
-        "linearize the step map there, design a law and run the closed loop over uneven ground.",
+        "linearize the step map there, design a law and run the closed loop over uneven ground. On a body "
+        "with several feet (--urdf): find its gait, linearize its section map in inputs set at the section "
+        "once per map period (--input), design a law and run the closed loop from a perturbation.",
     )
-    add_speed(p)
+    add_speed(p, bodies=True)
     p.add_argument(
         "--inputs",
-        default=",".join(DEFAULT_INPUTS),
-        help=f"inputs, NAME (set at apex), NAME@touchdown or NAME@bottom (the bottom of the stance), "
-        f"comma-separated (default {','.join(DEFAULT_INPUTS)})",
+        default=None,
+        help=f"a hopper's inputs, NAME (set at apex), NAME@touchdown or NAME@bottom (the bottom of the stance), "
+        f"comma-separated (default {','.join(DEFAULT_INPUTS)}; a body's: --input)",
     )
     p.add_argument(
         "--bound",
         action="append",
         default=[],
         metavar="INPUT=LOW:HIGH",
-        help="bounds of an input (default: rest angles within 0.3 rad of the model's, the leg's rest "
-        "length within 10%%)",
+        help="bounds of an input (default: rest angles and a body's angles of attack within 0.3 rad of the "
+        "model's, the leg's rest length within 10%%)",
     )
     p.add_argument("--q", type=float, default=1.0, help="LQR state weight (times the identity; default 1)")
     p.add_argument(
         "--r", type=float, default=LQR_R, help=f"input weight (times the identity; default {LQR_R:g})"
     )
-    add_closed_loop_options(p)
+    add_closed_loop_options(
+        p, more="; a body with several feet: lqr (its default), deadbeat (the controllable modes) or passive"
+    )
     p.add_argument(
         "--robustness", action="store_true", help="also the largest step down and up recovered and the basin"
     )
     add_workers(p, "the basin's runs (with --robustness)")
     add_scheduler(p, "the basin's runs (with --robustness)")
-    p.set_defaults(module=__name__)
+    body_stabilize.add_options(p)
+    p.set_defaults(module=__name__, **dict.fromkeys(HOPPER_DEFAULTS))
 
 
 def _bounds(hopper: Hopper, items: list[str], names: tuple[str, ...]) -> dict[str, tuple[float, float]]:
     """Each input's bounds: ``--bound`` where given, else ``control.default_bounds``."""
     from hopper_pin.control import default_bounds
 
-    out = default_bounds(hopper, names)
-    for item in items:
-        name, sep, rng = item.partition("=")
-        low, sep2, high = rng.partition(":")
-        try:
-            lo, hi = float(low), float(high)
-        except ValueError:
-            lo = hi = float("nan")
-        if not sep or not sep2 or name not in names or not lo < hi:
-            raise UsageError(
-                f"--bound {item!r}: expected INPUT=LOW:HIGH, LOW < HIGH, INPUT one of {', '.join(names)}"
-            )
-        out[name] = (lo, hi)
-    return out
+    return default_bounds(hopper, names) | parse_bounds(items, names)
 
 
-def settings(args: argparse.Namespace) -> StabilizeSettings:
+def settings(args: argparse.Namespace) -> StabilizeSettings | BodyStabilizeSettings:
+    desc = robot_description(args, "chls")
+    if desc.is_body:
+        return body_stabilize.settings(args, desc)
+    speed, _ = hopper_options(args)
+    robot = args.urdf[0] if args.urdf else (args.model or "chls")
+    body_stabilize.refuse(
+        args, body_stabilize.BODY_ONLY, f"an option of bodies with several feet; {robot} is a hopper"
+    )
+    for name, default in HOPPER_DEFAULTS.items():
+        if getattr(args, name) is None:
+            setattr(args, name, default)
     maps = check_shared(args)
-    check_speed(args.speed)
+    check_speed(speed)
     closed_loop = closed_loop_options(args, MAX_HOPS)
     if (args.workers is not None or args.scheduler) and not args.robustness:
         raise UsageError("--workers, --scheduler: they run the basin of --robustness; add --robustness")
     count = workers(args.workers) if args.robustness else 1
     if args.scheduler:
         check_scheduler(args.scheduler)
-    if not (args.q > 0 and args.r > 0 and math.isfinite(args.q) and math.isfinite(args.r)):
-        raise UsageError(f"--q, --r: expected positive weights, got {args.q}, {args.r}")
+    check_weights(args.q, args.r)
     from hopper_pin.control import StepInputs
 
     hopper = load_hopper(args, "chls")
@@ -176,12 +192,14 @@ def settings(args: argparse.Namespace) -> StabilizeSettings:
     StepInputs.parse(hopper, names)  # the names, before their bounds read the model's values
     inputs = StepInputs.parse(hopper, names, _bounds(hopper, args.bound, names))
     return StabilizeSettings(
-        hopper, args.speed, inputs, args.q, args.r, closed_loop, args.robustness, count, args.scheduler,
+        hopper, speed, inputs, args.q, args.r, closed_loop, args.robustness, count, args.scheduler,
         maps, args.json,
     )  # fmt: skip
 
 
-def run(s: StabilizeSettings) -> int:
+def run(s: StabilizeSettings | BodyStabilizeSettings) -> int:
+    if isinstance(s, BodyStabilizeSettings):
+        return body_stabilize.run(s)
     import numpy as np
 
     from hopper_pin.control import (

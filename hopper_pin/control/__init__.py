@@ -1,5 +1,19 @@
-"""Step-to-step control of gaits: linearization, LQR, MPC and deadbeat laws, closed-loop runs."""
+"""Step-to-step control of gaits: linearization, LQR, MPC and deadbeat laws, closed-loop runs; for a
+body with several feet, inputs set at its section once per map period (``body_control``,
+``body_loop``)."""
 
+from hopper_pin.control.body_control import (
+    BODY_LAWS,
+    BodyDesign,
+    BodyInputs,
+    BodyLinearization,
+    GaitPlant,
+    controlled_directions,
+    deadbeat_gain,
+    design_gait_law,
+    linearize_gait,
+)
+from hopper_pin.control.body_loop import BodyRun, run_gait_loop
 from hopper_pin.control.closed_loop import (
     ClosedLoopRun,
     basin,
@@ -29,6 +43,7 @@ from hopper_pin.control.inputs import (
     Fixed,
     StepInputs,
     base_name,
+    default_bound,
     default_bounds,
     within_step,
 )
@@ -40,6 +55,7 @@ from hopper_pin.control.laws import (
     WithinStepLQR,
     design,
     gait_sensitivity_norm,
+    place_near_zero,
     within_step_updates,
 )
 from hopper_pin.control.linear import (
@@ -52,12 +68,18 @@ from hopper_pin.control.linear import (
 )
 
 __all__ = [
+    "BODY_LAWS",
+    "BodyDesign",
+    "BodyInputs",
+    "BodyLinearization",
+    "BodyRun",
     "ClosedLoopRun",
     "Controllability",
     "ControlledCycle",
     "Design",
     "EventState",
     "Fixed",
+    "GaitPlant",
     "Law",
     "LinearizedGait",
     "Predictive",
@@ -73,19 +95,26 @@ __all__ = [
     "closed_loop_multipliers",
     "controllability",
     "controlled_cycle",
+    "controlled_directions",
+    "deadbeat_gain",
+    "default_bound",
     "default_bounds",
     "design",
+    "design_gait_law",
     "dlqr",
     "feedback",
     "gait_sensitivity_norm",
     "ground_profile",
     "largest_step",
     "linearize",
+    "linearize_gait",
     "linearize_step",
     "linearized",
     "passive_loop",
+    "place_near_zero",
     "recovers",
     "run_closed_loop",
+    "run_gait_loop",
     "state_entries",
     "step_map",
     "within_step",

@@ -90,15 +90,26 @@ def default_bounds(hopper: Hopper, names: Sequence[str]) -> dict[str, tuple[floa
     out = {}
     for name in names:
         base = base_name(name)
-        v = float(hopper.value(base))
-        unit = hopper.units.get(base, "")
-        if base.endswith(".rest") and unit == "rad":
-            out[name] = (v - 0.3, v + 0.3)
-        elif base.endswith(".rest"):
-            out[name] = (0.9 * v, 1.1 * v)
-        else:
-            out[name] = tuple(sorted((0.5 * v, 2.0 * v)))
+        kind = "rest" if base.endswith(".rest") else ""
+        out[name] = default_bound(float(hopper.value(base)), hopper.units.get(base, ""), kind)
     return out
+
+
+ANGLE_BOUND = 0.3
+"""rad: how far an angle input (a rest angle, a body's angle of attack) may go from its value."""
+
+
+def default_bound(value: float, unit: str, kind: str) -> tuple[float, float]:
+    """The default bounds of an input of registry field ``kind`` (``rest``, ``attack``, ...) at
+    ``value`` in ``unit``: an angle (``rest`` or ``attack`` in rad) within :data:`ANGLE_BOUND`
+    rad of it, a rest length within 10 %, anything else within a factor 2."""
+    v = float(value)
+    if kind in ("rest", "attack") and unit == "rad":
+        return (v - ANGLE_BOUND, v + ANGLE_BOUND)
+    if kind == "rest":
+        return (0.9 * v, 1.1 * v)
+    low, high = sorted((0.5 * v, 2.0 * v))
+    return (low, high)
 
 
 class Fixed:

@@ -164,14 +164,20 @@ def design(
     elif kind == "deadbeat":
         if not c.controllable:
             raise InputError(f"deadbeat: {c.message}")
-        poles = 1e-5 * np.arange(1, n + 1)
-        with warnings.catch_warnings():  # YT's robustness iteration, not the placement, may stop early
-            warnings.simplefilter("ignore", UserWarning)
-            K = scipy.signal.place_poles(A, B, poles, method="YT").gain_matrix
+        K = place_near_zero(A, B)
     else:
         raise InputError(f"--controller {kind!r}: expected lqr, lqr-within, mpc or deadbeat")
     updates = within_step_updates(lin, S, R) if kind == "lqr-within" else ()
     return Design(kind, K, closed_loop_multipliers(A, B, K), c, S, R if S is not None else None, updates)
+
+
+def place_near_zero(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """The gain ``K`` that places every multiplier of ``A - B K`` within 1e-4 of 0 (the poles
+    ``1e-5, 2e-5, ...``; ``scipy.signal.place_poles``, method YT); ``(A, B)`` controllable."""
+    poles = 1e-5 * np.arange(1, A.shape[0] + 1)
+    with warnings.catch_warnings():  # YT's robustness iteration, not the placement, may stop early
+        warnings.simplefilter("ignore", UserWarning)
+        return scipy.signal.place_poles(A, B, poles, method="YT").gain_matrix
 
 
 def gait_sensitivity_norm(lin: StepLinearization, K: np.ndarray, hopper: Hopper) -> float:

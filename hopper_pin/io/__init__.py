@@ -8,6 +8,7 @@ from hopper_pin.io.body_results import (
     body_robot_from_json,
     body_start_from_json,
 )
+from hopper_pin.io.body_stabilized import body_stabilized_to_json
 from hopper_pin.io.branches import branch_point_from_json, branch_point_to_json, branch_to_json
 from hopper_pin.io.closed_loop import stabilize_to_json
 from hopper_pin.io.results import (
@@ -29,6 +30,7 @@ __all__ = [
     "body_branch_to_json",
     "body_gait_to_json",
     "body_robot_from_json",
+    "body_stabilized_to_json",
     "body_start_from_json",
     "branch_point_from_json",
     "branch_point_to_json",

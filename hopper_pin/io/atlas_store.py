@@ -96,11 +96,15 @@ class AtlasStore:
         for (data,) in self._db.execute("SELECT data FROM rows ORDER BY task, seq"):
             yield json.loads(data)
 
-    def count(self, kind: str = "cell", passive: bool | None = None) -> int:
-        """Rows of ``kind`` (and with ``passive`` equal to it, if given)."""
+    def count(self, kind: str = "cell", **flags: bool | None) -> int:
+        """Rows of ``kind`` whose columns ``flags`` (such as ``passive=True``, or a body's
+        ``periodic=True``; None: any) have those values."""
         query = "SELECT COUNT(*) FROM rows WHERE json_extract(data, '$.kind') = ?"
         args: tuple = (kind,)
-        if passive is not None:
-            query += " AND json_extract(data, '$.passive') = ?"
-            args += (1 if passive else 0,)
+        for name, value in flags.items():
+            if not name.isidentifier():
+                raise ValueError(f"count: {name!r} is no column name")
+            if value is not None:
+                query += f" AND json_extract(data, '$.{name}') = ?"
+                args += (1 if value else 0,)
         return int(self._db.execute(query, args).fetchone()[0])

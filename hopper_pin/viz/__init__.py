@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 
 _HOMES = {
     "atlas_html": "atlas_plots",
+    "gait_figures": "atlas_plots",
     "map_figures": "atlas_plots",
     "GrfInComFrame": "plots",
     "branch_figure": "plots",
@@ -52,7 +53,7 @@ _HOMES = {
 }
 
 if TYPE_CHECKING:
-    from hopper_pin.viz.atlas_plots import atlas_html, map_figures
+    from hopper_pin.viz.atlas_plots import atlas_html, gait_figures, map_figures
     from hopper_pin.viz.body_motion import BodyFrames, BodyMotion
     from hopper_pin.viz.body_plots import (
         body_energy_figure,
@@ -122,6 +123,7 @@ __all__ = [
     "energy_figure",
     "fixed_point_table",
     "frames_from",
+    "gait_figures",
     "gait_table",
     "grf_figure",
     "grf_in_com_frame",

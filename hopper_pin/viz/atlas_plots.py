@@ -1,9 +1,12 @@
-"""Pictures of an atlas: the stability map over the first two axes, static and interactive.
+"""Pictures of an atlas: the stability map over the first two axes, static and interactive, and
+a body's gait map.
 
 A cell's colour is the spectral radius (the largest multiplier magnitude without the energy
-one; log scale) of its most stable passive cycle; a cell without a passive cycle is left blank;
-a cell whose chosen cycle needs a pulling ground (minimum vertical ground force below 0) is
-hatched. With a third axis there is one map per value of it (a slider in the HTML page).
+one; log scale) of its most stable cycle (a hopper's passive cycle, a body's periodic gait); a
+cell without one is left blank; a hopper's cell whose chosen cycle needs a pulling ground
+(minimum vertical ground force below 0) is hatched. A body's gait map colours each cell by the
+name of its most stable gait (``walk``, ``run``, ``bound``, ...), hatched where that gait is
+unstable. With a third axis there is one map per value of it (a slider in the HTML page).
 """
 
 from __future__ import annotations
@@ -13,18 +16,33 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-from matplotlib.colors import LogNorm
+from matplotlib.colors import BoundaryNorm, ListedColormap, LogNorm
 from matplotlib.figure import Figure
+from matplotlib.patches import Patch
 
-from hopper_pin.atlas.tasks import AtlasGrid
+from hopper_pin.atlas.grid import AtlasGrid
+from hopper_pin.atlas.slices import is_cycle
+
+LEGENDS = {
+    False: (
+        "blank: no passive cycle; hatched: the ground must pull",
+        "blank, no passive cycle; hatched, the ground must pull; hover a cell for its cycle and its slice below",
+    ),
+    True: (
+        "blank: no periodic gait",
+        "blank, no periodic gait; hover a cell for its gait and its slice below",
+    ),
+}
+"""The maps' legends (static, HTML) of a hopper's atlas (``False``) and a body's (``True``)."""
 
 
 def best_cycles(rows: Sequence[dict], grid: AtlasGrid) -> dict[tuple[int, ...], dict]:
-    """Per cell index ``(i, j[, k])`` the passive cycle with the smallest spectral radius."""
+    """Per cell index ``(i, j[, k])`` the cycle (a hopper's passive cycle, a body's periodic gait)
+    with the smallest spectral radius."""
     index = _indexer(grid)
     best: dict[tuple[int, ...], dict] = {}
     for r in rows:
-        if r["kind"] != "cell" or not r.get("passive") or r.get("mu0_abs") is None:
+        if not is_cycle(r) or r.get("mu0_abs") is None:
             continue
         key = index(r)
         if key not in best or r["mu0_abs"] < best[key]["mu0_abs"]:
@@ -70,8 +88,11 @@ def _label(name: str, units: dict[str, str]) -> str:
     return f"{name} ({unit})" if unit else name
 
 
-def map_figures(rows: Sequence[dict], grid: AtlasGrid, title: str, units: dict[str, str]) -> list[Figure]:
-    """One static map per value of the third axis (one map for two axes)."""
+def map_figures(
+    rows: Sequence[dict], grid: AtlasGrid, title: str, units: dict[str, str], *, body: bool = False
+) -> list[Figure]:
+    """One static map per value of the third axis (one map for two axes); ``body``: the legend of
+    a body's atlas."""
     radius, pulling = _maps(rows, grid)
     a0, a1 = grid.axes[0], grid.axes[1]
     x, y = _edges(a0.values, a0.log), _edges(a1.values, a1.log)
@@ -92,7 +113,60 @@ def map_figures(rows: Sequence[dict], grid: AtlasGrid, title: str, units: dict[s
         ax.set_xlabel(_label(a0.name, units))
         ax.set_ylabel(_label(a1.name, units))
         sub = "" if len(grid.axes) < 3 else f", {grid.axes[2].name} = {grid.axes[2].values[k]:.6g}"
-        ax.set_title(f"{title}{sub}\nblank: no passive cycle; hatched: the ground must pull", fontsize=9)
+        ax.set_title(f"{title}{sub}\n{LEGENDS[body][0]}", fontsize=9)
+        figs.append(fig)
+    return figs
+
+
+def _gaits(rows: Sequence[dict], grid: AtlasGrid) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Per cell (shape (k, j, i)) the index of the gait name of its most stable periodic gait (the
+    smallest spectral radius; -1: none), whether that gait is unstable, and the names."""
+    index = _indexer(grid)
+    best: dict[tuple[int, ...], dict] = {}
+    for r in rows:
+        if not is_cycle(r):
+            continue
+        key = index(r)
+        radius = r.get("mu0_abs")
+        radius = np.inf if radius is None else radius
+        if key not in best or radius < best[key][0]:
+            best[key] = (radius, r)
+    names = sorted({r.get("gait") or "other" for _, r in best.values()})
+    shape = [a.count for a in grid.axes] + [1] * (3 - len(grid.axes))
+    code, unstable = np.full(shape, -1), np.zeros(shape, dtype=bool)
+    for key, (_, r) in best.items():
+        key = key + (0,) * (3 - len(key))
+        code[key] = names.index(r.get("gait") or "other")
+        unstable[key] = not r.get("stable")
+    return code.transpose(2, 1, 0), unstable.transpose(2, 1, 0), names
+
+
+def gait_figures(rows: Sequence[dict], grid: AtlasGrid, title: str, units: dict[str, str]) -> list[Figure]:
+    """A body's gait maps, one per value of the third axis: each cell coloured by the name of its
+    most stable periodic gait (``gait`` of the rows), hatched where that gait is unstable (a
+    multiplier outside the unit circle), blank without one."""
+    code, unstable, names = _gaits(rows, grid)
+    a0, a1 = grid.axes[0], grid.axes[1]
+    x, y = _edges(a0.values, a0.log), _edges(a1.values, a1.log)
+    colours = [f"C{n % 10}" for n in range(max(1, len(names)))]
+    cmap, norm = ListedColormap(colours), BoundaryNorm(np.arange(len(colours) + 1) - 0.5, len(colours))
+    figs = []
+    for k in range(code.shape[0]):
+        fig = Figure(figsize=(7.0, 5.0), layout="constrained")
+        ax = fig.subplots()
+        ax.pcolormesh(x, y, np.ma.masked_less(code[k], 0), cmap=cmap, norm=norm)
+        for j, i in zip(*np.nonzero(unstable[k])):
+            ax.fill_between([x[i], x[i + 1]], y[j], y[j + 1], facecolor="none", edgecolor="black",
+                            hatch="xx", linewidth=0)  # fmt: skip
+        if names:
+            ax.legend(handles=[Patch(color=c, label=n) for c, n in zip(colours, names)], loc="upper right")
+        ax.set_xscale("log" if a0.log else "linear")
+        ax.set_yscale("log" if a1.log else "linear")
+        ax.set_xlabel(_label(a0.name, units))
+        ax.set_ylabel(_label(a1.name, units))
+        sub = "" if len(grid.axes) < 3 else f", {grid.axes[2].name} = {grid.axes[2].values[k]:.6g}"
+        ax.set_title(f"{title}{sub}\ncolour: the most stable gait; hatched: unstable; blank: no periodic gait",
+                     fontsize=9)  # fmt: skip
         figs.append(fig)
     return figs
 
@@ -105,18 +179,24 @@ def _hover(r: dict, names: Sequence[str], section: Sequence[str]) -> str:
         mus.append(f"{re:.4g}{im:+.3g}i" if im else f"{re:.4g}")
         n += 1
     lines = [", ".join(f"{a} = {r[a]:.5g}" for a in names)]
-    lines.append("apex: " + ", ".join(f"{s} = {r[s]:.5g}" for s in section if r.get(s) is not None))
+    where = "section" if "gait" in r else "apex"
+    lines.append(f"{where}: " + ", ".join(f"{s} = {r[s]:.5g}" for s in section if r.get(s) is not None))
     lines.append("multipliers: " + ", ".join(mus))
-    lines.append(f"period {r['period']:.4g} s, min vertical force {r['min_grf_z']:.4g} N")
+    if "gait" in r:  # a body's gait
+        lines.append(
+            f"{r['gait'] or 'no name'} {r['footfalls']}; period {r['period']:.4g} s, closure {r['closure']:.2g}"
+        )
+    else:
+        lines.append(f"period {r['period']:.4g} s, min vertical force {r['min_grf_z']:.4g} N")
     return "<br>".join(lines)
 
 
 def atlas_html(rows: Sequence[dict], grid: AtlasGrid, title: str, units: dict[str, str],
-               section: Sequence[str], path: str | Path) -> Path:  # fmt: skip
+               section: Sequence[str], path: str | Path, *, body: bool = False) -> Path:  # fmt: skip
     """A self-contained page (plotly.js inline, no network): the stability map with hover text
-    (the fixed point and its multipliers), hatching where the ground must pull, a slider over a
-    third axis, and below it the branch diagram (spectral radius against the first axis) of the
-    slice under the cursor."""
+    (the fixed point and its multipliers; a body's gait and footfalls), hatching where the ground
+    must pull, a slider over a third axis, and below it the branch diagram (spectral radius
+    against the first axis) of the slice under the cursor; ``body``: the legend of a body's atlas."""
     import plotly.graph_objects as go
     from plotly.subplots import make_subplots
 
@@ -171,8 +251,7 @@ def atlas_html(rows: Sequence[dict], grid: AtlasGrid, title: str, units: dict[st
     fig.update_yaxes(title_text=_label(a1.name, units), type="log" if a1.log else "linear", row=1, col=1)
     fig.update_xaxes(title_text=_label(a0.name, units), type="log" if a0.log else "linear", row=2, col=1)
     fig.update_yaxes(title_text="spectral radius", type="log", row=2, col=1)
-    fig.update_layout(title=f"{title}: blank, no passive cycle; hatched, the ground must pull; "
-                            "hover a cell for its cycle and its slice below", height=900)  # fmt: skip
+    fig.update_layout(title=f"{title}: {LEGENDS[body][1]}", height=900)
     fig.update_layout(legend={"orientation": "h", "x": 0.0, "y": 1.04})
     post = (
         _SLICE_SCRIPT.replace("__SLICES__", json.dumps(slices))
