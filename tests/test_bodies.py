@@ -399,6 +399,11 @@ def test_continue_takes_parameters_that_move_together_and_refuses_a_start_outsid
     ]
     assert main([*argv, "--from", "1", "--to", "100"]) == 2
     assert "lies outside [1, 100]" in capsys.readouterr().err
+    # one leg's stiffness alone would change the body the half stride's relabeling assumes
+    one = ["continue", "--urdf", str(SLIP), "--param", "left_leg.stiffness", "--out", str(tmp_path)]
+    assert main([*one, "--from", "10000", "--to", "30000"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "breaks the symmetry left=right" in err
 
 
 def test_a_relabeling_that_is_no_symmetry_is_refused_and_the_full_stride_can_be_asked_for(capsys):

@@ -22,7 +22,7 @@ import numpy as np
 
 from hopper_pin.continuation.engine import STEP_TOLERANCE as EXACT_STEP_TOLERANCE
 from hopper_pin.continuation.engine import Branch
-from hopper_pin.errors import HopperModelError
+from hopper_pin.errors import HopperModelError, InputError
 from hopper_pin.gaits.body_gaits import TRIVIAL, SectionEquations, footfalls
 from hopper_pin.gaits.gait_names import gait_name
 from hopper_pin.hybrid.body_events import Stride
@@ -87,6 +87,9 @@ class BodyBranch:
         self._maps = ParameterMaps(self.layout, self.parameters, {"symmetry": self.symmetry, **self.options})
         self._stride: tuple[bytes, StrideMap | None, Stride | None] | None = None
         self._eig: tuple[bytes, tuple[np.ndarray, complex | None] | None] | None = None
+        self._mono: tuple[bytes, np.ndarray | None] | None = None
+        if self.symmetry is not None:
+            self._check_symmetry(values.pop())
 
     def start(self, x: np.ndarray) -> np.ndarray:
         """``u = (z, lam)`` of the section state ``x`` at the body's own parameter value."""
@@ -113,7 +116,8 @@ class BodyBranch:
         if self.method == "fd":
             return central_jacobian(self.residual, u, steps)[0]
         P = self.stride_map(u[-1])
-        G = None if P is None else self.equations.jacobian(P, self.state(u))
+        D = None if P is None else self.monodromy(P, self.state(u), u[-1])
+        G = None if D is None else self.equations.jacobian(P, self.state(u), D)
         column = (
             None
             if G is None
@@ -121,18 +125,36 @@ class BodyBranch:
         )
         return None if column is None else np.hstack((G, column))
 
-    def monodromy(self, P: StrideMap, x: np.ndarray) -> np.ndarray | None:
-        """The section map's Jacobian at ``x`` by the problem's method."""
-        if self.method == "fd":
-            return central_jacobian(P, x, [self.eps * max(1.0, abs(v)) for v in x])[0]
-        return P.jacobian(x)
+    def monodromy(self, P: StrideMap, x: np.ndarray, lam: float) -> np.ndarray | None:
+        """The section map's Jacobian at ``x`` (the map ``P`` at the parameter ``lam``) by the
+        problem's method; the last one kept (a point's corrector and its multipliers share it)."""
+        key = np.append(np.asarray(x, dtype=float), lam).tobytes()
+        if self._mono is None or self._mono[0] != key:
+            if self.method == "fd":
+                D = central_jacobian(P, x, [self.eps * max(1.0, abs(v)) for v in x])[0]
+            else:
+                D = P.jacobian(x)
+            self._mono = (key, D)
+        return self._mono[1]
+
+    def _check_symmetry(self, value: float) -> None:
+        """InputError where the relabeling is no symmetry of the body once the parameter moves
+        (``left_leg.mass`` alone under ``left=right``): checked a little way off its value."""
+        moved = self.body.with_parameters(dict.fromkeys(self.parameters, repr(value * 1.1 + 0.01)))
+        try:
+            self.symmetry.check(moved)
+        except InputError:
+            raise InputError(
+                f"--param {self.parameter}: moving it breaks the symmetry {self.symmetry} (the relabeled body "
+                "differs); move the paired parameters together (comma-separated) or give --symmetry none"
+            ) from None
 
     def _eigen(self, u: np.ndarray) -> tuple[np.ndarray, complex | None] | None:
         key = np.asarray(u, dtype=float).tobytes()
         if self._eig is None or self._eig[0] != key:
             P = self.stride_map(u[-1])
             x = self.state(u)
-            D = None if P is None else self.monodromy(P, x)
+            D = None if P is None else self.monodromy(P, x, float(u[-1]))
             value = None
             if D is not None:
                 mu = np.linalg.eigvals(D)

@@ -340,11 +340,11 @@ class SectionEquations:
         s[self.unknown] = z
         return s
 
-    def jacobian(self, P: StrideMap, s: np.ndarray) -> np.ndarray | None:
+    def jacobian(self, P: StrideMap, s: np.ndarray, D: np.ndarray | None = None) -> np.ndarray | None:
         """The equations' exact Jacobian in the unknowns at ``s`` (equations x unknowns): ``DP - I``
-        (``StrideMap.jacobian``), the energy's row ``dE(start(s))/ds`` where it is held; None
-        where the stride falls."""
-        D = P.jacobian(s)
+        (``D``, else ``StrideMap.jacobian``), the energy's row ``dE(start(s))/ds`` where it is
+        held; None where the stride falls."""
+        D = P.jacobian(s) if D is None else D
         if D is None:
             return None
         G = D - np.eye(len(s))
