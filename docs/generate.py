@@ -488,17 +488,26 @@ def _body_speed(t: dict) -> str:
         f"and one apex map of CHLS {g(r['chls'] * 1e3, 3)} ms ({g(r['slip_biped_half_stride'] / r['chls'], 3)} times "
         f"as long); the half stride's exact monodromy {g(r['slip_biped_exact_monodromy'] * 1e3, 3)} ms"
         for engine, r in t.items()
+        if engine != "generated"
     ]
-    text = "Best of 5, in the same run: " + "; ".join(words) + ".\n"
+    text = "Each call's best mean over 20 rounds through all of them, in one run: " + "; ".join(words) + ".\n"
     if "compiled" in t:
         ratio = t["compiled"]["slip_biped_half_stride"] / t["compiled"]["chls"]
         verdict = "met" if ratio <= 2.5 else "not met"
         text += (
-            f"\nThe design's target, a biped's map on the compiled core within 2.5 times a hopper's, is {verdict} "
-            f"({g(ratio, 3)} times). On the core each contact mode is integrated in C++, while the walk from mode to "
+            f"\nThe design's target, a biped's map on the compiled core within 2.5 times a hopper's on the same tier "
+            f"(the core's direct Pinocchio calls), is {verdict} for the run's half stride ({g(ratio, 3)} times); "
+            "{doc}`/results/benchmarks` has the other example bodies' maps beside the hopper's. On the core each contact mode is integrated in C++, while the walk from mode to "
             "mode (the guards of each mode, the impacts and holds at its events) runs in Python once per event "
-            "({doc}`/howto/compiled`).\n"
+            "({doc}`/howto/compiled`)."
         )
+        if "generated" in t:
+            text += (
+                f" A hopper's map on its generated tier (CasADi code per model, which bodies do not have) took "
+                f"{g(t['generated']['chls'] * 1e3, 3)} ms: the biped's map on the compiled core took "
+                f"{g(t['compiled']['slip_biped_half_stride'] / t['generated']['chls'], 3)} times as long."
+            )
+        text += "\n"
     return text
 
 

@@ -153,7 +153,8 @@ def quadruped() -> dict:
 
 def timing(rounds: int = 20) -> dict:
     """One return map of a biped (the SLIP run's half stride) and of a one-legged hopper (CHLS), on
-    the Python path and the compiled core, and the biped's exact monodromy: each call's best mean
+    the Python path and the compiled core (and the hopper's on the generated tier, which bodies do
+    not have), and the biped's exact monodromy: each call's best mean
     over ``rounds`` rounds through all of them (``bench.best_in_rounds``: the rows sample the same
     stretch of time), in s."""
     body = load_body(EXAMPLES / "slip_biped.urdf", {"left.attack": 0.38397, "right.attack": 0.38397})
@@ -171,6 +172,10 @@ def timing(rounds: int = 20) -> dict:
             "chls": lambda dyn=dyn: hp.return_map(dyn, x),
             "slip_biped_exact_monodromy": lambda P=P: P.jacobian(s),
         })  # fmt: skip
+    if not hp.engine.generated_unavailable():
+        engines += ("generated",)
+        dyn = hp.engine.backend("generated")(hopper)
+        rows.append({"chls": lambda dyn=dyn: hp.return_map(dyn, x)})
     return dict(zip(engines, best_in_rounds(rows, rounds)))
 
 
