@@ -14,7 +14,6 @@ from engine_cases import BODY_CORES
 
 from hopper_pin.cli import main
 from hopper_pin.gaits.body_gaits import _layout, find_body_gait, search_start
-from hopper_pin.hybrid.strides import ARM_HEIGHT
 from hopper_pin.maps.stride_map import StrideMap
 from hopper_pin.model.body import load_body
 
@@ -89,7 +88,6 @@ def test_the_cores_guards_and_flows_are_the_ones_the_python_path_writes(name, en
                 assert ("touchdown", "height") in kinds
             if mode:
                 assert ("liftoff", "normal_force") in kinds
-    assert ARM_HEIGHT > 0
 
 
 @pytest.mark.parametrize("engine", BODY_CORES)

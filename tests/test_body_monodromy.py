@@ -148,3 +148,19 @@ def test_find_gait_on_a_body_says_how_its_monodromy_was_computed(tmp_path, capsy
     assert out["variational"]["monodromy_method"] == "variational" and out["fd"]["monodromy_method"] == "fd"
     exact, differences = (np.array(out[m]["monodromy"]) for m in ("variational", "fd"))
     assert relative(exact, differences) < 1e-6
+
+
+def test_a_touchdown_section_whose_feet_land_together_has_no_monodromy_and_says_why():
+    """The pronk's both feet land together: on a touchdown section there the map is defined on
+    one side of their order only, so it has no derivative, and the search's report says so."""
+    P, x = stored_map("bounding_quadruped")
+    touchdown = next(e for e in P.stride(x).events if e.kind == "touchdown")
+    assert set(touchdown.feet) == {"front", "back"}
+    body = P.body
+    layout = BodySection(body, Section.parse("touchdown:front", body), frozenset({"front", "back"}))
+    Q = StrideMap(layout)
+    assert Q.jacobian(layout.reduce(touchdown.after)) is None
+    assert "touching down together" in Q.jacobian_issue
+    gait = find_body_gait(body, layout.reduce(touchdown.after), section="touchdown:front",
+                          mode=frozenset({"front", "back"}), fix={"xdot": 1.5})  # fmt: skip
+    assert gait.multipliers is None and "no monodromy" in gait.message

@@ -178,6 +178,10 @@ def test_stabilize_command_on_a_body(tmp_path):
         (("--urdf", QUADRUPED, "--input", "front.attack", "--perturb", "thta=1"), "--perturb thta"),
         (("--urdf", QUADRUPED, "--input", "front.attack", "--periods", "0"), "--periods"),
         (("--urdf", QUADRUPED, "--input", "front.attack", "--bound", "front.attack=1:0"), "--bound"),
+        (
+            ("--urdf", QUADRUPED, "--input", "front.attack", "--bound", "front.attack=0.5:0.6"),
+            "the input's value at the gait, 0.3997, lies outside",
+        ),
         (("--urdf", SLIP, "--input", "left.attack"), "which these inputs break"),
         (("--model", "chls", "--periods", "5"), "--periods: an option of bodies with several feet"),
         (("--model", "chls", "--input", "hip.rest"), "--input: an option of bodies"),

@@ -202,8 +202,9 @@ def _correct(problem: BranchProblem, u: np.ndarray, tol: float, max_iter: int = 
         return problem.residual(np.append(z, lam))
 
     def jacobian(z: np.ndarray) -> tuple[np.ndarray | None, int]:
-        J = problem.jacobian(np.append(z, lam))
-        return (None if J is None else J[:, :-1]), 1
+        state = getattr(problem, "state_jacobian", None)  # F_z alone, where a problem has it cheaper
+        J = state(np.append(z, lam)) if state is not None else problem.jacobian(np.append(z, lam))
+        return (None if J is None else J[:, : len(z)]), 1
 
     res = iterate(residual, jacobian, u[:-1], tol=tol, max_iter=max_iter)
     return evaluate_point(problem, np.append(res.u, lam), None, 1.0, res.nit, tol) if res.success else None

@@ -23,7 +23,7 @@ import numpy as np
 from hopper_pin.continuation.engine import STEP_TOLERANCE as EXACT_STEP_TOLERANCE
 from hopper_pin.continuation.engine import Branch
 from hopper_pin.errors import HopperModelError, InputError
-from hopper_pin.gaits.body_gaits import TRIVIAL, SectionEquations, footfalls
+from hopper_pin.gaits.body_gaits import TRIVIAL, SectionEquations, footfalls, with_parameter_column
 from hopper_pin.gaits.gait_names import gait_name
 from hopper_pin.hybrid.body_events import Stride
 from hopper_pin.hybrid.sections import Section, Symmetry
@@ -115,15 +115,16 @@ class BodyBranch:
         steps = [self.eps * max(1.0, abs(v)) for v in u]
         if self.method == "fd":
             return central_jacobian(self.residual, u, steps)[0]
+        G = self.state_jacobian(u)
+        return None if G is None else with_parameter_column(G, self.residual, u, steps[-1])[0]
+
+    def state_jacobian(self, u: np.ndarray) -> np.ndarray | None:
+        """``F_z`` alone (the atlas's corrector at a fixed parameter needs no more), by the
+        problem's method."""
+        u = np.asarray(u, dtype=float)
         P = self.stride_map(u[-1])
         D = None if P is None else self.monodromy(P, self.state(u), u[-1])
-        G = None if D is None else self.equations.jacobian(P, self.state(u), D)
-        column = (
-            None
-            if G is None
-            else central_jacobian(lambda p: self.residual(np.append(u[:-1], p)), u[-1:], steps[-1:])[0]
-        )
-        return None if column is None else np.hstack((G, column))
+        return None if D is None else self.equations.jacobian(P, self.state(u), D)
 
     def monodromy(self, P: StrideMap, x: np.ndarray, lam: float) -> np.ndarray | None:
         """The section map's Jacobian at ``x`` (the map ``P`` at the parameter ``lam``) by the
@@ -140,7 +141,15 @@ class BodyBranch:
     def _check_symmetry(self, value: float) -> None:
         """InputError where the relabeling is no symmetry of the body once the parameter moves
         (``left_leg.mass`` alone under ``left=right``): checked a little way off its value."""
-        moved = self.body.with_parameters(dict.fromkeys(self.parameters, repr(value * 1.1 + 0.01)))
+        moved = None
+        for probe in (value * 1.1 + 0.01, value * 0.9 - 0.01):
+            try:
+                moved = self.body.with_parameters(dict.fromkeys(self.parameters, repr(probe)))
+                break
+            except HopperModelError:
+                continue
+        if moved is None:  # the parameter cannot move near its value: nothing to continue there
+            return
         try:
             self.symmetry.check(moved)
         except InputError:

@@ -9,13 +9,15 @@ it moves no mass and loads no spring, so it costs no work. At the gait's fixed p
 the nominal inputs ``u*`` (the body's values), ``A = DP`` is exact (``StrideMap.jacobian``) and
 ``B = dP/du`` central differences (one body per input at ``u* +- h``, ``h = eps max(1, |u|)``).
 
-**The controlled directions.** Two kinds of directions of the section state need no control, and
-no input can move them: the *trivial* ones, which the map's start projects away (multipliers
+**The controlled directions.** Two kinds of directions of the section state are left to
+themselves: the *trivial* ones, which the map's start projects away (multipliers
 below :data:`~hopper_pin.gaits.body_gaits.TRIVIAL` in modulus: a touchdown or midstance section's
 ``z`` and the rates the impact projection fixes), and, for a conservative body (no impact loses
 energy), the *family*: its gaits form a family along the energy, with one multiplier 1, and an
 input that does no work cannot change the energy (the energy's gradient is the left eigenvector of
-that multiplier, and ``dE B = 0``). Both are invariant subspaces of ``A``. The law acts on the
+that multiplier, and ``dE B = 0``). An input that does work (a loaded spring's stiffness) has
+``dE B != 0`` (:attr:`BodyLinearization.energy_input`, reported): the law still leaves the
+energy to itself, and the energy drifts by that work. Both are invariant subspaces of ``A``. The law acts on the
 complementary invariant subspace (``V``, from the ordered real Schur form) through the
 coordinates ``c = C (s - s*)`` of the projection along the dropped directions (``C V = I``,
 ``C U = 0``): ``A_c = C A V``, ``B_c = C B``, ``K = K_c C``. In the basis ``[V, U]`` the closed
@@ -102,6 +104,11 @@ class BodyInputs:
                 raise InputError(
                     f"--input {name}: its bounds ({low:g}, {high:g}) are empty; give --bound {name}=LOW:HIGH"
                 )
+            value = float(body.value(p.name))
+            if not low <= value <= high:
+                raise InputError(
+                    f"--bound {name}={low:g}:{high:g}: the input's value at the gait, {value:g}, lies outside"
+                )
             chosen.append((float(low), float(high)))
         return cls(tuple(out), tuple(chosen))
 
@@ -176,6 +183,9 @@ class BodyLinearization:
     family: bool
     trivial: int
     energy: float
+    energy_input: np.ndarray
+    """``dE B``: the energy at the next section per unit of each input (J per the input's unit),
+    0 for an input that does no work."""
 
     @property
     def A_controlled(self) -> np.ndarray:
@@ -215,7 +225,10 @@ def linearize_gait(plant: GaitPlant, eps: float = DEFAULT_EPS) -> BodyLinearizat
             f"--input {plant.inputs.names[j]}: the stride from the gait falls at {u[j]:g} +- {steps[j]:g}"
         )
     V, C, family, trivial = controlled_directions(A, gait.conservative)
-    return BodyLinearization(x, gait.names, plant.inputs, u.copy(), A, B, V, C, family, trivial, gait.energy)
+    P = plant.maps.base
+    dE = P.derivatives.energy_gradient(P.start(x)) @ P.start_jacobian(x)
+    return BodyLinearization(x, gait.names, plant.inputs, u.copy(), A, B, V, C, family, trivial, gait.energy,
+                             dE @ B)  # fmt: skip
 
 
 def controlled_directions(A: np.ndarray, conservative: bool) -> tuple[np.ndarray, np.ndarray, bool, int]:

@@ -35,15 +35,13 @@ from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from functools import cached_property
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import pinocchio as pin
-from scipy.integrate import OdeSolution
-from scipy.integrate._ivp.rk import Dop853DenseOutput
 
 import hopper_pin.engine.codegen as codegen
 from hopper_pin.dynamics.terms import PinocchioDynamics
+from hopper_pin.engine.dense import dense_piece
 from hopper_pin.errors import InputError
 from hopper_pin.hybrid.engine import Part
 from hopper_pin.hybrid.events import Event, EventKind, Fall, FallReason
@@ -448,8 +446,7 @@ def _recorded(core, r, events):
     for i, (phase, ts, t_old, t_new, y_old, F) in enumerate(
         zip(r.seg_phase, r.seg_ts, r.seg_t_old, r.seg_t, r.seg_y_old, r.seg_F)
     ):
-        parts = [Dop853DenseOutput(a, b, y0, f.reshape(7, -1)) for a, b, y0, f in zip(t_old, t_new, y_old, F)]
-        rec.add(phase, SimpleNamespace(t=np.array(ts), sol=OdeSolution(ts, parts) if parts else None))
+        rec.add(phase, dense_piece(ts, t_old, t_new, y_old, F))
         if i < len(events):
             event = events[i]
             rec.jump(event.t, event.after, STANCE if event.kind is EventKind.TOUCHDOWN else FLIGHT)

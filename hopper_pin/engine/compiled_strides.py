@@ -11,17 +11,15 @@ objects around the core's coefficients.
 
 from __future__ import annotations
 
-from types import SimpleNamespace
-
 import numpy as np
-from scipy.integrate import OdeSolution
-from scipy.integrate._ivp.rk import Dop853DenseOutput
 
 from hopper_pin.engine.compiled import backend_name, core_module
+from hopper_pin.engine.dense import dense_piece
 from hopper_pin.errors import InputError
 from hopper_pin.hybrid.body_events import ModeEnd
 from hopper_pin.hybrid.sections import Section
-from hopper_pin.hybrid.strides import MAX_PHASE_EVALUATIONS, Guard, StrideWalk
+from hopper_pin.hybrid.strides import MAX_PHASE_EVALUATIONS, Guard, NoDerivative, StrideWalk
+from hopper_pin.hybrid.table_walk import TOO_SMALL_STEP
 from hopper_pin.model.body import Body
 
 STATUS = {
@@ -32,8 +30,6 @@ STATUS = {
     "singular": "redundant",
 }
 """The core's ends by the names of ``ModeEnd.status``."""
-FAILED = "Required step size is less than spacing between numbers."
-"""solve_ivp's message where the step size underflows, which the core's integrator reports too."""
 
 
 class CompiledStrideWalk(StrideWalk):
@@ -76,16 +72,9 @@ class CompiledStrideWalk(StrideWalk):
                                   self.rtol, self.atol, MAX_PHASE_EVALUATIONS, self.record)  # fmt: skip
         end, guard, t_end, y_end, calls, ts, t_old, t_new, y_old, F = out
         status = STATUS[self.ends[end]]
-        piece = None
-        if self.record and len(t_new):
-            parts = [
-                Dop853DenseOutput(a, b, y0, f.reshape(7, -1)) for a, b, y0, f in zip(t_old, t_new, y_old, F)
-            ]
-            piece = SimpleNamespace(
-                t=np.array(ts), sol=OdeSolution(ts, parts), steps=(t_old, t_new, y_old, F)
-            )
+        piece = dense_piece(ts, t_old, t_new, y_old, F) if self.record and len(t_new) else None
         message = {
-            "failed": FAILED,
+            "failed": TOO_SMALL_STEP,
             "redundant": f"the contacts of {', '.join(self.dyn.ordered(mode)) or 'flight'} are dependent",
         }.get(status, "")
         return ModeEnd(status, float(t_end), np.array(y_end), int(guard), int(calls), piece, message)
@@ -97,7 +86,16 @@ class CompiledStrideWalk(StrideWalk):
         t0, t1 = float(piece.t[0]), float(piece.t[-1])
         if not t1 > t0:
             return Y
-        return np.asarray(self.core.sensitivity(self.mask(mode), *piece.steps, t0, t1, Y, rtol, atol))
+        try:
+            return np.asarray(
+                self.core.sensitivity(
+                    self.mask(mode), *piece.steps, t0, t1, Y, rtol, atol, MAX_PHASE_EVALUATIONS
+                )
+            )
+        except RuntimeError as exc:
+            raise NoDerivative(
+                f"the variational equations of {', '.join(sorted(mode)) or 'flight'} failed: {exc}"
+            ) from None
 
     def guard_value(self, g: Guard, mode: frozenset[str], y: np.ndarray) -> float:
         """The core's value of ``g`` at ``y`` in ``mode``, in the Python guard's sign (for tests)."""

@@ -214,10 +214,18 @@ def _jacobian(method: str, maps: ParameterMaps, eqs: SectionEquations, residual,
         G = None if P is None else eqs.jacobian(P, eqs.state(u[: eqs.size]))
         if G is None or not free:
             return G, 1
-        column, count = counted_central_jacobian(lambda p: residual(np.append(u[:-1], p)), u[-1:], steps[-1:])
-        return (None if column is None else np.hstack((G, column))), 1 + count
+        return with_parameter_column(G, residual, u, steps[-1])
 
     return jacobian
+
+
+def with_parameter_column(
+    G: np.ndarray, residual, u: np.ndarray, step: float
+) -> tuple[np.ndarray | None, int]:
+    """``[G | dF/dlam]`` with the last unknown's column by central differences of ``residual``
+    (step ``step``, its unit), and the residuals taken; None where one of them falls."""
+    column, count = counted_central_jacobian(lambda p: residual(np.append(u[:-1], p)), u[-1:], [step])
+    return (None if column is None else np.hstack((G, column))), count
 
 
 def _layout(body: Body, section: Section | str, mode: frozenset[str] | None,
@@ -265,7 +273,14 @@ def _gait(P: StrideMap, eqs: SectionEquations, result, monodromy: str | bool, pa
         else:
             D = P.jacobian(x)
             nfev += 1
-        if D is not None:
+        if D is None:
+            why = (
+                P.jacobian_issue
+                if monodromy != "fd"
+                else "a neighbouring stride of the differences falls or ends with other feet down"
+            )
+            message += f"; no monodromy: {why}"
+        else:
             mu = np.linalg.eigvals(D)
             mu = mu[np.argsort(-np.abs(mu))]
             multipliers = mu[np.abs(mu) >= TRIVIAL]

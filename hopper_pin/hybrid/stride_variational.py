@@ -23,7 +23,11 @@ import numpy as np
 from hopper_pin.dynamics.contact_derivatives import ContactDerivatives
 from hopper_pin.dynamics.derivatives import saltation
 from hopper_pin.hybrid.body_events import BodyEvent, Stride
-from hopper_pin.hybrid.strides import StrideWalk
+from hopper_pin.hybrid.strides import NoDerivative, StrideWalk
+
+ORDER_TOLERANCE = 1e-8
+"""Relative difference between the saltation matrices of two orders of simultaneous touchdowns
+below which the map counts as differentiable across their order."""
 
 
 def stride_sensitivity(
@@ -41,18 +45,19 @@ def stride_sensitivity(
         t1 = float(piece.t[-1])
         if events and abs(events[0].t - t1) <= 1e-12 * max(1.0, abs(t1)):
             event = events.pop(0)
-            Y = _saltation(der, walk, event, mode, last=not events) @ Y
+            Y = _jump(der, walk, event, mode, Y, last=not events)
+    if events:
+        raise NoDerivative(f"the stride's {events[0].kind} at t = {events[0].t:.6g} s ends no recorded piece")
     return Y
 
 
-def _saltation(
-    der: ContactDerivatives, walk: StrideWalk, e: BodyEvent, mode: frozenset[str], last: bool
-) -> np.ndarray:
-    """``S`` of the event ``e`` that ends ``mode``'s piece (``last``: the stride ends with it)."""
+def _jump(der: ContactDerivatives, walk: StrideWalk, e: BodyEvent, mode: frozenset[str], Y: np.ndarray,
+          last: bool) -> np.ndarray:  # fmt: skip
+    """``Y+ = S Y-`` at the event ``e`` that ends ``mode``'s piece (``last``: the stride ends with it)."""
     dyn, y = walk.dyn, e.before
     size = len(y)
     if e.kind == "touchdown" and len(e.feet) > 1 and not e.released:
-        return _touchdowns_in_turn(der, walk, e, mode, last)
+        return _touchdowns_in_turn(der, walk, e, mode, Y, last)
     if e.kind == "touchdown":
         impacted = frozenset(e.impacted)
         y1 = dyn.impact(y, e.impacted)[0]
@@ -71,26 +76,49 @@ def _saltation(
     else:
         DR, grad = np.eye(size), der.midstance_gradient(y, e.feet[0])
     f_plus = np.zeros(size) if last else der.flow(e.after, e.mode)
-    return saltation(DR, der.flow(y, mode), f_plus, grad)
+    return saltation(DR, der.flow(y, mode), f_plus, grad) @ Y
 
 
 def _touchdowns_in_turn(der: ContactDerivatives, walk: StrideWalk, e: BodyEvent, mode: frozenset[str],
-                        last: bool) -> np.ndarray:  # fmt: skip
-    """``S`` of feet touching down together (within ``TOUCH_TOLERANCE``) as their touchdowns one
-    after the other, the firing foot's first: each its own guard's saltation, none of them
-    lasting (the map is continuous across their order, and the feet's guards are crossed
-    together)."""
+                        Y: np.ndarray, last: bool) -> np.ndarray:  # fmt: skip
+    """``S Y`` for feet touching down together (within ``TOUCH_TOLERANCE``) as their touchdowns
+    one after the other, each its own guard's saltation and none of them lasting: the derivative
+    on the side where the firing foot lands first. The map is differentiable there only where the
+    reverse order carries the sensitivities ``Y`` the same way (the saltation matrices need not
+    commute off the directions the stride can take) and every foot still comes down when its turn
+    comes: NoDerivative otherwise, and where the stride ends with the touchdown (the map is then
+    defined on one side of the order only)."""
+    if last:
+        raise NoDerivative(
+            f"the stride ends with {', '.join(e.feet)} touching down together: the map is defined on one side "
+            "of their order only"
+        )
+    first = [e.trigger] + [f for f in e.feet if f != e.trigger]
+    SY = _in_turn(der, walk, e, mode, first) @ Y
+    other = _in_turn(der, walk, e, mode, first[::-1]) @ Y
+    if np.abs(SY - other).max() > ORDER_TOLERANCE * max(1.0, np.abs(SY).max()):
+        raise NoDerivative(
+            f"the map's derivative differs with the order in which {', '.join(e.feet)} touch down together"
+        )
+    return SY
+
+
+def _in_turn(
+    der: ContactDerivatives, walk: StrideWalk, e: BodyEvent, mode: frozenset[str], feet: list[str]
+) -> np.ndarray:
+    """``S`` of the touchdowns of ``feet`` one after the other, at ``e``'s instant."""
     dyn, y = walk.dyn, e.before
     S = np.eye(len(y))
     now = frozenset(mode)
-    feet = [e.trigger] + [f for f in e.feet if f != e.trigger]
-    for i, foot in enumerate(feet):
+    for foot in feet:
         new = now | {foot}
         order = dyn.ordered(new)
         y1 = dyn.impact(y, order)[0]
         y2 = dyn.hold(y1, new)
         DR = der.hold_jacobian(y1, new) @ der.impact_jacobian(y, order)
-        f_plus = np.zeros(len(y)) if last and i == len(feet) - 1 else der.flow(y2, new)
-        S = saltation(DR, der.flow(y, now), f_plus, der.height_gradient(y, foot)) @ S
+        grad, f_minus = der.height_gradient(y, foot), der.flow(y, now)
+        if not grad @ f_minus < 0:
+            raise NoDerivative(f"{foot} is not coming down when its turn comes among {', '.join(e.feet)}")
+        S = saltation(DR, f_minus, der.flow(y2, new), grad) @ S
         y, now = y2, new
     return S

@@ -56,6 +56,10 @@ MAX_EVENTS = 64
 """Events one stride may take before it ends in the fall ``too_many_events`` (chattering)."""
 
 
+class NoDerivative(ValueError):
+    """The stride map has no derivative here (what it says), or its variational equations failed."""
+
+
 class _WorkLimit(Exception):
     """Internal: a mode took more than MAX_PHASE_EVALUATIONS right-hand sides."""
 
@@ -333,9 +337,12 @@ class StrideWalk:
         def rhs(t: float, z: np.ndarray) -> np.ndarray:
             return (der.flow_jacobian(piece.sol(t), mode) @ z.reshape(shape)).ravel()
 
-        return (
-            solve_ivp(rhs, (t0, t1), Y.ravel(), method="DOP853", rtol=rtol, atol=atol).y[:, -1].reshape(shape)
-        )
+        sol = solve_ivp(rhs, (t0, t1), Y.ravel(), method="DOP853", rtol=rtol, atol=atol)
+        if not sol.success:
+            raise NoDerivative(
+                f"the variational equations of {', '.join(sorted(mode)) or 'flight'} failed: {sol.message}"
+            )
+        return sol.y[:, -1].reshape(shape)
 
     def solve_mode(self, mode: frozenset[str], y: np.ndarray, t: float, guards: list[Guard]) -> ModeEnd:
         """The Python engine's integration of ``mode`` from ``(t, y)`` to its first guard: solve_ivp
@@ -422,10 +429,7 @@ class StrideWalk:
                 released += sorted(lift)
                 new_mode = frozenset(new_mode - lift)
                 y_plus = self.dyn.hold(y_plus, new_mode)
-        impulses = {
-            f: (float(impulse[2 * k]), float(impulse[2 * k + 1]))
-            for k, f in enumerate(self.dyn.ordered(new_mode))
-        }
+        impulses = {f: (float(impulse[2 * k]), float(impulse[2 * k + 1])) for k, f in enumerate(order)}
         return BodyEvent("touchdown", t, self.dyn.ordered(frozenset(down)), y, y_plus, self.dyn.energy(y),
                          self.dyn.energy(y_plus), new_mode, tuple(released), impulses, foot, order)  # fmt: skip
 

@@ -31,6 +31,7 @@ from hopper_pin.errors import HopperModelError, InputError
 from hopper_pin.hybrid.body_events import Stride
 from hopper_pin.hybrid.sections import Section, Symmetry
 from hopper_pin.hybrid.stride_variational import stride_sensitivity
+from hopper_pin.hybrid.strides import NoDerivative
 from hopper_pin.model.body import Body, X, Z
 from hopper_pin.model.layout import parse_state
 
@@ -114,7 +115,8 @@ class StrideMap:
         self.calls = 0
         self._options = options
         self._recorder = self.walk if record else None
-        self._der: ContactDerivatives | None = None
+        self.jacobian_issue = ""
+        """Why the last :meth:`jacobian` gave None ("" where it gave a matrix)."""
 
     def start(self, s: np.ndarray, x: float = 0.0) -> np.ndarray:
         """The full state on the section from the section state ``s`` (the projection above)."""
@@ -151,9 +153,8 @@ class StrideMap:
 
     @property
     def derivatives(self) -> ContactDerivatives:
-        if self._der is None:
-            self._der = ContactDerivatives(self.dyn)
-        return self._der
+        """The exact derivatives of the body's modes, resets and guards (the walk's)."""
+        return self.walk.derivatives
 
     def start_jacobian(self, s: np.ndarray) -> np.ndarray:
         """``d start(s) / ds`` (2n, section size) of :meth:`start`."""
@@ -182,17 +183,24 @@ class StrideMap:
     def jacobian(self, s: np.ndarray) -> np.ndarray | None:
         """The map's exact Jacobian ``DP`` at ``s`` (section size squared): the variational
         equations along the stride with the saltation matrices of its events; None where the
-        stride falls or ends in another contact mode than the section's. Costs one recorded
-        stride and its variational equations (tolerances the map's)."""
+        stride falls or ends in another contact mode than the section's, or the map has no
+        derivative there (:attr:`jacobian_issue` says which). Costs one recorded stride and its
+        variational equations (tolerances the map's)."""
         s = np.asarray(s, dtype=float)
         if self._recorder is None:
             self._recorder = self.walk_class(self.body, self.section.section, record=True, **self._options)
         self.calls += 1
         stride = self._recorder.run(self.start(s), self.section.mode)
         if self.end_state(stride) is None:
+            self.jacobian_issue = "the stride falls or ends with other feet down than the section's"
             return None
-        Y = stride_sensitivity(self._recorder, stride, self.start_jacobian(s), rtol=self.walk.rtol,
-                               atol=self.walk.atol)  # fmt: skip
+        try:
+            Y = stride_sensitivity(self._recorder, stride, self.start_jacobian(s), rtol=self.walk.rtol,
+                                   atol=self.walk.atol)  # fmt: skip
+        except NoDerivative as exc:
+            self.jacobian_issue = str(exc)
+            return None
+        self.jacobian_issue = ""
         return self.end_jacobian() @ Y
 
 

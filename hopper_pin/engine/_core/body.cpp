@@ -57,8 +57,19 @@ enum End { HIT = 0, TIMEOUT = 1, FAILED = 2, WORK_LIMIT = 3, SINGULAR = 4 };
 
 constexpr int X = 0, Z = 1;
 
-struct Singular {};
-struct WorkLimit {};
+// A singular KKT system at a finite state (dependent contacts), and a mode or a variational
+// integration over its budget of right-hand sides; runtime errors where they reach Python.
+struct Singular : std::runtime_error {
+  Singular() : std::runtime_error("body core: the contacts' KKT system is singular") {}
+};
+struct WorkLimit : std::runtime_error {
+  WorkLimit() : std::runtime_error("body core: more right-hand side evaluations than allowed") {}
+};
+constexpr int SIGNAL_STEPS = 64;  // steps between checks for Ctrl-C
+
+void check_signals(long step) {
+  if (step % SIGNAL_STEPS == 0 && PyErr_CheckSignals() != 0) throw nb::python_error();
+}
 
 struct ModeData {
   std::vector<int> feet;  // stance feet in the body's order
@@ -104,6 +115,18 @@ class BodyCore {
   }
 
   int nv() const { return n_; }
+
+  void check_guard(int kind, int index) const {
+    const int feet = (int)centre_.size();
+    const bool foot = kind == HEIGHT || kind == LEAD || kind == MIDSTANCE || kind == LEG || kind == NORMAL_FORCE;
+    if (kind < NORMAL_FORCE || kind > LEG || (foot && (index < 0 || index >= feet)) ||
+        (kind == HIP && (index < 0 || index >= n_)) || (kind == LEG && hip_[index] < 0))
+      throw std::invalid_argument("body core: a guard's kind or index is out of range");
+  }
+
+  void check_state(const VectorXd& y) const {
+    if (y.size() != 2 * n_) throw std::invalid_argument("body core: a state has 2 nv entries");
+  }
 
   void set_mode(int mask, std::vector<int> feet, std::vector<int> free, const MatrixXd& hold) {
     if (hold.rows() != n_ || hold.cols() != n_) throw std::invalid_argument("body core: hold matrix is n x n");
@@ -152,7 +175,9 @@ class BodyCore {
     }
     lu_.compute(K_);
     lu_.solve_in_place(rhs_);
-    if (!rhs_.allFinite()) throw Singular{};
+    // a non-finite state gives non-finite rates, and the integrator's step control fails on
+    // them as scipy's does (integration_failed); only a finite state's singular system is one
+    if (!rhs_.allFinite() && y.allFinite()) throw Singular{};
     raw_.setZero(n_);
     for (int i = 0; i < c; ++i) raw_[md.free[i]] = rhs_[i];
     qdd = md.hold * raw_;
@@ -277,7 +302,7 @@ class BodyCore {
   // by the same DOP853 at rtol, atol (stride_variational.py).
   MatrixXd sensitivity(int mask, const std::vector<double>& t_old, const std::vector<double>& t_new,
                        const MatrixXd& y_old, const MatrixXd& F, double t0, double t1, const MatrixXd& Y0, double rtol,
-                       double atol) {
+                       double atol, long max_calls) {
     const int size = (int)Y0.rows(), cols = (int)Y0.cols(), steps = (int)t_new.size();
     if (steps == 0 || y_old.rows() != steps || F.rows() != steps || y_old.cols() != size || F.cols() != 7 * size)
       throw std::invalid_argument("body core: a recorded piece's steps do not match the state");
@@ -295,7 +320,9 @@ class BodyCore {
         yt[i] = value + y_old(s, i);
       }
     };
+    long calls = 0;
     auto fun = [&](double t, const VectorXd& z, VectorXd& dz) {
+      if (++calls > max_calls) throw WorkLimit{};
       dense(t);
       const MatrixXd A = flow_jacobian(yt, mask);
       Eigen::Map<const MatrixXd> Y(z.data(), size, cols);
@@ -304,8 +331,10 @@ class BodyCore {
     VectorXd z0 = Eigen::Map<const VectorXd>(Y0.data(), (long)size * cols);
     if (!(t1 > t0)) return Y0;
     Dop853<decltype(fun)> solver(fun, t0, z0, t1, rtol, atol);
-    while (!solver.finished)
+    for (long step = 1; !solver.finished; ++step) {
+      check_signals(step);
       if (!solver.step()) throw std::runtime_error("body core: the variational equations' step size underflowed");
+    }
     return Eigen::Map<const MatrixXd>(solver.y.data(), size, cols);
   }
 
@@ -333,7 +362,8 @@ class BodyCore {
       Dop853<decltype(fun)> solver(fun, t0, y0, t0 + max_time, rtol, atol);
       std::vector<double> g(ng), g_new(ng);
       for (int i = 0; i < ng; ++i) g[i] = guard(guards[i], mask, y0);
-      while (true) {
+      for (long step = 1;; ++step) {
+        check_signals(step);
         if (!solver.step()) return end(FAILED, t0, y0);
         for (int i = 0; i < ng; ++i) g_new[i] = guard(guards[i], mask, solver.y);
         bool dense = false;
@@ -434,22 +464,33 @@ void register_body(nb::module_& m) {
       .def(
           "flow",
           [](BodyCore& c, const VectorXd& y, int mask) {
+            c.check_state(y);
             VectorXd dy(y.size());
             c.flow(y, mask, dy);
             return dy;
           },
           nb::arg("y"), nb::arg("mask"))
-      .def("flow_jacobian", &BodyCore::flow_jacobian, nb::arg("y"), nb::arg("mask"))
+      .def(
+          "flow_jacobian",
+          [](BodyCore& c, const VectorXd& y, int mask) {
+            c.check_state(y);
+            return c.flow_jacobian(y, mask);
+          },
+          nb::arg("y"), nb::arg("mask"))
       .def(
           "sensitivity",
           [](BodyCore& c, int mask, const std::vector<double>& t_old, const std::vector<double>& t_new,
              const MatrixXd& y_old, const MatrixXd& F, double t0, double t1, const MatrixXd& Y0, double rtol,
-             double atol) { return c.sensitivity(mask, t_old, t_new, y_old, F, t0, t1, Y0, rtol, atol); },
+             double atol, long max_calls) {
+            if (Y0.rows() != 2 * c.nv()) throw std::invalid_argument("body core: Y0 has 2 nv rows");
+            return c.sensitivity(mask, t_old, t_new, y_old, F, t0, t1, Y0, rtol, atol, max_calls);
+          },
           nb::arg("mask"), nb::arg("t_old"), nb::arg("t_new"), nb::arg("y_old"), nb::arg("F"), nb::arg("t0"),
-          nb::arg("t1"), nb::arg("Y0"), nb::arg("rtol"), nb::arg("atol"))
+          nb::arg("t1"), nb::arg("Y0"), nb::arg("rtol"), nb::arg("atol"), nb::arg("max_calls"))
       .def(
           "guard",
           [](BodyCore& c, int kind, int foot, double offset, double sign, int mask, const VectorXd& y) {
+            c.check_state(y);
             return c.guard(Guard{kind, foot, offset, sign}, mask, y);
           },
           nb::arg("kind"), nb::arg("foot"), nb::arg("offset"), nb::arg("sign"), nb::arg("mask"), nb::arg("y"))
@@ -457,8 +498,12 @@ void register_body(nb::module_& m) {
           "integrate",
           [](BodyCore& c, int mask, double t0, const VectorXd& y0, const std::vector<std::tuple<int, int, double, double>>& specs,
              double max_time, double rtol, double atol, long max_calls, bool record) {
+            c.check_state(y0);
             std::vector<Guard> guards;
-            for (const auto& [kind, foot, offset, sign] : specs) guards.push_back(Guard{kind, foot, offset, sign});
+            for (const auto& [kind, foot, offset, sign] : specs) {
+              c.check_guard(kind, foot);
+              guards.push_back(Guard{kind, foot, offset, sign});
+            }
             ModeOut out = c.integrate(mask, t0, y0, guards, max_time, rtol, atol, max_calls, record);
             const int steps = (int)out.step_t.size();
             MatrixXd y_old(steps, y0.size()), F(steps, 7 * y0.size());

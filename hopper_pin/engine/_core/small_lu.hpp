@@ -13,8 +13,9 @@ using Eigen::VectorXd;
 
 // LU factorization with partial pivoting (row interchanges, as LAPACK's getf2) of the small
 // KKT matrices, on storage kept from call to call: Eigen's PartialPivLU spends more time on its
-// block logic than on the arithmetic at these sizes. A zero pivot gives non-finite solutions,
-// which the integration reports as a non-finite state.
+// block logic than on the arithmetic at these sizes. A zero pivot gives non-finite solutions
+// (each caller says what they mean: a non-finite state for the hoppers' core, dependent
+// contacts for a body's).
 struct SmallLU {
   MatrixXd lu;
   std::vector<int> pivot;
