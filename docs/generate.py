@@ -592,6 +592,9 @@ def bodies(data: dict) -> str:
          "a stable walking range in stiffness"],
         ["SLIP biped, 68 degrees: running, apex 1.0 m", _state(sl["run"], "z", "xdot") + "; " + _multipliers(sl["run"]),
          "about 4.5 m/s"],
+        ["SLIP biped: the run at its 1 m apex followed down in leg stiffness from 20 kN/m (N/m)",
+         "; ".join([f"{s['label']} {s['value']:.6g}" for s in sl["run_stiffness"]["special"]]
+                   + [sl["run_stiffness"]["message"]]), "-"],
         ["quadruped: pronking, both legs 0.3997 rad, 1.5 m/s", _state(qd["pronk"], "z", "xdot") + "; "
          + _multipliers(qd["pronk"]), "a pronking gait"],
         ["quadruped: bounding, back leg 0.5 rad, the front leg's angle found",

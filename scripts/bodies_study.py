@@ -87,7 +87,7 @@ def compass(short: bool) -> dict:
 
 def slip(short: bool) -> dict:
     """The SLIP biped: walking at 1.1 m/s and on the energy level 820 J, running with a 1 m apex,
-    and the walk on 820 J followed through the legs' stiffness."""
+    the walk on 820 J and the run at its 1 m apex followed through the legs' stiffness."""
     body = load_body(EXAMPLES / "slip_biped.urdf")
     walk = stored_gait(body)
     level = find_body_gait(body, walk.x, section=walk.section, mode=frozenset(walk.mode), fix={"energy": 820.0},
@@ -109,7 +109,11 @@ def slip(short: bool) -> dict:
         1000.0,
         30 if short else 60,
     )
-    return {"walk": gait_row(walk), "walk_820": gait_row(level), "run": gait_row(run), "stiffness": k}
+    runner = body.with_parameters({"left.attack": 0.38397, "right.attack": 0.38397})
+    r = branch(runner, run, "left_leg.stiffness,right_leg.stiffness", -1.0, (15000.0, 22000.0) if short else
+               (10000.0, 40000.0), 200.0, 1000.0, 20 if short else 60)  # fmt: skip
+    return {"walk": gait_row(walk), "walk_820": gait_row(level), "run": gait_row(run), "stiffness": k,
+            "run_stiffness": r}  # fmt: skip
 
 
 def simplest(short: bool) -> dict:

@@ -127,6 +127,7 @@ def test_bad_sections_symmetries_and_slopes_name_the_option():
         (["--stance", "left,middle"], "--stance: 'middle' is not a foot"),
         (["--section", "midstance:left", "--stance", "right"], "--stance: the section foot 'left'"),
         (["--fix", "nothing=1"], "unknown section coordinate 'nothing'"),
+        (["--speed", "1.1", "--fix", "xdot=1.2"], "two forward speeds"),
     ],
 )
 def test_find_gait_on_a_body_refuses_bad_options_in_one_line(capsys, args, expected):
@@ -446,3 +447,8 @@ def test_view_shows_a_bodys_result_file_of_its_own_robot(tmp_path, capsys):
     page = tmp_path / "bound.html"
     assert main(["view", "--result", str(result), "--html", str(page), "--cycles", "1"]) == 0
     assert "bound: the periodic orbit" in capsys.readouterr().out and page.stat().st_size > 10_000
+    branch = tmp_path / "branch.json"
+    branch.write_text(json.dumps({"kind": "body_branch", "rows": []}))
+    assert main(["view", "--result", str(branch), "--html", str(page)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "a body's branch file" in err

@@ -67,6 +67,10 @@ def stance_and_fix(args: argparse.Namespace, body: Body) -> tuple[frozenset[str]
             raise UsageError(
                 f"--speed: expected a forward speed of at most {MAX_SPEED:g} m/s in size, got {args.speed:g}"
             )
+        if "xdot" in fix and fix["xdot"] != args.speed:
+            raise UsageError(
+                f"--speed {args.speed:g}, --fix xdot={fix['xdot']:g}: two forward speeds; give one"
+            )
         fix["xdot"] = args.speed
     return (None if args.stance is None else _stance(args.stance, body)), fix
 

@@ -194,9 +194,6 @@ def _report(body: Body, gait: BodyGait, lin: BodyLinearization, law: BodyDesign,
         if lin.family
         else ""
     )
-    if lin.family and np.any(np.abs(lin.energy_input) > 1e-9 * max(1.0, abs(lin.energy))):
-        work = ", ".join(f"{n} {e:.4g} J per unit" for n, e in zip(lin.inputs.names, lin.energy_input))
-        left += f"; the inputs do work ({work}), and the energy they move drifts"
     print(f"  {law.controllability.message} (the {lin.V.shape[1]} controlled directions{left})")
     closed = list(law.controlled)
     if lin.family:

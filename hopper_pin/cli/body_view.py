@@ -83,7 +83,12 @@ def result_robot(args: argparse.Namespace):
     from hopper_pin.io import body_start_from_json, read_json
 
     data = read_json(args.result, "--result")
-    if data.get("kind") != "body_gait":
+    kind = data.get("kind")
+    if kind in ("body_branch", "body_stabilized"):
+        raise UsageError(
+            f"--result {args.result}: a body's {kind.split('_')[1]} file; view shows a gait: give a find-gait --json result"
+        )
+    if kind != "body_gait":
         return None
     own, _ = body_start_from_json(data, f"--result {args.result}")
     found = data.get("parameters") or {}

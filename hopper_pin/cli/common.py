@@ -449,8 +449,9 @@ def one_line(text: object) -> str:
 def add_guess(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--guess",
-        help="start apex state z,theta,phi,xdot,thetadot,phidot, or a find-gait --json result FILE "
-        "(xdot is set to --speed; default: the file's stored guess, else a scan)",
+        help="the start: a hopper's apex state z,theta,phi,xdot,thetadot,phidot (xdot is set to --speed) or a "
+        "body's section state in the order of its section's coordinates, or a find-gait --json result FILE "
+        "(default: the file's stored guess, else, for a hopper, a scan)",
     )
 
 

@@ -77,7 +77,8 @@ def add_parser(sub) -> None:
     add_guess(p)
     add_body_options(
         p,
-        fix_help="also hold a section coordinate fixed (a hopper's: z, theta, phi, thetadot, phidot); xdot is --speed",
+        fix_help="also hold a section coordinate fixed (a hopper's: z, theta, phi, thetadot, phidot, xdot being "
+        "--speed; a body's: any of its section's, energy=E the energy in J)",
     )
 
     p.add_argument(

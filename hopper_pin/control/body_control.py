@@ -15,9 +15,9 @@ below :data:`~hopper_pin.gaits.body_gaits.TRIVIAL` in modulus: a touchdown or mi
 ``z`` and the rates the impact projection fixes), and, for a conservative body (no impact loses
 energy), the *family*: its gaits form a family along the energy, with one multiplier 1, and an
 input that does no work cannot change the energy (the energy's gradient is the left eigenvector of
-that multiplier, and ``dE B = 0``). An input that does work (a loaded spring's stiffness) has
-``dE B != 0`` (:attr:`BodyLinearization.energy_input`, reported): the law still leaves the
-energy to itself, and the energy drifts by that work. Both are invariant subspaces of ``A``. The law acts on the
+that multiplier, and ``dE B = 0``). An input that does work (a loaded spring's stiffness set at
+midstance) can move the energy: the law still leaves it to itself, so the energy drifts by that
+work, which the closed-loop run counts (the energy the inputs add at each section). Both are invariant subspaces of ``A``. The law acts on the
 complementary invariant subspace (``V``, from the ordered real Schur form) through the
 coordinates ``c = C (s - s*)`` of the projection along the dropped directions (``C V = I``,
 ``C U = 0``): ``A_c = C A V``, ``B_c = C B``, ``K = K_c C``. In the basis ``[V, U]`` the closed
@@ -183,9 +183,6 @@ class BodyLinearization:
     family: bool
     trivial: int
     energy: float
-    energy_input: np.ndarray
-    """``dE B``: the energy at the next section per unit of each input (J per the input's unit),
-    0 for an input that does no work."""
 
     @property
     def A_controlled(self) -> np.ndarray:
@@ -225,10 +222,7 @@ def linearize_gait(plant: GaitPlant, eps: float = DEFAULT_EPS) -> BodyLinearizat
             f"--input {plant.inputs.names[j]}: the stride from the gait falls at {u[j]:g} +- {steps[j]:g}"
         )
     V, C, family, trivial = controlled_directions(A, gait.conservative)
-    P = plant.maps.base
-    dE = P.derivatives.energy_gradient(P.start(x)) @ P.start_jacobian(x)
-    return BodyLinearization(x, gait.names, plant.inputs, u.copy(), A, B, V, C, family, trivial, gait.energy,
-                             dE @ B)  # fmt: skip
+    return BodyLinearization(x, gait.names, plant.inputs, u.copy(), A, B, V, C, family, trivial, gait.energy)
 
 
 def controlled_directions(A: np.ndarray, conservative: bool) -> tuple[np.ndarray, np.ndarray, bool, int]:

@@ -252,6 +252,13 @@ def _gait(P: StrideMap, eqs: SectionEquations, result, monodromy: str | bool, pa
         result.message.replace("the next apex", "the next section"),
         str(result.status),
     )
+    if result.status is NewtonStatus.FALLS and P.jacobian_issue and stride.fall is None:
+        message = f"no derivative of the map at an iterate: {P.jacobian_issue}"
+    conservative = stride.fall is None and abs(sum(e.energy_change for e in stride.events)) < 1e-9 * max(
+        1.0, abs(P.dyn.energy(stride.y0))
+    )
+    if not success and conservative and not eqs.names:
+        message += "; a conservative body's gaits form families along the energy: hold its speed (--speed) or its energy (--fix energy=E)"
     if stride.fall is not None:
         message += f" (from the last iterate: {stride.fall.reason}, {stride.fall.message} at t = {stride.fall.t:.4g} s)"
     elif end is None:
@@ -443,13 +450,16 @@ def search_start(
     elif same:
         start = layout.parse(stored.text, f"{element} reduced_state=...>")
     else:
-        flight = (
-            " (a body without a flight: try --section touchdown:FOOT or midstance:FOOT)"
-            if sec.kind == "apex"
+        conditions = ", ".join(f"{k}={v}" for k, v in stored.when) if stored is not None else ""
+        where = (
+            f" (its stored start is on the section {stored.section or 'apex'}"
+            + (f" where {conditions}" if conditions else "")
+            + ")"
+            if stored is not None
             else ""
         )
         raise InputError(
-            f"--guess: {body.source} has no stored start on the section {sec}{flight}; give --guess "
+            f"--guess: {body.source} has no stored start on the section {sec} at these parameters{where}; give --guess "
             f"{','.join(layout.names)}"
         )
     return SearchStart(str(sec), frozenset(mode), symmetry, held, start)

@@ -35,7 +35,7 @@ from hopper_pin.model.hopper import HopperSpec
 from hopper_pin.settings import SURVIVAL_CAP
 
 MAX_RESULT_BYTES = 50_000_000
-KINDS = ("gait_result", "simulation", "branch", "branch_point", "body_gait", "body_branch")
+KINDS = ("gait_result", "simulation", "branch", "branch_point", "body_gait", "body_branch", "body_stabilized")
 SCHEMAS = Path(__file__).parent / "schemas"
 
 
