@@ -152,7 +152,7 @@ def _section_names() -> list[str]:
 
 
 def test_a_task_is_plain_data_and_its_gait_map_colours_the_walk():
-    from hopper_pin.viz.atlas_plots import _gaits
+    from hopper_pin.viz.atlas_plots import gait_cells
 
     body = hp.load_body(ROBOT)
     spec = BodyAtlasSpec.of(body, search_start(body))
@@ -165,7 +165,7 @@ def test_a_task_is_plain_data_and_its_gait_map_colours_the_walk():
     assert pieces.problem.body.value("hip.mass") == 12.0
     rows = [{"kind": "cell", "task": t, "cell": i, "hip.mass": m, "periodic": True, "stable": i == 0,
              "gait": "walk", "mu0_abs": 0.5 + i} for t, m in enumerate(MASSES) for i in range(2)]  # fmt: skip
-    code, unstable, names = _gaits(rows, grid)
+    code, unstable, names = gait_cells(rows, grid)
     assert names == ["walk"] and code.shape == (1, 2, 2) and (code == 0).all()
     np.testing.assert_array_equal(unstable[0], [[False, True]] * 2)
 

@@ -13,8 +13,9 @@ import pytest
 from engine_cases import BODY_CORES
 
 from hopper_pin.cli import main
-from hopper_pin.gaits.body_gaits import _layout, find_body_gait, search_start
-from hopper_pin.maps.stride_map import StrideMap
+from hopper_pin.gaits.body_gaits import find_body_gait, search_start
+from hopper_pin.hybrid.sections import Section, Symmetry
+from hopper_pin.maps.stride_map import BodySection, StrideMap
 from hopper_pin.model.body import load_body
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "robots" / "examples"
@@ -24,7 +25,8 @@ BODIES = ("compass_gait", "simplest_walker", "slip_biped", "bounding_quadruped")
 def maps(name: str, engine: str, record: bool = False):
     body = load_body(EXAMPLES / f"{name}.urdf")
     start = search_start(body)
-    layout, sym = _layout(body, start.section, start.mode, start.symmetry)
+    layout = BodySection(body, Section.parse(start.section, body), start.mode)
+    sym = None if start.symmetry is None else Symmetry.parse(start.symmetry, body)
     P = StrideMap(layout, symmetry=sym, record=record, backend="python")
     Q = StrideMap(layout, symmetry=sym, record=record, backend=engine)
     return body, start, P, Q

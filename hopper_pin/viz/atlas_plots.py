@@ -118,7 +118,7 @@ def map_figures(
     return figs
 
 
-def _gaits(rows: Sequence[dict], grid: AtlasGrid) -> tuple[np.ndarray, np.ndarray, list[str]]:
+def gait_cells(rows: Sequence[dict], grid: AtlasGrid) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Per cell (shape (k, j, i)) the index of the gait name of its most stable periodic gait (the
     smallest spectral radius; -1: none), whether that gait is unstable, and the names."""
     index = _indexer(grid)
@@ -145,7 +145,7 @@ def gait_figures(rows: Sequence[dict], grid: AtlasGrid, title: str, units: dict[
     """A body's gait maps, one per value of the third axis: each cell coloured by the name of its
     most stable periodic gait (``gait`` of the rows), hatched where that gait is unstable (a
     multiplier outside the unit circle), blank without one."""
-    code, unstable, names = _gaits(rows, grid)
+    code, unstable, names = gait_cells(rows, grid)
     a0, a1 = grid.axes[0], grid.axes[1]
     x, y = _edges(a0.values, a0.log), _edges(a1.values, a1.log)
     colours = [f"C{n % 10}" for n in range(max(1, len(names)))]
