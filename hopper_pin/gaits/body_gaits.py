@@ -254,9 +254,8 @@ def _gait(P: StrideMap, eqs: SectionEquations, result, monodromy: str | bool, pa
     )
     if result.status is NewtonStatus.FALLS and P.jacobian_issue and stride.fall is None:
         message = f"no derivative of the map at an iterate: {P.jacobian_issue}"
-    conservative = stride.fall is None and abs(sum(e.energy_change for e in stride.events)) < 1e-9 * max(
-        1.0, abs(P.dyn.energy(stride.y0))
-    )
+    change, energy = float(sum(e.energy_change for e in stride.events)), P.dyn.energy(stride.y0)
+    conservative = stride.fall is None and abs(change) < 1e-9 * max(1.0, abs(energy))
     if not success and conservative and not eqs.names:
         message += "; a conservative body's gaits form families along the energy: hold its speed (--speed) or its energy (--fix energy=E)"
     if stride.fall is not None:
@@ -267,7 +266,7 @@ def _gait(P: StrideMap, eqs: SectionEquations, result, monodromy: str | bool, pa
     if success and not closure <= max_mismatch:
         success, status = False, NOT_A_CYCLE
         message = f"not a cycle: Newton's equations hold ({message}), but the section state comes back {closure:.3g} off (bound {max_mismatch:g})"
-        if "xdot" in eqs.names and not abs(float(sum(e.energy_change for e in stride.events))) < 1e-9:
+        if "xdot" in eqs.names and not abs(change) < 1e-9:
             message += (
                 "; the body loses energy at its impacts, so its speed is no free choice: leave it an unknown"
             )
@@ -300,7 +299,7 @@ def _gait(P: StrideMap, eqs: SectionEquations, result, monodromy: str | bool, pa
         message=message, nit=result.nit, nfev=nfev, residuals=result.residuals, closure=closure,
         monodromy=D, multipliers=multipliers, trivial=trivial, method=monodromy or "none", period=stride.period,
         footfalls=footfalls(P.body, stride, sym) if end is not None else None,
-        energy=P.dyn.energy(stride.y0), impact_loss=loss, parameters=parameters, stride=stride,
+        energy=energy, impact_loss=loss, parameters=parameters, stride=stride,
     )  # fmt: skip
 
 

@@ -59,14 +59,8 @@ def _jump(der: ContactDerivatives, walk: StrideWalk, e: BodyEvent, mode: frozens
     if e.kind == "touchdown" and len(e.feet) > 1 and not e.released:
         return _touchdowns_in_turn(der, walk, e, mode, Y, last)
     if e.kind == "touchdown":
-        impacted = frozenset(e.impacted)
-        y1 = dyn.impact(y, e.impacted)[0]
-        y2 = dyn.hold(y1, impacted)
-        DR = (
-            der.hold_jacobian(y2, e.mode)
-            @ der.hold_jacobian(y1, impacted)
-            @ der.impact_jacobian(y, e.impacted)
-        )
+        y2, DR = _impact_reset(der, dyn, y, frozenset(e.impacted))
+        DR = der.hold_jacobian(y2, e.mode) @ DR
         grad = der.height_gradient(y, e.trigger)
     elif e.kind == "liftoff":
         DR = der.hold_jacobian(y, e.mode)
@@ -103,6 +97,16 @@ def _touchdowns_in_turn(der: ContactDerivatives, walk: StrideWalk, e: BodyEvent,
     return SY
 
 
+def _impact_reset(
+    der: ContactDerivatives, dyn, y: np.ndarray, feet: frozenset[str]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The state after the impact pinning ``feet`` at ``y`` and the hold of that mode
+    (``StrideWalk``'s touchdown before any foot it leaves pulling lifts off), and its Jacobian."""
+    order = dyn.ordered(feet)
+    y1 = dyn.impact(y, order)[0]
+    return dyn.hold(y1, feet), der.hold_jacobian(y1, feet) @ der.impact_jacobian(y, order)
+
+
 def _in_turn(
     der: ContactDerivatives, walk: StrideWalk, e: BodyEvent, mode: frozenset[str], feet: list[str]
 ) -> np.ndarray:
@@ -112,10 +116,7 @@ def _in_turn(
     now = frozenset(mode)
     for foot in feet:
         new = now | {foot}
-        order = dyn.ordered(new)
-        y1 = dyn.impact(y, order)[0]
-        y2 = dyn.hold(y1, new)
-        DR = der.hold_jacobian(y1, new) @ der.impact_jacobian(y, order)
+        y2, DR = _impact_reset(der, dyn, y, new)
         grad, f_minus = der.height_gradient(y, foot), der.flow(y, now)
         if not grad @ f_minus < 0:
             raise NoDerivative(f"{foot} is not coming down when its turn comes among {', '.join(e.feet)}")
