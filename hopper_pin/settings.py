@@ -44,6 +44,11 @@ MAX_SPEED = 100.0
 BODY_MAX_MISMATCH = 1e-6
 """m, rad, m/s, rad/s: a body's fixed point is a cycle only if its whole section state comes back
 to within this (its integration error is far smaller; a walker given a wrong speed is not)."""
+SCAN_POINTS = 1024
+"""States a body's scan ranks by default (``gaits/body_starts.py``; a power of 2 for Sobol's balance)."""
+MAX_SCAN_POINTS = 65536
+SCAN_CANDIDATES = 8
+"""The best states of a body's scan that Newton starts from, in turn until one finds a cycle."""
 DEFAULT_MAX_SPEED_MISMATCH = 1e-3
 """m/s: a fixed point is a passive cycle only if ``xdot`` comes back to within this."""
 SURVIVAL_CAP = 50

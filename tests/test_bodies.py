@@ -13,7 +13,8 @@ import reference_walkers as ref
 from hopper_pin.cli import main
 from hopper_pin.dynamics.contacts import ContactDynamics
 from hopper_pin.errors import HopperModelError, InputError
-from hopper_pin.gaits.body_gaits import find_body_gait, search_start
+from hopper_pin.gaits.body_gaits import find_body_gait
+from hopper_pin.gaits.body_starts import search_start
 from hopper_pin.hybrid.sections import Section, Symmetry
 from hopper_pin.hybrid.strides import TOUCH_TOLERANCE, StrideWalk
 from hopper_pin.maps.stride_map import BodySection, StrideMap

@@ -13,7 +13,8 @@ import pytest
 from engine_cases import BODY_CORES
 
 from hopper_pin.cli import main
-from hopper_pin.gaits.body_gaits import find_body_gait, search_start
+from hopper_pin.gaits.body_gaits import find_body_gait
+from hopper_pin.gaits.body_starts import search_start
 from hopper_pin.hybrid.sections import Section, Symmetry
 from hopper_pin.maps.stride_map import BodySection, StrideMap
 from hopper_pin.model.body import load_body

@@ -15,7 +15,8 @@ import pytest
 from hopper_pin.cli import main
 from hopper_pin.dynamics.contact_derivatives import ContactDerivatives
 from hopper_pin.dynamics.contacts import ContactDynamics
-from hopper_pin.gaits.body_gaits import find_body_gait, search_start
+from hopper_pin.gaits.body_gaits import find_body_gait
+from hopper_pin.gaits.body_starts import search_start
 from hopper_pin.hybrid.sections import Section, Symmetry
 from hopper_pin.maps.poincare import central_jacobian
 from hopper_pin.maps.stride_map import BodySection, StrideMap

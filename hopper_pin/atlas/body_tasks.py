@@ -25,7 +25,8 @@ from hopper_pin.atlas.grid import AtlasGrid, AtlasSettings
 from hopper_pin.atlas.slices import SliceTask
 from hopper_pin.continuation import BodyBranch, Branch, BranchPoint, body_branch_rows, label_footfall_changes
 from hopper_pin.errors import HopperModelError, InputError
-from hopper_pin.gaits.body_gaits import SearchStart, find_body_gait
+from hopper_pin.gaits.body_gaits import find_body_gait
+from hopper_pin.gaits.body_starts import SearchStart
 from hopper_pin.hybrid.sections import Section, Symmetry
 from hopper_pin.maps.stride_map import BodySection
 from hopper_pin.model.body import Body, body_from_description

@@ -11,9 +11,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from hopper_pin.cli.common import UsageError, check_shared, overrides, positive
+from hopper_pin.cli.common import UsageError, check_shared, overrides, pool, positive, progress_bar, workers
 from hopper_pin.errors import InputError
-from hopper_pin.settings import BODY_MAX_MISMATCH, MAX_SPEED, NewtonOptions
+from hopper_pin.settings import BODY_MAX_MISMATCH, MAX_SCAN_POINTS, MAX_SPEED, SCAN_POINTS, NewtonOptions
 
 if TYPE_CHECKING:
     import numpy as np
@@ -36,7 +36,7 @@ class BodyGaitSettings:
     stance: frozenset[str] | None
     symmetry: str | None
     contact: str
-    guess: np.ndarray
+    guess: np.ndarray | None
     fix: Mapping[str, float]
     free: str | None
     rtol: float
@@ -47,6 +47,11 @@ class BodyGaitSettings:
     max_mismatch: float
     json: str | None
     backend: str | None = None
+    origin: str = "guess"
+    """``guess``, ``stored`` or ``scan`` (``gaits.SearchStart.origin``)."""
+    scan_points: int = SCAN_POINTS
+    workers: int = 1
+    quiet: bool = True
 
 
 def _stance(text: str, body: Body) -> frozenset[str]:
@@ -75,10 +80,10 @@ def stance_and_fix(args: argparse.Namespace, body: Body) -> tuple[frozenset[str]
     return (None if args.stance is None else _stance(args.stance, body)), fix
 
 
-def body_search(args: argparse.Namespace, body: Body):
+def body_search(args: argparse.Namespace, body: Body, required: bool = True):
     """Where the search starts: ``--guess`` (a section state, or a ``find-gait --json`` result of a
     body, whose section, feet, symmetry and held coordinates the options given replace), the
-    file's stored start filling what is left."""
+    file's stored start filling what is left (none, where not ``required``: a scan's to find)."""
     from hopper_pin.gaits import search_start
     from hopper_pin.io import body_start_from_json, read_json
 
@@ -91,7 +96,7 @@ def body_search(args: argparse.Namespace, body: Body):
             stance = stored.mode if stance is None else stance
             fix = {**stored.fix, **fix}
             guess = ",".join(repr(float(v)) for v in stored.guess)
-        return search_start(body, section, stance, symmetry, fix, guess)
+        return search_start(body, section, stance, symmetry, fix, guess, required)
     except InputError as exc:
         raise UsageError(str(exc)) from None
 
@@ -116,24 +121,31 @@ def settings(args: argparse.Namespace, desc) -> BodyGaitSettings:
     free = args.free[0] if args.free else None
     if free is not None:
         body.value(free)
-    start = body_search(args, body)
+    start = body_search(args, body, required=False)
+    if not 1 <= args.scan_points <= MAX_SCAN_POINTS:
+        raise UsageError(
+            f"--scan-points: expected a whole number from 1 to {MAX_SCAN_POINTS}, got {args.scan_points}"
+        )
     return BodyGaitSettings(
         body, start.section, start.mode, start.symmetry, args.contact or "unilateral", start.guess, start.fix, free,
         maps.rtol, maps.atol, NewtonOptions(args.rho, args.tol, args.max_iter, args.eps), args.analysis != "fixed_point",
-        args.monodromy, bound, args.json, maps.body_backend,
+        args.monodromy, bound, args.json, maps.body_backend, start.origin, args.scan_points, workers(args.workers),
+        args.quiet,
     )  # fmt: skip
 
 
 def run(s: BodyGaitSettings) -> int:
-    from hopper_pin.gaits import find_body_gait
+    from hopper_pin.gaits import SearchStart, search_body_gait
     from hopper_pin.io import body_gait_to_json, write
     from hopper_pin.viz import body_gait_table
 
-    result = find_body_gait(
-        s.body, s.guess, section=s.section, mode=s.stance, fix=dict(s.fix), free=s.free, symmetry=s.symmetry,
-        contact=s.contact, rtol=s.rtol, atol=s.atol, newton=s.solver, monodromy=s.monodromy, max_mismatch=s.max_mismatch,
-        method=s.method, backend=s.backend,
-    )  # fmt: skip
+    start = SearchStart(s.section, s.stance, s.symmetry, s.fix, s.guess, s.origin)
+    with pool(s.workers) as executor, progress_bar(s.quiet, "scan") as progress:
+        result = search_body_gait(
+            s.body, start, points=s.scan_points, executor=executor, progress=progress, free=s.free, contact=s.contact,
+            rtol=s.rtol, atol=s.atol, newton=s.solver, monodromy=s.monodromy, max_mismatch=s.max_mismatch,
+            method=s.method, backend=s.backend,
+        )  # fmt: skip
     print(body_gait_table(result, s.max_mismatch))
     if s.json:
         write(s.json, body_gait_to_json(result, s.body))

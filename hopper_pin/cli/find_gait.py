@@ -37,6 +37,7 @@ from hopper_pin.settings import (
     BODY_MAX_MISMATCH,
     DEFAULT_EPS,
     DEFAULT_MAX_SPEED_MISMATCH,
+    SCAN_POINTS,
     NewtonOptions,
 )
 
@@ -113,6 +114,14 @@ def add_parser(sub) -> None:
         f"(default {DEFAULT_MAX_SPEED_MISMATCH:g}; a body with several feet: its whole section state, "
         f"default {BODY_MAX_MISMATCH:g})",
     )
+    p.add_argument(
+        "--scan-points",
+        type=int,
+        default=SCAN_POINTS,
+        metavar="N",
+        help=f"a body with several feet: the states its scan ranks where no start is given or the stored one "
+        f"finds no cycle (default {SCAN_POINTS})",
+    )
     add_workers(p, "the scan")
     p.set_defaults(module=__name__)
 
@@ -137,6 +146,8 @@ def settings(args: argparse.Namespace) -> FindGaitSettings | BodyGaitSettings:
     desc = robot_description(args, "utcs")
     if desc.is_body:
         return body_gait.settings(args, desc)
+    if args.scan_points != SCAN_POINTS:
+        raise UsageError("--scan-points: a body's scan (several feet); a hopper's scan is its fixed grid")
     speed, monodromy = hopper_options(args)
     maps = check_shared(args)
     for name in ("tol", "eps"):

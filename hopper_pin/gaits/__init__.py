@@ -1,5 +1,5 @@
-"""Fixed points of the return map: Newton (the one iteration, ``newton_method``), the scan for
-starts, stability and :func:`find_gait`."""
+"""Fixed points of the return map: Newton (the one iteration, ``newton_method``), the scans for
+starts (a hopper's, a body's), stability, :func:`find_gait` and :func:`search_body_gait`."""
 
 from hopper_pin.gaits.analysis import (
     CycleMeasures,
@@ -12,12 +12,13 @@ from hopper_pin.gaits.analysis import (
     leg_length,
     touchdown_slip,
 )
-from hopper_pin.gaits.body_gaits import (
-    BodyGait,
+from hopper_pin.gaits.body_gaits import BodyGait, SectionEquations, find_body_gait
+from hopper_pin.gaits.body_starts import (
+    BodyScan,
     SearchStart,
-    SectionEquations,
-    find_body_gait,
     held_values,
+    scan_body,
+    search_body_gait,
     search_start,
 )
 from hopper_pin.gaits.find import FixedPoint, GaitResult, analyse, find_gait
@@ -29,6 +30,7 @@ from hopper_pin.gaits.starts import ScanGrid, scan
 
 __all__ = [
     "BodyGait",
+    "BodyScan",
     "ContactEvent",
     "CycleMeasures",
     "Eigenvalues",
@@ -56,6 +58,8 @@ __all__ = [
     "newton",
     "newton_free_parameter",
     "scan",
+    "scan_body",
+    "search_body_gait",
     "search_start",
     "touchdown_slip",
 ]

@@ -17,7 +17,7 @@ differences of the equations in it (two strides). Lengths in m, angles in rad, t
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -98,6 +98,13 @@ class BodyGait:
     parameters: Mapping[str, float] = field(default_factory=dict)
     """The free parameter's value where one was found (registry name -> value)."""
     stride: Stride | None = field(default=None, repr=False, compare=False)
+    origin: str = "guess"
+    """Where the search's start came from: ``guess`` (given), ``stored`` (the file's) or ``scan``."""
+    tried: tuple[Mapping, ...] = field(default=(), repr=False, compare=False)
+    """Every start Newton ran from (``gaits.body_starts.search_body_gait``): its origin, state,
+    status, iterations, closure and, for a scan's, its residual there."""
+    scanned: int = 0
+    """The states a scan ranked (0: no scan)."""
 
     @property
     def stable(self) -> bool | None:
@@ -382,102 +389,6 @@ class SectionEquations:
         if self.level is not None:
             r[self.level] = P.dyn.energy(P.start(s)) - self.energy
         return r[self.rows]
-
-
-@dataclass(frozen=True)
-class SearchStart:
-    """Where a body's search starts: the section, the feet down there, the symmetry, the section
-    coordinates held fixed and the start (section state)."""
-
-    section: str
-    mode: frozenset[str]
-    symmetry: str | None
-    fix: Mapping[str, float]
-    guess: np.ndarray
-
-
-def search_start(
-    body: Body,
-    section: str | None = None,
-    mode: frozenset[str] | None = None,
-    symmetry: str | None = None,
-    fix: Mapping[str, float] | None = None,
-    guess: str | None = None,
-) -> SearchStart:
-    """The search's start from what is given, the file's stored start (``<hopper:guess>``)
-    filling what is not: its section, stance, symmetry and fixed coordinates apply where the
-    section is not given or is the same (a given energy replaces its speed, a given speed its
-    energy; ``symmetry="none"`` asks for the full stride). InputError naming the option where
-    they do not fit.
-    """
-    stored = body.stored_guess()
-    same = stored is not None and (section is None or section == (stored.section or "apex"))
-    element = f"{body.source}: <hopper:guess"
-    if section is not None:
-        sec = Section.parse(section, body)
-    else:
-        sec = Section.parse(stored.section if same and stored.section else "apex", body, f"{element} section")
-    if mode is None:
-        mode = frozenset() if sec.foot is None else frozenset({sec.foot})
-        if same and stored.stance:
-            mode = frozenset(f.strip() for f in stored.stance.split(","))
-            unknown = sorted(mode - set(body.foot_names))
-            if unknown:
-                raise InputError(
-                    f"{element} stance>: {unknown[0]!r} is not a foot; the feet are {', '.join(body.foot_names)}"
-                )
-    what = "--symmetry"
-    if symmetry is None and same and stored.symmetry:
-        symmetry, what = stored.symmetry, f"{element} symmetry"
-    if symmetry == "none":
-        symmetry = None
-    if symmetry is not None:
-        Symmetry.parse(symmetry, body, what)
-    held = held_values(stored.fix.split(","), f"{element} fix=...>") if same and stored.fix else {}
-    given = dict(fix or {})
-    if ENERGY in given:
-        held.pop("xdot", None)
-    if "xdot" in given:
-        held.pop(ENERGY, None)
-    held.update(given)
-    layout = BodySection(body, sec, frozenset(mode))
-    for name in held:
-        if name != ENERGY:
-            layout.position(name)
-    if guess is not None:
-        start = layout.parse(guess, "--guess")
-    elif same:
-        start = layout.parse(stored.text, f"{element} reduced_state=...>")
-    else:
-        conditions = ", ".join(f"{k}={v}" for k, v in stored.when) if stored is not None else ""
-        where = (
-            f" (its stored start is on the section {stored.section or 'apex'}"
-            + (f" where {conditions}" if conditions else "")
-            + ")"
-            if stored is not None
-            else ""
-        )
-        raise InputError(
-            f"--guess: {body.source} has no stored start on the section {sec} at these parameters{where}; give --guess "
-            f"{','.join(layout.names)}"
-        )
-    return SearchStart(str(sec), frozenset(mode), symmetry, held, start)
-
-
-def held_values(items: Iterable[str], where: str) -> dict[str, float]:
-    """``NAME=VALUE`` items (section coordinates, or :data:`ENERGY`, held at finite values) as a
-    mapping; InputError naming ``where`` and the item where one is malformed."""
-    out = {}
-    for item in items:
-        name, sep, value = item.partition("=")
-        try:
-            x = float(value)
-        except ValueError:
-            x = float("nan")
-        if not sep or not name.strip() or not np.isfinite(x):
-            raise InputError(f"{where}: expected NAME=VALUE with a finite value, got {item[:40]!r}")
-        out[name.strip()] = x
-    return out
 
 
 def footfalls(body: Body, stride: Stride, symmetry: Symmetry | None = None) -> Footfalls:

@@ -14,7 +14,8 @@ import numpy as np
 
 from hopper_pin._version import __version__
 from hopper_pin.errors import HopperModelError, InputError
-from hopper_pin.gaits.body_gaits import ENERGY, BodyGait, SearchStart
+from hopper_pin.gaits.body_gaits import ENERGY, BodyGait
+from hopper_pin.gaits.body_starts import SearchStart
 from hopper_pin.hybrid.sections import Section, Symmetry
 from hopper_pin.io.results import complex_to_json, strict_json
 from hopper_pin.maps.stride_map import BodySection
@@ -60,6 +61,9 @@ def body_gait_to_json(g: BodyGait, body: Body) -> dict[str, Any]:
         "gait": g.gait_name,
         "footfalls": None if g.footfalls is None else g.footfalls.to_json(),
         "events": [] if g.stride is None else [_event(e) for e in g.stride.events],
+        "origin": g.origin,
+        "scanned": g.scanned,
+        "tried": [dict(t) for t in g.tried],
     })  # fmt: skip
 
 

@@ -137,9 +137,17 @@ class Body:
             raise HopperModelError(unknown_parameter(name, self.parameters))
         return self.values[name]
 
-    def stored_guess(self) -> GuessSpec | None:
-        """The file's first ``<hopper:guess>`` whose parameter conditions hold (None: none)."""
-        return next((g for g in self.description.guesses if guess_holds(g, self.values, self.source)), None)
+    def stored_guess(self, section: str | None = None) -> GuessSpec | None:
+        """The file's first ``<hopper:guess>`` whose parameter conditions hold, on ``section``
+        where one is given (None: none)."""
+        return next(
+            (
+                g
+                for g in self.description.guesses
+                if guess_holds(g, self.values, self.source) and section in (None, g.section or "apex")
+            ),
+            None,
+        )
 
     @property
     def spec(self) -> dict:

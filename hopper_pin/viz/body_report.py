@@ -17,6 +17,19 @@ def _multiplier(m: complex) -> str:
     return f"{m.real:.6g}" if abs(m.imag) < 1e-12 else f"{m.real:.6g}{m.imag:+.6g}j"
 
 
+def _origin(g: BodyGait) -> str:
+    """Where the start came from, and what the scan did."""
+    text = {"guess": "the one given", "stored": "the file's stored start", "scan": "a scan's state"}.get(
+        g.origin, g.origin
+    )
+    if not g.scanned:
+        return text
+    stored = [t for t in g.tried if t["origin"] == "stored"]
+    before = f"the file's stored start ({stored[0]['status']}), then " if stored else ""
+    scans = sum(t["origin"] == "scan" for t in g.tried)
+    return f"{text}; {before}Newton from the best {scans} of a scan's {g.scanned} states, in turn"
+
+
 def body_gait_table(g: BodyGait, bound: float = BODY_MAX_MISMATCH) -> str:
     """The gait as text: how it was searched, the fixed point by coordinate with units, whether
     the whole state comes back (to within ``bound``), the multipliers (the section's trivial ones
@@ -27,6 +40,7 @@ def body_gait_table(g: BodyGait, bound: float = BODY_MAX_MISMATCH) -> str:
         f"{g.body}: {g.message} ({g.status})",
         f"  section {g.section}, feet down there: {', '.join(g.mode) or 'none'}; map: {map_kind}; contact {g.contact}",
         f"  held fixed: {', '.join(g.fixed) or 'nothing (the speed is an unknown)'}",
+        f"  start: {_origin(g)}",
     ]
     lines += [f"  {name} = {p:.8g}  (found)" for name, p in g.parameters.items()]
     lines.append("fixed point on the section")
