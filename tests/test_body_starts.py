@@ -107,12 +107,27 @@ def test_a_scan_finds_the_slip_run_the_stored_start_finds(tmp_path, capsys):
     assert data["origin"] == "scan" and data["scanned"] == 64 and data["tried"][-1]["status"] == "converged"
 
 
-def test_scan_points_are_checked_and_refused_for_a_hopper(capsys):
+def test_scan_points_are_checked_refused_for_a_hopper_and_an_unreachable_energy_named(capsys):
     robot = str(EXAMPLES / "slip_biped.urdf")
     assert main(["find-gait", "--urdf", robot, "--scan-points", "0"]) == 2
     assert "--scan-points" in capsys.readouterr().err
     assert main(["find-gait", "--model", "chls", "--scan-points", "64"]) == 2
     assert "--scan-points" in capsys.readouterr().err
+    # no stored start on the apex, and an energy that no state reaches moving forward: one line
+    low = [
+        "find-gait",
+        "--urdf",
+        robot,
+        "--section",
+        "apex",
+        "--fix",
+        "energy=100",
+        "--scan-points",
+        "16",
+        "--quiet",
+    ]
+    assert main(low + ["--workers", "1"]) == 2
+    assert "--fix energy=100: no state of the scan's 16" in capsys.readouterr().err
 
 
 @pytest.mark.slow  # four scans of 1024 states and their Newton runs

@@ -222,7 +222,9 @@ def sobol_points(layout: BodySection, fix: Mapping[str, float], box: Mapping[str
     values, every other coordinate 0."""
     pts = np.zeros((count, layout.size))
     if box:
-        unit = qmc.Sobol(len(box), scramble=True, seed=SEED).random(count)
+        unit = qmc.Sobol(len(box), scramble=True, seed=SEED).random_base2(
+            max(0, int(np.ceil(np.log2(count))))
+        )[:count]
         lo, hi = (np.array(b) for b in zip(*box.values()))
         pts[:, [layout.position(n) for n in box]] = lo + unit * (hi - lo)
     for name, value in fix.items():
@@ -262,22 +264,22 @@ def _residuals(description, overrides, search: dict, points: np.ndarray) -> list
         if ENERGY in fix:
             s = _on_energy(P, s, fix[ENERGY])
             if s is None:
-                out.append((points[0] * np.nan, np.inf))
+                out.append((np.full(layout.size, np.nan), np.inf))
                 continue
-        best = (s, np.inf)
-        for _ in range(2):
-            r = _residual(P, fix, s)
-            if r is None:
-                break
-            norm = float(np.abs(r).max())
-            if norm < best[1]:
-                best = (s, norm)
-            s = _image(P, fix, s, r)
-        out.append(best)
+        r = _residual(P, fix, s)
+        if r is None:
+            out.append((s, np.inf))
+            continue
+        image = _image(P, fix, s, r)
+        r_image = None if image is None else _residual(P, fix, image)
+        if r_image is not None and np.abs(r_image).max() < np.abs(r).max():
+            s, r = image, r_image
+        out.append((s, float(np.abs(r).max())))
     return out
 
 
-def _residual(P, fix, s):
+def _residual(P: StrideMap, fix: Mapping[str, float], s: np.ndarray) -> np.ndarray | None:
+    """The equations at ``s`` (None where the stride falls or ends with other feet down)."""
     try:
         r = SectionEquations(P.section, fix, s).residual(P, s)
     except (ArithmeticError, ValueError, RuntimeError):
@@ -285,18 +287,15 @@ def _residual(P, fix, s):
     return r if r is not None and np.isfinite(r).all() else None
 
 
-def _image(P, fix, s, r):
-    eqs = SectionEquations(P.section, fix, s)
+def _image(P: StrideMap, fix: Mapping[str, float], s: np.ndarray, r: np.ndarray) -> np.ndarray | None:
+    """``s`` with the equations' rows at ``P(s)`` (``r`` their residual), the held coordinates
+    at their values and on the held energy (None where it has no such state)."""
     out = s.copy()
-    out[eqs.rows] += r
+    out[SectionEquations(P.section, fix, s).rows] += r
     for name, value in fix.items():
         if name != ENERGY:
             out[P.section.position(name)] = value
-    if ENERGY in fix:
-        out = _on_energy(P, out, fix[ENERGY])
-        if out is None:
-            return s
-    return out
+    return _on_energy(P, out, fix[ENERGY]) if ENERGY in fix else out
 
 
 def scan_body(
@@ -399,18 +398,24 @@ def search_body_gait(
         found = scan_body(BodySection(body, sec, start.mode), start.fix, symmetry=symmetry, points=points,
                           options={k: options[k] for k in keys if k in options}, executor=executor,
                           progress=progress)  # fmt: skip
-        scanned = len(found.points)
-        finite = int(np.isfinite(found.residuals).sum())
-        for s, r in zip(found.points[: max(1, min(candidates, finite))], found.residuals):
+        scanned, finite = len(found.points), int(np.isfinite(found.residuals).sum())
+        states = np.isfinite(found.points).all(axis=1)
+        if best is None and not states.any():
+            raise InputError(
+                f"--fix energy={start.fix[ENERGY]:g}: no state of the scan's {scanned} has that energy with a "
+                "forward speed (every one lies above it): give a higher energy or --guess"
+            )
+        count = max(1, min(candidates, finite))
+        for s, r in zip(found.points[states][:count], found.residuals[states]):
             g = attempt("scan", s, float(r))
             if best is None or g.success or (not best.success and g.closure < best.closure):
                 best = g
             if g.success:
                 break
-        if finite == 0:
-            best = replace(
-                best,
-                message=best.message
-                + f"; every one of the scan's {scanned} states falls or ends with other feet down",
-            )
+        if not states.any():
+            why = f"no state of the scan's {scanned} has the held energy with a forward speed"
+            best = replace(best, message=f"{best.message}; {why}")
+        elif finite == 0:
+            why = f"every one of the scan's {scanned} states falls or ends with other feet down"
+            best = replace(best, message=f"{best.message}; {why}")
     return replace(best, tried=tuple(tried), scanned=scanned)

@@ -27,7 +27,18 @@ def _origin(g: BodyGait) -> str:
     stored = [t for t in g.tried if t["origin"] == "stored"]
     before = f"the file's stored start ({stored[0]['status']}), then " if stored else ""
     scans = sum(t["origin"] == "scan" for t in g.tried)
-    return f"{text}; {before}Newton from the best {scans} of a scan's {g.scanned} states, in turn"
+    if g.success:
+        return f"{text} ({before}Newton from the {_ordinal(scans)} best of a scan's {g.scanned} states)"
+    scan = (
+        f"Newton from the best {scans} of a scan's {g.scanned} states"
+        if scans
+        else f"a scan of {g.scanned} states"
+    )
+    return f"no cycle from {before}{scan}; shown: the closest, from {text}"
+
+
+def _ordinal(k: int) -> str:
+    return f"{k}{'th' if 10 <= k % 100 <= 20 else {1: 'st', 2: 'nd', 3: 'rd'}.get(k % 10, 'th')}"
 
 
 def body_gait_table(g: BodyGait, bound: float = BODY_MAX_MISMATCH) -> str:
