@@ -58,7 +58,8 @@ def test_a_stride_on_the_core_is_the_python_paths(name, engine):
 def test_the_cores_guards_and_flows_are_the_ones_the_python_path_writes(name, engine):
     """Every guard a mode can have (touchdown, liftoff, both kinds of ready, the sections, the
     falls), at random states, evaluated by the core from its code and by the Python guard; the
-    flow and its exact Jacobian (the variational equations') of every mode alike."""
+    flow and its exact Jacobian (the variational equations'), the contact forces, the impact and
+    the energy of every mode alike."""
     body, _, P, Q = maps(name, engine)
     walk, core = P.walk, Q.walk
     rng = np.random.default_rng(5)
@@ -75,8 +76,14 @@ def test_the_cores_guards_and_flows_are_the_ones_the_python_path_writes(name, en
                 y = walk.dyn.hold(
                     np.concatenate((q + 0.1 * rng.standard_normal(n), rng.standard_normal(n))), mode
                 )
-                flow = np.concatenate((y[n:], walk.dyn.solve(y, mode)[0]))
+                qdd, lam = walk.dyn.solve(y, mode)
+                flow = np.concatenate((y[n:], qdd))
                 assert np.allclose(core.core.flow(y, core.mask(mode)), flow, rtol=1e-11, atol=1e-11)
+                # the events' systems on the core: forces, the impact pinning the mode's feet, energy
+                assert np.allclose(core.dyn.solve(y, mode)[1], lam, rtol=1e-11, atol=1e-9)
+                for a, b in zip(walk.dyn.impact(y, down), core.dyn.impact(y, down)):
+                    assert np.allclose(a, b, rtol=1e-11, atol=1e-11)
+                assert core.dyn.energy(y) == pytest.approx(walk.dyn.energy(y), rel=1e-13, abs=1e-12)
                 exact = walk.derivatives.flow_jacobian(y, mode)
                 assert np.abs(core.core.flow_jacobian(y, core.mask(mode)) - exact).max() < 1e-11 * max(
                     1.0, np.abs(exact).max()

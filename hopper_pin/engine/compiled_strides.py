@@ -6,13 +6,15 @@ offset) and direction; the flow is the Python path's KKT system of the mode, wit
 coordinates' hold as a matrix (``ContactDerivatives.rate_hold``). The core's DOP853 and event
 location follow solve_ivp step for step, so the engines agree to round-off
 (``tests/test_body_engines.py``); a recorded piece comes back with scipy's own dense-output
-objects around the core's coefficients.
+objects around the core's coefficients. At the events the walk's contact forces, impacts and
+energies are the core's too (:class:`CoreContacts`: the same KKT systems, in C++).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from hopper_pin.dynamics.contacts import DEPENDENT, ContactDynamics, RedundantContacts
 from hopper_pin.engine.compiled import backend_name, core_module
 from hopper_pin.engine.dense import dense_piece
 from hopper_pin.errors import InputError
@@ -32,6 +34,38 @@ STATUS = {
 """The core's ends by the names of ``ModeEnd.status``."""
 
 
+class CoreContacts(ContactDynamics):
+    """:class:`~hopper_pin.dynamics.contacts.ContactDynamics` whose KKT solve, impact and energy
+    (the same systems) run on the body core ``core``; ``mask`` gives a mode's code there."""
+
+    def __init__(self, body: Body, core, mask) -> None:
+        super().__init__(body)
+        self.core, self.mask = core, mask
+
+    def solve(self, y: np.ndarray, mode: frozenset[str]) -> tuple[np.ndarray, np.ndarray]:
+        try:
+            qdd, lam = self.core.forces(self.mask(mode), np.asarray(y, dtype=float))
+        except RuntimeError:
+            raise RedundantContacts(
+                f"the contacts of {', '.join(self.ordered(mode)) or 'flight'} are dependent"
+            ) from None
+        return np.asarray(qdd), np.asarray(lam)
+
+    def impact(self, y: np.ndarray, feet) -> tuple[np.ndarray, np.ndarray]:
+        mode = frozenset(feet)
+        order = ", ".join(self.ordered(mode))
+        try:
+            ok, y_plus, impulse = self.core.impact(self.mask(mode), np.asarray(y, dtype=float), DEPENDENT)
+        except RuntimeError:
+            raise RedundantContacts(f"the contacts of {order} are dependent") from None
+        if not ok:
+            raise RedundantContacts(f"the contacts of {order} are dependent (their Jacobian's rank is short)")
+        return np.asarray(y_plus), np.asarray(impulse)
+
+    def energy(self, y: np.ndarray) -> float:
+        return float(self.core.energy(np.asarray(y, dtype=float)))
+
+
 class CompiledStrideWalk(StrideWalk):
     """:class:`StrideWalk` with each mode integrated by the compiled core."""
 
@@ -49,6 +83,7 @@ class CompiledStrideWalk(StrideWalk):
         self.codes = dict(core.BODY_GUARD_CODES)
         self.ends = {code: name for name, code in core.BODY_END_CODES.items()}
         self.masks: dict[frozenset[str], int] = {}
+        self.dyn = CoreContacts(body, self.core, self.mask)
 
     def mask(self, mode: frozenset[str]) -> int:
         """The core's code of ``mode`` (a bit per foot in the body's order), handed over once."""

@@ -1,8 +1,9 @@
 // The compiled engine of a body with several feet (hopper_pin/hybrid/strides.py): one contact
 // mode integrated to the first of its guards, by the DOP853 and the event location that follow
 // scipy.integrate.solve_ivp step for step (dop853.hpp). The stride's walk from mode to mode (which
-// guards a mode has, the impacts, releases and holds at its events) stays on the Python side,
-// which hands each mode's guards over as codes; the flow is the Python path's
+// guards a mode has, which feet an impact pins and releases, the holds at its events) stays on
+// the Python side, which hands each mode's guards over as codes and calls the core's impact,
+// contact forces and energy at the events; the flow is the Python path's
 // (hopper_pin/dynamics/contacts.py): the KKT system of the mode's free coordinates and stance
 // feet, the held coordinates' accelerations by the mode's (linear) hold.
 #include <map>
@@ -11,8 +12,10 @@
 #include <vector>
 
 #include <Eigen/Dense>
+#include <Eigen/SVD>
 
 #include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/energy.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
@@ -182,6 +185,56 @@ class BodyCore {
     for (int i = 0; i < c; ++i) raw_[md.free[i]] = rhs_[i];
     qdd = md.hold * raw_;
     lam = -rhs_.tail(2 * k);
+  }
+
+  // The inelastic impact that pins the mode's feet (contacts.py's impact): the free rates v+ and
+  // the impulses L from [M J'; J 0] [v+; -L] = [M v; 0] on the free coordinates, the held rates by
+  // the mode's hold. False (and nothing set) where the feet's Jacobian on the free coordinates has
+  // a singular value below dependent times its largest; Singular where the system is.
+  bool impact(const VectorXd& y, int mask, double dependent, VectorXd& y_plus, VectorXd& impulse) {
+    const ModeData& md = mode(mask);
+    const auto q = y.head(n_), v = y.tail(n_);
+    pinocchio::crba(model_, data_, q, pinocchio::Convention::WORLD);
+    data_.M.triangularView<Eigen::StrictlyLower>() = data_.M.transpose().triangularView<Eigen::StrictlyLower>();
+    const int k = (int)md.feet.size(), c = (int)md.free.size();
+    MatrixXd Jc(2 * k, c);
+    for (int f = 0; f < k; ++f) {
+      J6_.setZero();
+      pinocchio::getFrameJacobian(model_, data_, contact_[md.feet[f]], pinocchio::LOCAL_WORLD_ALIGNED, J6_);
+      for (int r = 0; r < 2; ++r)
+        for (int j = 0; j < c; ++j) Jc(2 * f + r, j) = J6_(2 * r, md.free[j]);
+    }
+    if (k > 0 && c > 0) {
+      const VectorXd sv = Eigen::JacobiSVD<MatrixXd>(Jc).singularValues();
+      if (!(sv[sv.size() - 1] > dependent * sv[0])) return false;
+    }
+    const VectorXd Mv = data_.M * v;
+    K_.setZero(c + 2 * k, c + 2 * k);
+    rhs_.setZero(c + 2 * k);
+    for (int i = 0; i < c; ++i) {
+      for (int j = 0; j < c; ++j) K_(i, j) = data_.M(md.free[i], md.free[j]);
+      rhs_[i] = Mv[md.free[i]];
+    }
+    K_.block(c, 0, 2 * k, c) = Jc;
+    K_.block(0, c, c, 2 * k) = Jc.transpose();
+    lu_.compute(K_);
+    lu_.solve_in_place(rhs_);
+    if (!rhs_.allFinite() && y.allFinite()) throw Singular{};
+    raw_ = v;
+    for (int i = 0; i < c; ++i) raw_[md.free[i]] = rhs_[i];
+    y_plus.resize(2 * n_);
+    y_plus.head(n_) = q;
+    y_plus.tail(n_) = md.hold * raw_;
+    impulse = -rhs_.tail(2 * k);
+    return true;
+  }
+
+  // Kinetic, gravity (Pinocchio's, with the slope) and spring energy at y (contacts.py's energy), J.
+  double energy(const VectorXd& y) {
+    const auto q = y.head(n_), v = y.tail(n_);
+    double e = pinocchio::computeKineticEnergy(model_, data_, q, v) + pinocchio::computePotentialEnergy(model_, data_, q);
+    for (const Spring& s : springs_) e += s.energy(q[s.index]);
+    return e;
   }
 
   // The flow [v; qdd] of the mode at y; its forces kept for the normal-force guards at y.
@@ -470,6 +523,31 @@ void register_body(nb::module_& m) {
             return dy;
           },
           nb::arg("y"), nb::arg("mask"))
+      .def(
+          "forces",
+          [](BodyCore& c, int mask, const VectorXd& y) {
+            c.check_state(y);
+            VectorXd qdd, lam;
+            c.solve(y, mask, qdd, lam);
+            return std::make_tuple(qdd, lam);
+          },
+          nb::arg("mask"), nb::arg("y"))
+      .def(
+          "impact",
+          [](BodyCore& c, int mask, const VectorXd& y, double dependent) {
+            c.check_state(y);
+            VectorXd y_plus, impulse;
+            const bool ok = c.impact(y, mask, dependent, y_plus, impulse);
+            return std::make_tuple(ok, y_plus, impulse);
+          },
+          nb::arg("mask"), nb::arg("y"), nb::arg("dependent"))
+      .def(
+          "energy",
+          [](BodyCore& c, const VectorXd& y) {
+            c.check_state(y);
+            return c.energy(y);
+          },
+          nb::arg("y"))
       .def(
           "flow_jacobian",
           [](BodyCore& c, const VectorXd& y, int mask) {
