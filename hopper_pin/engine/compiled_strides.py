@@ -96,6 +96,10 @@ class CompiledStrideWalk(StrideWalk):
             self.masks[mode] = mask
         return self.masks[mode]
 
+    def height(self, y: np.ndarray, k: int) -> float:
+        """Foot ``k``'s touchdown guard value (m), by the core's guard of that code."""
+        return float(self.core.guard(self.codes["height"], k, 0.0, 1.0, self.mask(frozenset()), y))
+
     def spec(self, g: Guard) -> tuple[int, int, float, float]:
         """``g`` as the core takes it: ``sign * (measure - offset)`` crossed going down."""
         measure, index, offset = g.spec
