@@ -295,7 +295,7 @@ def _gait(P: StrideMap, eqs: SectionEquations, result, monodromy: str | bool, pa
             message += f"; no monodromy: {why}"
         else:
             mu = np.linalg.eigvals(D)
-            mu = mu[np.argsort(-np.abs(mu))]
+            mu = mu[np.lexsort((-mu.imag, -np.abs(mu)))]  # largest first, a conjugate pair's + first
             multipliers = mu[np.abs(mu) >= TRIVIAL]
             trivial = int(np.sum(np.abs(mu) < TRIVIAL))
     loss = float(sum(e.energy_change for e in stride.events if e.kind == "touchdown"))
