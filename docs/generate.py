@@ -520,7 +520,8 @@ def _body_benchmarks(data: dict) -> str:
     hopper = {r["engine"]: r["map_ms"] for r in rows if r["robot"] == "chls"}
     body_rows = [
         [r["robot"].replace("_", " "), f"`{r['section']}`", r["engine"], g(r["map_ms"], 3),
-         g(r["map_ms"] / hopper[r["engine"]], 3), g(r["exact_ms"], 3), g(r["fd_ms"], 3)]
+         g(r["map_ms"] / hopper[r["engine"]], 3), g(r["map_hopper_tol_ms"], 3),
+         g(r["map_hopper_tol_ms"] / hopper[r["engine"]], 3), g(r["exact_ms"], 3), g(r["fd_ms"], 3)]
         for r in rows if r["robot"] != "chls"
     ]  # fmt: skip
     text = (
@@ -528,7 +529,9 @@ def _body_benchmarks(data: dict) -> str:
         "its exact monodromy (the variational equations with saltation matrices) and its central differences, "
         "each the best over the rounds, beside CHLS's apex map on the same engine in the same rounds ("
         + ", ".join(f"{e} {g(t, 3)} ms" for e, t in hopper.items())
-        + "). The SLIP biped's apex row is its run; the other rows each file's stored start.\n\n"
+        + "). The SLIP biped's apex row is its run; the other rows each file's stored start. A body's map runs at "
+        "its default tolerances (rtol 1e-10, atol 1e-12, those of its exact monodromy's accuracy) and at the hoppers' "
+        "(rtol 1e-8, atol 1e-10, at which CHLS's runs).\n\n"
     )
     head = [
         "body",
@@ -536,25 +539,29 @@ def _body_benchmarks(data: dict) -> str:
         "engine",
         "map (ms)",
         "map / CHLS's",
+        "map at 1e-8 (ms)",
+        "map at 1e-8 / CHLS's",
         "exact DP (ms)",
         "central differences (ms)",
     ]
     bipeds = [r for r in rows if r["engine"] == "compiled" and r["robot"] in BIPEDS]
     if bipeds:
-        words = [
-            f"{r['robot'].replace('_', ' ')} `{r['section']}` {g(r['map_ms'] / hopper['compiled'], 3)} times"
-            + ("" if r["map_ms"] / hopper["compiled"] <= 2.5 else " (not met)")
-            for r in bipeds
-        ]
-        met = all(r["map_ms"] / hopper["compiled"] <= 2.5 for r in bipeds)
         text += (
-            "The design's target, a biped's map on the compiled core within 2.5 times a hopper's on the same tier, is "
-            + ("met for every biped here: " if met else "not met for every biped here: ")
-            + "; ".join(words)
-            + ". The bodies' maps run at their default tolerances (rtol 1e-10, atol 1e-12), CHLS's at the paper's "
-            "(1e-8, 1e-10).\n\n"
+            "The design's target, a biped's map on the compiled core within 2.5 times a hopper's on the same tier: "
+            + _target(bipeds, hopper["compiled"], "map_hopper_tol_ms", "at the same tolerances")
+            + "; "
+            + _target(bipeds, hopper["compiled"], "map_ms", "at the bodies' own, a hundred times tighter")
+            + ".\n\n"
         )
     return text + table(head, body_rows) + "\n" + made_by(data) + "\n"
+
+
+def _target(bipeds: list[dict], hopper_ms: float, key: str, how: str) -> str:
+    """Whether each biped's map (``key``) is within 2.5 times the hopper's, in words."""
+    ratios = [(r, r[key] / hopper_ms) for r in bipeds]
+    words = [f"{r['robot'].replace('_', ' ')} `{r['section']}` {g(x, 3)} times" for r, x in ratios]
+    verdict = "met for every biped" if all(x <= 2.5 for _, x in ratios) else "not met for every biped"
+    return f"{how}, {verdict} ({', '.join(words)})"
 
 
 def _state(row: dict, *names: str) -> str:

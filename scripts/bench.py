@@ -94,9 +94,10 @@ BODY_ROWS = (
 
 
 def bench_bodies(repeat: int) -> list[dict]:
-    """One stride map, the exact and the central-difference monodromy of bodies with several feet
-    on the Python path and the compiled core, beside a one-legged hopper's map (CHLS, its stored
-    guess) on the same engines in the same rounds."""
+    """One stride map (at the bodies' default tolerances and at the hoppers', rtol 1e-8 and atol
+    1e-10), the exact and the central-difference monodromy of bodies with several feet on the
+    Python path and the compiled core, beside a one-legged hopper's map (CHLS, its stored guess,
+    at the hoppers' tolerances) on the same engines in the same rounds."""
     from hopper_pin.gaits import search_start
     from hopper_pin.hybrid import Section, Symmetry
     from hopper_pin.maps import BodySection, StrideMap, central_jacobian
@@ -119,23 +120,28 @@ def bench_bodies(repeat: int) -> list[dict]:
         mode = frozenset() if section == "apex" else start.mode
         s = start.guess if state is None else list(state)
         for engine in engines:
-            P = StrideMap(BodySection(body, Section.parse(section, body), mode),
-                          symmetry=Symmetry.parse(start.symmetry, body) if start.symmetry else None, backend=engine)  # fmt: skip
+            layout = BodySection(body, Section.parse(section, body), mode)
+            symmetry = Symmetry.parse(start.symmetry, body) if start.symmetry else None
+            P = StrideMap(layout, symmetry=symmetry, backend=engine)
+            Q = StrideMap(layout, symmetry=symmetry, backend=engine, rtol=DEFAULT_RTOL, atol=DEFAULT_ATOL)
             s = list(s)
             labels.append((name, section, engine, len(s)))
             rows.append({
                 "map": lambda P=P, s=s: P(s),
+                "map_hopper_tol": lambda Q=Q, s=s: Q(s),
                 "exact": lambda P=P, s=s: P.jacobian(s),
                 "fd": lambda P=P, s=s: central_jacobian(P, s, [1e-6 * max(1.0, abs(v)) for v in s]),
             })  # fmt: skip
     found = []
-    print(f"{'robot':<20} {'section':<18} {'engine':<9} {'map':>10} {'exact DP':>10} {'fd DP':>10}")
+    keys = ("map", "map_hopper_tol", "exact", "fd")
+    print(
+        f"{'robot':<20} {'section':<18} {'engine':<9} {'map':>10} {'at 1e-8':>10} {'exact DP':>10} {'fd DP':>10}"
+    )
     for (name, section, engine, size), t in zip(labels, best_in_rounds(rows, repeat)):
-        cells = [f"{t[k] * 1e3:>7.3f} ms" if k in t else " " * 10 for k in ("map", "exact", "fd")]
+        cells = [f"{t[k] * 1e3:>7.3f} ms" if k in t else " " * 10 for k in keys]
         print(f"{name:<20} {section:<18} {engine:<9} " + " ".join(cells))
-        found.append({"robot": name, "section": section, "engine": engine, "section_size": size,
-                      "map_ms": t["map"] * 1e3, "exact_ms": t["exact"] * 1e3 if "exact" in t else None,
-                      "fd_ms": t["fd"] * 1e3 if "fd" in t else None})  # fmt: skip
+        found.append({"robot": name, "section": section, "engine": engine, "section_size": size}
+                     | {f"{k}_ms": t[k] * 1e3 if k in t else None for k in keys})  # fmt: skip
     return found
 
 

@@ -148,19 +148,19 @@ class BodyCore {
     // stance, two passes fewer than forwardKinematics and computeJointJacobians).
     pinocchio::crba(model_, data_, q, pinocchio::Convention::WORLD);
     data_.M.triangularView<Eigen::StrictlyLower>() = data_.M.transpose().triangularView<Eigen::StrictlyLower>();
-    const VectorXd h = pinocchio::nonLinearEffects(model_, data_, q, v);
+    const VectorXd& h = pinocchio::nonLinearEffects(model_, data_, q, v);
     const int k = (int)md.feet.size(), c = (int)md.free.size();
     for (int f = 0; f < k; ++f) {
       const pinocchio::JointIndex joint = model_.frames[contact_[md.feet[f]]].parentJoint;
       data_.a[joint] = data_.a_gf[joint] + data_.oMi[joint].actInv(pinocchio::Motion(model_.gravity));
     }
-    VectorXd tau = VectorXd::Zero(n_);
-    for (const Spring& s : springs_) tau[s.index] = s.force(q[s.index]);
+    tau_.setZero(n_);
+    for (const Spring& s : springs_) tau_[s.index] = s.force(q[s.index]);
     K_.setZero(c + 2 * k, c + 2 * k);
     rhs_.resize(c + 2 * k);
     for (int i = 0; i < c; ++i) {
       for (int j = 0; j < c; ++j) K_(i, j) = data_.M(md.free[i], md.free[j]);
-      rhs_[i] = tau[md.free[i]] - h[md.free[i]];
+      rhs_[i] = tau_[md.free[i]] - h[md.free[i]];
     }
     for (int f = 0; f < k; ++f) {
       const int frame = contact_[md.feet[f]];
@@ -482,7 +482,7 @@ class BodyCore {
   std::map<int, ModeData> modes_;
   int n_ = 0;
   pinocchio::Data::Matrix6x J6_;
-  VectorXd rhs_, raw_, kin_q_, solved_y_, solved_qdd_, solved_lam_;
+  VectorXd rhs_, raw_, tau_, kin_q_, solved_y_, solved_qdd_, solved_lam_;
   int solved_mask_ = -1;
   MatrixXd K_;
   SmallLU lu_;
