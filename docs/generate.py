@@ -613,7 +613,8 @@ def bodies(data: dict) -> str:
         ["SLIP biped: walking on the energy level 820 J", _state(sl["walk_820"], "z", "xdot") + "; "
          + _multipliers(sl["walk_820"]), "-"],
         ["SLIP biped: stability changes in leg stiffness at 820 J (N/m)",
-         "; ".join([f"{s['label']} {s['value']:.6g}" for s in sl["stiffness"]["special"]] + [sl["stiffness"]["message"]]),
+         "; ".join([f"{s['label']} {s['value']:.6g}" for s in sl["stiffness"]["special"]] + [sl["stiffness"]["message"]])
+         + "".join(f"; stable from {lo:.6g} to {hi:.6g}" for lo, hi in sl["stiffness"].get("stable", [])),
          "a stable walking range in stiffness"],
         ["SLIP biped, 68 degrees: running, apex 1.0 m", _state(sl["run"], "z", "xdot") + "; " + _multipliers(sl["run"]),
          "about 4.5 m/s"],

@@ -58,10 +58,16 @@ def stored_gait(body, **changes):
                           symmetry=start.symmetry)  # fmt: skip
 
 
+SPECIAL = ("LP", "BP", "PD", "NS", "SC")
+"""The labels of a branch's stability changes (a stretch of stable points ends at one)."""
+
+
 def branch(
     body, gait, parameter: str, direction: float, bounds, ds: float, ds_max: float, points: int
 ) -> dict:
-    """``gait`` of ``body`` followed through ``parameter``: its special points and how it ended."""
+    """``gait`` of ``body`` followed through ``parameter``: its special points, how it ended and
+    the stretches of stable points (their parameter's least and largest values, a special point
+    next to a stretch's end its bound)."""
     fix = {n: v for n, v in zip(gait.names, gait.x) if n in gait.fixed}
     if "energy" in gait.fixed:
         fix["energy"] = gait.energy
@@ -71,8 +77,23 @@ def branch(
     rows = body_branch_rows(problem, label_footfall_changes(problem, b))
     special = [{"label": r["label"], "value": r["value"], "unstable": r["unstable"], "gait": r["gait"]}
                for r in rows if r["label"] and r["label"] != "EP"]  # fmt: skip
+    stable, run, before = [], [], None
+    for r in rows + [{"stable": False, "value": None, "label": ""}]:  # the stretches of stable points
+        if r["stable"]:  # with the special point just before or after a stretch, where it bounds it
+            run += (
+                [before["value"]] if not run and before is not None and before["label"] in SPECIAL else []
+            ) + [r["value"]]
+        elif run:
+            stable.append(
+                [
+                    min(run + ([r["value"]] if r["label"] in SPECIAL else [])),
+                    max(run + ([r["value"]] if r["label"] in SPECIAL else [])),
+                ]
+            )
+            run = []
+        before = r
     return {"parameter": parameter, "from": rows[0]["value"], "to": rows[-1]["value"], "points": len(rows),
-            "special": special, "message": b.message}  # fmt: skip
+            "special": special, "message": b.message, "stable": stable}  # fmt: skip
 
 
 def compass(short: bool) -> dict:

@@ -169,6 +169,36 @@ def test_branch_switching_at_a_transcritical_branch_point():
     assert min(p.parameter for p in other.points) < -0.5 < 0.5 < max(p.parameter for p in other.points)
 
 
+class _FailingNear(_Map):
+    """A map whose evaluation fails within ``radius`` of ``lam0`` (as a body's corrector does at a
+    branch point, where the augmented Jacobian is singular)."""
+
+    def __init__(self, P, DP, DPdlam, lam0, radius):
+        super().__init__(P, DP, DPdlam)
+        self.lam0, self.radius = lam0, radius
+
+    def residual(self, u):
+        return None if abs(u[-1] - self.lam0) < self.radius else super().residual(u)
+
+
+def test_a_branch_point_the_corrector_cannot_reach_is_labelled_with_how_far_off_it_may_be():
+    # the transcritical crossing of z = 0 and z = lam at (0, 0), the map failing within 1e-4 of it
+    trans = _FailingNear(
+        lambda z, lam: z + z * (lam - z) / 2,
+        lambda z, lam: np.array([[1 + (lam - 2 * z[0]) / 2]]),
+        lambda z, lam: z / 2,
+        0.0,
+        1e-4,
+    )
+    branch = continue_branch(trans, np.array([0.0, -1.0]), ds=0.1, max_points=30, bounds=(-1, 1))
+    (bp,) = [p for p in branch.points if p.label == "BP"]
+    assert 1e-4 <= abs(bp.parameter) < 1e-3
+    said = branch.message.split("BP at ")[1]
+    within = float(said.split("to about +-")[1].split(" ")[0])
+    assert abs(bp.parameter) <= 1.5 * within and within < 1e-2  # the true point lies that far, as said
+    assert branch.points[-1].parameter > 0.5  # the branch goes on past it
+
+
 def test_branch_switching_at_period_doubling_onto_the_period_two_branch():
     from hopper_pin.continuation import doubling_tangent, switch_branch
 

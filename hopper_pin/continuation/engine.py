@@ -8,7 +8,9 @@ failed ones, within ``[ds_min, ds_max]``.
 
 Special points (AUTO's labels) are detected by a sign change of a test function between two
 consecutive points and located by the Illinois method on the arclength, each corrector solve a
-point of the branch: ``LP`` (fold: the ``lam`` component of the tangent), ``BP`` (branch point:
+point of the branch (where the corrector fails near the point, at a branch point whose augmented
+Jacobian is singular, the bracket is narrowed by bisection as far as it converges, and the
+branch's message says how far off the point may be): ``LP`` (fold: the ``lam`` component of the tangent), ``BP`` (branch point:
 the determinant of the augmented Jacobian ``[[F_z, F_lam], [t^T]]``), ``PD`` (period doubling:
 ``det(DP + I)``, a multiplier through -1), ``NS`` (Neimark-Sacker: ``prod(|mu|^2 - 1)`` over the
 complex pairs, compared only between points with as many pairs), ``SC`` (stability change:
@@ -41,6 +43,9 @@ STEP_TOLERANCE = 1e-9
 is of central differences may set a looser ``step_tolerance`` of its own."""
 CHORD_ITERATIONS = 3
 """Chord iterations allowed per Newton iteration of ``max_corrector``."""
+APPROACHES = 6
+"""Where the corrector fails at a trial of a special point's location, the points halfway
+towards an end of the bracket tried in turn (each halving the distance)."""
 LABELS = ("EP", "LP", "BP", "PD", "NS", "SC", "NG", "EN", "ET", "EL", "FS")
 MONITORS = {
     "NG": "the minimum vertical ground force in stance changes sign (the onset of a pulling ground)",
@@ -191,9 +196,16 @@ def continue_branch(
                     f"{label} between {prev.parameter:.6g} and {new.parameter:.6g} withheld ({why})"
                 )
                 continue
-            located = _locate(problem, prev, step, label, tol, max_corrector)
+            located, within = _locate(problem, prev, step, label, tol, max_corrector)
             if located is not None:
                 found.append(located)
+                if within is not None:
+                    digits = max(3, int(np.ceil(np.log10(max(abs(located.parameter), 1e-300) / within))) + 1)
+                    withheld.append(
+                        f"{label} at {located.parameter:.{digits}g} located to about +-{within:.2g} (near it the "
+                        "corrector fails or the test function jumps across zero, the branch's Jacobian singular; the "
+                        f"point's test value {located.tests[label]:.2g} is that far from zero at its slope around)"
+                    )
             else:
                 withheld.append(
                     f"{label} between {prev.parameter:.6g} and {new.parameter:.6g} not located (its corrector failed)"
@@ -357,29 +369,58 @@ def _corrector(
 
 def _locate(
     problem, prev: BranchPoint, ds: float, label: str, tol: float, max_iter: int
-) -> BranchPoint | None:
+) -> tuple[BranchPoint | None, tuple[float, float] | None]:
     """The special point ``label`` between ``prev`` (s = 0) and s = ``ds``: the Illinois method
-    on the test function, until the bracket spans less than ``1e-8`` relative in the parameter."""
+    on the test function, until the bracket spans less than ``1e-8`` relative in the parameter.
+    Where the corrector fails at a trial (near a branch point, whose augmented Jacobian is
+    singular), points halfway towards either end of the bracket are tried instead (at most
+    :data:`APPROACHES` towards each); where they fail too, the bracket's end
+    nearer the root is the point. Returned with how far from the root its test value puts it at
+    the test function's slope between ``prev`` and the far end (:func:`_off`; None at a root).
+    None (and None) where the far end does not converge."""
     end = _corrector(problem, prev, ds, tol, max_iter)
     if end is None:
-        return None
+        return None, None
     (a, fa, pa), (b, fb, pb) = (0.0, prev.tests[label], prev), (ds, end.tests[label], end)
+    slope = abs((fb - fa) / (pb.parameter - pa.parameter)) if pb.parameter != pa.parameter else 0.0
     for _ in range(60):
         s = b - fb * (b - a) / (fb - fa)
         p = _corrector(problem, prev, s, tol, max_iter, label)
+        trial = s
+        for end_s in (a, b) if p is None else ():  # halfway towards each end in turn, the root's far side too
+            for _ in range(APPROACHES):
+                s = 0.5 * (s + end_s)
+                p = _corrector(problem, prev, s, tol, max_iter, label)
+                if p is not None:
+                    break
+            if p is not None:
+                break
+            s = trial
         if p is None:
-            return None
+            near = replace(pb if abs(fb) <= abs(fa) else pa, label=label)
+            return near, _off(near, label, slope) or abs(pb.parameter - pa.parameter)
         f = p.tests[label]
         if f == 0.0:
-            return p
+            return p, None
         if f * fb < 0:
             a, fa, pa = b, fb, pb
         else:
             fa /= 2.0
         b, fb, pb = s, f, p
         if abs(pb.parameter - pa.parameter) <= 1e-8 * max(1.0, abs(pb.parameter)):
-            return pb if abs(fb) <= abs(fa) else replace(pa, label=label)
-    return pb
+            near = pb if abs(fb) <= abs(fa) else replace(pa, label=label)
+            return near, _off(near, label, slope)
+    return pb, _off(pb, label, slope)
+
+
+def _off(point: BranchPoint, label: str, slope: float) -> float | None:
+    """How far (in the parameter) ``point``'s test value puts it from the root at ``slope``,
+    where that is more than 1e-6 relative (a test function that jumps across its sign change,
+    as a branch point's does where the tangent turns over); None for a root."""
+    if not slope > 0:
+        return None
+    off = abs(point.tests[label]) / slope
+    return off if off > 1e-6 * max(1.0, abs(point.parameter)) else None
 
 
 # ---------------------------------------------------------------- branch switching
