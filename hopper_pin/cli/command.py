@@ -49,7 +49,10 @@ class Invocation:
 
 def parser() -> Parser:
     """The ``hopper`` parser with every subcommand (builds without importing the library)."""
-    p = Parser(prog="hopper", description="Passive gaits of one-legged hopping robots (hopper-pin).")
+    p = Parser(
+        prog="hopper",
+        description="Passive gaits of legged bodies from URDF: one-legged hoppers and bodies with several feet (hopper-pin).",
+    )
     p.add_argument(
         "--version", action=_Version, nargs=0, help="show the version and the compiled core's status"
     )

@@ -49,7 +49,7 @@ def add_parser(sub) -> None:
     p = sub.add_parser(
         "plot",
         parents=[shared_options(models=False, json_output=False, progress=True)],
-        help="the paper's figures",
+        help="a gait's figures (a hopper's: the paper's)",
         description="The paper's figures for one or several models, as PNG and PDF.",
     )
     src = p.add_mutually_exclusive_group()

@@ -29,7 +29,7 @@ def add_parser(sub) -> None:
     p = sub.add_parser(
         "simulate",
         parents=[shared_options()],
-        help="simulate from an apex state",
+        help="simulate a hopper from an apex state",
         description="Simulate the hybrid dynamics from an apex state and print each apex reached.",
     )
     add_apex(p)

@@ -120,7 +120,7 @@ def add_parser(sub) -> None:
     p = sub.add_parser(
         "stabilize",
         parents=[shared_options(tolerances=False)],
-        help="keep a gait hopping over uneven ground with step-to-step feedback (LQR, MPC or deadbeat)",
+        help="keep an unstable gait alive with step-to-step feedback (a hopper over uneven ground: LQR, MPC or deadbeat; a body: LQR or deadbeat)",
         description="Find the gait whose whole state comes back with energy inputs within the step, "
         "linearize the step map there, design a law and run the closed loop over uneven ground. On a body "
         "with several feet (--urdf): find its gait, linearize its section map in inputs set at the section "

@@ -44,8 +44,7 @@ is of central differences may set a looser ``step_tolerance`` of its own."""
 CHORD_ITERATIONS = 3
 """Chord iterations allowed per Newton iteration of ``max_corrector``."""
 APPROACHES = 6
-"""Where the corrector fails at a trial of a special point's location, the points halfway
-towards an end of the bracket tried in turn (each halving the distance)."""
+"""Where a special point's corrector fails at a trial, how many points towards each end are tried."""
 LABELS = ("EP", "LP", "BP", "PD", "NS", "SC", "NG", "EN", "ET", "EL", "FS")
 MONITORS = {
     "NG": "the minimum vertical ground force in stance changes sign (the onset of a pulling ground)",
@@ -188,28 +187,7 @@ def continue_branch(
         if not bounds[0] <= new.parameter <= bounds[1]:
             message = f"the parameter left [{bounds[0]:g}, {bounds[1]:g}]"
             break
-        found = []
-        for label in _crossed(prev.tests, new.tests) if locate else []:
-            why = _undecidable(label, prev, new)
-            if why:
-                withheld.append(
-                    f"{label} between {prev.parameter:.6g} and {new.parameter:.6g} withheld ({why})"
-                )
-                continue
-            located, within = _locate(problem, prev, step, label, tol, max_corrector)
-            if located is not None:
-                found.append(located)
-                if within is not None:
-                    digits = max(3, int(np.ceil(np.log10(max(abs(located.parameter), 1e-300) / within))) + 1)
-                    withheld.append(
-                        f"{label} at {located.parameter:.{digits}g} located to about +-{within:.2g} (near it the "
-                        "corrector fails or the test function jumps across zero, the branch's Jacobian singular; the "
-                        f"point's test value {located.tests[label]:.2g} is that far from zero at its slope around)"
-                    )
-            else:
-                withheld.append(
-                    f"{label} between {prev.parameter:.6g} and {new.parameter:.6g} not located (its corrector failed)"
-                )
+        found = _special_points(problem, prev, new, step, tol, max_corrector, withheld) if locate else []
         branch.points += sorted(found, key=lambda p: float((p.u - prev.u) @ prev.tangent))  # along the branch
         if prev.unstable != new.unstable and not _crossed(prev.tests, new.tests):
             new = _relabel(new, "SC")
@@ -229,6 +207,33 @@ def continue_branch(
         )
     branch.message = "; ".join([message, *withheld])
     return branch
+
+
+def _special_points(problem, prev: BranchPoint, new: BranchPoint, step: float, tol: float, max_corrector: int,
+                    withheld: list[str]) -> list[BranchPoint]:  # fmt: skip
+    """The special points whose tests change sign from ``prev`` to ``new`` (``step`` on), located;
+    what is undecidable, not located or located roughly, said in ``withheld``."""
+    found = []
+    for label in _crossed(prev.tests, new.tests):
+        why = _undecidable(label, prev, new)
+        if why:
+            withheld.append(f"{label} between {prev.parameter:.6g} and {new.parameter:.6g} withheld ({why})")
+            continue
+        located, within = _locate(problem, prev, step, label, tol, max_corrector)
+        if located is None:
+            withheld.append(
+                f"{label} between {prev.parameter:.6g} and {new.parameter:.6g} not located (its corrector failed)"
+            )
+            continue
+        found.append(located)
+        if within is not None:
+            digits = max(3, int(np.ceil(np.log10(max(abs(located.parameter), 1e-300) / within))) + 1)
+            withheld.append(
+                f"{label} at {located.parameter:.{digits}g} located to about +-{within:.2g} (near it the "
+                "corrector fails or the test function jumps across zero, the branch's Jacobian singular; the "
+                f"point's test value {located.tests[label]:.2g} is that far from zero at its slope around)"
+            )
+    return found
 
 
 def _undecidable(label: str, a: BranchPoint, b: BranchPoint) -> str:
