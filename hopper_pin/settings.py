@@ -47,6 +47,7 @@ to within this (its integration error is far smaller; a walker given a wrong spe
 SCAN_POINTS = 1024
 """States a body's scan ranks by default (``gaits/body_starts.py``; a power of 2 for Sobol's balance)."""
 MAX_SCAN_POINTS = 65536
+"""The most states a body's scan takes (``--scan-points``)."""
 SCAN_CANDIDATES = 8
 """The best states of a body's scan that Newton starts from, in turn until one finds a cycle."""
 DEFAULT_MAX_SPEED_MISMATCH = 1e-3

@@ -285,7 +285,7 @@ def test_find_gait_on_a_body_writes_its_json(tmp_path, capsys):
     out = tmp_path / "walk.json"
     assert main(["find-gait", "--urdf", str(COMPASS), "--json", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "gait: walk" in text and "stable" in text and "3; 4 below" in text
+    assert "gait: walk" in text and "stable" in text and "multipliers of the map: 3, and 4 below" in text
     data = json.loads(out.read_text())
     assert data["kind"] == "body_gait" and data["gait"] == "walk" and data["section"] == "touchdown:right"
     assert data["symmetry"] == "left=right" and data["robot"]["sha256"] and data["footfalls"]["events"]

@@ -81,8 +81,10 @@ def test_the_cores_guards_and_flows_are_the_ones_the_python_path_writes(name, en
                 assert np.allclose(core.core.flow(y, core.mask(mode)), flow, rtol=1e-11, atol=1e-11)
                 # the events' systems on the core: forces, the impact pinning the mode's feet, energy
                 assert np.allclose(core.dyn.solve(y, mode)[1], lam, rtol=1e-11, atol=1e-9)
-                for a, b in zip(walk.dyn.impact(y, down), core.dyn.impact(y, down)):
-                    assert np.allclose(a, b, rtol=1e-11, atol=1e-11)
+                airborne = walk.dyn.hold(y, frozenset())  # a touchdown's state: held as in the flight before
+                for state in (y, airborne):
+                    for a, b in zip(walk.dyn.impact(state, down), core.dyn.impact(state, down)):
+                        assert np.allclose(a, b, rtol=1e-11, atol=1e-11)
                 assert core.dyn.energy(y) == pytest.approx(walk.dyn.energy(y), rel=1e-13, abs=1e-12)
                 exact = walk.derivatives.flow_jacobian(y, mode)
                 assert np.abs(core.core.flow_jacobian(y, core.mask(mode)) - exact).max() < 1e-11 * max(

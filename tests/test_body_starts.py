@@ -71,15 +71,23 @@ def test_the_scan_is_reproducible_on_the_section_and_the_same_on_an_executor():
     assert np.all((lo <= a.points[:, 1]) & (a.points[:, 1] <= hi))
 
 
-def test_a_held_energy_puts_every_scanned_state_on_that_energy():
-    body = load_body(EXAMPLES / "slip_biped.urdf")
-    layout = section(body, "midstance:left", ["left"])
-    found = scan_body(layout, {"energy": 820.0}, symmetry=Symmetry.parse("left=right", body), points=16)
+@pytest.mark.parametrize(
+    "name, sec, mode, energy",
+    [
+        ("slip_biped.urdf", "midstance:left", ["left"], 820.0),
+        ("compass_gait.urdf", "touchdown:right", ["right"], 150.0),
+    ],
+)
+def test_a_held_energy_puts_every_scanned_state_on_that_energy_moving_forward(name, sec, mode, energy):
+    # the compass gait's rates couple with its speed in the impact's projection: roots of both signs
+    body = load_body(EXAMPLES / name)
+    layout = section(body, sec, mode)
+    found = scan_body(layout, {"energy": energy}, symmetry=Symmetry.parse("left=right", body), points=64)
     P = StrideMap(layout, backend="python")
     kept = found.points[np.all(np.isfinite(found.points), axis=1)]
-    assert len(kept) > 0
+    assert 0 < len(kept) < 64 or name == "slip_biped.urdf"
     for s in kept:
-        assert P.dyn.energy(P.start(s)) == pytest.approx(820.0, rel=1e-12)
+        assert P.dyn.energy(P.start(s)) == pytest.approx(energy, rel=1e-12)
         assert s[layout.position("xdot")] > 0
 
 
@@ -127,7 +135,26 @@ def test_scan_points_are_checked_refused_for_a_hopper_and_an_unreachable_energy_
         "--quiet",
     ]
     assert main(low + ["--workers", "1"]) == 2
-    assert "--fix energy=100: no state of the scan's 16" in capsys.readouterr().err
+    assert "the held energy 100 J: no state of the scan's 16" in capsys.readouterr().err
+
+
+def test_a_scan_with_a_free_parameter_ranks_by_newtons_equations_even_with_every_coordinate_held():
+    body = load_body(EXAMPLES / "bounding_quadruped.urdf", {"back.attack": 0.3997, "front.attack": 0.33})
+    layout = section(body, "apex")
+    fix = {"z": 0.36, "theta": 0.0, "xdot": 1.5, "thetadot": 0.0}
+    found = scan_body(layout, fix, points=64, free=1)
+    assert len(found.points) == 1 and found.box == {}  # nothing to scan: the one state, its equation kept
+    assert np.isfinite(found.residuals[0])
+    P = StrideMap(layout)
+    assert found.residuals[0] == pytest.approx(abs(P(found.points[0])[3] - 0.0), rel=1e-9)  # thetadot's row
+
+
+def test_a_walker_searched_on_the_apex_without_a_start_is_told_to_pick_its_section(tmp_path, capsys):
+    robot = without_start("compass_gait.urdf", tmp_path)
+    assert main(["find-gait", "--urdf", str(robot), "--scan-points", "32", "--workers", "1", "--quiet"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "every one of the scan's 32 states on the section apex falls" in err[0]
+    assert "--section touchdown:FOOT" in err[0]
 
 
 @pytest.mark.slow  # four scans of 1024 states and their Newton runs

@@ -38,6 +38,7 @@ def test_fold_is_found_at_its_parameter():
     # at the fold, where dz/dlam is infinite)
     assert max(abs(p.parameter - p.u[0] ** 2) / np.hypot(2 * p.u[0], 1.0) for p in branch.points) < 1e-9
     assert branch.points[-1].u[0] < 0  # round the fold onto the other half
+    assert "located to about" not in branch.message  # located to 1e-8: nothing to qualify
 
 
 def test_logistic_period_doubling_at_three():

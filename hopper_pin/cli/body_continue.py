@@ -33,7 +33,9 @@ def add_body_options(p: argparse.ArgumentParser, fix_help: str = "hold a section
 
     g = p.add_argument_group("bodies with several feet (hopper_pin.load_body)")
     g.add_argument(
-        "--section", default=None, help="apex, touchdown:FOOT or midstance:FOOT (default: the stored start's)"
+        "--section",
+        default=None,
+        help="apex, touchdown:FOOT or midstance:FOOT (default: the stored start's, else apex)",
     )
     g.add_argument("--stance", default=None, metavar="FEET", help="the feet on the ground at the section")
     g.add_argument("--symmetry", default=None, metavar="A=B", help="the half-stride map and this relabeling")

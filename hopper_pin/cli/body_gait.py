@@ -11,7 +11,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from hopper_pin.cli.common import UsageError, check_shared, overrides, pool, positive, progress_bar, workers
+from hopper_pin.cli.common import (
+    NoResult,
+    UsageError,
+    check_shared,
+    overrides,
+    pool,
+    positive,
+    progress_bar,
+    workers,
+)
 from hopper_pin.errors import InputError
 from hopper_pin.settings import BODY_MAX_MISMATCH, MAX_SCAN_POINTS, MAX_SPEED, SCAN_POINTS, NewtonOptions
 
@@ -111,6 +120,10 @@ def settings(args: argparse.Namespace, desc) -> BodyGaitSettings:
     if not (bound >= 0 and math.isfinite(bound)):
         raise UsageError(f"--max-speed-mismatch: expected a number >= 0, got {bound}")
     maps = check_shared(args, body=True)
+    if not 1 <= args.scan_points <= MAX_SCAN_POINTS:
+        raise UsageError(
+            f"--scan-points: expected a whole number from 1 to {MAX_SCAN_POINTS}, got {args.scan_points}"
+        )
     for name in ("tol", "eps"):
         positive(f"--{name}", getattr(args, name))
     if not 0 < args.rho <= 1:
@@ -122,10 +135,6 @@ def settings(args: argparse.Namespace, desc) -> BodyGaitSettings:
     if free is not None:
         body.value(free)
     start = body_search(args, body, required=False)
-    if not 1 <= args.scan_points <= MAX_SCAN_POINTS:
-        raise UsageError(
-            f"--scan-points: expected a whole number from 1 to {MAX_SCAN_POINTS}, got {args.scan_points}"
-        )
     return BodyGaitSettings(
         body, start.section, start.mode, start.symmetry, args.contact or "unilateral", start.guess, start.fix, free,
         maps.rtol, maps.atol, NewtonOptions(args.rho, args.tol, args.max_iter, args.eps), args.analysis != "fixed_point",
@@ -134,18 +143,31 @@ def settings(args: argparse.Namespace, desc) -> BodyGaitSettings:
     )  # fmt: skip
 
 
+def gait(s: BodyGaitSettings, monodromy: bool | None = None):
+    """The search of ``s`` (``hopper_pin.gaits.search_body_gait``: from its start, by a scan where
+    it has none or that finds no cycle, on ``s.workers`` with a progress bar unless quiet), with
+    the monodromy where ``monodromy`` (None: as ``s`` says)."""
+    from hopper_pin.gaits import NoStart, SearchStart, search_body_gait
+
+    start = SearchStart(s.section, s.stance, s.symmetry, s.fix, s.guess, s.origin)
+    scans = s.origin != "guess"  # a pool and a progress bar only where a scan may run
+    with pool(s.workers if scans else 1) as executor, progress_bar(s.quiet or not scans, "scan") as progress:
+        try:
+            return search_body_gait(
+                s.body, start, points=s.scan_points, executor=executor, progress=progress, free=s.free,
+                contact=s.contact, rtol=s.rtol, atol=s.atol, newton=s.solver,
+                monodromy=s.monodromy if monodromy is None else monodromy, max_mismatch=s.max_mismatch,
+                method=s.method, backend=s.backend,
+            )  # fmt: skip
+        except NoStart as exc:
+            raise NoResult(f"{s.body.name}: {exc}") from None
+
+
 def run(s: BodyGaitSettings) -> int:
-    from hopper_pin.gaits import SearchStart, search_body_gait
     from hopper_pin.io import body_gait_to_json, write
     from hopper_pin.viz import body_gait_table
 
-    start = SearchStart(s.section, s.stance, s.symmetry, s.fix, s.guess, s.origin)
-    with pool(s.workers) as executor, progress_bar(s.quiet, "scan") as progress:
-        result = search_body_gait(
-            s.body, start, points=s.scan_points, executor=executor, progress=progress, free=s.free, contact=s.contact,
-            rtol=s.rtol, atol=s.atol, newton=s.solver, monodromy=s.monodromy, max_mismatch=s.max_mismatch,
-            method=s.method, backend=s.backend,
-        )  # fmt: skip
+    result = gait(s)
     print(body_gait_table(result, s.max_mismatch))
     if s.json:
         write(s.json, body_gait_to_json(result, s.body))

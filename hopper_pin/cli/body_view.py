@@ -115,18 +115,13 @@ def settings(args: argparse.Namespace, desc, max_frames: int) -> BodyViewSetting
 
 
 def recorded_gait(s: BodyGaitSettings) -> tuple[BodyGait, Body, StrideMap, Stride]:
-    """The gait of ``s`` (find-gait's search, fixed point only), its body (with a free
+    """The gait of ``s`` (find-gait's search, its scan included, fixed point only), its body (with a free
     parameter's value), its map recording, and the map's period from the fixed point, recorded
     (``Stride.pieces``). NoResult where no periodic gait is found."""
-    from hopper_pin.gaits import find_body_gait
     from hopper_pin.hybrid import Section, Symmetry
     from hopper_pin.maps import BodySection, StrideMap
 
-    gait = find_body_gait(
-        s.body, s.guess, section=s.section, mode=s.stance, fix=dict(s.fix), free=s.free, symmetry=s.symmetry,
-        contact=s.contact, rtol=s.rtol, atol=s.atol, newton=s.solver, monodromy=False,
-        method=s.method, backend=s.backend,
-    )  # fmt: skip
+    gait = body_gait.gait(s, monodromy=False)
     if not gait.success or not gait.closure <= s.max_mismatch:
         why = gait.message if not gait.success else f"the state comes back to within {gait.closure:.3g} only"
         raise NoResult(f"no gait found for {s.body.name} ({why}); give --guess")

@@ -451,7 +451,7 @@ def add_guess(p: argparse.ArgumentParser) -> None:
         "--guess",
         help="the start: a hopper's apex state z,theta,phi,xdot,thetadot,phidot (xdot is set to --speed) or a "
         "body's section state in the order of its section's coordinates, or a find-gait --json result FILE "
-        "(default: the file's stored guess, else, for a hopper, a scan)",
+        "(default: the file's stored guess; where there is none, or it finds no cycle, a scan)",
     )
 
 

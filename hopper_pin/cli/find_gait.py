@@ -37,6 +37,8 @@ from hopper_pin.settings import (
     BODY_MAX_MISMATCH,
     DEFAULT_EPS,
     DEFAULT_MAX_SPEED_MISMATCH,
+    MAX_SCAN_POINTS,
+    SCAN_CANDIDATES,
     SCAN_POINTS,
     NewtonOptions,
 )
@@ -72,7 +74,8 @@ def add_parser(sub) -> None:
         "find-gait",
         parents=[shared_options(progress=True)],
         help="find a passive limit cycle",
-        description="Find a passive limit cycle by Newton's method on the apex Poincare map.",
+        description="Find a passive limit cycle by Newton's method on a Poincare map: a hopper's apex map, or a "
+        "body's stride map on its section (from the file's stored start, --guess, or a scan of the section).",
     )
     add_speed(p, bodies=True)
     add_guess(p)
@@ -119,8 +122,9 @@ def add_parser(sub) -> None:
         type=int,
         default=SCAN_POINTS,
         metavar="N",
-        help=f"a body with several feet: the states its scan ranks where no start is given or the stored one "
-        f"finds no cycle (default {SCAN_POINTS})",
+        help=f"a body with several feet: how many states (1 to {MAX_SCAN_POINTS}) its scan of the section ranks, "
+        "where no --guess is given and the file's stored start is missing or finds no cycle; Newton starts from the "
+        f"best {SCAN_CANDIDATES} in turn (default {SCAN_POINTS}; the box: docs' how-to on bodies)",
     )
     add_workers(p, "the scan")
     p.set_defaults(module=__name__)
@@ -147,7 +151,9 @@ def settings(args: argparse.Namespace) -> FindGaitSettings | BodyGaitSettings:
     if desc.is_body:
         return body_gait.settings(args, desc)
     if args.scan_points != SCAN_POINTS:
-        raise UsageError("--scan-points: a body's scan (several feet); a hopper's scan is its fixed grid")
+        raise UsageError(
+            "--scan-points: not for a hopper (its scan is a fixed grid); a body with several feet takes it"
+        )
     speed, monodromy = hopper_options(args)
     maps = check_shared(args)
     for name in ("tol", "eps"):

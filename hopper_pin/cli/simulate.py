@@ -6,7 +6,15 @@ import argparse
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from hopper_pin.cli.common import MapOptions, UsageError, add_apex, check_shared, load_hopper, shared_options
+from hopper_pin.cli.common import (
+    MapOptions,
+    UsageError,
+    add_apex,
+    check_shared,
+    load_hopper,
+    robot_description,
+    shared_options,
+)
 
 if TYPE_CHECKING:
     import numpy as np
@@ -41,6 +49,12 @@ def settings(args: argparse.Namespace) -> SimulateSettings:
     if args.steps < 1:
         raise UsageError(f"--steps: expected a whole number >= 1, got {args.steps}")
     maps = check_shared(args)
+    desc = robot_description(args, "chls")
+    if desc.is_body:
+        raise UsageError(
+            f"{desc.source}: a body with several feet: hopper simulate runs a one-footed hopper from its apex; a body's "
+            "gait: hopper find-gait, view, plot, continue, atlas or stabilize"
+        )
     hopper = load_hopper(args, "chls")
     if args.apex is not None:
         apex = hopper.layout.parse(args.apex)

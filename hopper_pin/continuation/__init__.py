@@ -11,10 +11,7 @@ from hopper_pin.continuation.engine import (
     BranchProblem,
     both_ways,
     continue_branch,
-    crossing_tangent,
-    doubling_tangent,
     evaluate_point,
-    switch_branch,
 )
 from hopper_pin.continuation.gait_branches import (
     DoubledGaitBranch,
@@ -22,6 +19,7 @@ from hopper_pin.continuation.gait_branches import (
     branch_rows,
     switch_gait_branch,
 )
+from hopper_pin.continuation.switching import crossing_tangent, doubling_tangent, switch_branch
 
 __all__ = [
     "BodyBranch",

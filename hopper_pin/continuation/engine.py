@@ -43,6 +43,9 @@ STEP_TOLERANCE = 1e-9
 is of central differences may set a looser ``step_tolerance`` of its own."""
 CHORD_ITERATIONS = 3
 """Chord iterations allowed per Newton iteration of ``max_corrector``."""
+JUMP = 1e-3
+"""A located special point's test function jumps across zero (the tangent turning over at a
+branch point) where the bracket's ends keep more than this of its size at the step's ends."""
 APPROACHES = 6
 """Where a special point's corrector fails at a trial, how many points towards each end are tried."""
 LABELS = ("EP", "LP", "BP", "PD", "NS", "SC", "NG", "EN", "ET", "EL", "FS")
@@ -177,7 +180,7 @@ def continue_branch(
     withheld: list[str] = []
     while len(branch.points) < max_points:
         prev = branch.points[-1]
-        new = _corrector(problem, prev, step, tol, max_corrector)
+        new = corrector(problem, prev, step, tol, max_corrector)
         if new is None:
             step /= 2
             if step < ds_min:
@@ -188,6 +191,14 @@ def continue_branch(
             message = f"the parameter left [{bounds[0]:g}, {bounds[1]:g}]"
             break
         found = _special_points(problem, prev, new, step, tol, max_corrector, withheld) if locate else []
+        for same in [
+            f for f in found if np.array_equal(f.u, prev.u) or np.allclose(f.u, new.u, rtol=1e-12, atol=0)
+        ]:
+            found.remove(same)  # a bracket's end: the point itself, labelled
+            if np.array_equal(same.u, prev.u):
+                branch.points[-1] = _relabel(prev, same.label)
+            else:
+                new = _relabel(new, same.label)
         branch.points += sorted(found, key=lambda p: float((p.u - prev.u) @ prev.tangent))  # along the branch
         if prev.unstable != new.unstable and not _crossed(prev.tests, new.tests):
             new = _relabel(new, "SC")
@@ -318,7 +329,7 @@ def evaluate_point(
     return BranchPoint(u.copy(), mu, t, _tests(J, t, mu, monitors), nit, float(np.abs(r).max()), label, J)
 
 
-def _corrector(
+def corrector(
     problem, prev: BranchPoint, s: float, tol: float, max_iter: int, label: str = ""
 ) -> BranchPoint | None:
     """The branch point at arclength ``s`` along ``prev``'s tangent (None if it fails).
@@ -374,28 +385,29 @@ def _corrector(
 
 def _locate(
     problem, prev: BranchPoint, ds: float, label: str, tol: float, max_iter: int
-) -> tuple[BranchPoint | None, tuple[float, float] | None]:
+) -> tuple[BranchPoint | None, float | None]:
     """The special point ``label`` between ``prev`` (s = 0) and s = ``ds``: the Illinois method
     on the test function, until the bracket spans less than ``1e-8`` relative in the parameter.
     Where the corrector fails at a trial (near a branch point, whose augmented Jacobian is
     singular), points halfway towards either end of the bracket are tried instead (at most
     :data:`APPROACHES` towards each); where they fail too, the bracket's end
     nearer the root is the point. Returned with how far from the root its test value puts it at
-    the test function's slope between ``prev`` and the far end (:func:`_off`; None at a root).
-    None (and None) where the far end does not converge."""
-    end = _corrector(problem, prev, ds, tol, max_iter)
+    the test function's slope between ``prev`` and the far end where the corrector failed or the
+    test function jumps (:func:`_off`; None at a root). None (and None) where the far end does
+    not converge."""
+    end = corrector(problem, prev, ds, tol, max_iter)
     if end is None:
         return None, None
     (a, fa, pa), (b, fb, pb) = (0.0, prev.tests[label], prev), (ds, end.tests[label], end)
     slope = abs((fb - fa) / (pb.parameter - pa.parameter)) if pb.parameter != pa.parameter else 0.0
     for _ in range(60):
         s = b - fb * (b - a) / (fb - fa)
-        p = _corrector(problem, prev, s, tol, max_iter, label)
+        p = corrector(problem, prev, s, tol, max_iter, label)
         trial = s
         for end_s in (a, b) if p is None else ():  # halfway towards each end in turn, the root's far side too
             for _ in range(APPROACHES):
                 s = 0.5 * (s + end_s)
-                p = _corrector(problem, prev, s, tol, max_iter, label)
+                p = corrector(problem, prev, s, tol, max_iter, label)
                 if p is not None:
                     break
             if p is not None:
@@ -413,78 +425,17 @@ def _locate(
             fa /= 2.0
         b, fb, pb = s, f, p
         if abs(pb.parameter - pa.parameter) <= 1e-8 * max(1.0, abs(pb.parameter)):
-            near = pb if abs(fb) <= abs(fa) else replace(pa, label=label)
-            return near, _off(near, label, slope)
-    return pb, _off(pb, label, slope)
+            break
+    near = pb if abs(pb.tests[label]) <= abs(pa.tests[label]) else replace(pa, label=label)
+    scale = max(abs(prev.tests[label]), abs(end.tests[label]))
+    jumps = min(abs(pa.tests[label]), abs(pb.tests[label])) > JUMP * scale
+    return near, _off(near, label, slope) if jumps else None
 
 
 def _off(point: BranchPoint, label: str, slope: float) -> float | None:
-    """How far (in the parameter) ``point``'s test value puts it from the root at ``slope``,
-    where that is more than 1e-6 relative (a test function that jumps across its sign change,
-    as a branch point's does where the tangent turns over); None for a root."""
-    if not slope > 0:
-        return None
-    off = abs(point.tests[label]) / slope
-    return off if off > 1e-6 * max(1.0, abs(point.parameter)) else None
-
-
-# ---------------------------------------------------------------- branch switching
-
-
-def crossing_tangent(point: BranchPoint) -> np.ndarray:
-    """At a branch point: the unit null vector of ``[F_z | F_lam]`` orthogonal to the branch's
-    own tangent (the null space is two-dimensional there), the crossing branch's direction."""
-    _, _, vt = np.linalg.svd(point.jacobian)
-    null = vt[-2:]
-    c = null @ point.tangent
-    v = null.T @ np.array([-c[1], c[0]])
-    return v / np.linalg.norm(v)
-
-
-def doubling_tangent(point: BranchPoint) -> np.ndarray:
-    """At a period doubling: ``(v, 0)`` with ``v`` the eigenvector of ``DP`` (on the unknowns)
-    for the multiplier nearest -1, the direction of the period-2 branch from the period-1 point
-    (a branch point of the doubled map)."""
-    n = point.jacobian.shape[0]
-    values, vectors = np.linalg.eig(point.jacobian[:, :n] + np.eye(n))
-    v = np.real(vectors[:, int(np.argmin(np.abs(values + 1.0)))])
-    return np.append(v, 0.0) / np.linalg.norm(v)
-
-
-def switch_branch(
-    problem: BranchProblem, point: BranchPoint, tangent: np.ndarray, *, ds: float = 0.05, tol: float = 1e-10,
-    max_corrector: int = 8, both: bool = True, **options,
-) -> Branch:  # fmt: skip
-    """The branch through ``point`` (a BP of ``problem``, or a PD point with ``problem`` the
-    doubled map) along ``tangent``: the first point is corrected on the hyperplane orthogonal to
-    ``tangent`` at ``ds`` from ``point`` (a quarter of that, and so on down to ``ds_min``, where
-    the map fails there or the corrector does not converge), then continued (``options`` as for
-    :func:`continue_branch`); ``both`` also follows ``-tangent`` (the two halves of a crossing
-    branch; the halves of a period-2 branch are the same orbit's two apexes, so PD needs one).
-    ``point`` itself is on the returned branch, where the halves meet."""
-    halves = []
-    for sign in (1.0, -1.0) if both else (1.0,):
-        t = sign * tangent / np.linalg.norm(tangent)
-        first, trial = None, ds
-        while first is None and trial >= options.get("ds_min", 1e-6):
-            J = problem.jacobian(point.u + trial * t)  # the chord matrix off the (singular) branch point
-            if J is not None:
-                first = _corrector(problem, replace(point, tangent=t, jacobian=J), trial, tol, max_corrector)
-            trial /= 4.0
-        if first is None:
-            halves.append(Branch([], f"no point along the new branch at ds = {ds:g} down to {4 * trial:g}"))
-            continue
-        step = min(max(4 * trial, options.get("ds_min", 1e-6)), ds)
-        halves.append(
-            continue_branch(
-                problem, first.u, tol=tol, max_corrector=max_corrector, along=t, **{**options, "ds": step}
-            )
-        )
-    if len(halves) == 1:
-        return Branch([point, *halves[0].points], halves[0].message)
-    down, up = halves[1], halves[0]
-    points = list(reversed(down.points)) + [point] + up.points
-    return Branch(points, f"along -t: {down.message}; along +t: {up.message}")
+    """How far (in the parameter) ``point``'s test value puts it from the root at ``slope``
+    (None without a slope)."""
+    return abs(point.tests[label]) / slope if slope > 0 else None
 
 
 def both_ways(problem: BranchProblem, u0: np.ndarray, **options) -> Branch:

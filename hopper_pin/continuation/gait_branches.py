@@ -11,12 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from hopper_pin.continuation.engine import (
-    Branch,
-    crossing_tangent,
-    evaluate_point,
-    switch_branch,
-)
+from hopper_pin.continuation.engine import Branch, evaluate_point
+from hopper_pin.continuation.switching import crossing_tangent, switch_branch
 from hopper_pin.errors import InputError
 from hopper_pin.gaits.analysis import apex_energy, cycle_measures, eigen_analysis, energy_gradient
 from hopper_pin.hybrid.simulation import collapsed_leg_length, simulate

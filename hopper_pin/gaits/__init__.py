@@ -15,6 +15,7 @@ from hopper_pin.gaits.analysis import (
 from hopper_pin.gaits.body_gaits import BodyGait, SectionEquations, find_body_gait
 from hopper_pin.gaits.body_starts import (
     BodyScan,
+    NoStart,
     SearchStart,
     held_values,
     scan_body,
@@ -41,6 +42,7 @@ __all__ = [
     "GaitResult",
     "NewtonResult",
     "NewtonStatus",
+    "NoStart",
     "ScanGrid",
     "SearchStart",
     "SectionEquations",

@@ -14,7 +14,9 @@ the point's and its image's (``s`` with the equations' rows replaced by ``P(s)``
 more, which lands on the states the map returns, such as a walker's both feet on the ground).
 Where the energy is held, each state's speed ``xdot`` is the forward root of the energy's
 equation (kinetic energy is quadratic in the rates, the start's projection linear in them); a
-state below that energy is left out.
+state that has more energy at ``xdot = 0``, or whose root is not forward, is left out. Where a
+free parameter is sought, the scan ranks by the equations Newton solves (one held coordinate's
+more); where every coordinate is held, it is one state.
 
 The box is scaled by the body's standing height ``h`` (m: the base's height with every joint
 at its spring's rest and the held legs at their hold, the lowest foot on the ground), by
@@ -40,9 +42,10 @@ from functools import partial
 import numpy as np
 from scipy.stats import qmc
 
+from hopper_pin.dynamics.contacts import ContactDynamics
 from hopper_pin.errors import InputError
 from hopper_pin.gaits.body_gaits import ENERGY, BodyGait, SectionEquations, find_body_gait
-from hopper_pin.gaits.starts import Progress
+from hopper_pin.gaits.starts import Progress, chunked
 from hopper_pin.hybrid.sections import Section, Symmetry
 from hopper_pin.maps.stride_map import BodySection, StrideMap
 from hopper_pin.model.body import Body, Z, body_from_description
@@ -115,7 +118,10 @@ def search_start(
     layout = BodySection(body, sec, frozenset(mode))
     for name in held:
         if name != ENERGY:
-            layout.position(name)
+            try:
+                layout.position(name)
+            except InputError as exc:
+                raise InputError(f"--fix {name}: {exc}") from None
     if guess is not None:
         start, origin = layout.parse(guess, "--guess"), "guess"
     elif same:
@@ -157,7 +163,8 @@ def held_values(items: Iterable[str], where: str) -> dict[str, float]:
 @dataclass(frozen=True)
 class BodyScan:
     """A scan's outcome: its section states, best first, and their residuals (``inf`` where the
-    stride falls, ends with other feet down, or the point is below a held energy)."""
+    stride falls or ends with other feet down, or the state has no forward speed on the held
+    energy: its coordinates then NaN)."""
 
     points: np.ndarray
     residuals: np.ndarray
@@ -166,26 +173,33 @@ class BodyScan:
     """The scanned box by coordinate (its unit), the held ones left out."""
 
 
+class NoStart(Exception):
+    """A scan whose every state falls or ends with other feet down, and no other start: the
+    message says so in one line, with a hint where the section may be the wrong one."""
+
+
 def standing_height(body: Body, mode: frozenset[str] = frozenset()) -> float:
     """The base's height (m) with every joint at its spring's rest, the legs held in ``mode`` at
     their hold and the lowest foot on the ground."""
-    layout = BodySection(body, Section.parse("apex", body), frozenset())
-    P = StrideMap(layout, backend="python")
-    y = np.zeros(2 * body.nq)
-    for s in body.springs:
-        y[s.index] = s.rest
-    y = P.dyn.hold(y, mode)
+    dyn = ContactDynamics(body)
+    y = dyn.hold(np.concatenate((body.rest_configuration, np.zeros(body.nq))), mode)
     y[Z] = 0.0
-    return -min(P.walk.height(y, k) for k in range(len(body.feet)))
+    centres = dyn.points(y[: body.nq])[0]
+    return -min(float(centres[k, 1]) - f.radius for k, f in enumerate(body.feet))
 
 
 def scan_box(layout: BodySection, fix: Mapping[str, float]) -> dict[str, tuple[float, float]]:
-    """The box of the scan on ``layout``'s unknown coordinates (the module's rules)."""
+    """The box of the scan on ``layout``'s unknown coordinates (the module's rules); InputError
+    where the body has no standing height above the ground."""
     body = layout.body
     h = standing_height(body, layout.mode)
+    if not h > 0:
+        raise InputError(
+            f"{body.source}: the base stands {h:g} m high with the joints at rest: no scale for a scan; give --guess"
+        )
     g = body.gravity
     v, w = float(np.sqrt(g * h)), float(np.sqrt(g / h))
-    rest = {s.index: s.rest for s in body.springs}
+    rest = dict(enumerate(body.rest_configuration))
     apex = layout.section.kind == "apex"
     box: dict[str, tuple[float, float]] = {}
     for i, name in zip(layout.index, layout.names):
@@ -200,11 +214,11 @@ def scan_box(layout: BodySection, fix: Mapping[str, float]) -> dict[str, tuple[f
             elif name == "theta":
                 box[name] = (-0.3, 0.3)
             elif not metres:
-                box[name] = (rest.get(j, 0.0) - 0.5, rest.get(j, 0.0) + 0.5)
-            elif rest.get(j, 0.0) > 0:
+                box[name] = (rest[j] - 0.5, rest[j] + 0.5)
+            elif rest[j] > 0:
                 box[name] = (0.7 * rest[j], rest[j])
             else:
-                box[name] = (rest.get(j, 0.0) - 0.1 * h, rest.get(j, 0.0) + 0.1 * h)
+                box[name] = (rest[j] - 0.1 * h, rest[j] + 0.1 * h)
         elif name == "xdot":
             box[name] = (0.0, 2.0 * v)
         elif name == "zdot":
@@ -219,7 +233,9 @@ def scan_box(layout: BodySection, fix: Mapping[str, float]) -> dict[str, tuple[f
 def sobol_points(layout: BodySection, fix: Mapping[str, float], box: Mapping[str, tuple[float, float]],
                  count: int) -> np.ndarray:  # fmt: skip
     """``count`` section states: the Sobol points in ``box``, the held coordinates at their
-    values, every other coordinate 0."""
+    values, every other coordinate 0 (one state where the box is empty: a box of no width)."""
+    if not any(hi > lo for lo, hi in box.values()):
+        count = 1
     pts = np.zeros((count, layout.size))
     if box:
         unit = qmc.Sobol(len(box), scramble=True, seed=SEED).random_base2(
@@ -247,51 +263,55 @@ def _on_energy(P: StrideMap, s: np.ndarray, energy: float) -> np.ndarray | None:
     disc = b * b - 4.0 * a * (e0 - energy)
     if not a > 0 or disc < 0:
         return None
+    root = (-b + np.sqrt(disc)) / (2.0 * a)
+    if not root > 0:
+        return None
     out = s.copy()
-    out[i] = (-b + np.sqrt(disc)) / (2.0 * a)
+    out[i] = root
     return out
 
 
 def _residuals(description, overrides, search: dict, points: np.ndarray) -> list[tuple[np.ndarray, float]]:
-    """The chunk's section states (on the held energy) and residuals, from a body built here."""
+    """The chunk's section states (on the held energy; NaN where there is none) and residuals,
+    the better of the state's and its image's, from a body built here."""
     body = body_from_description(description, dict(overrides))
     layout = BodySection(body, Section.parse(search["section"], body), frozenset(search["mode"]))
     symmetry = None if search["symmetry"] is None else Symmetry.parse(search["symmetry"], body)
     P = StrideMap(layout, symmetry=symmetry, **search["options"])
     fix = dict(search["fix"])
+    eqs = SectionEquations(layout, fix, points[0], search["free"])
     out = []
     for s in points:
-        if ENERGY in fix:
-            s = _on_energy(P, s, fix[ENERGY])
-            if s is None:
-                out.append((np.full(layout.size, np.nan), np.inf))
-                continue
-        r = _residual(P, fix, s)
-        if r is None:
+        try:
+            s = _on_energy(P, s, fix[ENERGY]) if ENERGY in fix else s
+            r = None if s is None else _residual(P, eqs, s)
+            image = None if r is None else _image(P, eqs, fix, s, r)
+            r_image = None if image is None else _residual(P, eqs, image)
+        except (ArithmeticError, np.linalg.LinAlgError, RuntimeError):
+            r = r_image = None
+        if s is None:
+            out.append((np.full(layout.size, np.nan), np.inf))
+        elif r is None:
             out.append((s, np.inf))
-            continue
-        image = _image(P, fix, s, r)
-        r_image = None if image is None else _residual(P, fix, image)
-        if r_image is not None and np.abs(r_image).max() < np.abs(r).max():
-            s, r = image, r_image
-        out.append((s, float(np.abs(r).max())))
+        elif r_image is not None and np.abs(r_image).max() < np.abs(r).max():
+            out.append((image, float(np.abs(r_image).max())))
+        else:
+            out.append((s, float(np.abs(r).max())))
     return out
 
 
-def _residual(P: StrideMap, fix: Mapping[str, float], s: np.ndarray) -> np.ndarray | None:
+def _residual(P: StrideMap, eqs: SectionEquations, s: np.ndarray) -> np.ndarray | None:
     """The equations at ``s`` (None where the stride falls or ends with other feet down)."""
-    try:
-        r = SectionEquations(P.section, fix, s).residual(P, s)
-    except (ArithmeticError, ValueError, RuntimeError):
-        return None
+    r = eqs.residual(P, s)
     return r if r is not None and np.isfinite(r).all() else None
 
 
-def _image(P: StrideMap, fix: Mapping[str, float], s: np.ndarray, r: np.ndarray) -> np.ndarray | None:
+def _image(P: StrideMap, eqs: SectionEquations, fix: Mapping[str, float], s: np.ndarray,
+           r: np.ndarray) -> np.ndarray | None:  # fmt: skip
     """``s`` with the equations' rows at ``P(s)`` (``r`` their residual), the held coordinates
     at their values and on the held energy (None where it has no such state)."""
     out = s.copy()
-    out[SectionEquations(P.section, fix, s).rows] += r
+    out[eqs.rows] += r
     for name, value in fix.items():
         if name != ENERGY:
             out[P.section.position(name)] = value
@@ -304,6 +324,7 @@ def scan_body(
     *,
     symmetry: Symmetry | None = None,
     points: int = SCAN_POINTS,
+    free: int = 0,
     options: Mapping[str, object] | None = None,
     executor: Executor | None = None,
     progress: Progress | None = None,
@@ -319,17 +340,22 @@ def scan_body(
     symmetry : Symmetry, optional
         The half stride's relabeling; None: the full stride.
     points : int
-        How many states (1 to :data:`MAX_SCAN_POINTS`; a power of 2 keeps the Sobol points balanced).
+        How many states (1 to :data:`~hopper_pin.settings.MAX_SCAN_POINTS`; a power of 2 keeps
+        the Sobol points balanced; one where every coordinate is held).
+    free : int
+        The free parameters Newton will seek (0 or 1): each keeps one more held coordinate's
+        equation (``SectionEquations``), the scan's ranking too.
     options : Mapping, optional
         ``StrideMap``'s options: ``contact``, ``rtol``, ``atol``, ``backend``.
     executor, progress
-        Where chunks of 16 points run (None: here, in turn); ``progress(done, total)``.
+        Where chunks of 16 states run (None: here, in turn); ``progress(done, total)``.
     """
     fix = dict(fix or {})
     if not 1 <= points <= MAX_SCAN_POINTS:
-        raise ValueError(f"points: expected 1 to {MAX_SCAN_POINTS}, got {points}")
+        raise InputError(f"points: expected 1 to {MAX_SCAN_POINTS}, got {points}")
     box = scan_box(layout, fix)
     pts = sobol_points(layout, fix, box, points)
+    SectionEquations(layout, fix, pts[0], free)  # its errors (what is held, what is free) here, once
     body = layout.body
     search = {
         "section": str(layout.section),
@@ -337,19 +363,15 @@ def scan_body(
         "symmetry": None if symmetry is None else str(symmetry),
         "options": dict(options or {}),
         "fix": fix,
+        "free": free,
     }
-    work = partial(_residuals, body.description, body.overrides, search)
-    chunks = np.array_split(pts, max(1, len(pts) // 16))
-    parts = map(work, chunks) if executor is None else executor.map(work, chunks)
-    states, norms = [], []
-    for part in parts:
-        for s, n in part:
-            states.append(s)
-            norms.append(n)
-        if progress is not None:
-            progress(len(norms), len(pts))
-    order = np.argsort(np.array(norms), kind="stable")
-    return BodyScan(np.array(states)[order], np.array(norms)[order], layout.names, box)
+    found = chunked(
+        partial(_residuals, body.description, body.overrides, search), pts, 16, executor, progress
+    )
+    order = np.argsort(np.array([n for _, n in found]), kind="stable")
+    return BodyScan(
+        np.array([s for s, _ in found])[order], np.array([n for _, n in found])[order], layout.names, box
+    )
 
 
 def search_body_gait(
@@ -362,60 +384,95 @@ def search_body_gait(
     progress: Progress | None = None,
     **options,
 ) -> BodyGait:
-    """The gait of ``body`` from ``start`` (:func:`search_start`), by a scan where needed.
+    """The gait of ``body`` from ``start`` (:func:`search_start`); where that finds no cycle and
+    the start was not given (``start.origin`` ``stored`` or ``scan``), from the best distinct
+    states of :func:`scan_body` in turn until one finds a cycle (Newton: ``find_body_gait``).
 
-    Newton (:func:`~hopper_pin.gaits.find_body_gait`, with ``options``: ``free``, ``contact``,
-    ``rtol``, ``atol``, ``newton``, ``monodromy``, ``max_mismatch``, ``method``, ``backend``) runs
-    from the start; where that finds no cycle and the start was not given (``start.origin`` is
-    ``stored`` or ``scan``), from the ``candidates`` best states of :func:`scan_body` (``points``
-    states, on ``executor`` with ``progress``) in turn until one finds a cycle. Returns the first
-    cycle, else the attempt that came closest (``closure``); its ``origin`` says where its start
-    came from, its ``tried`` lists every attempt.
+    Parameters
+    ----------
+    body : Body
+    start : SearchStart
+        The section, the feet down there, the symmetry, the held coordinates and the start.
+    points, candidates : int
+        The scan's states; how many of its best Newton starts from at most.
+    executor, progress
+        Where the scan's chunks run; ``progress(done, total)`` (:func:`scan_body`).
+    **options
+        ``find_body_gait``'s: ``free``, ``contact``, ``rtol``, ``atol``, ``newton``, ``monodromy``,
+        ``max_mismatch``, ``method``, ``backend``.
+
+    Returns
+    -------
+    BodyGait
+        The first cycle, else the attempt that came closest (``closure``); its ``origin`` says
+        where its start came from, ``tried`` lists every attempt (the state it started from, the
+        held coordinates set), ``scanned`` the scan's states. NoStart where there was no start
+        and every state of the scan falls; InputError where no state of it has the held energy.
     """
     if not candidates >= 1:
         raise InputError(f"candidates: expected a whole number >= 1, got {candidates}")
     tried: list[dict] = []
+    layout = BodySection(body, Section.parse(start.section, body), start.mode)
 
     def attempt(origin: str, x0: np.ndarray, residual: float | None = None) -> BodyGait:
         g = find_body_gait(body, x0, section=start.section, mode=start.mode, fix=dict(start.fix),
                            symmetry=start.symmetry, **options)  # fmt: skip
-        entry = {
-            "origin": origin,
-            "start": [float(v) for v in x0],
-            "status": g.status,
-            "nit": g.nit,
-            "closure": g.closure,
-        }
-        tried.append(entry | ({} if residual is None else {"scan_residual": residual}))
+        used = np.array(x0, dtype=float)
+        for name, value in start.fix.items():
+            if name != ENERGY:
+                used[layout.position(name)] = value
+        entry = {"origin": origin, "start": [float(v) for v in used], "status": g.status, "nit": g.nit,
+                 "closure": g.closure} | ({} if residual is None else {"scan_residual": residual})  # fmt: skip
+        tried.append(entry)
         return replace(g, origin=origin)
 
     best = None if start.guess is None else attempt(start.origin, start.guess)
     scanned = 0
     if (best is None or not best.success) and start.origin != "guess":
-        sec = Section.parse(start.section, body)
         symmetry = None if start.symmetry is None else Symmetry.parse(start.symmetry, body)
         keys = ("contact", "rtol", "atol", "backend")
-        found = scan_body(BodySection(body, sec, start.mode), start.fix, symmetry=symmetry, points=points,
+        found = scan_body(layout, start.fix, symmetry=symmetry, points=points, free=int(bool(options.get("free"))),
                           options={k: options[k] for k in keys if k in options}, executor=executor,
                           progress=progress)  # fmt: skip
-        scanned, finite = len(found.points), int(np.isfinite(found.residuals).sum())
-        states = np.isfinite(found.points).all(axis=1)
-        if best is None and not states.any():
-            raise InputError(
-                f"--fix energy={start.fix[ENERGY]:g}: no state of the scan's {scanned} has that energy with a "
-                "forward speed (every one lies above it): give a higher energy or --guess"
-            )
-        count = max(1, min(candidates, finite))
-        for s, r in zip(found.points[states][:count], found.residuals[states]):
+        scanned = len(found.points)
+        ranked = [(s, r) for s, r in zip(found.points, found.residuals) if np.isfinite(r)]
+        error, why = _no_state(layout, start, found)
+        if why and best is None:
+            raise error(why)
+        starts: list[np.ndarray] = []
+        for s, r in ranked:
+            if len(starts) >= candidates:
+                break
+            if any(np.allclose(s, t, rtol=1e-9, atol=1e-12) for t in starts):
+                continue
+            starts.append(s)
             g = attempt("scan", s, float(r))
             if best is None or g.success or (not best.success and g.closure < best.closure):
                 best = g
             if g.success:
                 break
-        if not states.any():
-            why = f"no state of the scan's {scanned} has the held energy with a forward speed"
-            best = replace(best, message=f"{best.message}; {why}")
-        elif finite == 0:
-            why = f"every one of the scan's {scanned} states falls or ends with other feet down"
+        if why:
             best = replace(best, message=f"{best.message}; {why}")
     return replace(best, tried=tuple(tried), scanned=scanned)
+
+
+def _no_state(layout: BodySection, start: SearchStart, found: BodyScan) -> tuple[type[Exception], str]:
+    """Why the scan gave no start ("" where it gave one), and the error that says so where there
+    is no other start: InputError for a held energy no state reaches, else NoStart."""
+    n = len(found.points)
+    if np.isfinite(found.residuals).any():
+        return NoStart, ""
+    if not np.isfinite(found.points).all(axis=1).any():
+        return InputError, (
+            f"the held energy {start.fix[ENERGY]:g} J: no state of the scan's {n} reaches it with a forward speed "
+            "(each has more at xdot = 0): give a higher energy or --guess"
+        )
+    hint = (
+        "; a body that walks has no flight, so no apex: --section touchdown:FOOT or midstance:FOOT"
+        if layout.section.kind == "apex"
+        else ""
+    )
+    return (
+        NoStart,
+        f"no start: every one of the scan's {n} states on the section {layout.section} falls or ends with other feet down{hint}",
+    )

@@ -87,14 +87,23 @@ def scan(
         "backend": problem.backend,
         "steps": problem.steps,
     }
-    chunks = np.array_split(pts, max(1, len(pts) // 8))
-    work = partial(_residual_norms, problem.hopper.spec, kwargs)
-    parts = map(work, chunks) if executor is None else executor.map(work, chunks)
-    norms: list[float] = []
-    for part in parts:
-        norms.extend(part)
-        if progress is not None:
-            progress(len(norms), len(pts))
-    norms = np.array(norms)
+    norms = np.array(
+        chunked(partial(_residual_norms, problem.hopper.spec, kwargs), pts, 8, executor, progress)
+    )
     order = np.argsort(norms, kind="stable")
     return pts[order], norms[order]
+
+
+def chunked(work: Callable[[np.ndarray], list], points: np.ndarray, size: int, executor: Executor | None = None,
+            progress: Progress | None = None) -> list:  # fmt: skip
+    """``work(chunk)`` (a list, one entry per row) over the rows of ``points`` in chunks of about
+    ``size``, on ``executor`` where one is given, in order; ``progress(done, total)`` after each
+    chunk. The entries of every chunk, concatenated."""
+    chunks = np.array_split(points, max(1, len(points) // size))
+    parts = map(work, chunks) if executor is None else executor.map(work, chunks)
+    out: list = []
+    for part in parts:
+        out.extend(part)
+        if progress is not None:
+            progress(len(out), len(points))
+    return out

@@ -124,10 +124,7 @@ class StrideWalk:
         return self._points  # type: ignore[return-value]
 
     def _rest_legs(self) -> dict[str, float]:
-        q = np.zeros(self.n)
-        for s in self.body.springs:
-            q[s.index] = s.rest
-        y = self.dyn.hold(np.concatenate((q, np.zeros(self.n))), frozenset())
+        y = self.dyn.hold(np.concatenate((self.body.rest_configuration, np.zeros(self.n))), frozenset())
         centres, _, hips = self.points(y)
         out = {}
         for k, f in enumerate(self.body.feet):

@@ -137,6 +137,14 @@ class Body:
             raise HopperModelError(unknown_parameter(name, self.parameters))
         return self.values[name]
 
+    @property
+    def rest_configuration(self) -> np.ndarray:
+        """The coordinates (n,) with every sprung joint at its spring's rest, the others at 0 (m, rad)."""
+        q = np.zeros(self.nq)
+        for s in self.springs:
+            q[s.index] = s.rest
+        return q
+
     def stored_guess(self, section: str | None = None) -> GuessSpec | None:
         """The file's first ``<hopper:guess>`` whose parameter conditions hold, on ``section``
         where one is given (None: none)."""

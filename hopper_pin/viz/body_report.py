@@ -70,8 +70,8 @@ def body_gait_table(g: BodyGait, bound: float = BODY_MAX_MISMATCH) -> str:
         lines.append("  the body moves in -x (backward, or down a slope that rises in +x)")
     if g.multipliers is not None:
         lines.append(
-            f"multipliers of the map ({len(g.multipliers)}; {g.trivial} below {TRIVIAL:g}, the section's own; "
-            f"monodromy: {METHOD_NAMES.get(g.method, g.method)})"
+            f"multipliers of the map: {len(g.multipliers)}, and {g.trivial} below {TRIVIAL:g} (the section's own "
+            f"directions); monodromy: {METHOD_NAMES.get(g.method, g.method)}"
         )
         lines += [f"  {_multiplier(m)}   |mu| = {abs(m):.6g}" for m in g.multipliers]
         family = " (a conservative body: one multiplier 1 is its family's)" if g.conservative else ""
@@ -82,6 +82,7 @@ def body_gait_table(g: BodyGait, bound: float = BODY_MAX_MISMATCH) -> str:
     if g.footfalls is not None:
         duty = ", ".join(f"{f} {d:.3f}" for f, d in g.footfalls.duty_factors.items())
         lines.append(
-            f"gait: {g.gait_name}; footfalls over the stride {g.footfalls.sequence}; duty factors {duty}"
+            f"gait: {g.gait_name}; footfalls over the stride {g.footfalls.sequence} ([the feet down at its start], "
+            f"FOOT+ touchdown, FOOT- liftoff, & at once); duty factors {duty}"
         )
     return "\n".join(lines)
