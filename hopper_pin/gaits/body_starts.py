@@ -139,7 +139,7 @@ def search_start(
         )
         raise InputError(
             f"--guess: {body.source} has no stored start on the section {sec} at these parameters{where}; give --guess "
-            f"{','.join(layout.names)}"
+            f"{','.join(layout.names)}, or a result of hopper find-gait --json (which scans for one)"
         )
     return SearchStart(str(sec), frozenset(mode), symmetry, held, start, origin)
 
