@@ -97,6 +97,15 @@ def test_free_hip_stiffness_gives_an_energy_conserving_cycle(gaits, free_stiffne
 def test_free_hip_stiffness_is_reproducible_across_tolerances(free_stiffness):
     k = [r.best.parameters["hip.stiffness"] for r in free_stiffness.values()]
     assert abs(k[0] - k[1]) < 1e-6 * k[1], k
+    # the reproducibility a result states is measured: at rtol 1e-10 its own solve at 1e-12 moves
+    # it about as far as the search run at 1e-12 does (the same order: the energy-neutral K_h is a
+    # tangency's vertex, found from different starts to about its precision), and the table says so
+    coarse = free_stiffness[1e-10].best
+    measured = coarse.parameter_change["hip.stiffness"]
+    assert 0.5 < measured / (abs(k[0] - k[1]) / k[0]) < 2.0
+    from hopper_pin.viz import gait_table
+
+    assert f"it moves by {measured:.1e} relative" in gait_table(free_stiffness[1e-10])
 
 
 def test_free_parameter_at_loose_tolerance_reports_no_root(gaits):

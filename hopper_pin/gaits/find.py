@@ -36,10 +36,15 @@ from hopper_pin.settings import (
     DEFAULT_SPEED,
     MAX_SPEED,
     MONODROMY_METHODS,
+    RTOL_MIN,
     SURVIVAL_CAP,
     NewtonOptions,
     Tolerances,
 )
+
+TIGHTER = 100.0
+"""How many times tighter the integrator's tolerances are where a free parameter's reproducibility
+is measured (:attr:`FixedPoint.parameter_change`)."""
 
 Analysis = Literal["fixed_point", "stability", "full"]
 """How much :func:`find_gait` computes at each fixed point: the point only; with the monodromy
@@ -78,6 +83,10 @@ class FixedPoint:
     steps_survived: int | None = None
     """Steps a forward simulation from the fixed point completes, at most SURVIVAL_CAP ("full")."""
     fall_reason: FallReason | None = None
+    parameter_change: dict = field(default_factory=dict)
+    """Each free parameter's relative change when the fixed point is solved again from it with the
+    integrator's tolerances :data:`TIGHTER` times tighter (None where that solve fails): how far
+    its digits are reproducible."""
 
 
 @dataclass(frozen=True)
@@ -248,7 +257,22 @@ class _Search:
             }
         )
         if res.success and not any(np.abs(fp.newton.u - res.u).max() < 1e-6 for fp in self.found):
-            self.found.append(analyse(problem, res, self.solver.eps, self.analysis, self.max_speed_mismatch))
+            fp = analyse(problem, res, self.solver.eps, self.analysis, self.max_speed_mismatch)
+            if problem.free_parameters:
+                fp = replace(fp, parameter_change=self._parameter_change(res))
+            self.found.append(fp)
+
+    def _parameter_change(self, res: NewtonResult) -> dict:
+        """The free parameters' relative change at tolerances :data:`TIGHTER` times tighter
+        (down to solve_ivp's floor), Newton starting from ``res``."""
+        p, o = self.problem, self.solver
+        tight = replace(p, rtol=max(p.rtol / TIGHTER, RTOL_MIN), atol=p.atol / TIGHTER)
+        again = newton_free_parameter(tight, res.u, rho=o.rho, tol=o.tol, max_iter=o.max_iter, eps=o.eps)
+        before, after = p.parameters(res.u), tight.parameters(again.u)
+        return {
+            name: (abs(after[name] - v) / max(abs(v), 1e-300) if again.success else None)
+            for name, v in before.items()
+        }
 
 
 def _outcome(

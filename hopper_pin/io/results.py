@@ -117,6 +117,7 @@ def _fixed_point_json(fp: FixedPoint) -> dict:
         "apex": dict(zip(fp.names, map(float, fp.apex))),
         "full_state": dict(zip(fp.state_names, map(float, fp.full_state))),
         "free_parameters": fp.parameters,
+        "free_parameter_change": dict(fp.parameter_change),
         "newton": {
             "status": str(fp.newton.status),
             "message": fp.newton.message,
@@ -186,6 +187,10 @@ def _fixed_point_from(d: dict, names: tuple[str, ...], state_names: tuple[str, .
         measures=None if cycle is None else CycleMeasures(**{k: _number(v) for k, v in cycle.items()}),
         steps_survived=None if d.get("steps_survived") is None else int(d["steps_survived"]),
         fall_reason=None if d.get("fall_reason") is None else FallReason(d["fall_reason"]),
+        parameter_change={
+            str(k): None if v is None else _number(v)
+            for k, v in (d.get("free_parameter_change") or {}).items()
+        },
     )
 
 

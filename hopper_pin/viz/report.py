@@ -6,7 +6,7 @@ import numpy as np
 
 from hopper_pin.dynamics import Dynamics
 from hopper_pin.gaits.analysis import apex_energy
-from hopper_pin.gaits.find import FixedPoint, GaitResult
+from hopper_pin.gaits.find import TIGHTER, FixedPoint, GaitResult
 from hopper_pin.hybrid import Simulation
 from hopper_pin.settings import DEFAULT_MAX_SPEED_MISMATCH, SURVIVAL_CAP
 
@@ -26,6 +26,16 @@ def _state(v: float, resolution: float = STATE_RESOLUTION) -> str:
         return "0"
     digits = int(np.floor(np.log10(abs(v)) - np.log10(resolution))) + 1
     return f"{v:.{max(1, min(6, digits))}g}"
+
+
+def _change(fp: FixedPoint, name: str) -> str:
+    """How far the free parameter ``name`` moved when solved again at tighter tolerances."""
+    change = fp.parameter_change.get(name)
+    if name not in fp.parameter_change:
+        return "its reproducibility not measured"
+    if change is None:
+        return f"at tolerances {TIGHTER:g} times tighter the search failed: reproducibility unknown"
+    return f"at tolerances {TIGHTER:g} times tighter it moves by {change:.1e} relative"
 
 
 def _eig(v: complex) -> str:
@@ -59,8 +69,7 @@ def fixed_point_table(
     ]
     for name, value in fp.parameters.items():
         lines.append(
-            f"  {name:>9} = {value:.5g} {parameter_units.get(name, '')}  (free parameter; reproducible to "
-            "1e-6 relative across tolerances 1e-10..1e-12)"
+            f"  {name:>9} = {value:.8g} {parameter_units.get(name, '')}  (free parameter; {_change(fp, name)})"
         )
     lines.append(
         f"  residual max|P(x*) - x*| = {fp.residual_check:.2e} ({fp.newton.status}, {fp.newton.nit} Newton iterations)"
