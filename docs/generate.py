@@ -394,6 +394,17 @@ def stabilization_notes(data: dict) -> str:
             }
         )
         lines.append(f"- `{kind}` keeps every seed hopping on: " + (", ".join(held) or "none") + ".")
+    lines += [
+        "\n## What these numbers assume\n",
+        "- **A ground that can pull.** The hoppers' stance puts no condition on the vertical force's sign (liftoff "
+        "is its crossing of 0 going down): a hop whose force is negative after touchdown, before it turns positive, "
+        "is neither refused nor counted here, so a survival count is that of a ground that can pull "
+        "({doc}`/explanation/contact`).",
+        "- **A controller that sees ahead.** At each apex the controller measures the height above the ground of "
+        "the coming touchdown, so the ground noise is known to it before the hop ({doc}`/explanation/control`).",
+        "- **Inputs in their own units, summed.** The RMS input per hop adds each input's change in its own unit "
+        "(rad for a hip rest, m for a leg rest); the work the inputs do is not in this table.",
+    ]
     return "\n".join(lines) + "\n"
 
 
