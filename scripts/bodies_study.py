@@ -78,18 +78,15 @@ def branch(
     special = [{"label": r["label"], "value": r["value"], "unstable": r["unstable"], "gait": r["gait"]}
                for r in rows if r["label"] and r["label"] != "EP"]  # fmt: skip
     stable, run, before = [], [], None
-    for r in rows + [{"stable": False, "value": None, "label": ""}]:  # the stretches of stable points
-        if r["stable"]:  # with the special point just before or after a stretch, where it bounds it
-            run += (
-                [before["value"]] if not run and before is not None and before["label"] in SPECIAL else []
-            ) + [r["value"]]
+    for r in rows + [{"stable": False, "value": None, "label": ""}]:  # the stretches of stable points,
+        if r["stable"]:  # each with the special point just before or after it where one bounds it
+            if not run and before is not None and before["label"] in SPECIAL:
+                run.append(before["value"])
+            run.append(r["value"])
         elif run:
-            stable.append(
-                [
-                    min(run + ([r["value"]] if r["label"] in SPECIAL else [])),
-                    max(run + ([r["value"]] if r["label"] in SPECIAL else [])),
-                ]
-            )
+            if r["label"] in SPECIAL:
+                run.append(r["value"])
+            stable.append([min(run), max(run)])
             run = []
         before = r
     return {"parameter": parameter, "from": rows[0]["value"], "to": rows[-1]["value"], "points": len(rows),

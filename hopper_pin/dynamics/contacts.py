@@ -36,6 +36,12 @@ dependent (an impact through them would take arbitrarily large impulses)."""
 class RedundantContacts(np.linalg.LinAlgError):
     """The KKT system of a contact set is singular: its feet's constraints are dependent."""
 
+    @classmethod
+    def of(cls, feet: Sequence[str], rank: bool = False) -> RedundantContacts:
+        """The error for ``feet`` (none: the flight), ``rank`` where their Jacobian's rank is short."""
+        why = " (their Jacobian's rank is short)" if rank else ""
+        return cls(f"the contacts of {', '.join(feet) or 'flight'} are dependent{why}")
+
 
 class ContactDynamics:
     """Pinocchio terms of one :class:`~hopper_pin.model.body.Body` by contact mode."""
@@ -106,7 +112,7 @@ class ContactDynamics:
         try:
             sol = np.linalg.solve(K, rhs)
         except np.linalg.LinAlgError:
-            raise RedundantContacts(f"the contacts of {', '.join(feet) or 'flight'} are dependent") from None
+            raise RedundantContacts.of(feet) from None
         qdd = np.zeros(n)
         qdd[C] = sol[: len(C)]
         return self.hold_rates(qdd, mode), -sol[len(C) :]
@@ -121,15 +127,13 @@ class ContactDynamics:
         C = self.free(mode)
         s = np.linalg.svd(J[:, C], compute_uv=False)
         if len(s) and not s[-1] > DEPENDENT * s[0]:
-            raise RedundantContacts(
-                f"the contacts of {', '.join(order)} are dependent (their Jacobian's rank is short)"
-            )
+            raise RedundantContacts.of(order, rank=True)
         K = kkt_matrix(M[np.ix_(C, C)], J[:, C])
         rhs = np.concatenate(((M @ v)[C], np.zeros(J.shape[0])))
         try:
             sol = np.linalg.solve(K, rhs)
         except np.linalg.LinAlgError:
-            raise RedundantContacts(f"the contacts of {', '.join(order)} are dependent") from None
+            raise RedundantContacts.of(order) from None
         v_plus = v.copy()
         v_plus[C] = sol[: len(C)]
         return np.concatenate((q, self.hold_rates(v_plus, mode))), -sol[len(C) :]

@@ -46,20 +46,17 @@ class CoreContacts(ContactDynamics):
         try:
             qdd, lam = self.core.forces(self.mask(mode), np.asarray(y, dtype=float))
         except RuntimeError:
-            raise RedundantContacts(
-                f"the contacts of {', '.join(self.ordered(mode)) or 'flight'} are dependent"
-            ) from None
+            raise RedundantContacts.of(self.ordered(mode)) from None
         return np.asarray(qdd), np.asarray(lam)
 
     def impact(self, y: np.ndarray, feet) -> tuple[np.ndarray, np.ndarray]:
         mode = frozenset(feet)
-        order = ", ".join(self.ordered(mode))
         try:
             ok, y_plus, impulse = self.core.impact(self.mask(mode), np.asarray(y, dtype=float), DEPENDENT)
         except RuntimeError:
-            raise RedundantContacts(f"the contacts of {order} are dependent") from None
+            raise RedundantContacts.of(self.ordered(mode)) from None
         if not ok:
-            raise RedundantContacts(f"the contacts of {order} are dependent (their Jacobian's rank is short)")
+            raise RedundantContacts.of(self.ordered(mode), rank=True)
         return np.asarray(y_plus), np.asarray(impulse)
 
     def energy(self, y: np.ndarray) -> float:

@@ -230,6 +230,16 @@ def scan_box(layout: BodySection, fix: Mapping[str, float]) -> dict[str, tuple[f
     return box
 
 
+def with_held(layout: BodySection, fix: Mapping[str, float], states: np.ndarray) -> np.ndarray:
+    """A copy of ``states`` (one section state, or rows of them) with the held coordinates of
+    ``fix`` at their values (the held energy aside)."""
+    out = np.array(states, dtype=float)
+    for name, value in fix.items():
+        if name != ENERGY:
+            out[..., layout.position(name)] = value
+    return out
+
+
 def sobol_points(layout: BodySection, fix: Mapping[str, float], box: Mapping[str, tuple[float, float]],
                  count: int) -> np.ndarray:  # fmt: skip
     """``count`` section states: the Sobol points in ``box``, the held coordinates at their
@@ -243,10 +253,7 @@ def sobol_points(layout: BodySection, fix: Mapping[str, float], box: Mapping[str
         )[:count]
         lo, hi = (np.array(b) for b in zip(*box.values()))
         pts[:, [layout.position(n) for n in box]] = lo + unit * (hi - lo)
-    for name, value in fix.items():
-        if name != ENERGY:
-            pts[:, layout.position(name)] = value
-    return pts
+    return with_held(layout, fix, pts)
 
 
 def _on_energy(P: StrideMap, s: np.ndarray, energy: float) -> np.ndarray | None:
@@ -312,9 +319,7 @@ def _image(P: StrideMap, eqs: SectionEquations, fix: Mapping[str, float], s: np.
     at their values and on the held energy (None where it has no such state)."""
     out = s.copy()
     out[eqs.rows] += r
-    for name, value in fix.items():
-        if name != ENERGY:
-            out[P.section.position(name)] = value
+    out = with_held(P.section, fix, out)
     return _on_energy(P, out, fix[ENERGY]) if ENERGY in fix else out
 
 
@@ -417,11 +422,7 @@ def search_body_gait(
     def attempt(origin: str, x0: np.ndarray, residual: float | None = None) -> BodyGait:
         g = find_body_gait(body, x0, section=start.section, mode=start.mode, fix=dict(start.fix),
                            symmetry=start.symmetry, **options)  # fmt: skip
-        used = np.array(x0, dtype=float)
-        for name, value in start.fix.items():
-            if name != ENERGY:
-                used[layout.position(name)] = value
-        entry = {"origin": origin, "start": [float(v) for v in used], "status": g.status, "nit": g.nit,
+        entry = {"origin": origin, "start": [float(v) for v in with_held(layout, start.fix, x0)], "status": g.status, "nit": g.nit,
                  "closure": g.closure} | ({} if residual is None else {"scan_residual": residual})  # fmt: skip
         tried.append(entry)
         return replace(g, origin=origin)
