@@ -216,3 +216,36 @@ def test_a_recorded_controlled_run_stays_on_python(engine):
     ]
     np.testing.assert_array_equal(runs[1].apexes[-1], runs[0].apexes[-1])
     np.testing.assert_array_equal(runs[1].trajectory.y, runs[0].trajectory.y)
+
+
+@cache
+def shortest_leg(engine: str) -> float:
+    """CHLS's least leg length (m) over one stance of its cycle, with no collapse in the way."""
+    return (
+        simulate(dynamics(engine, paper("chls_r0")), apex_of("chls_r0"), 1, min_leg_length=0.01)
+        .steps[0]
+        .min_leg_length
+    )
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_the_leg_collapse_fires_at_its_threshold(engine):
+    """The threshold driven across the cycle's least leg length, near the bottom of the stance
+    where the leg is flattest (its dip below a threshold just under the minimum lasts a fraction of
+    a solver step): 1e-9 m below it the step is done, 1e-9 m above it the guard fires, at a state
+    whose leg length is the threshold to the event tolerance; the minimum is a true minimum of
+    the dense solution, the same on every engine."""
+    dyn, low = dynamics(engine, paper("chls_r0")), shortest_leg(engine)
+    run = simulate(dyn, apex_of("chls_r0"), 1, min_leg_length=low - 1e-9, record=True)
+    assert run.fall is None and run.steps[0].min_leg_length == pytest.approx(low, abs=1e-12)
+    (_, t0, t1, sol), legs = run.trajectory.segments[1], []
+    for t in np.linspace(t0, t1, 20001):
+        hip, foot = dyn.hip_and_foot(sol(t)[: dyn.layout.nq])
+        legs.append(np.hypot(*(foot - hip)))
+    assert low <= min(legs) + 1e-12 and min(legs) - low < 1e-8
+    fell = simulate(dyn, apex_of("chls_r0"), 1, min_leg_length=low + 1e-9).fall
+    assert fell is not None and fell.reason is hp.FallReason.LEG_COLLAPSED and fell.phase == "stance"
+    hip, foot = dyn.hip_and_foot(fell.state[: dyn.layout.nq])
+    assert np.hypot(*(foot - hip)) - (low + 1e-9) == pytest.approx(0.0, abs=1e-12)
+    if engine != REFERENCE:
+        assert low == pytest.approx(shortest_leg(REFERENCE), abs=1e-10)

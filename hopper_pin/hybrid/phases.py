@@ -8,7 +8,9 @@ compression's second (liftoff) leads on too. Guards (docs/conventions.md):
 * descent (flight): touchdown when the foot's sphere centre comes down to height ``r``
   (-> impact reset -> stance); the trunk (the base's ``z``) or the hip reaching the ground;
 * stance: liftoff when the vertical ground force ``f_z`` comes down to 0 (-> liftoff reset ->
-  ascent); the leg (hip to foot centre) collapsing below ``min_leg_length``; trunk, hip;
+  ascent); the leg (hip to foot centre) collapsing below ``min_leg_length`` (also where it dips
+  below and comes back between two solver points: its minima are located on the dense output);
+  trunk, hip;
 * ascent (flight): the apex ``zdot = 0`` going down (the section: the step ends); touchdown
   before the apex (a fall, ``no_apex``); trunk, hip.
 
@@ -36,6 +38,9 @@ from hopper_pin.hybrid.guards import Guard, coordinate_guard
 from hopper_pin.hybrid.resets import ImpactReset, LiftoffReset
 from hopper_pin.model.layout import Z
 
+RATE_STEP = 1e-6
+"""Step (s) of the central difference of the leg's rate, divided by ``max(1, |v|_inf)``."""
+
 
 class PhaseDynamics:
     """Right-hand sides of flight and stance for one model, with one-entry caches of the KKT
@@ -62,6 +67,16 @@ class PhaseDynamics:
         """Hip to foot-centre distance, m."""
         hip, foot = self.kinematics(y)
         return float(np.hypot(*(foot - hip)))
+
+    def leg_rate(self, y: np.ndarray) -> float:
+        """``d/dt`` of the leg's length along the velocity at ``y`` (m/s), by a central
+        difference of the positions along ``v`` (as the compiled core takes it)."""
+        q, v = y[: self.nq], y[self.nq :]
+        h = RATE_STEP / max(1.0, float(np.max(np.abs(v))))
+        up, down = y.copy(), y.copy()
+        up[: self.nq] = q + h * v
+        down[: self.nq] = q - h * v
+        return (self.leg_length(up) - self.leg_length(down)) / (2.0 * h)
 
     def stance(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(qdd, lambda)`` in stance at ``y``: accelerations and ground force (N)."""
@@ -160,7 +175,7 @@ def hopper_system(dyn: Dynamics, min_leg_length: float) -> HybridSystem:
     liftoff = Guard("liftoff", lambda y: flows.stance(y)[1][1])
     trunk = Guard("trunk_on_ground", lambda y: y[Z])
     hip = Guard("hip_on_ground", lambda y: flows.kinematics(y)[0][1])
-    collapse = Guard("leg_collapsed", lambda y: flows.leg_length(y) - min_leg_length)
+    collapse = Guard("leg_collapsed", lambda y: flows.leg_length(y) - min_leg_length, rate=flows.leg_rate)
     zdot = dyn.layout.zdot
     apex = coordinate_guard("apex", zdot, 2 * dyn.layout.nq)
     up = np.zeros(2 * dyn.layout.nq)

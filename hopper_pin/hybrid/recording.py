@@ -7,12 +7,15 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.optimize import minimize_scalar
 
 from hopper_pin.dynamics.terms import state_energy
 from hopper_pin.hybrid.phases import PhaseDynamics
 
 FLIGHT, STANCE = 0, 1
 """Phase codes of :attr:`Trajectory.phase`."""
+MINIMUM_XATOL = 1e-12
+"""Time tolerance (s) of a located minimum of ``f_z``."""
 
 
 @dataclass
@@ -62,12 +65,14 @@ class Recorder:
         self.owner: list[PhaseDynamics] = []
         self.segments: list[tuple[int, float, float, object]] = []
 
-    def add(self, phase: int, sol) -> None:
-        ts = sol.t
+    def add(self, phase: int, sol, end: float | None = None) -> None:
+        """The phase solved as ``sol`` (solve_ivp's result), up to ``end`` (s) where it fell
+        before the solver stopped."""
+        ts = sol.t if end is None else np.append(sol.t[sol.t < end], end)
         if sol.sol is not None and len(ts) > 1:
             fine = np.linspace(0.0, 1.0, self.SAMPLES_PER_STEP, endpoint=False)
+            t_last = ts[-1]  # the terminal event's time, where solve_ivp stops
             ts = np.concatenate([a + (b - a) * fine for a, b in zip(ts[:-1], ts[1:])])
-            t_last = sol.t[-1]  # the terminal event's time, where solve_ivp stops
             ts = np.append(ts, t_last)
             ys = sol.sol(ts).T
             self.segments.append((phase, float(sol.t[0]), float(t_last), sol.sol))
@@ -89,15 +94,26 @@ class Recorder:
         return flows.stance(np.ascontiguousarray(y))[1] if phase == STANCE else np.zeros(2)
 
     def stance_stats(self, t0: float, t1: float) -> tuple[float, float]:
-        """Minimum ``f_z`` before liftoff (where it is 0 by the guard) and time with ``f_z < 0``."""
+        """The least ``f_z`` (N) of the stance from ``t0`` to ``t1`` and the time (s) with
+        ``f_z < 0``.
+
+        The least is taken at the stance's start (just after the impact) and at each local minimum
+        inside it, located on the dense output by Brent's method between the samples around a
+        least sample; not at liftoff, where the guard ends the stance at ``f_z = 0`` (the force's
+        last fall to 0 is the liftoff itself). The time below 0 interpolates the samples linearly.
+        """
         ts = np.array(self.t)
         idx = [i for i in range(len(ts)) if self.phase[i] == STANCE and t0 <= ts[i] < t1]
-        if self.terms is not None and idx:
-            grf = self.terms(np.array([self.y[i] for i in idx]), np.full(len(idx), STANCE))[0]
-            fz = np.append(grf[:, 1], 0.0)
-        else:
-            fz = np.array([self._grf(self.flows, self.y[i], STANCE)[1] for i in idx] + [0.0])
+        fz = np.append(self._forces(idx), 0.0)
         tt = np.append(ts[idx], t1)
+        low = fz[0]
+        for j in range(1, len(idx)):
+            if fz[j] < fz[j - 1] and fz[j] <= fz[j + 1]:
+                found = minimize_scalar(
+                    lambda t, i=idx[j]: self._force_at(t, i), bounds=(tt[j - 1], tt[j + 1]), method="bounded",
+                    options={"xatol": MINIMUM_XATOL},
+                )  # fmt: skip
+                low = min(low, fz[j], float(found.fun))
         a, b, dt = fz[:-1], fz[1:], np.diff(tt)
         with np.errstate(divide="ignore", invalid="ignore"):
             frac = np.where(
@@ -105,7 +121,23 @@ class Recorder:
                 1.0,
                 np.where(a < 0, a / (a - b), np.where(b < 0, b / (b - a), 0.0)),
             )
-        return float(fz[:-1].min()), float(np.sum(dt * frac))
+        return float(low), float(np.sum(dt * frac))
+
+    def _forces(self, idx: list[int]) -> np.ndarray:
+        """``f_z`` (N) at the samples ``idx`` (all in stance)."""
+        if self.terms is not None and idx:
+            return self.terms(np.array([self.y[i] for i in idx]), np.full(len(idx), STANCE))[0][:, 1]
+        return np.array([self._grf(self.owner[i], self.y[i], STANCE)[1] for i in idx])
+
+    def _force_at(self, t: float, i: int) -> float:
+        """``f_z`` (N) at the time ``t`` on the dense output of the stance around sample ``i``."""
+        for phase, a, b, sol in self.segments:
+            if phase == STANCE and a <= t <= b:
+                y = np.asarray(sol(t), dtype=float)
+                if self.terms is not None:
+                    return float(self.terms(y[None, :], np.full(1, STANCE))[0][0, 1])
+                return float(self._grf(self.owner[i], y, STANCE)[1])
+        return float(self._forces([i])[0])
 
     def finish(self) -> Trajectory:
         y = np.array(self.y).reshape(len(self.y), -1)

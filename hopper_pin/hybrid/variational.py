@@ -29,6 +29,7 @@ from scipy.integrate import solve_ivp
 from hopper_pin.dynamics.derivatives import Derivatives, saltation
 from hopper_pin.dynamics.terms import PinocchioDynamics
 from hopper_pin.hybrid.events import Fall, FallReason, PhaseName
+from hopper_pin.hybrid.guards import Minimum, watched
 from hopper_pin.hybrid.phases import hopper_system
 from hopper_pin.hybrid.resets import ImpactReset
 from hopper_pin.hybrid.simulation import collapsed_leg_length
@@ -128,10 +129,12 @@ def variational_monodromy(
             return np.concatenate((flow(t, yy), dY.ravel()))
 
         z0 = np.concatenate((y, Y.ravel()))
-        guards = [_Guard(e.guard, size) for e in phase.exits]
+        watches = watched(phase.guards)
+        guards = [*(_Guard(e.guard, size) for e in phase.exits), *(Minimum(g, size) for _, g in watches)]
         sol = solve_ivp(rhs, (t, t + max_phase_time), z0, method=method, rtol=rtol, atol=atol, events=guards)
         nfev += sol.nfev
-        hit = [k for k, te in enumerate(sol.t_events) if len(te)]
+        hit = [k for k, te in enumerate(sol.t_events[: len(phase.exits)]) if len(te)]
+        hit = [*_dipped(sol, phase, watches, size), *hit]
         if sol.status == -1 or not hit or phase.exits[hit[0]].fall is not None:
             return VariationalResult(None, None, _fall(sol, phase, hit, size), nfev)
         t, z = float(sol.t_events[hit[0]][0]), sol.y_events[hit[0]][0]
@@ -147,6 +150,18 @@ def variational_monodromy(
             Y[:, m:] += reset_p + np.outer(f_plus - DR @ f_minus, guard_p) / (grad @ f_minus)
     DY = layout.section_embedding.T @ Y
     return VariationalResult(DY[:, :m], layout.section(y), None, nfev, DY[:, m:])
+
+
+def _dipped(sol, phase, watches, size: int) -> list[int]:
+    """The exit of the first watched guard negative at one of its minima (and not at the
+    solver's point before it), as a list of at most one."""
+    n = len(phase.exits)
+    for k, (i, g) in enumerate(watches):
+        for t_min, z in zip(sol.t_events[n + k], sol.y_events[n + k]):
+            before = np.flatnonzero(sol.t < t_min)
+            if g.value(z[:size]) < 0.0 and len(before) and g.value(sol.y[:size, before[-1]]) >= 0.0:
+                return [i]
+    return []
 
 
 def _fall(sol, phase, hit: list[int], size: int) -> Fall:

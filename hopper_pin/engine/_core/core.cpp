@@ -82,6 +82,8 @@ enum EventKind { EV_TOUCHDOWN = 0, EV_LIFTOFF = 1, EV_APEX = 2, EV_BOTTOM = 3 };
 
 struct WorkLimit {};
 
+constexpr double RATE_STEP = 1e-6;  // phases.py's RATE_STEP
+
 // The generated tier (hopper_pin/codegen.py): C code that CasADi generated from Pinocchio's own
 // algorithms on casadi::SX for one model, compiled into a shared library. hopper_stance_terms(q, v)
 // gives M, h, the contact point's x and z Jacobian rows and its drift acceleration (the classical
@@ -586,6 +588,17 @@ class Core {
     return std::hypot(f[0] - h[0], f[1] - h[1]);
   }
 
+  // d/dt of the leg's length along v at y, by a central difference of the positions (phases.py's
+  // leg_rate, to the same floating-point operations)
+  double leg_rate(Work& w, const VectorXd& y) const {
+    const VectorXd v = y.segment(n, n);
+    const double h = RATE_STEP / std::max(1.0, v.cwiseAbs().maxCoeff());
+    VectorXd up = y.head(2 * n), down = y.head(2 * n);
+    up.head(n) = y.head(n) + h * v;
+    down.head(n) = y.head(n) - h * v;
+    return (leg_length(w, up) - leg_length(w, down)) / (2.0 * h);
+  }
+
   double energy(Work& w, const VectorXd& y) const {
     const VectorXd q = y.head(n), v = y.tail(n);
     double total = pinocchio::computeKineticEnergy(model, w.data, CRef(q), CRef(v));
@@ -1058,6 +1071,15 @@ PhaseOut integrate_with(const Core& core, Work& w, int phase, double t0, const V
     std::vector<double> g(ng), g_new(ng);
     for (int i = 0; i < ng; ++i) g[i] = guard(table.guards[i], y0);
     if (stance) out.min_leg = core.leg_length(w, y0);
+    // the leg collapse's guard has its minima watched (guards.py's Minimum): its rate rising
+    // through 0 located on the dense output, the guard fired at its crossing before a negative one
+    int watch = -1;
+    for (int i = 0; i < ng; ++i)
+      if (table.guards[i] == COLLAPSE) watch = i;
+    auto rate = [&](const VectorXd& z) {
+      return size == (int)z.size() ? core.leg_rate(w, z) : core.leg_rate(w, z.head(size));
+    };
+    double rate_old = watch >= 0 ? rate(y0) : 0.0;
     while (true) {
       if (!solver.step()) {
         out.end = FAILED;
@@ -1091,6 +1113,26 @@ PhaseOut integrate_with(const Core& core, Work& w, int phase, double t0, const V
           first = i;
           root = r;
         }
+      }
+      if (watch >= 0) {
+        const double rate_new = rate(solver.y);
+        if (rate_old <= 0 && rate_new >= 0) {
+          if (!dense) {
+            solver.dense_output();
+            dense = true;
+          }
+          const double at = brentq([&](double tt) { return rate(solver.sol(tt)); }, solver.t_old, solver.t);
+          if (first < 0 || at < root) {  // solve_ivp keeps the events before its terminal one
+            const VectorXd z_min = solver.sol(at);
+            if (stance) out.min_leg = std::min(out.min_leg, core.leg_length(w, z_min));
+            const int gi = table.guards[watch];
+            if (guard(gi, z_min) < 0.0 && g[watch] >= 0.0) {
+              first = watch;
+              root = brentq([&](double tt) { return guard(gi, solver.sol(tt)); }, solver.t_old, at);
+            }
+          }
+        }
+        rate_old = rate_new;
       }
       if (first >= 0) {
         out.t = root;
