@@ -133,3 +133,23 @@ def test_pinocchio_and_hand_derived_simulations_agree(name, radius):
     np.testing.assert_allclose(np.array(a.apexes), np.array(b.apexes), atol=1e-8)
     for ea, eb in zip(a.events, b.events):
         assert ea.kind == eb.kind and ea.t == pytest.approx(eb.t, abs=1e-9)
+
+
+def test_the_least_ground_force_is_the_dense_solutions():
+    """UTLS at K_h = 15.85 N m/rad, point foot: the vertical force is least just after the impact
+    (1.114 N) and then rises and falls monotonically to 0 at liftoff; the least reported is the
+    force at the touchdown state (computed here from the KKT system on its own), not the last
+    sample before liftoff."""
+    hopper = hp.load("utls", overrides={"hip.stiffness": 15.85, "foot.radius": 0.0})
+    fp = hp.find_gait(hopper, 5.0, analysis="fixed_point").best
+    dyn = hp.PinocchioDynamics(hopper)
+    run = hp.simulate(dyn, fp.apex, 1, record=True)
+    step, nq = run.steps[0], hopper.layout.nq
+    at_touchdown = stance_solution(dyn, step.touchdown.after[:nq], step.touchdown.after[nq:])[1][1]
+    assert step.min_grf_z == pytest.approx(at_touchdown, abs=1e-9)
+    assert step.min_grf_z == pytest.approx(1.114, abs=5e-4) and step.negative_grf_time == 0.0
+    tr = run.trajectory
+    fz = tr.grf[(tr.phase == 1) & (tr.t > step.touchdown.t) & (tr.t < step.liftoff.t), 1]
+    peak = int(np.argmax(fz))
+    assert np.all(np.diff(fz[: peak + 1]) >= 0) and np.all(np.diff(fz[peak:]) <= 0)
+    assert fz[-1] < step.min_grf_z  # the last sample: below the least, as liftoff nears
