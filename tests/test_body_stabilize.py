@@ -185,7 +185,8 @@ def test_stabilize_command_on_a_body(tmp_path):
         (("--urdf", SLIP, "--input", "left.attack"), "which these inputs break"),
         (("--model", "chls", "--periods", "5"), "--periods: an option of bodies with several feet"),
         (("--model", "chls", "--input", "hip.rest"), "--input: an option of bodies"),
-        (("--model", "chls", "--measurement-noise", "0"), "--measurement-noise: an option of bodies"),
+        (("--model", "chls", "--measurement-noise", "2"), "--measurement-noise: expected 0..1"),
+        (("--model", "chls", "--contact", "sticky"), "--contact: invalid choice"),
     ],
 )
 def test_a_robots_options_are_refused_for_the_other_in_one_line(args, needle):

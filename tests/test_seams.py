@@ -104,6 +104,8 @@ class _Singular(PinocchioDynamics):
         ("singular", [0.6, 0, 0, 5, 0, 0], {}, "integration_failed", "flight"),
         ("chls", [0.6, 0, 0, 5, 0, 0], {"max_phase_evaluations": 50}, "work_limit", "flight"),
         ("chls", [0.6, 0, 0, 5, 0, 0], {"max_phase_seconds": 0.0}, "work_limit", "flight"),
+        # the paper's UTLS cycle pulls just after touchdown (f_z -4.02 N)
+        ("utls", [0.7969, 0, 0, 5, -1.175, 10.36], {"contact": "unilateral"}, "ground_pulls", "stance"),
     ],
 )
 def test_each_fall_reason_is_reached(model, apex, options, reason, phase):

@@ -14,6 +14,7 @@ import hopper_pin as hp
 from hopper_pin.control import (
     ControlledCycle,
     EventState,
+    LoopConditions,
     PredictiveFeedback,
     StepInputs,
     StepLinearization,
@@ -35,6 +36,10 @@ from hopper_pin.dynamics.terms import PinocchioDynamics
 from hopper_pin.engine.compiled import backend
 from hopper_pin.gaits.analysis import apex_energy
 from hopper_pin.settings import DEFAULT_INPUTS
+
+PAPER = LoopConditions("bilateral", preview=True)
+"""The conditions of the laws' tests below: the paper's stance (any force) and a controller that
+sees the coming ground, as the toolkit ran before its unilateral default."""
 
 
 @pytest.fixture(scope="module")
@@ -150,7 +155,7 @@ def test_the_controller_holds_the_energy_the_passive_gait_loses(chls):
     d = design(lin, "lqr")
     start = lin.cycle.x.copy()
     start[hopper.layout.index("z")] += 0.002
-    run = run_closed_loop(hopper, lin, d.K, np.zeros(300), start=start)
+    run = run_closed_loop(hopper, lin, d.K, np.zeros(300), start=start, conditions=PAPER)
     assert run.fall is None
     energies = [apex_energy(dyn, x) for x in run.apexes[-50:]]
     assert abs(np.mean(energies) - apex_energy(dyn, lin.cycle.x)) < 1e-6 * run.cycle_energy
@@ -161,7 +166,9 @@ def test_the_controller_holds_the_energy_the_passive_gait_loses(chls):
 
 def test_lqr_keeps_chls_hopping_over_one_centimetre_ground_noise(chls):
     hopper, _, _, lin = chls
-    run = run_closed_loop(hopper, lin, design(lin, "lqr").K, ground_profile(200, 0.01, seed=0))
+    run = run_closed_loop(
+        hopper, lin, design(lin, "lqr").K, ground_profile(200, 0.01, seed=0), conditions=PAPER
+    )
     assert run.fall is None and run.survived == 200
     assert run.injected_per_hop > 0  # it pays for the losses
 
@@ -265,11 +272,11 @@ def test_mpc_keeps_utcs_hopping_where_lqr_falls():
     (``r = 1000``, which these inputs need) keeps it hopping, its inputs within the bounds."""
     hopper, lin = _linearized("utcs", TOUCHDOWN_INPUTS)
     ground = ground_profile(100, 0.01, seed=0)
-    lqr = run_closed_loop(hopper, lin, design(lin, "lqr", R=SLOW).K, ground)
+    lqr = run_closed_loop(hopper, lin, design(lin, "lqr", R=SLOW).K, ground, conditions=PAPER)
     assert lqr.fall is not None and lqr.survived < 20
     mpc = design(lin, "mpc", R=SLOW)
     np.testing.assert_allclose(mpc.K, design(lin, "lqr", R=SLOW).K)  # its linearization
-    run = run_closed_loop(hopper, lin, mpc.law, ground)
+    run = run_closed_loop(hopper, lin, mpc.law, ground, conditions=PAPER)
     assert run.fall is None and run.survived == 100
     assert run.injected_per_hop > 0
 
@@ -283,7 +290,7 @@ def test_a_leg_rest_set_at_the_bottom_keeps_utls_hopping():
     runs = []
     for names, R in ((TOUCHDOWN_INPUTS, SLOW), (DEFAULT_INPUTS, None)):
         hopper, lin = _linearized("utls", names)
-        runs.append(run_closed_loop(hopper, lin, design(lin, "mpc", R=R).law, ground))
+        runs.append(run_closed_loop(hopper, lin, design(lin, "mpc", R=R).law, ground, conditions=PAPER))
     assert runs[0].fall is not None and runs[0].survived < 50
     assert runs[1].fall is None and runs[1].survived == 100
 
@@ -296,10 +303,10 @@ def test_mpc_recovers_utcs_from_a_five_centimetre_step_down(utcs):
     hopper, lin = utcs
     ground = ground_profile(150, step_down=0.05)
     assert np.abs(design(lin, "mpc").multipliers).max() < 0.5
-    assert recovers(hopper, lin, design(lin, "mpc").law, ground)
+    assert recovers(hopper, lin, design(lin, "mpc").law, ground, conditions=PAPER)
     _, slow = _linearized("utcs", TOUCHDOWN_INPUTS)
     assert np.abs(design(slow, "mpc", R=SLOW).multipliers).max() > 0.99
-    run = run_closed_loop(hopper, slow, design(slow, "mpc", R=SLOW).law, ground)
+    run = run_closed_loop(hopper, slow, design(slow, "mpc", R=SLOW).law, ground, conditions=PAPER)
     assert run.fall is None and np.abs(run.apexes[-1] - slow.cycle.x).max() > 1e-2
 
 
@@ -310,10 +317,10 @@ def test_within_step_updates_keep_utcs_hopping_where_lqr_falls(utcs):
     pays for the losses."""
     hopper, lin = utcs
     ground = ground_profile(100, 0.01, seed=0)
-    lqr = run_closed_loop(hopper, lin, design(lin, "lqr").law, ground)
+    lqr = run_closed_loop(hopper, lin, design(lin, "lqr").law, ground, conditions=PAPER)
     assert lqr.fall is not None and lqr.survived < 50
     law = design(lin, "lqr-within").law
-    run = run_closed_loop(hopper, lin, law, ground)
+    run = run_closed_loop(hopper, lin, law, ground, conditions=PAPER)
     assert run.fall is None and run.survived == 100
     assert run.injected_per_hop > 0
     np.testing.assert_array_equal(law.K, design(lin, "lqr").K)
@@ -324,10 +331,10 @@ def test_lqr_recovers_the_basin_the_passive_gait_leaves(chls):
     back from each within 60 hops, the same on a process pool; the passive gait from none."""
     hopper, gait, inputs, lin = chls
     K = design(lin, "lqr").K
-    serial = basin(hopper, lin, K, points=3, hops=60)
+    serial = basin(hopper, lin, K, points=3, hops=60, conditions=PAPER)
     with ProcessPoolExecutor(2) as pool:
-        assert basin(hopper, lin, K, points=3, hops=60, executor=pool) == serial == 1.0
-    assert basin(hopper, *passive_loop(hopper, gait.x, inputs), points=3, hops=60) == 0.0
+        assert basin(hopper, lin, K, points=3, hops=60, executor=pool, conditions=PAPER) == serial == 1.0
+    assert basin(hopper, *passive_loop(hopper, gait.x, inputs), points=3, hops=60, conditions=PAPER) == 0.0
 
 
 def test_deadbeat_places_every_multiplier_near_zero(chls):
@@ -358,3 +365,39 @@ def test_stabilize_command(tmp_path):
                          (("--seed", "-1"), "--seed")):  # fmt: skip
         bad = run_cli("stabilize", "--model", "chls", *args)
         assert bad.returncode == 2 and needle in bad.stderr and bad.stderr.count("\n") == 1, bad.stderr
+
+
+def test_under_unilateral_contact_no_hop_pulls_and_every_joule_is_counted(chls):
+    """CHLS under LQR within the step over 1 cm of ground noise, the honest defaults (unilateral
+    contact, the apex measured from the last touchdown's ground): no hop survived started its
+    stance with the ground pulling, and the run ends in ``ground_pulls`` exactly where such a
+    hop comes. Each hop's energy balance closes to 1e-8 J with every input's work (at apex, at
+    touchdown, at the bottom) and the impact's and liftoff's changes; the channels' work adds up
+    to the net injected; gross >= net."""
+    hopper, _, _, lin = chls
+    run = run_closed_loop(hopper, lin, design(lin, "lqr-within").law, ground_profile(300, 0.01, seed=0))
+    assert run.conditions == LoopConditions() and run.survived > 0
+    assert run.pulling_hops == 0 and run.start_grf_z.min() >= 0
+    assert run.fall is None or run.fall.startswith("ground_pulls")
+    assert np.abs(run.energy_residual).max() < 1e-8
+    per_hop = sum(a.work for a in run.accounts)
+    assert np.mean(per_hop) == pytest.approx(run.injected_per_hop, abs=1e-12)
+    assert run.gross_per_hop >= abs(run.injected_per_hop) and run.absorbed_per_hop <= 0
+    assert any(a.name == "hip.rest" and a.negative_work < 0 for a in run.accounts)  # the apex's work counts
+    bilateral = run_closed_loop(hopper, lin, design(lin, "lqr-within").law, ground_profile(300, 0.01, seed=0),
+                                conditions=LoopConditions("bilateral"))  # fmt: skip
+    assert bilateral.survived >= run.survived
+    np.testing.assert_allclose(bilateral.apexes[: run.survived + 1], run.apexes, atol=1e-12)
+
+
+def test_the_controller_sees_the_ground_only_once_it_has_touched_it(chls):
+    """A 5 cm step down at the 10th touchdown: with and without preview the runs are the same
+    up to the apex before it (the ground level), and differ from there (the previewing controller
+    acts on the step before the foot meets it)."""
+    hopper, _, _, lin = chls
+    ground = ground_profile(14, step_down=0.05)
+    law = design(lin, "lqr").law
+    seen = run_closed_loop(hopper, lin, law, ground, conditions=PAPER)
+    blind = run_closed_loop(hopper, lin, law, ground, conditions=LoopConditions("bilateral"))
+    np.testing.assert_array_equal(seen.apexes[:11], blind.apexes[:11])
+    assert np.abs(seen.apexes[11] - blind.apexes[11]).max() > 1e-4

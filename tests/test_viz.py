@@ -351,8 +351,9 @@ def test_stabilized_view_shows_the_run_over_the_ground_step(tmp_path):
 
     page = tmp_path / "stab.html"
     r = run_cli(
-        "view", "--model", "chls", "--stabilized", "--hops", "14", "--step-down", "0.05", "--html", str(page)
-    )
+        "view", "--model", "chls", "--stabilized", "--hops", "14", "--step-down", "0.05", "--contact", "bilateral",
+        "--preview", "--html", str(page),
+    )  # fmt: skip
     assert r.returncode == 0, r.stderr
     assert "14 of 14 hops" in r.stdout
     commands = _commands(page.read_text())

@@ -24,7 +24,7 @@ if TYPE_CHECKING:
 DEFAULT_PERIODS = 200
 MAX_PERIODS = 10_000
 """Map periods a body's closed-loop run takes by default, and at most."""
-BODY_ONLY = ("input", "periods", "perturb", "measurement_noise", "guess", "fix")
+BODY_ONLY = ("input", "periods", "perturb", "guess", "fix")
 """A body's options of ``hopper stabilize`` that a hopper's command line refuses (beside the
 section, stance, symmetry and contact, which ``common.hopper_options`` refuses)."""
 HOPPER_ONLY = ("inputs", "hops", "ground_noise", "step_down", "robustness", "workers", "scheduler")
@@ -71,8 +71,8 @@ def add_options(p: argparse.ArgumentParser) -> None:
     )  # fmt: skip
     g.add_argument(
         "--measurement-noise", type=float, default=None, metavar="SIGMA",
-        help="std of the normal noise on every measured section coordinate each period, in its unit "
-        "(default 0; drawn with --seed)",
+        help="std of the normal noise on every measured section coordinate each period (a hopper's: at each "
+        "apex), in its unit (default 0; drawn with --seed)",
     )  # fmt: skip
     body_view.add_body_options(p)
 

@@ -202,11 +202,13 @@ BODY_OPTIONS = ("section", "stance", "symmetry", "contact")
 """The options of a body's section and map, which a hopper's command line refuses."""
 
 
-def hopper_options(args: argparse.Namespace, more: Sequence[str] = ()) -> tuple[float, str]:
+def hopper_options(
+    args: argparse.Namespace, more: Sequence[str] = (), allow: Sequence[str] = ()
+) -> tuple[float, str]:
     """A hopper's command line: UsageError where it has a body's option (:data:`BODY_OPTIONS`
-    and ``more``; ``--section apex``, a hopper's own section, passes); the speed and the
-    monodromy with a hopper's defaults where they are not given."""
-    for option in (*BODY_OPTIONS, *more):
+    and ``more``, but not ``allow``; ``--section apex``, a hopper's own section, passes); the
+    speed and the monodromy with a hopper's defaults where they are not given."""
+    for option in (o for o in (*BODY_OPTIONS, *more) if o not in allow):
         value = getattr(args, option, None)
         if value and not (option == "section" and value == "apex"):
             robot = (

@@ -51,13 +51,24 @@ CONTROLLERS = tuple(LAWS)
 @dataclass(frozen=True)
 class ClosedLoopOptions:
     """The law and the ground of a closed-loop run: noise (m, std per touchdown), a drop at the
-    10th touchdown (m) and the noise's seed."""
+    10th touchdown (m) and the noise's seed; the contact, the preview and the sensor noise
+    (``control.LoopConditions``'s)."""
 
     controller: str
     hops: int
     ground_noise: float
     step_down: float
     seed: int
+    contact: str = "unilateral"
+    preview: bool = False
+    sensor_noise: float = 0.0
+
+    def conditions(self):
+        """The run's ``control.LoopConditions`` (the sensor noise drawn from its own stream of
+        the seed)."""
+        from hopper_pin.control import LoopConditions
+
+        return LoopConditions(self.contact, self.preview, self.sensor_noise, self.seed + 1)
 
 
 @dataclass(frozen=True)
@@ -97,6 +108,12 @@ def add_closed_loop_options(
         "--step-down", type=float, default=0.0, help="a drop of the ground at the 10th touchdown, m"
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the ground noise (default 0)")
+    p.add_argument(
+        "--preview",
+        action="store_true",
+        help="a hopper's controller sees its apex height above the coming touchdown's ground, which no "
+        "robot measures (default: above the last touchdown's)",
+    )
 
 
 def closed_loop_options(args: argparse.Namespace, max_hops: int) -> ClosedLoopOptions:
@@ -108,7 +125,13 @@ def closed_loop_options(args: argparse.Namespace, max_hops: int) -> ClosedLoopOp
             raise UsageError(f"--{name.replace('_', '-')}: expected 0..1 m, got {v}")
     if args.seed < 0:
         raise UsageError(f"--seed: expected a whole number >= 0, got {args.seed}")
-    return ClosedLoopOptions(args.controller, args.hops, args.ground_noise, args.step_down, args.seed)
+    noise = getattr(args, "measurement_noise", None) or 0.0
+    if not (math.isfinite(noise) and 0 <= noise <= 1):
+        raise UsageError(f"--measurement-noise: expected 0..1 (each coordinate's unit), got {noise}")
+    return ClosedLoopOptions(
+        args.controller, args.hops, args.ground_noise, args.step_down, args.seed,
+        getattr(args, "contact", None) or "unilateral", args.preview, noise,
+    )  # fmt: skip
 
 
 HOPPER_DEFAULTS = {"inputs": ",".join(DEFAULT_INPUTS), "hops": 1000, "ground_noise": 0.0, "step_down": 0.0,
@@ -168,7 +191,7 @@ def settings(args: argparse.Namespace) -> StabilizeSettings | BodyStabilizeSetti
     desc = robot_description(args, "chls")
     if desc.is_body:
         return body_stabilize.settings(args, desc)
-    speed, _ = hopper_options(args)
+    speed, _ = hopper_options(args, allow=("contact",))
     robot = args.urdf[0] if args.urdf else (args.model or "chls")
     body_stabilize.refuse(
         args, body_stabilize.BODY_ONLY, f"an option of bodies with several feet; {robot} is a hopper"
@@ -243,25 +266,68 @@ def run(s: StabilizeSettings | BodyStabilizeSettings) -> int:
               f"(|mu|: {', '.join(f'{abs(m):.3g}' for m in d.multipliers)}); "
               f"gait sensitivity norm {gait_sensitivity_norm(lin, K, hopper):.4g}")  # fmt: skip
     ground = ground_profile(c.hops, c.ground_noise, c.step_down, seed=c.seed)
-    run = run_closed_loop(hopper, lin, law, ground, backend=engine)
-    print(
-        f"  {run.survived} of {run.hops} hops (ground noise {c.ground_noise:g} m, step down {c.step_down:g} m, "
-        f"seed {c.seed})" + (f"; fell: {run.fall}" if run.fall else "")
-    )
-    print(
-        f"  RMS deviation from the cycle {run.rms_deviation:.3g}; RMS input change per hop {run.rms_input:.3g}; "
-        f"energy injected per hop {run.injected_per_hop:.4g} J (the cycle's energy {run.cycle_energy:.4g} J)"
-    )
+    conditions = c.conditions()
+    run = run_closed_loop(hopper, lin, law, ground, backend=engine, conditions=conditions)
+    for line in closed_loop_report(run, c):
+        print(line)
     extra = {}
     if s.robustness and c.controller != "passive":
         extra = {
-            "largest_step_down": largest_step(hopper, lin, law, backend=engine),
-            "largest_step_up": largest_step(hopper, lin, law, up=True, backend=engine),
+            "largest_step_down": largest_step(hopper, lin, law, backend=engine, conditions=conditions),
+            "largest_step_up": largest_step(hopper, lin, law, up=True, backend=engine, conditions=conditions),
         }
         with executor(s.scheduler, s.workers) as (pool, _):
-            extra["basin_fraction"] = basin(hopper, lin, law, executor=pool, backend=engine)
+            extra["basin_fraction"] = basin(
+                hopper, lin, law, executor=pool, backend=engine, conditions=conditions
+            )
         print("  largest step down {largest_step_down:.3g} m, up {largest_step_up:.3g} m recovered; "
               "basin fraction {basin_fraction:.2f} (z +-2 cm x xdot +-0.2 m/s, 5 x 5)".format(**extra))  # fmt: skip
     if s.json:
         write(s.json, stabilize_to_json(hopper, c.controller, inputs, lin, law, K, s.q, s.r, run, extra))
     return 0 if run.fall is None else 1
+
+
+def closed_loop_report(run, c: ClosedLoopOptions) -> list[str]:
+    """The lines of a hopper's closed-loop run (``control.ClosedLoopRun``): what it assumed, how
+    far it got, the ground force where stances started, each input's account and the energy
+    balance."""
+    import numpy as np
+
+    lines = [
+        f"  {run.conditions.label}",
+        f"  {run.survived} of {run.hops} hops (ground noise {c.ground_noise:g} m, step down {c.step_down:g} m, "
+        f"seed {c.seed})" + (f"; fell: {run.fall}" if run.fall else ""),
+    ]
+    if run.cycle_start_grf_z is not None and run.cycle_start_grf_z < 0:
+        lines.append(
+            f"  the controlled cycle itself starts its stance with the ground pulling (f_z {run.cycle_start_grf_z:.4g} N "
+            "on level ground): no law about it keeps this gait on a ground that only pushes"
+        )
+    if run.survived:
+        lines.append(
+            f"  hops whose stance started with the ground pulling: {run.pulling_hops} of {run.survived} "
+            f"(least vertical force at a stance's start {run.start_grf_z.min():.4g} N)"
+        )
+        lines.append(
+            f"  RMS deviation from the cycle {run.rms_deviation:.3g} (section units, every coordinate)"
+        )
+        lines.append(
+            "  inputs (each in its own unit; work in J over the hops survived, positive and negative apart):"
+        )
+        for a in run.accounts:
+            lines.append(
+                f"    {a.name:<22} RMS change {a.rms_change:.3g}; work +{a.positive_work:.4g} / {a.negative_work:.4g} J"
+            )
+        lines.append(
+            f"  energy injected per hop: net {run.injected_per_hop:.4g} J, gross {run.gross_per_hop:.4g} J "
+            f"(absorbed {run.absorbed_per_hop:.4g} J); the cycle's energy {run.cycle_energy:.4g} J; "
+            f"cost of transport {run.cost_of_transport:.3g}"
+        )
+        lines.append(
+            "  every input changes at an instant (a step in a rest): its work is impulsive, no power within a phase"
+        )
+        lines.append(
+            f"  energy balance per hop (apex to apex, with every input's work and the impact's and liftoff's "
+            f"changes) closes to {np.abs(run.energy_residual).max():.1e} J"
+        )
+    return lines

@@ -130,7 +130,7 @@ def settings(args: argparse.Namespace) -> ViewSettings | BodyViewSettings:
     desc = robot_description(args, "utcs")
     if desc.is_body:
         return body_view.settings(args, desc, MAX_FRAMES)
-    speed, monodromy = hopper_options(args, ("guess", "fix"))
+    speed, monodromy = hopper_options(args, ("guess", "fix"), allow=("contact",) if args.stabilized else ())
     maps = check_shared(args)
     check_speed(speed)
     stabilized = None
@@ -177,6 +177,7 @@ def run(s: ViewSettings | BodyViewSettings) -> int:
             s.fps,
             s.playback,
             s.maps.backend,
+            c.conditions(),
         )
         if shown is None:
             raise NoResult("nothing to show: the stabilized run recorded no hop")

@@ -16,6 +16,8 @@ from hopper_pin.control.body_control import (
 from hopper_pin.control.body_loop import BodyRun, run_gait_loop
 from hopper_pin.control.closed_loop import (
     ClosedLoopRun,
+    InputAccount,
+    LoopConditions,
     basin,
     ground_profile,
     largest_step,
@@ -114,6 +116,8 @@ __all__ = [
     "place_near_zero",
     "recovers",
     "run_closed_loop",
+    "InputAccount",
+    "LoopConditions",
     "run_gait_loop",
     "state_entries",
     "step_map",

@@ -17,8 +17,10 @@ from hopper_pin.control.laws import Law, Predictive, Update, WithinStepLQR
 from hopper_pin.engine.compiled import backend as dynamics_class
 from hopper_pin.model.hopper import Hopper
 
-RUN_RTOL, RUN_ATOL = 1e-9, 1e-11
-"""Integration tolerances of closed-loop runs and of the predictive law's predictions."""
+RUN_RTOL, RUN_ATOL = 1e-11, 1e-13
+"""Integration tolerances of closed-loop runs and of the predictive law's predictions: tight
+enough that each hop's energy balance closes (``ClosedLoopRun.energy_residual``) to far below
+1e-8 J on the paper's models."""
 
 
 @dataclass

@@ -429,6 +429,11 @@ class CoreStepper:
     def with_inputs(self, values: Mapping[str, float]) -> CoreStepper:
         return CoreStepper(self.dyn, self.cores(dict(values)), self.cores, self.limits, self.phases)
 
+    def normal_force(self, y: np.ndarray) -> float:
+        return float(
+            self.core.sample_terms(np.asarray(y, dtype=float)[None, :], np.ones(1, dtype=np.int32))[0][0, 1]
+        )
+
     def stance_stats(self, t0: float, t1: float) -> tuple[None, None]:
         return None, None
 

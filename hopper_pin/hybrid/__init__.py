@@ -11,10 +11,12 @@ from hopper_pin.hybrid.recording import FLIGHT, STANCE, Recorder, Trajectory
 from hopper_pin.hybrid.resets import ImpactReset, LiftoffReset
 from hopper_pin.hybrid.sections import Section, Symmetry
 from hopper_pin.hybrid.simulation import (
+    CONTACTS,
     MAX_PHASE_EVALUATIONS,
     MAX_PHASE_TIME,
     Simulation,
     Step,
+    Work,
     collapsed_leg_length,
     run_steps,
     simulate,
@@ -50,6 +52,8 @@ __all__ = [
     "Section",
     "Simulation",
     "Step",
+    "Work",
+    "CONTACTS",
     "Stepper",
     "Stride",
     "StrideWalk",

@@ -62,6 +62,9 @@ class Stepper(Protocol):
     def with_inputs(self, values: Mapping[str, float]) -> Stepper:
         """The stepper of the base model with the registry parameters ``values``."""
 
+    def normal_force(self, y: np.ndarray) -> float:
+        """The vertical ground force ``f_z`` (N) in stance at ``y``."""
+
     def stance_stats(self, t0: float, t1: float) -> tuple[float | None, float | None]:
         """The least ``f_z`` (N) and the time with ``f_z < 0`` (s) in the stance from ``t0`` to
         ``t1``, where the run is recorded, else ``(None, None)``."""

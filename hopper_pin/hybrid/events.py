@@ -59,6 +59,9 @@ class FallReason(Name):
     """solve_ivp gave up (step size too small)."""
     WORK_LIMIT = "work_limit"
     """A phase needed more right-hand side evaluations than ``max_phase_evaluations``."""
+    GROUND_PULLS = "ground_pulls"
+    """Unilateral contact only: a stance would start with a negative vertical ground force (just
+    after the impact, or after a controller's change at touchdown or at the bottom)."""
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ import numpy as np
 from hopper_pin.dynamics.terms import Dynamics
 from hopper_pin.errors import InputError
 from hopper_pin.hybrid.engine import Stepper
-from hopper_pin.hybrid.events import Event, EventKind, Fall
+from hopper_pin.hybrid.events import Event, EventKind, Fall, FallReason, PhaseName
 from hopper_pin.hybrid.recording import Trajectory
 from hopper_pin.hybrid.table_walk import TableWalk
 from hopper_pin.model.layout import StateLayout
@@ -32,11 +32,27 @@ MAX_PHASE_TIME = 5.0
 """Simulated time a phase may take before it ends in its timeout fall, s."""
 MAX_PHASE_EVALUATIONS = 100_000
 """Right-hand side evaluations one phase may take (a normal phase takes a few hundred)."""
+CONTACTS = ("bilateral", "unilateral")
+"""The contact models (docs/explanation/contact.md): ``bilateral`` accepts any force in stance (the
+paper's model), ``unilateral`` ends the hop as the fall ``ground_pulls`` where a stance would
+start with the ground pulling."""
+PULL_TOLERANCE = 1e-6
+"""N: a vertical force below minus this at a stance's start is a pulling ground."""
 
 
 def collapsed_leg_length(hopper) -> float:
     """The hip to foot-centre distance (m) below which the leg counts as collapsed by default."""
     return LEG_COLLAPSE * hopper.rest_leg_length
+
+
+@dataclass(frozen=True)
+class Work:
+    """The work of one input: a parameter set to a new value at an instant of the step (``timing``
+    ``apex``, ``touchdown`` or ``bottom``), the total energy just after minus just before (J)."""
+
+    timing: str
+    parameter: str
+    joules: float
 
 
 @dataclass(frozen=True)
@@ -52,16 +68,40 @@ class Step:
     """Total time in flight (descent and ascent), s."""
     stance_time: float
     min_leg_length: float
-    """Minimum hip to foot-centre distance over the solver's points in stance, m."""
+    """Least hip to foot-centre distance in stance (m): over the solver's points and the leg's
+    minima located on the dense output between them."""
     min_grf_z: float | None = None
     """Minimum vertical ground reaction force in stance (N); only with ``record=True``."""
     negative_grf_time: float | None = None
     """Time in stance with ``f_z < 0`` (s); only with ``record=True``."""
     inputs: dict[str, float] = field(default_factory=dict)
     """Parameters a controller set for this step (registry names); empty in open loop."""
-    injected: float = 0.0
-    """Energy added by parameters changed within the step, at touchdown or at the bottom of the
-    stance (J): the total energy just after each change minus just before it, summed."""
+    start_grf_z: float | None = None
+    """The least vertical ground force (N) where a stance starts: just after the impact, and
+    after a controller's change at touchdown or at the bottom; set by the controller loop (runs
+    with a controller or with unilateral contact), else None."""
+    work: tuple[Work, ...] = ()
+    """The work of each parameter a controller changed for this step, in order: at the apex that
+    starts it, at touchdown, at the bottom of the stance."""
+    start_energy: float | None = None
+    """The total energy at the step's first apex before a controller's changes there (J); with
+    ``work`` and the events' losses it closes the step's energy balance (:attr:`energy_residual`)."""
+
+    @property
+    def injected(self) -> float:
+        """The energy the controller's changes added in this step, net (J)."""
+        return float(sum(w.joules for w in self.work))
+
+    @property
+    def energy_residual(self) -> float | None:
+        """The step's energy balance, J: the energy at its last apex minus that at its first,
+        minus the inputs' work and the touchdown's and liftoff's changes; what the integration of
+        the phases did not conserve (None without :attr:`start_energy`)."""
+        if self.start_energy is None:
+            return None
+        return (
+            self.apex.energy_after - self.start_energy - self.injected - self.impact_loss - self.liftoff_loss
+        )
 
     @classmethod
     def of(
@@ -146,6 +186,7 @@ def simulate(
     controller: Controller | None = None,
     max_phase_evaluations: int = MAX_PHASE_EVALUATIONS,
     max_phase_seconds: float | None = None,
+    contact: str = "bilateral",
 ) -> Simulation:
     """Simulate ``steps`` apex-to-apex steps from the apex section state ``apex``.
 
@@ -162,8 +203,12 @@ def simulate(
     A phase that needs more than ``max_phase_evaluations`` right-hand side evaluations ends in the
     fall ``work_limit`` (absurd states: the work per call is bounded); so does one that takes more
     than ``max_phase_seconds`` of wall time, a bound that is off by default because it makes the
-    result depend on the machine.
+    result depend on the machine. ``contact`` (:data:`CONTACTS`) is the ground's model:
+    ``"unilateral"`` ends the run in the fall ``ground_pulls`` where a stance would start with a
+    negative vertical force (within the stance, the force's fall through 0 is liftoff in both).
     """
+    if contact not in CONTACTS:
+        raise InputError(f"contact must be one of {', '.join(CONTACTS)}, got {contact!r}")
     if steps < 1:
         raise InputError(f"steps must be >= 1, got {steps}")
     check_tolerances(rtol, atol)
@@ -171,7 +216,7 @@ def simulate(
     limits = {"rtol": rtol, "atol": atol, "max_phase_time": max_phase_time, "leg_min": leg_min}
     engine = dyn.engine if max_phase_seconds is None and method == "DOP853" else None
     stepper = None
-    if engine is not None and controller is None:
+    if engine is not None and controller is None and contact == "bilateral":
         sim = engine.simulate(apex, steps, **limits, x0=x0, max_calls=max_phase_evaluations, record=record)
         if sim is not None:
             return sim
@@ -182,7 +227,7 @@ def simulate(
             dyn, leg_min, rtol=rtol, atol=atol, method=method, record=record, max_phase_time=max_phase_time,
             max_phase_evaluations=max_phase_evaluations, max_phase_seconds=max_phase_seconds,
         )  # fmt: skip
-    return run_steps(stepper, dyn.layout, apex, steps, x0, controller)
+    return run_steps(stepper, dyn.layout, apex, steps, x0, controller, contact)
 
 
 def _parts(controller: Controller | None) -> list[tuple[str | None, EventKind | None, Callable | None]]:
@@ -198,44 +243,66 @@ def _parts(controller: Controller | None) -> list[tuple[str | None, EventKind | 
 
 def run_steps(
     stepper: Stepper, layout: StateLayout, apex: np.ndarray, steps: int, x0: float,
-    controller: Controller | None,
+    controller: Controller | None, contact: str = "bilateral",
 ) -> Simulation:  # fmt: skip
     """``steps`` steps on ``stepper`` from the apex section state ``apex`` at ``x = x0`` (see
-    :func:`simulate`): the controller loop, the same for every engine."""
+    :func:`simulate`): the controller loop, the same for every engine, with the ground's
+    ``contact`` checked where each stance starts."""
     y = layout.full(apex, x0)
     t, inputs = 0.0, {}
     apexes, done, events, fall, nfev = [layout.section(y)], [], [], None, 0
 
-    def merged(changes: Mapping[str, float]) -> dict[str, float]:
-        """The parameters in force with a hook's or the controller's ``changes`` applied."""
-        return {**inputs, **{name: float(v) for name, v in changes.items()}}
+    def pulls(event: Event, starts: list[float], contact: str) -> Fall | None:
+        """The vertical force where a stance starts after ``event``, kept in ``starts``; the fall
+        ``ground_pulls`` where it is negative under unilateral contact."""
+        force = stepper.normal_force(event.after)
+        starts.append(force)
+        if contact == "unilateral" and force < -PULL_TOLERANCE:
+            message = f"the ground would have to pull at the start of the stance, after the {event.kind} (f_z {force:.4g} N)"
+            return Fall(FallReason.GROUND_PULLS, event.t, PhaseName.STANCE, message, event.after.copy())
+        return None
 
-    def act(hook, k: int, event: Event) -> float:
-        """Apply a hook's parameters after ``event``: the energy they add (J)."""
+    def change(timing: str, changes: Mapping[str, float], y: np.ndarray) -> tuple[list[Work], np.ndarray]:
+        """Set the controller's ``changes`` at ``y`` (at ``timing``) one parameter at a time: the
+        work of each (the total energy just after it minus just before it, J) and the state after
+        them (at the apex, the held joints moved to their new rest)."""
         nonlocal inputs, stepper
-        new = merged(hook(k, event.after.copy()))
-        if new == inputs:
-            return 0.0
-        inputs, stepper = new, stepper.with_inputs(new)
-        return stepper.energy(event.after) - event.energy_after
+        works = []
+        for name, value in changes.items():
+            if inputs.get(name) == float(value):
+                continue
+            before = stepper.energy(y)
+            inputs, stepper = (
+                {**inputs, name: float(value)},
+                stepper.with_inputs({**inputs, name: float(value)}),
+            )
+            if timing == "apex":
+                y = stepper.reset_held(y)
+            works.append(Work(timing, name, stepper.energy(y) - before))
+        return works, y
 
     parts = _parts(controller)
     for k in range(steps):
+        start, min_leg, mine, starts, works, energy = t, np.inf, [], [], [], stepper.energy(y)
         if controller is not None:
-            new = merged(controller(k, apexes[-1]))
-            if new != inputs:
-                inputs, stepper = new, stepper.with_inputs(new)
-                y = stepper.reset_held(y)
-        start, injected, min_leg, mine = t, 0.0, np.inf, []
+            works, y = change("apex", controller(k, apexes[-1]), y)
         for first, stop, hook in parts:
             part = stepper.run(first, t, y, stop)
             nfev += part.nfev
             mine.extend(part.events)
             t, y, min_leg, fall = part.t, part.y, min(min_leg, part.min_leg_length), part.fall
+            if len(parts) == 1:  # the whole step in one part: its stance started at the touchdown
+                td = next((i for i, e in enumerate(mine) if e.kind is EventKind.TOUCHDOWN), None)
+                pulled = None if td is None else pulls(mine[td], starts, contact)
+                if pulled is not None:
+                    mine, fall, t, y = mine[: td + 1], pulled, mine[td].t, mine[td].after
             if fall is not None or part.step_done:
                 break
             if hook is not None:
-                injected += act(hook, k, mine[-1])
+                works += change(str(mine[-1].kind), hook(k, mine[-1].after.copy()), mine[-1].after)[0]
+            fall = pulls(mine[-1], starts, contact)  # a stance starts here, under the inputs now in force
+            if fall is not None:
+                break
         events.extend(e for e in mine if e.kind is not EventKind.BOTTOM)
         if fall is not None:
             break
@@ -244,6 +311,6 @@ def run_steps(
         apexes.append(layout.section(y))
         done.append(Step.of(
             start, (td, lo, ap), apexes[-2], apexes[-1], min_leg, min_grf_z=low, negative_grf_time=negative,
-            inputs=dict(inputs), injected=injected,
+            inputs=dict(inputs), start_grf_z=min(starts, default=None), work=tuple(works), start_energy=energy,
         ))  # fmt: skip
     return Simulation(apexes, done, events, fall, stepper.trajectory(), nfev, steps)

@@ -109,6 +109,9 @@ class TableWalk:
     def reset_held(self, y: np.ndarray) -> np.ndarray:
         return self.dyn.layout.reset_held(y)
 
+    def normal_force(self, y: np.ndarray) -> float:
+        return float(self.system.flows.stance(np.ascontiguousarray(y))[1][1])
+
     def stance_stats(self, t0: float, t1: float) -> tuple[float | None, float | None]:
         return self.rec.stance_stats(t0, t1) if self.rec is not None else (None, None)
 

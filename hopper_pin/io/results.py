@@ -29,7 +29,7 @@ from hopper_pin.gaits.analysis import CycleMeasures, Eigenvalues
 from hopper_pin.gaits.find import FixedPoint, GaitResult
 from hopper_pin.gaits.newton_method import NewtonResult, NewtonStatus
 from hopper_pin.hybrid.events import Event, EventKind, Fall, FallReason, PhaseName
-from hopper_pin.hybrid.simulation import Simulation, Step
+from hopper_pin.hybrid.simulation import Simulation, Step, Work
 from hopper_pin.maps.poincare import Monodromy
 from hopper_pin.model.hopper import HopperSpec
 from hopper_pin.settings import SURVIVAL_CAP
@@ -311,6 +311,9 @@ def simulation_to_json(sim: Simulation, hopper=None, settings: dict | None = Non
             "negative_grf_time": s.negative_grf_time,
             "inputs": s.inputs,
             "injected": s.injected,
+            "work": [{"timing": w.timing, "parameter": w.parameter, "joules": w.joules} for w in s.work],
+            "start_grf_z": s.start_grf_z,
+            "start_energy": s.start_energy,
         }
         for s in sim.steps
     ]
@@ -339,6 +342,10 @@ def simulation_to_json(sim: Simulation, hopper=None, settings: dict | None = Non
     return strict_json(out)
 
 
+def _number_or_none(value) -> float | None:
+    return None if value is None else float(value)
+
+
 def simulation_from_json(data: dict) -> Simulation:
     """A :class:`Simulation` from its JSON object (without the trajectory, which is not stored)."""
     try:
@@ -359,7 +366,12 @@ def simulation_from_json(data: dict) -> Simulation:
                     None if s["min_grf_z"] is None else float(s["min_grf_z"]),
                     None if s["negative_grf_time"] is None else float(s["negative_grf_time"]),
                     {k: float(v) for k, v in s["inputs"].items()},
-                    float(s.get("injected", 0.0)),
+                    _number_or_none(s.get("start_grf_z")),
+                    tuple(
+                        Work(str(w["timing"]), str(w["parameter"]), float(w["joules"]))
+                        for w in s.get("work", [])
+                    ),
+                    _number_or_none(s.get("start_energy")),
                 )
             )
         return Simulation(

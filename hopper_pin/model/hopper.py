@@ -121,6 +121,11 @@ class Hopper:
         return float(self.values["gravity"])
 
     @property
+    def total_mass(self) -> float:
+        """The sum of the bodies' masses, kg."""
+        return float(pin.computeTotalMass(self.model))
+
+    @property
     def units(self) -> dict[str, str]:
         """Unit of every parameter in ``values`` (stiffness units follow the spring law)."""
         out = {}

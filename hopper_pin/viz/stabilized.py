@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hopper_pin.control import design, ground_profile, linearized, run_closed_loop
+from hopper_pin.control import LoopConditions, design, ground_profile, linearized, run_closed_loop
 from hopper_pin.model import Hopper
 from hopper_pin.viz.scene import Frames, frames_from, stitch
 
@@ -33,14 +33,16 @@ def stabilized_frames(
     fps: float,
     playback: float,
     backend: str | None = None,
+    conditions: LoopConditions = LoopConditions(),
 ) -> StabilizedView | None:
     """The run from the gait at ``apex`` under ``controller`` (lqr, lqr-within or mpc) over
     ``hops`` touchdowns of a ground with noise ``ground_noise`` (m, std) and a drop of
-    ``step_down`` (m) at the 10th, on the engine ``backend``; None where it recorded no hop."""
+    ``step_down`` (m) at the 10th, on the engine ``backend``, under ``conditions``; None where it
+    recorded no hop."""
     lin = linearized(hopper, apex, backend=backend)
     law = design(lin, controller).law
     ground = ground_profile(hops, ground_noise, step_down, seed=seed)
-    run = run_closed_loop(hopper, lin, law, ground, record=True, backend=backend)
+    run = run_closed_loop(hopper, lin, law, ground, record=True, backend=backend, conditions=conditions)
     if not run.recorded:
         return None
     frames = stitch(
@@ -53,7 +55,7 @@ def stabilized_frames(
     pieces = [(edges[i], edges[i + 1], float(ground[i])) for i in range(len(edges) - 1)]
     message = (
         f"{hopper.name}: {controller.upper()} over the ground ({step_down:g} m down at the 10th touchdown, noise "
-        f"{ground_noise:g} m): {len(run.touchdown_x)} of {hops} hops"
+        f"{ground_noise:g} m; {conditions.label}): {len(run.touchdown_x)} of {hops} hops"
         + (f", fell: {run.fall}" if run.fall else "")
     )
     return StabilizedView(frames, frames.y[:, :2], pieces, message)
