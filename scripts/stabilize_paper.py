@@ -3,13 +3,16 @@
 
 Per model and controller: the closed-loop spectral radius (passive: the open-loop one without the
 energy multiplier; MPC: that of its linearization, LQR with its input weight), the seeds that
-survive all hops with 1 cm and 2 cm of ground-height noise and the mean hops survived, the
-largest single step down and up recovered, the basin fraction and the RMS input change per hop
-(1 cm noise). ``--models``, ``--radii`` and ``--controllers`` choose the rows. Inputs
+survive all hops with 1 cm and 2 cm of ground-height noise and the mean hops survived, how the
+runs that fell ended, the share of hops that needed a pulling ground, the energy the inputs put in
+per hop (net and gross) and each input's RMS change, under the toolkit's defaults (unilateral
+contact, no preview) and beside them under the earlier study's conditions (bilateral contact, a
+controller that sees the coming ground); the largest single step down and up recovered and the
+basin fraction under the defaults. ``--models``, ``--radii`` and ``--controllers`` choose the rows. Inputs
 (``--inputs``): by default those of ``hopper stabilize`` (hip.rest and leg.rest at apex, hip.rest
 at touchdown, leg.rest at the bottom of the stance), with its default bounds and weights. Runs on
-the compiled core where it imports. Writes a Markdown table to stdout and ``OUT/stabilize.md``, and
-the same numbers with where and when they were made to ``OUT/stabilize.json`` (the documentation's
+the compiled core where it imports. Writes a line per row to stdout and ``OUT/stabilize.txt``, and
+the numbers with where and when they were made to ``OUT/stabilize.json`` (the documentation's
 stabilization page is generated from it).
 """
 
@@ -18,6 +21,7 @@ from __future__ import annotations
 import argparse
 import inspect
 import sys
+from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -26,6 +30,7 @@ from provenance import provenance, write_json
 
 import hopper_pin as hp
 from hopper_pin.control import (
+    LoopConditions,
     StepInputs,
     basin,
     default_bounds,
@@ -47,9 +52,40 @@ NOISES = (0.01, 0.02)
 """The ground-height noises (m, standard deviation): ``--hops`` hops on the first, ``--hops2`` on the second."""
 
 
+CONDITIONS = {"honest": LoopConditions(), "paper": LoopConditions("bilateral", preview=True)}
+"""The runs of each row: the toolkit's defaults (unilateral contact, the apex measured from the last
+touchdown's ground) and, beside them, the conditions of the study before them (a ground that may
+pull, a controller that sees the coming ground)."""
+
+
+def _runs(hopper, lin, K, n: int, noise: float, seeds: int, conditions: LoopConditions, backend) -> dict:
+    """``seeds`` runs of ``n`` hops over ``noise`` (m) under ``conditions``, in numbers."""
+    runs = [
+        run_closed_loop(
+            hopper, lin, K, ground_profile(n, noise, seed=s), backend=backend, conditions=conditions
+        )
+        for s in range(seeds)
+    ]
+    ends = Counter((r.fall or "").split(" at hop")[0].split(" (")[0] for r in runs if r.fall)
+    survived = sum(r.survived for r in runs)
+    return {
+        "hops": n, "seeds": seeds, "whole": sum(r.fall is None for r in runs),
+        "mean_hops": float(np.mean([r.survived for r in runs])), "falls": dict(ends),
+        "pulling_share": sum(r.pulling_hops for r in runs) / survived if survived else None,
+        "net_per_hop": sum(r.injected_per_hop * r.survived for r in runs) / survived if survived else None,
+        "gross_per_hop": sum(r.gross_per_hop * r.survived for r in runs) / survived if survived else None,
+        "largest_energy_residual": max((float(np.abs(r.energy_residual).max()) for r in runs if r.survived),
+                                       default=None),
+        "rms_input": {a.name: float(np.sqrt(np.mean([b.rms_change**2 for r in runs for b in r.accounts
+                                                     if b.name == a.name]))) for a in runs[0].accounts},
+        "cycle_start_grf_z": runs[0].cycle_start_grf_z,
+    }  # fmt: skip
+
+
 def row(model: str, radius: float, kind: str, seeds: int, hops: tuple[int, int], robustness: bool,
         names: tuple[str, ...] = DEFAULT_INPUTS, backend: str | None = None) -> dict:  # fmt: skip
-    """One model, foot and controller in numbers (``note`` instead where there is no row)."""
+    """One model, foot and controller in numbers (``note`` instead where there is no row): its runs
+    under each of :data:`CONDITIONS`, the robustness under the honest ones."""
     hopper = hp.load(model, overrides={"foot.radius": radius})
     gait = hp.find_gait(hopper, SPEED, analysis="stability", backend=backend)
     entry = {"model": model, "foot_radius": radius, "controller": kind}
@@ -68,23 +104,15 @@ def row(model: str, radius: float, kind: str, seeds: int, hops: tuple[int, int],
     except InputError as exc:
         return entry | {"note": str(exc)}
     entry["spectral_radius"] = rho
-    for noise, n in zip(NOISES, hops):
-        key = f"noise_{noise:g}"
-        if n == 0:
-            entry[key] = None
-            continue
-        runs = [
-            run_closed_loop(hopper, lin, K, ground_profile(n, noise, seed=s), backend=backend)
-            for s in range(seeds)
-        ]
-        entry[key] = {"hops": n, "seeds": seeds, "whole": sum(r.fall is None for r in runs),
-                      "mean_hops": float(np.mean([r.survived for r in runs]))}  # fmt: skip
-        if noise == NOISES[0]:
-            entry["rms_input"] = float(np.mean([r.rms_input for r in runs]))
+    for label, conditions in CONDITIONS.items():
+        for noise, n in zip(NOISES, hops):
+            key = f"{label}_noise_{noise:g}"
+            entry[key] = None if n == 0 else _runs(hopper, lin, K, n, noise, seeds, conditions, backend)
+    honest = CONDITIONS["honest"]
     if robustness and kind != "passive":
-        entry.update(step_down=largest_step(hopper, lin, K, backend=backend),
-                     step_up=largest_step(hopper, lin, K, up=True, backend=backend),
-                     basin=basin(hopper, lin, K, backend=backend))  # fmt: skip
+        entry.update(step_down=largest_step(hopper, lin, K, backend=backend, conditions=honest),
+                     step_up=largest_step(hopper, lin, K, up=True, backend=backend, conditions=honest),
+                     basin=basin(hopper, lin, K, backend=backend, conditions=honest))  # fmt: skip
     return entry
 
 
@@ -98,22 +126,17 @@ def _defaults(function) -> dict:
 
 
 def line(entry: dict) -> str:
-    """The Markdown table's row of one entry."""
-    head = f"| {entry['model']} | {entry['foot_radius']:g} | {entry['controller']} |"
+    """A short line of one entry for the progress output (the page is made by docs/generate.py)."""
+    head = f"{entry['model']} r={entry['foot_radius']:g} {entry['controller']}:"
     if "note" in entry:
-        return head + f" {entry['note']} | | | | | | |"
-    cells = [f"{entry['spectral_radius']:.3g}"]
-    for noise in NOISES:
-        runs = entry[f"noise_{noise:g}"]
+        return f"{head} {entry['note']}"
+    cells = []
+    for label in CONDITIONS:
+        runs = entry[f"{label}_noise_{NOISES[0]:g}"]
         cells.append(
-            "-" if runs is None else f"{runs['whole']}/{runs['seeds']} (mean {runs['mean_hops']:.0f})"
+            f"{label} {runs['whole']}/{runs['seeds']} (mean {runs['mean_hops']:.0f}) {runs['falls']}"
         )
-    if "basin" in entry:
-        cells += [f"{entry['step_down']:.3g}", f"{entry['step_up']:.3g}", f"{entry['basin']:.2f}"]
-    else:
-        cells += ["-", "-", "-"]
-    cells.append(f"{entry['rms_input']:.2g}")
-    return head + " " + " | ".join(cells) + " |"
+    return f"{head} rho {entry['spectral_radius']:.3g}; " + "; ".join(cells)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -136,13 +159,7 @@ def main(argv: list[str] | None = None) -> int:
     names = tuple(args.inputs.split(","))
     jobs = [(m, float(r), k, args.seeds, hops, not args.no_robustness, names, args.backend) for m in args.models.split(",")
             for r in args.radii.split(",") for k in args.controllers.split(",")]  # fmt: skip
-    lines = [
-        f"| model | foot r (m) | controller | spectral radius | 1 cm noise: seeds surviving {hops[0]} hops "
-        f"(mean hops) | 2 cm noise: {hops[1]} hops | largest step down (m) | largest step up (m) | basin fraction "
-        "| RMS input per hop |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    entries = []
+    lines, entries = [], []
     with ProcessPoolExecutor(args.workers) as pool:
         for entry in pool.map(row, *zip(*jobs)):
             entries.append(entry)
@@ -150,13 +167,13 @@ def main(argv: list[str] | None = None) -> int:
             print(lines[-1], flush=True)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "stabilize.md").write_text("\n".join(lines) + "\n")
-    settings = {"speed": SPEED, "inputs": names, "noises": NOISES, "seeds": args.seeds, "hops": hops, "backend": args.backend,
+    (out / "stabilize.txt").write_text("\n".join(lines) + "\n")
+    settings = {"speed": SPEED, "inputs": names,
+                "conditions": {k: {"contact": c.contact, "preview": c.preview} for k, c in CONDITIONS.items()}, "noises": NOISES, "seeds": args.seeds, "hops": hops, "backend": args.backend,
                 "robustness": not args.no_robustness, "largest_step": _defaults(largest_step),
                 "basin": _defaults(basin), "recovers": _defaults(recovers), "ground_profile": _defaults(ground_profile)}  # fmt: skip
     payload = {"provenance": provenance("stabilize_paper.py", argv), "settings": settings, "rows": entries}
     write_json(out / "stabilize.json", payload)
-    print("\n".join(lines))
     return 0
 
 
