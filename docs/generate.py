@@ -330,38 +330,82 @@ def _runs(entry: dict, key: str) -> str:
     return "-" if runs is None else f"{runs['whole']}/{runs['seeds']} (mean {runs['mean_hops']:.0f})"
 
 
+def _ends(runs: dict | None) -> str:
+    """How the runs that fell ended: each reason with its count."""
+    if not runs or not runs["falls"]:
+        return "-"
+    return ", ".join(f"`{k}` {v}" for k, v in sorted(runs["falls"].items(), key=lambda kv: -kv[1]))
+
+
+def _share(x: float | None) -> str:
+    return "-" if x is None else f"{100 * x:.0f} %"
+
+
 def stabilization(data: dict) -> str:
-    """Passive, LQR, LQR within the step, MPC and deadbeat on every model."""
+    """Passive, LQR, LQR within the step, MPC and deadbeat on every model, under the toolkit's
+    defaults (unilateral contact, no preview) and beside them under the earlier conditions."""
     s = data["settings"]
-    n1, n2 = (f"noise_{x:g}" for x in s["noises"])
-    out = []
+    noises = s["noises"]
+    keys = {label: [f"{label}_noise_{x:g}" for x in noises] for label in ("honest", "paper")}
+    honest, paper = [], []
+    names = list(s["inputs"])
+    units = next((e["units"] for e in data["rows"] if "units" in e), {})
     for e in data["rows"]:
         head = [e["model"], g(e["foot_radius"]), e["controller"]]
         if "note" in e:
-            out.append(head + [e["note"], "", "", "", "", "", ""])
+            honest.append(head + [e["note"]] + [""] * 7)
+            paper.append(head + [""] * 6)
             continue
+        first = e[keys["honest"][0]]
+        force = first["cycle_start_grf_z"]
         robust = (
             [g(e["step_down"], 3), g(e["step_up"], 3), f"{e['basin']:.2f}"]
             if "basin" in e
             else ["-", "-", "-"]
         )
-        out.append(
-            head + [g(e["spectral_radius"], 3), _runs(e, n1), _runs(e, n2), *robust, g(e["rms_input"], 2)]
+        honest.append(
+            head + [g(e["spectral_radius"], 3), "-" if force is None else g(force, 3),
+                    _runs(e, keys["honest"][0]), _runs(e, keys["honest"][1]), _ends(first), *robust]
+        )  # fmt: skip
+        p1 = e[keys["paper"][0]]
+        energy = (
+            "-" if p1["net_per_hop"] is None else f"{g(p1['net_per_hop'], 3)} / {g(p1['gross_per_hop'], 3)}"
         )
+        rms = " / ".join(g(p1["rms_input"][n], 2) for n in names)
+        paper.append(
+            head + [_runs(e, keys["paper"][0]), _runs(e, keys["paper"][1]), _share(p1["pulling_share"]), energy, rms,
+                    "-" if p1["largest_energy_residual"] is None else f"{p1['largest_energy_residual']:.0e}"]
+        )  # fmt: skip
     hops = s["hops"]
-    head = ["model", "foot r (m)", "controller", "spectral radius",
-            f"{100 * s['noises'][0]:g} cm noise: seeds surviving {hops[0]} hops (mean)",
-            f"{100 * s['noises'][1]:g} cm noise: {hops[1]} hops", "largest step down (m)", "largest step up (m)",
-            "basin fraction", "RMS input per hop"]  # fmt: skip
+    cm = [f"{100 * x:g} cm" for x in noises]
+    honest_head = ["model", "foot r (m)", "controller", "spectral radius", "cycle's f_z at stance start (N)",
+                   f"{cm[0]} noise: seeds surviving {hops[0]} hops (mean)", f"{cm[1]} noise: {hops[1]} hops",
+                   f"how the {cm[0]} runs ended", "largest step down (m)", "largest step up (m)", "basin fraction"]  # fmt: skip
+    paper_head = ["model", "foot r (m)", "controller", f"{cm[0]}: seeds surviving {hops[0]} hops (mean)",
+                  f"{cm[1]}: {hops[1]} hops", f"hops needing a pulling ground ({cm[0]})",
+                  f"energy injected per hop, net / gross (J, {cm[0]})",
+                  "RMS change of " + ", ".join(f"{n} ({units.get(n, '?')})" for n in names),
+                  "largest energy residual of a hop (J)"]  # fmt: skip
     text = "# Keeping the gaits hopping\n\n" + (
         f"At {g(s['speed'])} m/s, each model with both feet under: passive (no feedback), LQR (every input "
         "chosen at apex), `lqr-within` (the same gain, its later inputs solved for again within the step), the "
-        "predictive law `mpc` and deadbeat, with the inputs `" + "`, `".join(s["inputs"]) + "` and their "
-        f"default bounds ({{doc}}`/explanation/control`). {s['seeds']} seeds of ground-height noise per row. "
-        + _robustness_words(s)
-        + "\n\n"
+        "predictive law `mpc` and deadbeat, with the inputs `" + "`, `".join(names) + "` and their "
+        f"default bounds ({{doc}}`/explanation/control`). {s['seeds']} seeds of ground-height noise per row.\n\n"
+        "## Under the toolkit's defaults\n\n"
+        "Unilateral contact (a hop whose stance would start with the ground pulling is the fall `ground_pulls`) and a "
+        "controller that measures its apex height above the ground of the last touchdown, as `hopper stabilize` runs "
+        "by default. " + _robustness_words(s) + "\n\n"
     )
-    return text + table(head, out) + "\n" + made_by(data) + "\n" + stabilization_notes(data)
+    text += table(honest_head, honest) + "\n"
+    text += (
+        "\n## Beside them: a ground that may pull, a controller that sees ahead\n\n"
+        "The same laws and grounds under the conditions of this study before the defaults changed "
+        "(`--contact bilateral --preview`): the stance accepts any vertical force, and at each apex the controller "
+        "knows the height of the coming touchdown's ground. Every input's work is counted here (at apex, at "
+        "touchdown, at the bottom); net is their sum per hop, gross their positive part.\n\n"
+    )
+    text += table(paper_head, paper) + "\n" + made_by(data) + "\n" + stabilization_notes(data)
+    return text
 
 
 def _robustness_words(s: dict) -> str:
@@ -378,32 +422,52 @@ def _robustness_words(s: dict) -> str:
 
 
 def stabilization_notes(data: dict) -> str:
-    """Which laws hold which models, read from the rows."""
-    n1 = f"noise_{data['settings']['noises'][0]:g}"
-    rows = [e for e in data["rows"] if "note" not in e and e.get(n1)]
+    """Which laws hold which models under each conditions, read from the rows, and what the
+    numbers assume."""
+    n1 = f"{data['settings']['noises'][0]:g}"
+    rows = [e for e in data["rows"] if "note" not in e]
     lines = ["\n## What it shows\n"]
-    for kind in ("passive", "lqr", "lqr-within", "mpc", "deadbeat"):
-        mine = [e for e in rows if e["controller"] == kind]
-        if not mine:
-            continue
-        held = sorted(
-            {
-                f"{e['model'].upper()} ({g(e['foot_radius'])})"
-                for e in mine
-                if e[n1]["whole"] == e[n1]["seeds"]
-            }
+    for label, words in (("honest", "under the defaults"), ("paper", "with a pulling ground and preview")):
+        for kind in ("passive", "lqr", "lqr-within", "mpc", "deadbeat"):
+            mine = [e for e in rows if e["controller"] == kind and e.get(f"{label}_noise_{n1}")]
+            if not mine:
+                continue
+            held = sorted(
+                {
+                    f"{e['model'].upper()} ({g(e['foot_radius'])})"
+                    for e in mine
+                    if e[f"{label}_noise_{n1}"]["whole"] == e[f"{label}_noise_{n1}"]["seeds"]
+                }
+            )
+            lines.append(
+                f"- {words}, `{kind}` keeps every seed hopping on: " + (", ".join(held) or "none") + "."
+            )
+    pulling = sorted(
+        {
+            f"{e['model'].upper()} ({g(e['foot_radius'])})"
+            for e in rows
+            if (e[f"honest_noise_{n1}"]["cycle_start_grf_z"] or 0.0) < 0
+        }
+    )
+    if pulling:
+        lines.append(
+            "- The controlled cycles of "
+            + ", ".join(pulling)
+            + " start their stance with the ground pulling "
+            "(the column of the cycle's force): no law about them keeps them on a ground that only pushes."
         )
-        lines.append(f"- `{kind}` keeps every seed hopping on: " + (", ".join(held) or "none") + ".")
     lines += [
         "\n## What these numbers assume\n",
-        "- **A ground that can pull.** The hoppers' stance puts no condition on the vertical force's sign (liftoff "
-        "is its crossing of 0 going down): a hop whose force is negative after touchdown, before it turns positive, "
-        "is neither refused nor counted here, so a survival count is that of a ground that can pull "
-        "({doc}`/explanation/contact`).",
-        "- **A controller that sees ahead.** At each apex the controller measures the height above the ground of "
-        "the coming touchdown, so the ground noise is known to it before the hop ({doc}`/explanation/control`).",
-        "- **Inputs in their own units, summed.** The RMS input per hop adds each input's change in its own unit "
-        "(rad for a hip rest, m for a leg rest); the work the inputs do is not in this table.",
+        "- **The contact.** Under the defaults no simulated hop uses a pulling ground: where a stance would start "
+        "with a negative vertical force the run ends (`ground_pulls`), and within the stance the force's fall "
+        "through 0 is liftoff ({doc}`/explanation/contact`). Beside them, the stance accepts any force.",
+        "- **What the controller measures.** Under the defaults the apex state with its height above the last "
+        "touchdown's ground; beside them, above the coming one, so the ground noise is known before the hop "
+        "({doc}`/explanation/control`). Neither adds sensor noise (`--measurement-noise` does).",
+        "- **The inputs' work.** Every input changes at an instant (a step of a rest), so its work is impulsive "
+        "(no power within a phase to report); each hop's energy balance, with that work and the impact's and "
+        "liftoff's changes, closes to the residual in the last column (the integration's error).",
+        "- **Units.** Each input's RMS change is in its own unit; they are not summed.",
     ]
     return "\n".join(lines) + "\n"
 

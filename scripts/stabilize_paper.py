@@ -104,6 +104,7 @@ def row(model: str, radius: float, kind: str, seeds: int, hops: tuple[int, int],
     except InputError as exc:
         return entry | {"note": str(exc)}
     entry["spectral_radius"] = rho
+    entry["units"] = {name: hopper.units[name.split("@")[0]] for name in names}
     for label, conditions in CONDITIONS.items():
         for noise, n in zip(NOISES, hops):
             key = f"{label}_noise_{noise:g}"

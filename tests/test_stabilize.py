@@ -370,8 +370,9 @@ def test_stabilize_command(tmp_path):
 def test_under_unilateral_contact_no_hop_pulls_and_every_joule_is_counted(chls):
     """CHLS under LQR within the step over 1 cm of ground noise, the honest defaults (unilateral
     contact, the apex measured from the last touchdown's ground): no hop survived started its
-    stance with the ground pulling, and the run ends in ``ground_pulls`` exactly where such a
-    hop comes. Each hop's energy balance closes to 1e-8 J with every input's work (at apex, at
+    stance with the ground pulling (nor anywhere in it: the least force of each recorded stance,
+    on the dense output, is >= 0), and the run ends in ``ground_pulls`` exactly where such a hop
+    comes. Each hop's energy balance closes to 1e-8 J with every input's work (at apex, at
     touchdown, at the bottom) and the impact's and liftoff's changes; the channels' work adds up
     to the net injected; gross >= net."""
     hopper, _, _, lin = chls
@@ -384,6 +385,10 @@ def test_under_unilateral_contact_no_hop_pulls_and_every_joule_is_counted(chls):
     assert np.mean(per_hop) == pytest.approx(run.injected_per_hop, abs=1e-12)
     assert run.gross_per_hop >= abs(run.injected_per_hop) and run.absorbed_per_hop <= 0
     assert any(a.name == "hip.rest" and a.negative_work < 0 for a in run.accounts)  # the apex's work counts
+    recorded = run_closed_loop(hopper, lin, design(lin, "lqr-within").law, ground_profile(60, 0.01, seed=0),
+                               record=True)  # fmt: skip
+    lows = [sim.steps[0].min_grf_z for sim, _, _ in recorded.recorded if sim.steps]
+    assert len(lows) == min(recorded.survived, 60) > 0 and min(lows) >= 0  # over the whole stances, dense
     bilateral = run_closed_loop(hopper, lin, design(lin, "lqr-within").law, ground_profile(300, 0.01, seed=0),
                                 conditions=LoopConditions("bilateral"))  # fmt: skip
     assert bilateral.survived >= run.survived

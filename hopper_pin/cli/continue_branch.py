@@ -177,7 +177,8 @@ def run(s: ContinueSettings | BodyContinueSettings) -> int:
     print(
         f"{s.hopper.name}: {len(rows)} points"
         + (" of a period-2 branch" if problem.steps == 2 else "")
-        + f", {s.parameter} from {min(values):.6g} to {max(values):.6g} ({branch.message})"
+        + f", {s.parameter} from {min(values):.6g} to {max(values):.6g} ({branch.message}); bilateral contact "
+        "(the stance accepts any force: NG marks where the ground starts to pull)"
     )
     for r in rows:
         if r["label"]:

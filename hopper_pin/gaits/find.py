@@ -197,6 +197,7 @@ def find_gait(
     settings = {
         "speed": speed, "fixed": fixed, "free": list(free), **asdict(solver), **asdict(tolerances),
         "analysis": analysis, "max_speed_mismatch": max_speed_mismatch, "monodromy": monodromy, "backend": backend,
+        "contact": "bilateral",
     }  # fmt: skip
     starts: list[tuple[str, np.ndarray]] = []
     if guess is not None:

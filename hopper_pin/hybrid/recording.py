@@ -97,13 +97,16 @@ class Recorder:
         """The least ``f_z`` (N) of the stance from ``t0`` to ``t1`` and the time (s) with
         ``f_z < 0``.
 
-        The least is taken at the stance's start (just after the impact) and at each local minimum
+        The least is taken at the stance's start (just after the impact and a controller's change
+        there) and at each local minimum
         inside it, located on the dense output by Brent's method between the samples around a
         least sample; not at liftoff, where the guard ends the stance at ``f_z = 0`` (the force's
         last fall to 0 is the liftoff itself). The time below 0 interpolates the samples linearly.
         """
         ts = np.array(self.t)
         idx = [i for i in range(len(ts)) if self.phase[i] == STANCE and t0 <= ts[i] < t1]
+        # of samples at one instant (an event's, before and after a controller's change) the last
+        idx = [i for i, j in zip(idx, [*idx[1:], None]) if j is None or ts[j] > ts[i]]
         fz = np.append(self._forces(idx), 0.0)
         tt = np.append(ts[idx], t1)
         low = fz[0]

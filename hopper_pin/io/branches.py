@@ -17,7 +17,8 @@ def branch_to_json(hopper: Hopper, problem: BranchProblem, message: str, rows: l
     continuation ended."""
     return strict_json(
         {"kind": "branch", "version": __version__, "model": hopper.name, "robot": hopper.spec.to_json(),
-         "parameter": problem.parameter, "speed": problem.speed, "message": message, "points": rows}
+         "parameter": problem.parameter, "speed": problem.speed, "contact": "bilateral", "message": message,
+         "points": rows}
     )  # fmt: skip
 
 

@@ -127,6 +127,9 @@ def _cycle_lines(fp: FixedPoint) -> list[str]:
     lines.append(
         f"  minimum vertical GRF in stance {m.min_grf_z:.4g} N, negative for {m.negative_grf_time:.3g} s{flag}"
     )
+    lines.append(
+        "  (bilateral contact: the map's stance accepts any force; the minimum says whether it pulls)"
+    )
     fall = "no fall" if fp.fall_reason is None else f"then {fp.fall_reason}"
     lines.append(f"  forward simulation from x*: {fp.steps_survived} step(s) (cap {SURVIVAL_CAP}), {fall}")
     return lines
