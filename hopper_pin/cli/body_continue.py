@@ -40,7 +40,11 @@ def add_body_options(p: argparse.ArgumentParser, fix_help: str = "hold a section
     g.add_argument("--stance", default=None, metavar="FEET", help="the feet on the ground at the section")
     g.add_argument("--symmetry", default=None, metavar="A=B", help="the half-stride map and this relabeling")
     g.add_argument(
-        "--contact", choices=CONTACT_MODELS, default=None, help="unilateral (default) or bilateral"
+        "--contact",
+        choices=CONTACT_MODELS,
+        default=None,
+        help="unilateral (default) or bilateral: a body's contact; a hopper's in stabilize and view --stabilized "
+        "(a hopper's find-gait, continue and atlas: bilateral, reporting where the ground pulls)",
     )
     g.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE", help=fix_help)
 

@@ -31,6 +31,7 @@ class SimulateSettings:
     steps: int
     maps: MapOptions
     json: str | None
+    contact: str = "bilateral"
 
 
 def add_parser(sub) -> None:
@@ -42,6 +43,13 @@ def add_parser(sub) -> None:
     )
     add_apex(p)
     p.add_argument("--steps", type=int, default=5, help="number of apex-to-apex steps (default 5)")
+    p.add_argument(
+        "--contact",
+        choices=("bilateral", "unilateral"),
+        default="bilateral",
+        help="bilateral (default: the paper's stance, any force) or unilateral (a stance that would start with "
+        "the ground pulling is the fall ground_pulls)",
+    )
     p.set_defaults(module=__name__)
 
 
@@ -62,7 +70,7 @@ def settings(args: argparse.Namespace) -> SimulateSettings:
         apex = hopper.guess
     else:
         raise UsageError(f"--apex: required, {hopper.source} stores no guess")
-    return SimulateSettings(hopper, apex, args.steps, maps, args.json)
+    return SimulateSettings(hopper, apex, args.steps, maps, args.json, args.contact)
 
 
 def run(s: SimulateSettings) -> int:
@@ -72,11 +80,10 @@ def run(s: SimulateSettings) -> int:
     from hopper_pin.viz import simulation_table
 
     dyn = backend(s.maps.backend)(s.hopper)
-    sim = simulate(dyn, s.apex, s.steps, rtol=s.maps.rtol, atol=s.maps.atol)
+    sim = simulate(dyn, s.apex, s.steps, rtol=s.maps.rtol, atol=s.maps.atol, contact=s.contact)
     print(simulation_table(sim, dyn, s.maps.rtol, s.maps.atol))
+    print(f"{s.contact} contact")
     if s.json:
-        write(
-            s.json,
-            simulation_to_json(sim, s.hopper, {"rtol": s.maps.rtol, "atol": s.maps.atol, "steps": s.steps}),
-        )
+        settings = {"rtol": s.maps.rtol, "atol": s.maps.atol, "steps": s.steps, "contact": s.contact}
+        write(s.json, simulation_to_json(sim, s.hopper, settings))
     return 0 if sim.success else 1
