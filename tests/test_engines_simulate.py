@@ -243,9 +243,37 @@ def test_the_leg_collapse_fires_at_its_threshold(engine):
         hip, foot = dyn.hip_and_foot(sol(t)[: dyn.layout.nq])
         legs.append(np.hypot(*(foot - hip)))
     assert low <= min(legs) + 1e-12 and min(legs) - low < 1e-8
-    fell = simulate(dyn, apex_of("chls_r0"), 1, min_leg_length=low + 1e-9).fall
+    run = collapsed(engine)
+    fell = run.fall
     assert fell is not None and fell.reason is hp.FallReason.LEG_COLLAPSED and fell.phase == "stance"
     hip, foot = dyn.hip_and_foot(fell.state[: dyn.layout.nq])
     assert np.hypot(*(foot - hip)) - (low + 1e-9) == pytest.approx(0.0, abs=1e-12)
     if engine != REFERENCE:
         assert low == pytest.approx(shortest_leg(REFERENCE), abs=1e-10)
+        assert_same_simulation(collapsed(REFERENCE), run, 1e-10)  # the same steps and evaluations to the dip
+
+
+@cache
+def collapsed(engine: str) -> hp.Simulation:
+    """CHLS's cycle with the collapse threshold 1e-9 m above its least leg length."""
+    dyn = dynamics(engine, paper("chls_r0"))
+    return simulate(dyn, apex_of("chls_r0"), 1, min_leg_length=shortest_leg(REFERENCE) + 1e-9)
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_the_variational_equations_see_the_same_collapse(engine):
+    """The variational equations walk the same phases: with the threshold 1e-9 m above the
+    cycle's least leg length they stop in the collapse (at the same instant on every engine), 1e-9
+    m below it they give the monodromy."""
+    from hopper_pin.hybrid.variational import variational_monodromy
+
+    dyn, low = dynamics(engine, paper("chls_r0")), shortest_leg(REFERENCE)
+    fell = variational_monodromy(dyn, apex_of("chls_r0"), min_leg_length=low + 1e-9)
+    assert fell.fall is not None and fell.fall.reason is hp.FallReason.LEG_COLLAPSED and fell.matrix is None
+    done = variational_monodromy(dyn, apex_of("chls_r0"), min_leg_length=low - 1e-9)
+    assert done.fall is None and done.matrix.shape == (6, 6)
+    if engine != REFERENCE:
+        reference = variational_monodromy(
+            dynamics(REFERENCE, paper("chls_r0")), apex_of("chls_r0"), min_leg_length=low + 1e-9
+        )
+        assert fell.fall.t == pytest.approx(reference.fall.t, abs=1e-9)

@@ -29,8 +29,8 @@ class Guard:
     rate: Callable[[np.ndarray], float] | None = None
     """``d value / dt`` along the flow, where the value can dip below 0 and come back between two
     of the solver's points (the leg's length near the bottom of the stance): its rise through 0,
-    a local minimum of the value, is located on the dense output (:class:`Minimum`) and the guard
-    fires at its crossing before it where the value there is negative."""
+    a local minimum of the value, is located on the dense output and the guard fires at its
+    crossing before it where the value there is negative (``phase_solver.py``)."""
 
     def __call__(self, t: float, y: np.ndarray) -> float:
         return self.value(y)
@@ -55,22 +55,3 @@ def coordinate_guard(name: str, index: int, size: int, direction: float = -1.0) 
     grad = np.zeros(size)
     grad[index] = 1.0
     return Guard(name, lambda y: y[index], direction, lambda y: grad.copy())
-
-
-class Minimum:
-    """The event of a :class:`Guard`'s local minimum (its ``rate`` rising through 0) for
-    solve_ivp: not terminal, so that the step sequence stays the same."""
-
-    terminal = False
-    direction = 1.0
-
-    def __init__(self, guard: Guard, size: int | None = None) -> None:
-        self.guard, self.size = guard, size
-
-    def __call__(self, t: float, y: np.ndarray) -> float:
-        return self.guard.rate(np.ascontiguousarray(y[: self.size]))  # type: ignore[misc]
-
-
-def watched(guards) -> list[tuple[int, Guard]]:
-    """The positions and guards among ``guards`` that have a ``rate`` (their minima watched)."""
-    return [(i, g) for i, g in enumerate(guards) if g.rate is not None]

@@ -65,10 +65,9 @@ class Recorder:
         self.owner: list[PhaseDynamics] = []
         self.segments: list[tuple[int, float, float, object]] = []
 
-    def add(self, phase: int, sol, end: float | None = None) -> None:
-        """The phase solved as ``sol`` (solve_ivp's result), up to ``end`` (s) where it fell
-        before the solver stopped."""
-        ts = sol.t if end is None else np.append(sol.t[sol.t < end], end)
+    def add(self, phase: int, sol) -> None:
+        """The phase solved as ``sol`` (``phase_solver.PhaseSolution``, with its dense output)."""
+        ts = sol.t
         if sol.sol is not None and len(ts) > 1:
             fine = np.linspace(0.0, 1.0, self.SAMPLES_PER_STEP, endpoint=False)
             t_last = ts[-1]  # the terminal event's time, where solve_ivp stops

@@ -1,6 +1,6 @@
 """The Python engine: the phase table (``phases.py``) walked phase by phase, each phase integrated
-by :func:`scipy.integrate.solve_ivp` to its first exit, whose guard is located on the dense
-output to the solver's accuracy. Held joints (``model/layout.py``) stay at rest in flight and
+as :func:`scipy.integrate.solve_ivp` does (``phase_solver.py``) to its first exit, whose guard is
+located on the dense output to the solver's accuracy. Held joints (``model/layout.py``) stay at rest in flight and
 are reset there at liftoff. A fall ends the walk and is returned, never raised. Times in s,
 energies in J.
 """
@@ -11,17 +11,14 @@ import time
 from collections.abc import Mapping
 
 import numpy as np
-from scipy.integrate import solve_ivp
-from scipy.optimize import brentq
 
 from hopper_pin.dynamics.terms import Dynamics, state_energy
 from hopper_pin.hybrid.engine import Part
 from hopper_pin.hybrid.events import Event, EventKind, Fall, FallReason, PhaseName
-from hopper_pin.hybrid.guards import Guard, Minimum, watched
+from hopper_pin.hybrid.phase_solver import solve_phase
 from hopper_pin.hybrid.phases import Exit, Phase, hopper_system
 from hopper_pin.hybrid.recording import FLIGHT, STANCE, Recorder, Trajectory
 
-EPS = np.finfo(float).eps
 TOO_SMALL_STEP = "Required step size is less than spacing between numbers."
 """solve_ivp's message when its step size underflows (the compiled core's one failure)."""
 APEX_FALLS = {
@@ -133,11 +130,9 @@ class TableWalk:
                 t, y_minus, sol, way = self.phase(phase, y, t)
                 if phase.mode is PhaseName.STANCE:
                     leg = system.flows.leg_length
-                    lows = [
-                        leg(np.ascontiguousarray(p)) for ys in sol.y_events[len(phase.exits) :] for p in ys
-                    ]
+                    points = np.ascontiguousarray(sol.y.T)
                     min_leg = min(
-                        min_leg, *(leg(p) for p in np.ascontiguousarray(sol.y.T)), leg(y_minus), *lows
+                        min_leg, *(leg(p) for p in points), leg(y_minus), *(leg(p) for p in sol.lows)
                     )
                 y, impulse = way.reset.apply(y_minus) if way.reset is not None else (y_minus, None)
                 events.append(Event(way.event, t, y_minus, y, self.energy(y_minus), self.energy(y), impulse))
@@ -167,23 +162,11 @@ class TableWalk:
             return phase.flow(t, y)
 
         limits = self.limits
-        watches = watched(phase.guards)
-        events = [*phase.guards, *(Minimum(g) for _, g in watches)]
-
-        def solve(dense: bool):
-            return solve_ivp(
-                flow,
-                (t0, t0 + self.max_phase_time),
-                y0,
-                method=self.method,
-                rtol=self.rtol,
-                atol=self.atol,
-                events=events,
-                dense_output=dense,
-            )
-
         try:
-            sol = solve(self.rec is not None)
+            sol = solve_phase(
+                flow, t0, y0, t0 + self.max_phase_time, phase.guards, method=self.method, rtol=self.rtol,
+                atol=self.atol, dense=self.rec is not None,
+            )  # fmt: skip
         except _WorkLimit:
             self.nfev += calls
             message = None
@@ -191,40 +174,15 @@ class TableWalk:
                 message = f"more than {self.max_phase_seconds:g} s of wall time in {phase.name}"
             raise _Fell(phase_fall(phase, "work_limit", t0, y0, **limits, message=message)) from None
         self.nfev += sol.nfev
-        dip = self.dip(sol, watches, solve)
         if self.rec is not None:
-            self.rec.add(
-                STANCE if phase.mode is PhaseName.STANCE else FLIGHT, sol, None if dip is None else dip[1]
-            )
+            self.rec.add(STANCE if phase.mode is PhaseName.STANCE else FLIGHT, sol)
         if sol.status == -1:
             raise _Fell(phase_fall(phase, "failed", t0, y0, **limits, message=sol.message))
-        if dip is not None:
-            raise _Fell(phase_fall(phase, "exit", dip[1], dip[2], exit=dip[0], **limits))
-        for i, (way, te, ye) in enumerate(zip(phase.exits, sol.t_events, sol.y_events)):
-            if len(te):
-                t_hit, y_hit = float(te[0]), ye[0].copy()
-                if not np.all(np.isfinite(y_hit)):
-                    raise _Fell(phase_fall(phase, "not_finite", t_hit, y_hit, **limits))
-                if way.fall is None:
-                    return t_hit, y_hit, sol, way
-                raise _Fell(phase_fall(phase, "exit", t_hit, y_hit, exit=i, **limits))
+        if sol.exit is not None:
+            way, t_hit, y_hit = phase.exits[sol.exit], float(sol.t_exit), sol.y_exit
+            if not np.all(np.isfinite(y_hit)):
+                raise _Fell(phase_fall(phase, "not_finite", t_hit, y_hit, **limits))
+            if way.fall is None:
+                return t_hit, y_hit, sol, way
+            raise _Fell(phase_fall(phase, "exit", t_hit, y_hit, exit=sol.exit, **limits))
         raise _Fell(phase_fall(phase, "timeout", float(sol.t[-1]), sol.y[:, -1], **limits))
-
-    def dip(self, sol, watches: list[tuple[int, Guard]], solve) -> tuple[int, float, np.ndarray] | None:
-        """The first watched guard whose value is negative at one of its located minima, though
-        not at the solver's point before it: ``(exit, t, y)`` at its crossing, on the dense
-        output of that step (the phase solved again with it where it was not kept); else None."""
-        first, n = None, len(sol.t_events) - len(watches)
-        for k, (i, g) in enumerate(watches):
-            for t_min, y_min in zip(sol.t_events[n + k], sol.y_events[n + k]):
-                before = np.flatnonzero(sol.t < t_min)
-                if g.value(y_min) < 0.0 and len(before) and g.value(sol.y[:, before[-1]]) >= 0.0:
-                    if first is None or t_min < first[2]:
-                        first = (i, float(sol.t[before[-1]]), float(t_min), g)
-                    break
-        if first is None:
-            return None
-        i, t_old, t_min, g = first
-        dense = sol.sol if sol.sol is not None else solve(True).sol
-        t = brentq(lambda s: g.value(dense(s)), t_old, t_min, xtol=4 * EPS, rtol=4 * EPS)
-        return i, float(t), dense(t)

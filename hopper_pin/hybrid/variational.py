@@ -24,12 +24,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from hopper_pin.dynamics.derivatives import Derivatives, saltation
 from hopper_pin.dynamics.terms import PinocchioDynamics
 from hopper_pin.hybrid.events import Fall, FallReason, PhaseName
-from hopper_pin.hybrid.guards import Minimum, watched
+from hopper_pin.hybrid.phase_solver import solve_phase
 from hopper_pin.hybrid.phases import hopper_system
 from hopper_pin.hybrid.resets import ImpactReset
 from hopper_pin.hybrid.simulation import collapsed_leg_length
@@ -59,17 +58,6 @@ class Perturbed:
     models: tuple[PinocchioDynamics, ...]
     weights: tuple[float, ...]
     h: float
-
-
-class _Guard:
-    """A guard of the state evaluated on the augmented state ``[y, vec(Y)]``."""
-
-    def __init__(self, guard, size: int) -> None:
-        self.guard, self.size = guard, size
-        self.terminal, self.direction = True, guard.direction
-
-    def __call__(self, t: float, z: np.ndarray) -> float:
-        return self.guard.value(np.ascontiguousarray(z[: self.size]))
 
 
 def variational_monodromy(
@@ -129,15 +117,14 @@ def variational_monodromy(
             return np.concatenate((flow(t, yy), dY.ravel()))
 
         z0 = np.concatenate((y, Y.ravel()))
-        watches = watched(phase.guards)
-        guards = [*(_Guard(e.guard, size) for e in phase.exits), *(Minimum(g, size) for _, g in watches)]
-        sol = solve_ivp(rhs, (t, t + max_phase_time), z0, method=method, rtol=rtol, atol=atol, events=guards)
+        sol = solve_phase(
+            rhs, t, z0, t + max_phase_time, phase.guards, method=method, rtol=rtol, atol=atol, size=size
+        )
         nfev += sol.nfev
-        hit = [k for k, te in enumerate(sol.t_events[: len(phase.exits)]) if len(te)]
-        hit = [*_dipped(sol, phase, watches, size), *hit]
+        hit = [] if sol.exit is None else [sol.exit]
         if sol.status == -1 or not hit or phase.exits[hit[0]].fall is not None:
             return VariationalResult(None, None, _fall(sol, phase, hit, size), nfev)
-        t, z = float(sol.t_events[hit[0]][0]), sol.y_events[hit[0]][0]
+        t, z = float(sol.t_exit), sol.y_exit
         y_minus, Y_minus = z[:size].copy(), z[size:].reshape(size, cols)
         f_minus = phase.flow(t, y_minus)
         y, DR, f_plus, grad = _jump(der, system, phase, t, y_minus)
@@ -150,18 +137,6 @@ def variational_monodromy(
             Y[:, m:] += reset_p + np.outer(f_plus - DR @ f_minus, guard_p) / (grad @ f_minus)
     DY = layout.section_embedding.T @ Y
     return VariationalResult(DY[:, :m], layout.section(y), None, nfev, DY[:, m:])
-
-
-def _dipped(sol, phase, watches, size: int) -> list[int]:
-    """The exit of the first watched guard negative at one of its minima (and not at the
-    solver's point before it), as a list of at most one."""
-    n = len(phase.exits)
-    for k, (i, g) in enumerate(watches):
-        for t_min, z in zip(sol.t_events[n + k], sol.y_events[n + k]):
-            before = np.flatnonzero(sol.t < t_min)
-            if g.value(z[:size]) < 0.0 and len(before) and g.value(sol.y[:size, before[-1]]) >= 0.0:
-                return [i]
-    return []
 
 
 def _fall(sol, phase, hit: list[int], size: int) -> Fall:
