@@ -357,7 +357,7 @@ def stabilization(data: dict) -> str:
             paper.append(head + [""] * 6)
             continue
         first = e[keys["honest"][0]]
-        force = first["cycle_start_grf_z"]
+        force = e["cycle_start_grf_z"]
         robust = (
             [g(e["step_down"], 3), g(e["step_up"], 3), f"{e['basin']:.2f}"]
             if "basin" in e
@@ -443,11 +443,7 @@ def stabilization_notes(data: dict) -> str:
                 f"- {words}, `{kind}` keeps every seed hopping on: " + (", ".join(held) or "none") + "."
             )
     pulling = sorted(
-        {
-            f"{e['model'].upper()} ({g(e['foot_radius'])})"
-            for e in rows
-            if (e[f"honest_noise_{n1}"]["cycle_start_grf_z"] or 0.0) < 0
-        }
+        {f"{e['model'].upper()} ({g(e['foot_radius'])})" for e in rows if (e["cycle_start_grf_z"] or 0.0) < 0}
     )
     if pulling:
         lines.append(

@@ -33,6 +33,7 @@ from hopper_pin.control import (
     LoopConditions,
     StepInputs,
     basin,
+    cycle_start_force,
     default_bounds,
     design,
     ground_profile,
@@ -78,7 +79,6 @@ def _runs(hopper, lin, K, n: int, noise: float, seeds: int, conditions: LoopCond
                                        default=None),
         "rms_input": {a.name: float(np.sqrt(np.mean([b.rms_change**2 for r in runs for b in r.accounts
                                                      if b.name == a.name]))) for a in runs[0].accounts},
-        "cycle_start_grf_z": runs[0].cycle_start_grf_z,
     }  # fmt: skip
 
 
@@ -104,6 +104,7 @@ def row(model: str, radius: float, kind: str, seeds: int, hops: tuple[int, int],
     except InputError as exc:
         return entry | {"note": str(exc)}
     entry["spectral_radius"] = rho
+    entry["cycle_start_grf_z"] = cycle_start_force(hopper, lin, K, backend=backend)
     entry["units"] = {name: hopper.units[name.split("@")[0]] for name in names}
     for label, conditions in CONDITIONS.items():
         for noise, n in zip(NOISES, hops):

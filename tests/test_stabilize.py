@@ -393,6 +393,27 @@ def test_under_unilateral_contact_no_hop_pulls_and_every_joule_is_counted(chls):
                                 conditions=LoopConditions("bilateral"))  # fmt: skip
     assert bilateral.survived >= run.survived
     np.testing.assert_allclose(bilateral.apexes[: run.survived + 1], run.apexes, atol=1e-12)
+    if run.fall is not None:  # the hop it fell at, the first whose stance would start pulling, and by how much
+        force = float(run.fall.split("f_z ")[1].split(" N")[0])
+        assert f"at hop {run.survived + 1}:" in run.fall and force < -1e-6
+
+
+def test_the_energy_carries_from_hop_to_hop(chls):
+    """On a level ground from 1 cm above the cycle, each hop starts with the energy the hop
+    before ended with (the inputs it left in force carried over, their return at the apex
+    counted as work), so the hops' balances chain into the run's: the energy at the last apex
+    minus the first is every input's work plus every impact's and liftoff's change, to 1e-8 J."""
+    hopper, _, _, lin = chls
+    start = lin.cycle.x.copy()
+    start[hopper.layout.index("z")] += 0.01
+    run = run_closed_loop(hopper, lin, design(lin, "lqr-within").law, np.zeros(30), start=start, record=True)
+    steps = [sim.steps[0] for sim, _, _ in run.recorded]
+    assert len(steps) == 30
+    for before, after in zip(steps, steps[1:]):
+        assert after.start_energy == pytest.approx(before.apex.energy_after, abs=1e-9)
+    total = steps[-1].apex.energy_after - steps[0].start_energy
+    counted = sum(s.injected + s.impact_loss + s.liftoff_loss for s in steps)
+    assert abs(total - counted) < 1e-8
 
 
 def test_the_controller_sees_the_ground_only_once_it_has_touched_it(chls):

@@ -228,6 +228,7 @@ def run(s: StabilizeSettings | BodyStabilizeSettings) -> int:
     from hopper_pin.control import (
         basin,
         controlled_cycle,
+        cycle_start_force,
         design,
         gait_sensitivity_norm,
         ground_profile,
@@ -268,7 +269,8 @@ def run(s: StabilizeSettings | BodyStabilizeSettings) -> int:
     ground = ground_profile(c.hops, c.ground_noise, c.step_down, seed=c.seed)
     conditions = c.conditions()
     run = run_closed_loop(hopper, lin, law, ground, backend=engine, conditions=conditions)
-    for line in closed_loop_report(run, c):
+    cycle_force = cycle_start_force(hopper, lin, law, backend=engine)
+    for line in closed_loop_report(run, c, cycle_force):
         print(line)
     extra = {}
     if s.robustness and c.controller != "passive":
@@ -283,14 +285,15 @@ def run(s: StabilizeSettings | BodyStabilizeSettings) -> int:
         print("  largest step down {largest_step_down:.3g} m, up {largest_step_up:.3g} m recovered; "
               "basin fraction {basin_fraction:.2f} (z +-2 cm x xdot +-0.2 m/s, 5 x 5)".format(**extra))  # fmt: skip
     if s.json:
+        extra["cycle_start_grf_z"] = cycle_force
         write(s.json, stabilize_to_json(hopper, c.controller, inputs, lin, law, K, s.q, s.r, run, extra))
     return 0 if run.fall is None else 1
 
 
-def closed_loop_report(run, c: ClosedLoopOptions) -> list[str]:
+def closed_loop_report(run, c: ClosedLoopOptions, cycle_force: float | None) -> list[str]:
     """The lines of a hopper's closed-loop run (``control.ClosedLoopRun``): what it assumed, how
-    far it got, the ground force where stances started, each input's account and the energy
-    balance."""
+    far it got, the ground force where stances started (``cycle_force``: the controlled cycle's
+    own, N), each input's account and the energy balance."""
     import numpy as np
 
     lines = [
@@ -298,9 +301,9 @@ def closed_loop_report(run, c: ClosedLoopOptions) -> list[str]:
         f"  {run.survived} of {run.hops} hops (ground noise {c.ground_noise:g} m, step down {c.step_down:g} m, "
         f"seed {c.seed})" + (f"; fell: {run.fall}" if run.fall else ""),
     ]
-    if run.cycle_start_grf_z is not None and run.cycle_start_grf_z < 0:
+    if cycle_force is not None and cycle_force < 0:
         lines.append(
-            f"  the controlled cycle itself starts its stance with the ground pulling (f_z {run.cycle_start_grf_z:.4g} N "
+            f"  the controlled cycle itself starts its stance with the ground pulling (f_z {cycle_force:.4g} N "
             "on level ground): no law about it keeps this gait on a ground that only pushes"
         )
     if run.survived:

@@ -19,7 +19,7 @@ import numpy as np
 
 from hopper_pin.control.controllers import RUN_ATOL, RUN_RTOL, StepFeedback, feedback
 from hopper_pin.control.cycle import StepLinearization
-from hopper_pin.control.inputs import StepInputs
+from hopper_pin.control.inputs import AT_BOTTOM, AT_TOUCHDOWN, StepInputs
 from hopper_pin.control.laws import Law
 from hopper_pin.engine.compiled import backend as dynamics_class
 from hopper_pin.errors import HopperModelError
@@ -35,8 +35,9 @@ class LoopConditions:
     ``"unilateral"``: a hop whose stance would start with the ground pulling is the fall
     ``ground_pulls``); whether the controller sees the apex height above the coming touchdown's
     ground (``preview``, which no robot measures) or, by default, above the last touchdown's (the
-    start's level before the first); the std of normal noise on every coordinate it measures
-    (``sensor_noise``, in each coordinate's unit: m, rad, m/s, rad/s) and its seed."""
+    start's level before the first); the std of normal noise on every apex coordinate it measures
+    (``sensor_noise``, in each coordinate's unit: m, rad, m/s, rad/s; the updates within the step
+    read the exact state) and its seed."""
 
     contact: str = "unilateral"
     preview: bool = False
@@ -106,9 +107,6 @@ class ClosedLoopRun:
     mass: float = 0.0
     """The hopper's mass (kg), for the cost of transport."""
     gravity: float = 9.81
-    cycle_start_grf_z: float | None = None
-    """The least vertical ground force (N) where the controlled cycle's own stance starts, on a
-    level ground without noise: negative where the gait itself needs the ground to pull."""
 
     @property
     def pulling_hops(self) -> int:
@@ -154,6 +152,7 @@ def run_closed_loop(hopper: Hopper, lin: StepLinearization, K: Law, ground: Sequ
     x = (cycle.x if start is None else np.asarray(start, dtype=float)).copy()
     apexes, steps, fall = [x.copy()], [], None
     recorded, touchdowns, x0, distance = [], [], 0.0, 0.0
+    carried = cycle_inputs(lin)
     for k, h in enumerate(ground):
         x = x.copy()
         shift = (ground[k - 1] if k else 0.0) - h
@@ -163,8 +162,8 @@ def run_closed_loop(hopper: Hopper, lin: StepLinearization, K: Law, ground: Sequ
             seen = seen + rng.normal(0.0, conditions.sensor_noise, len(x))
         try:
             sim = simulate(
-                dyn, x, 1, rtol=RUN_RTOL, atol=RUN_ATOL, controller=_Once(law, k, seen), record=record, x0=x0,
-                contact=conditions.contact,
+                dyn, x, 1, rtol=RUN_RTOL, atol=RUN_ATOL, record=record, x0=x0, contact=conditions.contact,
+                controller=_Once(law, k, seen, {p: float(hopper.values[p]) for p in carried}), inputs=carried,
             )  # fmt: skip
         except HopperModelError as exc:  # the law asked for an input the model refuses
             fall = f"input out of the model's range ({exc})"
@@ -178,6 +177,7 @@ def run_closed_loop(hopper: Hopper, lin: StepLinearization, K: Law, ground: Sequ
                 fall = f"{fall} at hop {k + 1}: {sim.fall.message}"
             break
         steps.append(sim.steps[0])
+        carried = dict(sim.steps[0].inputs)
         distance += float(sim.steps[0].apex.after[0]) - x0
         x = sim.apexes[-1]
         apexes.append(x.copy())
@@ -186,9 +186,6 @@ def run_closed_loop(hopper: Hopper, lin: StepLinearization, K: Law, ground: Sequ
                 float(step_dyn.contact_point(sim.steps[0].touchdown.after[: hopper.layout.nq])[0])
             )
             x0 = float(sim.steps[0].apex.after[0])
-    at_cycle = simulate(
-        dyn, cycle.x, 1, rtol=RUN_RTOL, atol=RUN_ATOL, controller=_Once(feedback(hopper, lin, K, dyn), 0, 0.0)
-    )
     apexes = np.array(apexes)
     dev = apexes - cycle.x
     used = np.array(law.history[: len(steps)]) - cycle.u if steps else np.zeros((0, len(cycle.u)))
@@ -211,20 +208,43 @@ def run_closed_loop(hopper: Hopper, lin: StepLinearization, K: Law, ground: Sequ
         distance=distance,
         mass=hopper.total_mass,
         gravity=hopper.gravity,
-        cycle_start_grf_z=at_cycle.steps[0].start_grf_z if at_cycle.steps else None,
     )
+
+
+def cycle_inputs(lin: StepLinearization) -> dict[str, float]:
+    """The parameters in force at the controlled cycle's apex: those its hop left (its inputs at
+    apex, then at touchdown, then at the bottom, the later over the earlier)."""
+    at_apex, at_touchdown, at_bottom = lin.inputs.split(lin.cycle.u)
+    return {**at_apex, **at_touchdown, **at_bottom}
+
+
+def cycle_start_force(
+    hopper: Hopper, lin: StepLinearization, K: Law, *, backend: str | None = None
+) -> float | None:
+    """The least vertical ground force (N) where the controlled cycle's own stance starts (after
+    the impact and the changes within the hop), on a level ground: negative where the gait itself
+    needs the ground to pull; None where its hop falls."""
+    dyn = dynamics_class(backend)(hopper)
+    law = feedback(hopper, lin, K, dyn)
+    sim = simulate(
+        dyn, lin.cycle.x, 1, rtol=RUN_RTOL, atol=RUN_ATOL, controller=_Once(law, 0, 0.0, {}),
+        inputs=cycle_inputs(lin), contact="bilateral",
+    )  # fmt: skip
+    return sim.steps[0].start_grf_z if sim.steps else None
 
 
 def _accounts(inputs: StepInputs, steps: list, used: np.ndarray) -> tuple[InputAccount, ...]:
     """Each input channel's account over ``steps`` (their ``work``), ``used`` the inputs' changes
-    from the cycle's per hop."""
+    from the cycle's per hop; a parameter returned to the model's value at an apex without being an
+    input there is a channel of its own (no RMS change)."""
     out = []
-    for i, name in enumerate(inputs.names):
+    extra = sorted({channel(w) for s in steps for w in s.work} - set(inputs.names))
+    for i, name in enumerate((*inputs.names, *extra)):
         per_hop = np.array([sum(w.joules for w in s.work if channel(w) == name) for s in steps], dtype=float)
         out.append(
             InputAccount(
                 name,
-                float(np.sqrt(np.mean(used[:, i] ** 2))) if len(used) else 0.0,
+                float(np.sqrt(np.mean(used[:, i] ** 2))) if len(used) and i < used.shape[1] else 0.0,
                 float(sum(w.joules for s in steps for w in s.work if channel(w) == name and w.joules > 0)),
                 float(sum(w.joules for s in steps for w in s.work if channel(w) == name and w.joules < 0)),
                 per_hop,
@@ -235,20 +255,22 @@ def _accounts(inputs: StepInputs, steps: list, used: np.ndarray) -> tuple[InputA
 
 def channel(work) -> str:
     """The input channel's name of a :class:`hybrid.Work`: the parameter, with ``@touchdown`` or
-    ``@bottom`` where it is set within the step."""
-    return work.parameter if work.timing == "apex" else f"{work.parameter}@{work.timing}"
+    ``@bottom`` where it is set within the step (``control.inputs``' names)."""
+    return work.parameter + {"apex": "", "touchdown": AT_TOUCHDOWN, "bottom": AT_BOTTOM}[work.timing]
 
 
 class _Once:
     """``law`` for one simulated step numbered ``k`` (keeps the history in step order), measuring
-    the apex as the state plus ``seen`` (the ground's offset where there is no preview, noise)."""
+    the apex as the state plus ``seen`` (the ground's offset where there is no preview, noise);
+    at the apex the parameters in ``back`` not set there return to those values (the model's, as
+    the controlled cycle has them at each apex)."""
 
-    def __init__(self, law: StepFeedback, k: int, seen: np.ndarray | float) -> None:
-        self.law, self.k, self.seen = law, k, seen
+    def __init__(self, law: StepFeedback, k: int, seen: np.ndarray | float, back: dict[str, float]) -> None:
+        self.law, self.k, self.seen, self.back = law, k, seen, back
         self.at_bottom = None if law.at_bottom is None else (lambda _, y: law.at_bottom(k, y))
 
     def __call__(self, _: int, apex: np.ndarray) -> dict[str, float]:
-        return self.law(self.k, np.asarray(apex, dtype=float) + self.seen)
+        return {**self.back, **self.law(self.k, np.asarray(apex, dtype=float) + self.seen)}
 
     def at_touchdown(self, _: int, y: np.ndarray) -> dict[str, float]:
         return self.law.at_touchdown(self.k, y)

@@ -111,11 +111,15 @@ class Recorder:
         low = fz[0]
         for j in range(1, len(idx)):
             if fz[j] < fz[j - 1] and fz[j] <= fz[j + 1]:
-                found = minimize_scalar(
-                    lambda t, i=idx[j]: self._force_at(t, i), bounds=(tt[j - 1], tt[j + 1]), method="bounded",
-                    options={"xatol": MINIMUM_XATOL},
-                )  # fmt: skip
-                low = min(low, fz[j], float(found.fun))
+                low = min(low, fz[j])
+                sol = self._segment(idx[j - 1 : j + 2], tt[j - 1], tt[j + 1])
+                if sol is not None:
+                    flows = self.owner[idx[j]]
+                    found = minimize_scalar(
+                        lambda t, sol=sol, flows=flows: self._force(flows, sol(t)), bounds=(tt[j - 1], tt[j + 1]),
+                        method="bounded", options={"xatol": MINIMUM_XATOL},
+                    )  # fmt: skip
+                    low = min(low, float(found.fun))
         a, b, dt = fz[:-1], fz[1:], np.diff(tt)
         with np.errstate(divide="ignore", invalid="ignore"):
             frac = np.where(
@@ -129,17 +133,24 @@ class Recorder:
         """``f_z`` (N) at the samples ``idx`` (all in stance)."""
         if self.terms is not None and idx:
             return self.terms(np.array([self.y[i] for i in idx]), np.full(len(idx), STANCE))[0][:, 1]
-        return np.array([self._grf(self.owner[i], self.y[i], STANCE)[1] for i in idx])
+        return np.array([self._force(self.owner[i], self.y[i]) for i in idx])
 
-    def _force_at(self, t: float, i: int) -> float:
-        """``f_z`` (N) at the time ``t`` on the dense output of the stance around sample ``i``."""
+    def _segment(self, samples: list[int], t0: float, t1: float):
+        """The dense output of the one stance segment that holds ``[t0, t1]``, where the samples
+        there share one model (no controller's change between them); else None."""
+        if len({id(self.owner[i]) for i in samples}) > 1:
+            return None
         for phase, a, b, sol in self.segments:
-            if phase == STANCE and a <= t <= b:
-                y = np.asarray(sol(t), dtype=float)
-                if self.terms is not None:
-                    return float(self.terms(y[None, :], np.full(1, STANCE))[0][0, 1])
-                return float(self._grf(self.owner[i], y, STANCE)[1])
-        return float(self._forces([i])[0])
+            if phase == STANCE and a <= t0 and t1 <= b:
+                return sol
+        return None
+
+    def _force(self, flows, y) -> float:
+        """``f_z`` (N) at the stance state ``y`` under ``flows`` (or the core's terms)."""
+        y = np.asarray(y, dtype=float)
+        if self.terms is not None:
+            return float(self.terms(y[None, :], np.full(1, STANCE))[0][0, 1])
+        return float(self._grf(flows, y, STANCE)[1])
 
     def finish(self) -> Trajectory:
         y = np.array(self.y).reshape(len(self.y), -1)

@@ -78,14 +78,15 @@ class Step:
     """Parameters a controller set for this step (registry names); empty in open loop."""
     start_grf_z: float | None = None
     """The least vertical ground force (N) where a stance starts: just after the impact, and
-    after a controller's change at touchdown or at the bottom; set by the controller loop (runs
-    with a controller or with unilateral contact), else None."""
+    after a controller's change at touchdown or at the bottom; only in runs with a controller or
+    with unilateral contact, else None."""
     work: tuple[Work, ...] = ()
     """The work of each parameter a controller changed for this step, in order: at the apex that
     starts it, at touchdown, at the bottom of the stance."""
     start_energy: float | None = None
     """The total energy at the step's first apex before a controller's changes there (J); with
-    ``work`` and the events' losses it closes the step's energy balance (:attr:`energy_residual`)."""
+    ``work`` and the events' losses it closes the step's energy balance (:attr:`energy_residual`);
+    only in runs with a controller or with unilateral contact, else None."""
 
     @property
     def injected(self) -> float:
@@ -187,6 +188,7 @@ def simulate(
     max_phase_evaluations: int = MAX_PHASE_EVALUATIONS,
     max_phase_seconds: float | None = None,
     contact: str = "bilateral",
+    inputs: Mapping[str, float] | None = None,
 ) -> Simulation:
     """Simulate ``steps`` apex-to-apex steps from the apex section state ``apex``.
 
@@ -206,6 +208,8 @@ def simulate(
     result depend on the machine. ``contact`` (:data:`CONTACTS`) is the ground's model:
     ``"unilateral"`` ends the run in the fall ``ground_pulls`` where a stance would start with a
     negative vertical force (within the stance, the force's fall through 0 is liftoff in both).
+    ``inputs`` are registry parameters in force at the start, as a controller left them in the
+    step before (the held joints at their rest; a controller's changes are measured from them).
     """
     if contact not in CONTACTS:
         raise InputError(f"contact must be one of {', '.join(CONTACTS)}, got {contact!r}")
@@ -216,7 +220,7 @@ def simulate(
     limits = {"rtol": rtol, "atol": atol, "max_phase_time": max_phase_time, "leg_min": leg_min}
     engine = dyn.engine if max_phase_seconds is None and method == "DOP853" else None
     stepper = None
-    if engine is not None and controller is None and contact == "bilateral":
+    if engine is not None and controller is None and contact == "bilateral" and not inputs:
         sim = engine.simulate(apex, steps, **limits, x0=x0, max_calls=max_phase_evaluations, record=record)
         if sim is not None:
             return sim
@@ -227,15 +231,19 @@ def simulate(
             dyn, leg_min, rtol=rtol, atol=atol, method=method, record=record, max_phase_time=max_phase_time,
             max_phase_evaluations=max_phase_evaluations, max_phase_seconds=max_phase_seconds,
         )  # fmt: skip
-    return run_steps(stepper, dyn.layout, apex, steps, x0, controller, contact)
+    return run_steps(stepper, dyn.layout, apex, steps, x0, controller, contact, inputs)
 
 
-def _parts(controller: Controller | None) -> list[tuple[str | None, EventKind | None, Callable | None]]:
+def _parts(
+    controller: Controller | None, contact: str
+) -> list[tuple[str | None, EventKind | None, Callable | None]]:
     """A step's parts for ``controller``: ``(start phase, the event that ends the part, the hook
-    called there)``; one part (the whole step) where it has no hook within the step."""
+    called there)``; one part (the whole step) where it has no hook within the step and the
+    ``contact`` is bilateral (under unilateral contact the stance's start is checked after the
+    touchdown)."""
     at_touchdown = getattr(controller, "at_touchdown", None)
     at_bottom = getattr(controller, "at_bottom", None)
-    if at_touchdown is None and at_bottom is None:
+    if at_touchdown is None and at_bottom is None and contact == "bilateral":
         return [(None, None, None)]
     bottom = [] if at_bottom is None else [("compression", EventKind.BOTTOM, at_bottom)]
     return [(None, EventKind.TOUCHDOWN, at_touchdown), *bottom, ("stance", None, None)]
@@ -243,18 +251,24 @@ def _parts(controller: Controller | None) -> list[tuple[str | None, EventKind | 
 
 def run_steps(
     stepper: Stepper, layout: StateLayout, apex: np.ndarray, steps: int, x0: float,
-    controller: Controller | None, contact: str = "bilateral",
+    controller: Controller | None, contact: str = "bilateral", inputs: Mapping[str, float] | None = None,
 ) -> Simulation:  # fmt: skip
     """``steps`` steps on ``stepper`` from the apex section state ``apex`` at ``x = x0`` (see
     :func:`simulate`): the controller loop, the same for every engine, with the ground's
-    ``contact`` checked where each stance starts."""
+    ``contact`` checked where each stance starts, from the parameters ``inputs`` in force."""
     y = layout.full(apex, x0)
-    t, inputs = 0.0, {}
+    t, inputs = 0.0, {name: float(v) for name, v in (inputs or {}).items()}
+    if inputs:
+        stepper = stepper.with_inputs(inputs)
+        y = stepper.reset_held(y)
+    track = controller is not None or contact != "bilateral"
     apexes, done, events, fall, nfev = [layout.section(y)], [], [], None, 0
 
     def pulls(event: Event, starts: list[float], contact: str) -> Fall | None:
         """The vertical force where a stance starts after ``event``, kept in ``starts``; the fall
         ``ground_pulls`` where it is negative under unilateral contact."""
+        if not track:
+            return None
         force = stepper.normal_force(event.after)
         starts.append(force)
         if contact == "unilateral" and force < -PULL_TOLERANCE:
@@ -281,9 +295,10 @@ def run_steps(
             works.append(Work(timing, name, stepper.energy(y) - before))
         return works, y
 
-    parts = _parts(controller)
+    parts = _parts(controller, contact)
     for k in range(steps):
-        start, min_leg, mine, starts, works, energy = t, np.inf, [], [], [], stepper.energy(y)
+        start, min_leg, mine, starts, works = t, np.inf, [], [], []
+        energy = stepper.energy(y) if track else None
         if controller is not None:
             works, y = change("apex", controller(k, apexes[-1]), y)
         for first, stop, hook in parts:
@@ -291,11 +306,6 @@ def run_steps(
             nfev += part.nfev
             mine.extend(part.events)
             t, y, min_leg, fall = part.t, part.y, min(min_leg, part.min_leg_length), part.fall
-            if len(parts) == 1:  # the whole step in one part: its stance started at the touchdown
-                td = next((i for i, e in enumerate(mine) if e.kind is EventKind.TOUCHDOWN), None)
-                pulled = None if td is None else pulls(mine[td], starts, contact)
-                if pulled is not None:
-                    mine, fall, t, y = mine[: td + 1], pulled, mine[td].t, mine[td].after
             if fall is not None or part.step_done:
                 break
             if hook is not None:

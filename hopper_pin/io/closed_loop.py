@@ -23,7 +23,8 @@ def stabilize_to_json(
     robustness: dict[str, float],
 ) -> dict:
     """The run of ``law`` (gain ``K``, weights ``q`` and ``r`` times the identity) about the cycle
-    of ``lin``; ``robustness`` the largest steps recovered (m) and the basin fraction, if measured.
+    of ``lin``; ``robustness`` the largest steps recovered (m) and the basin fraction, if measured,
+    and the controlled cycle's own least starting force (``cycle_start_grf_z``, N).
     What the run assumed (``contact``, ``preview``, ``sensor_noise``) comes first; each input's
     account is in its own unit (``rms_change``) and in J (its work); ``rms_input`` sums every
     input's unit and is kept for comparison with earlier files only."""
@@ -41,7 +42,6 @@ def stabilize_to_json(
             "sensor_noise": run.conditions.sensor_noise, "sensor_seed": run.conditions.seed,
             "survived": run.survived, "hops": run.hops, "fall": run.fall,
             "pulling_hops": run.pulling_hops, "start_grf_z": run.start_grf_z.tolist(),
-            "cycle_start_grf_z": run.cycle_start_grf_z,
             "rms_deviation": run.rms_deviation, "rms_input": run.rms_input,
             "inputs_account": [
                 {"input": a.name, "rms_change": a.rms_change, "positive_work": a.positive_work,

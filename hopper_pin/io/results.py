@@ -346,6 +346,15 @@ def _number_or_none(value) -> float | None:
     return None if value is None else float(value)
 
 
+def _work_from(step: dict) -> tuple[Work, ...]:
+    """A step's inputs' work; a file written before the work was kept per input has only the net
+    ``injected`` (at touchdown and the bottom), kept as one entry of no parameter."""
+    if "work" in step:
+        return tuple(Work(str(w["timing"]), str(w["parameter"]), float(w["joules"])) for w in step["work"])
+    injected = float(step.get("injected", 0.0))
+    return (Work("touchdown", "(not kept per input)", injected),) if injected else ()
+
+
 def simulation_from_json(data: dict) -> Simulation:
     """A :class:`Simulation` from its JSON object (without the trajectory, which is not stored)."""
     try:
@@ -367,10 +376,7 @@ def simulation_from_json(data: dict) -> Simulation:
                     None if s["negative_grf_time"] is None else float(s["negative_grf_time"]),
                     {k: float(v) for k, v in s["inputs"].items()},
                     _number_or_none(s.get("start_grf_z")),
-                    tuple(
-                        Work(str(w["timing"]), str(w["parameter"]), float(w["joules"]))
-                        for w in s.get("work", [])
-                    ),
+                    _work_from(s),
                     _number_or_none(s.get("start_energy")),
                 )
             )
