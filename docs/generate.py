@@ -454,9 +454,10 @@ def stabilization_notes(data: dict) -> str:
         )
     lines += [
         "\n## What these numbers assume\n",
-        "- **The contact.** Under the defaults no simulated hop uses a pulling ground: where a stance would start "
-        "with a negative vertical force the run ends (`ground_pulls`), and within the stance the force's fall "
-        "through 0 is liftoff ({doc}`/explanation/contact`). Beside them, the stance accepts any force.",
+        "- **The contact.** Under the defaults no simulated hop leans on a pulling ground at a solver point: where a "
+        "stance would start with a negative vertical force the run ends (`ground_pulls`), and within the stance the "
+        "force's fall through 0 is liftoff; a dip between two points is not watched ({doc}`/explanation/contact`). "
+        "Beside them, the stance accepts any force.",
         "- **What the controller measures.** Under the defaults the apex state with its height above the last "
         "touchdown's ground; beside them, above the coming one, so the ground noise is known before the hop "
         "({doc}`/explanation/control`). Neither adds sensor noise (`--measurement-noise` does).",
@@ -532,6 +533,10 @@ def benchmarks(
         over = (
             f" over {c['hops']} hops of {g(100 * c['noise'])} cm ground noise (seed {c['seed']})" if c else ""
         )
+        if c and "contact" in c:
+            over += f", {c['contact']} contact" + (
+                ", the controller previewing the ground" if c["preview"] else ""
+            )
         text += f"## Closed-loop runs\n\nMilliseconds per hop{over}:\n\n"
         text += table(["run", *(f"{b} (ms/hop)" for b in backends)], rows) + "\n" + made_by(closed) + "\n"
     if atlas_run is not None:

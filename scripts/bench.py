@@ -60,7 +60,7 @@ def bench_row(hopper, backend, method: str = "fd") -> tuple[dict, int]:
     return calls, result.nit
 
 
-CLOSED_LOOP = {"hops": 20, "noise": 0.01, "seed": 0}
+CLOSED_LOOP = {"hops": 20, "noise": 0.01, "seed": 0, "contact": "bilateral", "preview": True}
 """The closed-loop runs timed by ``--stabilize``: hops over ground noise (m) of one seed."""
 BATCH_SECONDS = 0.005
 """A fast call is repeated for this long in each round (one call right after the others' runs
@@ -233,13 +233,19 @@ def bench_atlas() -> dict:
 def bench_stabilize(repeat: int) -> list[dict]:
     """Milliseconds per simulated hop of closed-loop runs over 1 cm of ground noise (seed 0, 20
     hops): CHLS under LQR, UTCS under LQR with updates within the step and under the predictive law,
-    each run on each backend (the gait and its linearization on the default one)."""
+    each run on each backend (the gait and its linearization on the default one), with the
+    paper's bilateral stance and preview (under the defaults UTCS falls at its first hop)."""
     from hopper_pin.control import (
+        LoopConditions,
         design,
         ground_profile,
         linearized,
         run_closed_loop,
     )
+
+    paper = LoopConditions(
+        CLOSED_LOOP["contact"], CLOSED_LOOP["preview"]
+    )  # under the defaults UTCS falls at once
 
     backends = [b for b in ("generated", "compiled", "python") if b == "python" or not unavailable()]
     if generated_unavailable() and "generated" in backends:
@@ -255,7 +261,7 @@ def bench_stabilize(repeat: int) -> list[dict]:
             times = []
             for _ in range(max(1, repeat // 5)):
                 t0 = time.perf_counter()
-                run = run_closed_loop(hopper, lin, law, ground, backend=backend)
+                run = run_closed_loop(hopper, lin, law, ground, backend=backend, conditions=paper)
                 times.append(time.perf_counter() - t0)
             hops = run.survived + (run.fall is not None)
             cells.append(f"{min(times) / hops * 1e3:>8.2f} ms/hop")

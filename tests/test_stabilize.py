@@ -393,7 +393,9 @@ def test_under_unilateral_contact_no_hop_pulls_and_every_joule_is_counted(chls):
                                 conditions=LoopConditions("bilateral"))  # fmt: skip
     assert bilateral.survived >= run.survived
     np.testing.assert_allclose(bilateral.apexes[: run.survived + 1], run.apexes, atol=1e-12)
-    if run.fall is not None:  # the hop it fell at, the first whose stance would start pulling, and by how much
+    if (
+        run.fall is not None
+    ):  # the hop it fell at, the first whose stance would start pulling, and by how much
         force = float(run.fall.split("f_z ")[1].split(" N")[0])
         assert f"at hop {run.survived + 1}:" in run.fall and force < -1e-6
 

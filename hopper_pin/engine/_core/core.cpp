@@ -1034,7 +1034,7 @@ struct PhaseOut {
   double t = 0.0;
   VectorXd y;
   long calls = 0;
-  double min_leg = INF;  // stance: over the solver's points, as hybrid.py takes it
+  double min_leg = INF;  // stance: over the solver's points and the leg's located minima (table_walk.py's)
   // recorded runs: the solver's points and each step's dense output (Dop853DenseOutput's t_old,
   // t, y_old and F, 7 rows a step)
   bool recorded = false;
@@ -1071,7 +1071,7 @@ PhaseOut integrate_with(const Core& core, Work& w, int phase, double t0, const V
     std::vector<double> g(ng), g_new(ng);
     for (int i = 0; i < ng; ++i) g[i] = guard(table.guards[i], y0);
     if (stance) out.min_leg = core.leg_length(w, y0);
-    // the leg collapse's guard has its minima watched (guards.py's Minimum): its rate rising
+    // the leg collapse's guard has its minima watched (phase_solver.py's loop): its rate rising
     // through 0 located on the dense output, the guard fired at its crossing before a negative one
     int watch = -1;
     for (int i = 0; i < ng; ++i)
