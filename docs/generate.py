@@ -330,7 +330,7 @@ def _runs(entry: dict, key: str) -> str:
     return "-" if runs is None else f"{runs['whole']}/{runs['seeds']} (mean {runs['mean_hops']:.0f})"
 
 
-def _ends(runs: dict | None) -> str:
+def _falls(runs: dict | None) -> str:
     """How the runs that fell ended: each reason with its count."""
     if not runs or not runs["falls"]:
         return "-"
@@ -365,7 +365,7 @@ def stabilization(data: dict) -> str:
         )
         honest.append(
             head + [g(e["spectral_radius"], 3), "-" if force is None else g(force, 3),
-                    _runs(e, keys["honest"][0]), _runs(e, keys["honest"][1]), _ends(first), *robust]
+                    _runs(e, keys["honest"][0]), _runs(e, keys["honest"][1]), _falls(first), *robust]
         )  # fmt: skip
         p1 = e[keys["paper"][0]]
         energy = (
