@@ -109,8 +109,10 @@ class HopperSlice:
 
 def atlas_meta(hopper: Hopper, grid: AtlasGrid, settings: AtlasSettings) -> dict:
     """What an atlas store keeps beside its rows: the version, the robot, the grid, the settings,
-    the units and the section's coordinates."""
+    the units, the section's coordinates and the contact (bilateral: the maps' stance accepts any
+    force; each cell's ``min_grf_z`` says whether its cycle needs the ground to pull)."""
     return {
+        "contact": "bilateral",
         "version": __version__,
         "model": hopper.name,
         "source": hopper.source,
