@@ -240,14 +240,15 @@ def _accounts(inputs: StepInputs, steps: list, used: np.ndarray) -> tuple[InputA
     out = []
     extra = sorted({channel(w) for s in steps for w in s.work} - set(inputs.names))
     for i, name in enumerate((*inputs.names, *extra)):
-        per_hop = np.array([sum(w.joules for w in s.work if channel(w) == name) for s in steps], dtype=float)
+        joules = [[w.joules for w in s.work if channel(w) == name] for s in steps]
+        each = [j for hop in joules for j in hop]
         out.append(
             InputAccount(
                 name,
                 float(np.sqrt(np.mean(used[:, i] ** 2))) if len(used) and i < used.shape[1] else 0.0,
-                float(sum(w.joules for s in steps for w in s.work if channel(w) == name and w.joules > 0)),
-                float(sum(w.joules for s in steps for w in s.work if channel(w) == name and w.joules < 0)),
-                per_hop,
+                float(sum(j for j in each if j > 0)),
+                float(sum(j for j in each if j < 0)),
+                np.array([sum(hop) for hop in joules], dtype=float),
             )
         )
     return tuple(out)

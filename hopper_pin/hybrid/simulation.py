@@ -264,7 +264,7 @@ def run_steps(
     track = controller is not None or contact != "bilateral"
     apexes, done, events, fall, nfev = [layout.section(y)], [], [], None, 0
 
-    def pulls(event: Event, starts: list[float], contact: str) -> Fall | None:
+    def pulls(event: Event, starts: list[float]) -> Fall | None:
         """The vertical force where a stance starts after ``event``, kept in ``starts``; the fall
         ``ground_pulls`` where it is negative under unilateral contact."""
         if not track:
@@ -286,10 +286,8 @@ def run_steps(
             if inputs.get(name) == float(value):
                 continue
             before = stepper.energy(y)
-            inputs, stepper = (
-                {**inputs, name: float(value)},
-                stepper.with_inputs({**inputs, name: float(value)}),
-            )
+            inputs = {**inputs, name: float(value)}
+            stepper = stepper.with_inputs(inputs)
             if timing == "apex":
                 y = stepper.reset_held(y)
             works.append(Work(timing, name, stepper.energy(y) - before))
@@ -310,7 +308,7 @@ def run_steps(
                 break
             if hook is not None:
                 works += change(str(mine[-1].kind), hook(k, mine[-1].after.copy()), mine[-1].after)[0]
-            fall = pulls(mine[-1], starts, contact)  # a stance starts here, under the inputs now in force
+            fall = pulls(mine[-1], starts)  # a stance starts here, under the inputs now in force
             if fall is not None:
                 break
         events.extend(e for e in mine if e.kind is not EventKind.BOTTOM)
